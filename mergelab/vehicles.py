@@ -1,0 +1,58 @@
+"""The ego vehicle: high-level decisions in, low-level control from a pluggable controller.
+
+``EgoVehicle.act(action)`` with a highway-env action name (what
+``DiscreteMetaAction`` passes) sets the target lane and the reference speed
+``v_r`` (:mod:`mergelab.actions`); every simulation step the low-level control
+``(acceleration, steering)`` comes from ``controller.execute(vehicle)`` when a
+controller is set (the MPC of :mod:`mergelab.mpc`), otherwise from
+highway-env's own PID speed and steering controllers (for comparison only).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env.vehicle.controller import ControlledVehicle
+from highway_env.vehicle.kinematics import Vehicle
+
+from mergelab import actions as A
+
+
+class EgoVehicle(ControlledVehicle):
+    """The merging ego vehicle.
+
+    Parameters
+    ----------
+    controller:
+        Object with ``execute(vehicle) -> (acceleration, steering)``, called at
+        every simulation step; ``None`` uses highway-env's PID controllers.
+    """
+
+    def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0,
+                 target_lane_index=None, target_speed: float | None = None, route=None,
+                 controller=None):
+        super().__init__(road, position, heading, speed, target_lane_index, target_speed, route)
+        self.controller = controller
+        self.last_decision: int = A.IDLE
+
+    def state(self) -> np.ndarray:
+        """The bicycle-model state ``[x, y, v, phi]``."""
+        return np.array([self.position[0], self.position[1], self.speed, self.heading], dtype=float)
+
+    def decide(self, action: int) -> None:
+        """Apply a high-level decision: target lane and reference speed (SPEC §1)."""
+        self.last_decision = action
+        self.target_lane_index = A.target_lane_index(self.road, self.target_lane_index, self.position, action)
+        self.target_speed = A.reference_speed(self.speed, action)
+
+    def act(self, action=None) -> None:
+        if action is not None:
+            self.decide(A.as_index(action))
+        self.follow_road()
+        if self.controller is None:
+            steering = float(np.clip(self.steering_control(self.target_lane_index),
+                                     -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+            control = {"steering": steering, "acceleration": self.speed_control(self.target_speed)}
+        else:
+            acceleration, steering = self.controller.execute(self)
+            control = {"steering": float(steering), "acceleration": float(acceleration)}
+        Vehicle.act(self, control)
