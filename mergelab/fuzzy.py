@@ -1,0 +1,610 @@
+"""Human-aligned cost limits: Mamdani fuzzy inference (paper §III-C, Table I; SPEC §3).
+
+The CMDP cost limit ``eta`` is computed from the user's risk preference (in
+percent) and the traffic density by the four steps of Mamdani inference:
+
+1. **Fuzzification** -- each crisp input gets a membership degree in every
+   fuzzy set of its linguistic variable (``tri`` and ``trap`` below).
+2. **Rule evaluation** -- each rule "IF risk is A AND density is B THEN eta is
+   C" fires with strength ``min(mu_A(risk), mu_B(density))``; an output set's
+   strength is the ``max`` over the rules that name it.
+3. **Aggregation** -- every output set is clipped at its strength (min
+   implication) and the clipped sets are unioned (max) on the output universe.
+4. **Defuzzification** -- ``eta`` is the centroid of the union,
+   ``int u mu(u) du / int mu(u) du``, integrated with the trapezoid rule on a
+   uniform grid of ``resolution`` points over [0, 0.1].
+
+Everything here is numpy and works on scalars and arrays alike. The sets and
+the rule table are data (:data:`RISK`, :data:`DENSITY`, :data:`ETA`,
+:data:`TABLE_I`); a :class:`FuzzyCostLimit` bundles them, validates them, and
+can be edited with :meth:`FuzzyCostLimit.with_rule` and
+:meth:`FuzzyCostLimit.with_set`. The module-level functions use
+:data:`DEFAULT`, the paper's system.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+__all__ = [
+    "tri",
+    "trap",
+    "FuzzySet",
+    "LinguisticVariable",
+    "FuzzyCostLimit",
+    "RISK",
+    "DENSITY",
+    "ETA",
+    "TABLE_I",
+    "DEFAULT",
+    "default_cost_limit",
+    "memberships",
+    "firing_strengths",
+    "aggregate",
+    "cost_limit",
+    "surface",
+    "monotonicity_violations",
+]
+
+
+# --------------------------------------------------------------------------- #
+# 1. Membership functions
+# --------------------------------------------------------------------------- #
+def trap(x, a: float, b: float, c: float, d: float) -> np.ndarray:
+    """Trapezoidal membership: 0 below ``a``, rising to 1 on ``[b, c]``, 0 above ``d``.
+
+    Degenerate shoulders are allowed: ``a == b`` gives a vertical left edge
+    (membership 1 from ``a`` on), ``c == d`` a vertical right edge (1 up to and
+    including ``d``). No division by zero happens in either case.
+
+    Parameters
+    ----------
+    x : float or array_like
+        Points at which to evaluate.
+    a, b, c, d : float
+        Corners with ``a <= b <= c <= d``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Membership degrees in [0, 1], shape of ``x``.
+    """
+    if not a <= b <= c <= d:
+        raise ValueError(f"trap corners must satisfy a <= b <= c <= d; got {(a, b, c, d)}")
+    x = np.asarray(x, dtype=float)
+    # A vertical edge is a step; np.where keeps the division out of that case.
+    rise = (x >= a).astype(float) if b == a else (x - a) / (b - a)
+    fall = (x <= d).astype(float) if d == c else (d - x) / (d - c)
+    return np.clip(np.minimum(rise, fall), 0.0, 1.0)
+
+
+def tri(x, a: float, b: float, c: float) -> np.ndarray:
+    """Triangular membership with feet ``a``, ``c`` and peak ``b`` (``trap(x, a, b, b, c)``).
+
+    Parameters
+    ----------
+    x : float or array_like
+        Points at which to evaluate.
+    a, b, c : float
+        Left foot, peak, right foot with ``a <= b <= c``; ``a == b`` or
+        ``b == c`` is a right-angled triangle (membership 1 at the peak).
+
+    Returns
+    -------
+    numpy.ndarray
+        Membership degrees in [0, 1], shape of ``x``.
+    """
+    if not a <= b <= c:
+        raise ValueError(f"tri corners must satisfy a <= b <= c; got {(a, b, c)}")
+    return trap(x, a, b, b, c)
+
+
+_SHAPES = {"tri": 3, "trap": 4}
+
+
+@dataclass(frozen=True)
+class FuzzySet:
+    """One linguistic value, e.g. ``FuzzySet("neutral", "tri", (25, 50, 75))``.
+
+    Attributes
+    ----------
+    name : str
+        The linguistic value ("small", "aggressive", ...).
+    shape : str
+        ``"tri"`` (3 corners) or ``"trap"`` (4 corners).
+    params : tuple of float
+        The corners, non-decreasing.
+    """
+
+    name: str
+    shape: str
+    params: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if self.shape not in _SHAPES:
+            raise ValueError(f"FuzzySet {self.name!r}: shape must be one of {sorted(_SHAPES)}; got {self.shape!r}")
+        params = tuple(float(p) for p in self.params)
+        if len(params) != _SHAPES[self.shape]:
+            raise ValueError(
+                f"FuzzySet {self.name!r}: a {self.shape} needs {_SHAPES[self.shape]} corners; got {self.params!r}"
+            )
+        if any(not math.isfinite(p) for p in params) or list(params) != sorted(params):
+            raise ValueError(f"FuzzySet {self.name!r}: corners must be finite and non-decreasing; got {self.params!r}")
+        object.__setattr__(self, "params", params)
+
+    def __call__(self, x) -> np.ndarray:
+        """Membership degree of ``x`` in this set."""
+        return tri(x, *self.params) if self.shape == "tri" else trap(x, *self.params)
+
+    def _scalar(self, x: float) -> float:
+        # Pure-Python twin of __call__ for one float: the per-episode fast path.
+        p = self.params
+        a, b, c, d = (p[0], p[1], p[1], p[2]) if self.shape == "tri" else p
+        rise = (1.0 if x >= a else 0.0) if b == a else (x - a) / (b - a)
+        fall = (1.0 if x <= d else 0.0) if d == c else (d - x) / (d - c)
+        return min(max(min(rise, fall), 0.0), 1.0)
+
+
+@dataclass(frozen=True)
+class LinguisticVariable:
+    """A named universe ``[low, high]`` and its fuzzy sets.
+
+    Attributes
+    ----------
+    name : str
+        Used in error messages ("risk", "density", "eta").
+    low, high : float
+        The universe of discourse.
+    sets : tuple of FuzzySet
+        The linguistic values, with distinct names, corners inside the universe.
+    unit : str
+        Printed after values in messages (e.g. "%").
+    """
+
+    name: str
+    low: float
+    high: float
+    sets: tuple[FuzzySet, ...]
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sets", tuple(self.sets))
+        if not self.low < self.high:
+            raise ValueError(f"variable {self.name!r}: universe needs low < high; got [{self.low}, {self.high}]")
+        names = [s.name for s in self.sets]
+        if not names or len(set(names)) != len(names):
+            raise ValueError(f"variable {self.name!r}: needs at least one set, with distinct names; got {names}")
+        for s in self.sets:
+            if s.params[0] < self.low or s.params[-1] > self.high:
+                raise ValueError(
+                    f"variable {self.name!r}: set {s.name!r} corners {s.params} leave the universe "
+                    f"[{self.low}, {self.high}]"
+                )
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The set names, in order."""
+        return tuple(s.name for s in self.sets)
+
+    def index(self, name: str) -> int:
+        """Position of the set called ``name``; ``ValueError`` if there is none."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ValueError(f"variable {self.name!r} has no set {name!r}; its sets are {list(self.names)}") from None
+
+    def memberships(self, x) -> np.ndarray:
+        """Membership of ``x`` in every set, stacked on a new last axis (shape ``x.shape + (n_sets,)``)."""
+        return np.stack([s(x) for s in self.sets], axis=-1)
+
+    def check(self, value, label: str | None = None) -> np.ndarray:
+        """Return ``value`` as a float array, or raise ``ValueError`` naming it and the universe.
+
+        Accepts real numbers and real numeric arrays inside ``[low, high]``;
+        rejects booleans, strings, ``None``, NaN and anything out of range.
+        """
+        label = label or self.name
+        expected = f"a number in [{self.low:g}, {self.high:g}]{self.unit}"
+        if isinstance(value, (bool, np.bool_)) or value is None or isinstance(value, (str, bytes)):
+            raise ValueError(f"{label} must be {expected}; got {value!r}")
+        try:
+            arr = np.asarray(value)
+        except Exception:  # ragged lists and the like
+            raise ValueError(f"{label} must be {expected}; got {value!r}") from None
+        if arr.dtype.kind not in "iuf":
+            raise ValueError(f"{label} must be {expected}; got {value!r}")
+        arr = arr.astype(float, copy=False)
+        bad = ~((arr >= self.low) & (arr <= self.high))  # NaN fails both comparisons
+        if bad.any():
+            raise ValueError(f"{label} must be {expected}; got {arr[bad].flat[0]!r}")
+        return arr
+
+    def check_scalar(self, value, label: str | None = None) -> float:
+        """Fast :meth:`check` for one Python or numpy real number."""
+        if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+            x = float(value)
+            if self.low <= x <= self.high:
+                return x
+        return float(self.check(value, label))
+
+
+# --------------------------------------------------------------------------- #
+# 2. The paper's system (SPEC §3)
+# --------------------------------------------------------------------------- #
+RISK = LinguisticVariable(
+    "risk",
+    0.0,
+    100.0,
+    (
+        FuzzySet("conservative", "trap", (0, 0, 30, 50)),
+        FuzzySet("neutral", "tri", (25, 50, 75)),
+        FuzzySet("aggressive", "trap", (50, 70, 100, 100)),
+    ),
+    unit=" (percent)",
+)
+"""Risk preference in percent."""
+
+DENSITY = LinguisticVariable(
+    "density",
+    0.5,
+    1.0,
+    (
+        FuzzySet("low", "trap", (0.5, 0.5, 0.5, 0.7)),
+        FuzzySet("medium", "trap", (0.5, 0.7, 0.8, 1.0)),
+        FuzzySet("high", "trap", (0.8, 1.0, 1.0, 1.0)),
+    ),
+)
+"""Traffic density rho."""
+
+ETA = LinguisticVariable(
+    "eta",
+    0.0,
+    0.1,
+    (
+        FuzzySet("small", "tri", (0, 0, 0.06)),
+        FuzzySet("medium", "tri", (0.01, 0.05, 0.09)),
+        FuzzySet("large", "tri", (0.04, 0.1, 0.1)),
+    ),
+)
+"""The cost limit (output)."""
+
+TABLE_I: Mapping[tuple[str, str], str] = MappingProxyType(
+    {
+        ("conservative", "high"): "small",
+        ("conservative", "medium"): "small",
+        ("conservative", "low"): "medium",
+        ("neutral", "high"): "small",
+        ("neutral", "medium"): "medium",
+        ("neutral", "low"): "large",
+        ("aggressive", "high"): "medium",
+        ("aggressive", "medium"): "large",
+        ("aggressive", "low"): "large",
+    }
+)
+"""Paper Table I: ``(risk set, density set) -> eta set``. The paper's prose says
+"low density and aggressive gives small"; the table and the worked example say
+large, and mergelab follows the table."""
+
+RESOLUTION = 1001
+"""Default number of grid points on the output universe (spacing 1e-4 on [0, 0.1])."""
+
+CHUNK = 4096
+"""Inputs per block when aggregating arrays, so memory stays ``CHUNK * resolution`` floats."""
+
+
+# --------------------------------------------------------------------------- #
+# 3. The inference system
+# --------------------------------------------------------------------------- #
+@dataclass(frozen=True)
+class FuzzyCostLimit:
+    """A Mamdani system mapping (density, risk) to the cost limit eta.
+
+    Frozen: edit it with :meth:`with_rule`, :meth:`with_set` or
+    :func:`dataclasses.replace`, which return a new, validated system.
+
+    Attributes
+    ----------
+    risk : LinguisticVariable
+        Input 1, risk preference in percent (default :data:`RISK`).
+    density : LinguisticVariable
+        Input 2, traffic density (default :data:`DENSITY`).
+    eta : LinguisticVariable
+        Output, the cost limit (default :data:`ETA`).
+    rules : Mapping[(str, str), str]
+        ``(risk set, density set) -> eta set`` (default :data:`TABLE_I`). A
+        partial table is allowed; inputs that fire no rule then raise.
+    resolution : int
+        Grid points on the output universe for aggregation and the centroid
+        (default 1001, i.e. spacing 1e-4 on [0, 0.1]).
+    """
+
+    risk: LinguisticVariable = RISK
+    density: LinguisticVariable = DENSITY
+    eta: LinguisticVariable = ETA
+    rules: Mapping[tuple[str, str], str] = field(default_factory=lambda: TABLE_I)
+    resolution: int = RESOLUTION
+
+    def __post_init__(self) -> None:
+        if isinstance(self.resolution, bool) or not isinstance(self.resolution, numbers.Integral) or self.resolution < 3:
+            raise ValueError(f"resolution must be an integer >= 3; got {self.resolution!r}")
+        rules = dict(self.rules)
+        if not rules:
+            raise ValueError("rules must name at least one (risk, density) -> eta rule; got none")
+        for key, out in rules.items():
+            if not (isinstance(key, tuple) and len(key) == 2):
+                raise ValueError(f"rule key must be a (risk set, density set) pair; got {key!r}")
+            self.risk.index(key[0]), self.density.index(key[1]), self.eta.index(out)
+        object.__setattr__(self, "rules", MappingProxyType(rules))
+        # Precomputed once: rule indices, the output grid, each output set on it,
+        # and the trapezoid weights, so a call is a few small array operations.
+        keys = list(rules)
+        ri = np.array([self.risk.index(r) for r, _ in keys])
+        di = np.array([self.density.index(d) for _, d in keys])
+        oi = np.array([self.eta.index(rules[k]) for k in keys])
+        grid = np.linspace(self.eta.low, self.eta.high, int(self.resolution))
+        weights = np.full(grid.shape, grid[1] - grid[0])
+        weights[[0, -1]] *= 0.5
+        out_mu = self.eta.memberships(grid).T  # (n_out, resolution)
+        if (out_mu.max(axis=1) <= 0).any():
+            empty = [n for n, m in zip(self.eta.names, out_mu.max(axis=1)) if m <= 0]
+            raise ValueError(f"eta sets {empty} are empty on a {self.resolution}-point grid; raise resolution")
+        cache = dict(
+            ri=ri,
+            di=di,
+            mask=oi[None, :] == np.arange(len(self.eta.sets))[:, None],  # (n_out, n_rules)
+            grid=grid,
+            out_mu=out_mu,
+            w=weights,
+            wu=weights * grid,
+            scalar_rules=[(self.risk.index(r), self.density.index(d), self.eta.index(o)) for (r, d), o in rules.items()],
+        )
+        object.__setattr__(self, "_cache", cache)
+
+    # -- editing -------------------------------------------------------------
+    def with_rule(self, risk: str, density: str, eta: str | None) -> "FuzzyCostLimit":
+        """A copy with the rule for ``(risk, density)`` set to ``eta`` (``None`` removes it)."""
+        rules = dict(self.rules)
+        if eta is None:
+            rules.pop((risk, density), None)
+        else:
+            rules[(risk, density)] = eta
+        return replace(self, rules=rules)
+
+    def with_set(self, variable: str, name: str, shape: str, params) -> "FuzzyCostLimit":
+        """A copy in which set ``name`` of ``variable`` ("risk", "density", "eta") has new corners."""
+        if variable not in ("risk", "density", "eta"):
+            raise ValueError(f"variable must be 'risk', 'density' or 'eta'; got {variable!r}")
+        var: LinguisticVariable = getattr(self, variable)
+        i = var.index(name)
+        sets = list(var.sets)
+        sets[i] = FuzzySet(name, shape, tuple(params))
+        return replace(self, **{variable: replace(var, sets=tuple(sets))})
+
+    @property
+    def universe(self) -> np.ndarray:
+        """The output grid on which sets are aggregated (read-only copy)."""
+        return self._cache["grid"].copy()
+
+    # -- the four steps --------------------------------------------------------
+    def memberships(self, density, risk) -> dict[str, dict[str, np.ndarray]]:
+        """Step 1: ``{"risk": {set: mu}, "density": {set: mu}}`` for validated inputs."""
+        rho = self.density.check(density)
+        r = self.risk.check(risk)
+        return {
+            "risk": {s.name: s(r) for s in self.risk.sets},
+            "density": {s.name: s(rho) for s in self.density.sets},
+        }
+
+    def _strengths(self, rho: np.ndarray, r: np.ndarray) -> np.ndarray:
+        # Step 2 on validated arrays: (..., n_out).
+        c = self._cache
+        mu_r = self.risk.memberships(r)[..., c["ri"]]
+        mu_d = self.density.memberships(rho)[..., c["di"]]
+        w = np.minimum(mu_r, mu_d)  # (..., n_rules), AND = min
+        return np.where(c["mask"], w[..., None, :], 0.0).max(axis=-1)  # OR over rules = max
+
+    def firing_strengths(self, density, risk) -> dict[str, np.ndarray]:
+        """Step 2: the strength of each output set, ``max`` over its rules of ``min`` of the antecedents.
+
+        Parameters
+        ----------
+        density : float or array_like
+            Traffic density in [0.5, 1].
+        risk : float or array_like
+            Risk preference in percent, [0, 100]. Broadcast against ``density``.
+
+        Returns
+        -------
+        dict
+            ``{eta set name: strength}``, arrays of the broadcast input shape.
+        """
+        rho, r = np.broadcast_arrays(self.density.check(density), self.risk.check(risk))
+        s = self._strengths(rho, r)
+        return {name: s[..., k] for k, name in enumerate(self.eta.names)}
+
+    def aggregate(self, density, risk) -> tuple[np.ndarray, np.ndarray]:
+        """Step 3: the union of the clipped output sets on the output grid.
+
+        Returns
+        -------
+        universe : numpy.ndarray
+            The ``resolution`` grid points on the eta universe.
+        mu : numpy.ndarray
+            Aggregated membership, shape ``broadcast(density, risk).shape + (resolution,)``.
+        """
+        rho, r = np.broadcast_arrays(self.density.check(density), self.risk.check(risk))
+        s = self._strengths(rho, r)
+        return self.universe, self._union(s)
+
+    def _union(self, s: np.ndarray) -> np.ndarray:
+        # Clip each set at its strength (min implication), then union (max).
+        # A loop over the few output sets beats a strided max-reduction ~20x.
+        out_mu = self._cache["out_mu"]
+        mu = np.minimum(out_mu[0], s[..., 0, None])
+        for k in range(1, len(out_mu)):
+            np.maximum(mu, np.minimum(out_mu[k], s[..., k, None]), out=mu)
+        return mu
+
+    def cost_limit(self, density, risk):
+        """Steps 1-4: eta, the centroid of the aggregated output set.
+
+        Parameters
+        ----------
+        density : float or array_like
+            Traffic density in [0.5, 1].
+        risk : float or array_like
+            Risk preference in percent, [0, 100].
+
+        Returns
+        -------
+        float or numpy.ndarray
+            eta in the output universe; a float for two scalar inputs.
+
+        Raises
+        ------
+        ValueError
+            For inputs outside their universes, NaN or non-numbers, and for
+            inputs that fire no rule (an edited system may leave gaps).
+        """
+        if _is_scalar(density) and _is_scalar(risk):
+            return self._cost_limit_scalar(density, risk)
+        rho, r = np.broadcast_arrays(self.density.check(density), self.risk.check(risk))
+        flat_rho, flat_r = rho.ravel(), r.ravel()
+        out = np.empty(flat_rho.shape)
+        c = self._cache
+        for start in range(0, flat_rho.size, CHUNK):
+            sl = slice(start, start + CHUNK)
+            mu = self._union(self._strengths(flat_rho[sl], flat_r[sl]))
+            area = mu @ c["w"]
+            if (area <= 0).any():
+                k = int(np.argmax(area <= 0))
+                self._no_rule(flat_rho[sl][k], flat_r[sl][k])
+            out[sl] = (mu @ c["wu"]) / area
+        return out.reshape(rho.shape)
+
+    def _cost_limit_scalar(self, density, risk) -> float:
+        # Same algorithm for one (density, risk): strengths in plain Python,
+        # one (n_out, resolution) clip-and-max, two dot products.
+        rho = self.density.check_scalar(density)
+        r = self.risk.check_scalar(risk)
+        c = self._cache
+        mu_r = [s._scalar(r) for s in self.risk.sets]
+        mu_d = [s._scalar(rho) for s in self.density.sets]
+        strengths = [0.0] * len(self.eta.sets)
+        for i, j, o in c["scalar_rules"]:
+            w = mu_r[i] if mu_r[i] < mu_d[j] else mu_d[j]
+            if w > strengths[o]:
+                strengths[o] = w
+        out_mu = c["out_mu"]
+        mu = np.minimum(out_mu[0], strengths[0])
+        for k in range(1, len(strengths)):
+            np.maximum(mu, np.minimum(out_mu[k], strengths[k]), out=mu)
+        area = float(mu @ c["w"])
+        if area <= 0:
+            self._no_rule(rho, r)
+        return float(mu @ c["wu"]) / area
+
+    def _no_rule(self, rho: float, r: float) -> None:
+        raise ValueError(
+            f"no rule fires for density={float(rho):g}, risk={float(r):g}: every rule has strength 0 there, "
+            f"so the aggregated set is empty and its centroid undefined; add a rule or widen a set "
+            f"(rules: {dict(self.rules)})"
+        )
+
+
+def _is_scalar(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def default_cost_limit(resolution: int = RESOLUTION) -> FuzzyCostLimit:
+    """The paper's system (SPEC §3 sets, Table I rules) on a ``resolution``-point output grid."""
+    return FuzzyCostLimit(resolution=resolution)
+
+
+DEFAULT = default_cost_limit()
+"""The paper's system; the module-level functions below use it."""
+
+
+def memberships(density, risk) -> dict[str, dict[str, np.ndarray]]:
+    """Step 1 with :data:`DEFAULT`; see :meth:`FuzzyCostLimit.memberships`."""
+    return DEFAULT.memberships(density, risk)
+
+
+def firing_strengths(density, risk) -> dict[str, np.ndarray]:
+    """Step 2 with :data:`DEFAULT`; see :meth:`FuzzyCostLimit.firing_strengths`."""
+    return DEFAULT.firing_strengths(density, risk)
+
+
+def aggregate(density, risk) -> tuple[np.ndarray, np.ndarray]:
+    """Step 3 with :data:`DEFAULT`; see :meth:`FuzzyCostLimit.aggregate`."""
+    return DEFAULT.aggregate(density, risk)
+
+
+def cost_limit(density, risk):
+    """eta for traffic density ``density`` in [0.5, 1] and risk preference ``risk`` in [0, 100] %.
+
+    Uses :data:`DEFAULT`; see :meth:`FuzzyCostLimit.cost_limit`. The paper's
+    worked example: ``cost_limit(0.57, 45)`` is 0.0595.
+    """
+    return DEFAULT.cost_limit(density, risk)
+
+
+# --------------------------------------------------------------------------- #
+# 4. The surface and where it is not monotone
+# --------------------------------------------------------------------------- #
+def surface(
+    n_density: int = 101, n_risk: int = 101, system: FuzzyCostLimit | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """eta on a regular grid of the input universes.
+
+    Returns
+    -------
+    density : numpy.ndarray, shape (n_density,)
+    risk : numpy.ndarray, shape (n_risk,)
+    eta : numpy.ndarray, shape (n_density, n_risk)
+    """
+    system = system or DEFAULT
+    rho = np.linspace(system.density.low, system.density.high, n_density)
+    r = np.linspace(system.risk.low, system.risk.high, n_risk)
+    return rho, r, system.cost_limit(rho[:, None], r[None, :])
+
+
+def monotonicity_violations(
+    density: np.ndarray, risk: np.ndarray, eta: np.ndarray, tol: float = 1e-9
+) -> dict[str, np.ndarray]:
+    """Where a surface breaks the intended ordering.
+
+    One expects eta to fall as density rises (denser traffic, less cost
+    allowed) and to rise with risk appetite. Mamdani-centroid output need not
+    be strictly monotone: as one clipped set grows, the union's centroid can
+    move back before the next set takes over.
+
+    Parameters
+    ----------
+    density, risk : numpy.ndarray
+        The grid axes, as returned by :func:`surface`.
+    eta : numpy.ndarray, shape (len(density), len(risk))
+        The surface.
+    tol : float
+        Steps smaller than this count as flat.
+
+    Returns
+    -------
+    dict
+        ``"density_up"``: (density, risk) midpoints where eta *rises* with
+        density by more than ``tol``; ``"risk_down"``: midpoints where eta
+        *falls* as risk rises. Arrays of shape (k, 2).
+    """
+    d_rho = np.diff(eta, axis=0)
+    d_risk = np.diff(eta, axis=1)
+    i, j = np.nonzero(d_rho > tol)
+    up = np.column_stack([(density[i] + density[i + 1]) / 2, risk[j]])
+    i, j = np.nonzero(d_risk < -tol)
+    down = np.column_stack([density[i], (risk[j] + risk[j + 1]) / 2])
+    return {"density_up": up, "risk_down": down}
