@@ -222,7 +222,7 @@ class LinguisticVariable:
         arr = arr.astype(float, copy=False)
         bad = ~((arr >= self.low) & (arr <= self.high))  # NaN fails both comparisons
         if bad.any():
-            raise ValueError(f"{label} must be {expected}; got {arr[bad].flat[0]!r}")
+            raise ValueError(f"{label} must be {expected}; got {arr[bad].flat[0].item()!r}")
         return arr
 
     def check_scalar(self, value, label: str | None = None) -> float:

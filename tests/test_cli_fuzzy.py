@@ -1,0 +1,31 @@
+"""The ``mergelab fuzzy`` subcommand: output, the saved picture, clean errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from mergelab.cli import main
+
+
+def test_worked_example_prints_steps_and_eta(capsys):
+    assert main(["fuzzy", "--density", "0.57", "--risk", "45"]) == 0
+    out = capsys.readouterr().out
+    assert "conservative 0.2500" in out and "low 0.6500" in out
+    assert "small 0.2500  medium 0.3500  large 0.6500" in out
+    assert "eta = 0.0594" in out
+
+
+def test_plot_is_saved(tmp_path, capsys):
+    png = tmp_path / "agg.png"
+    assert main(["fuzzy", "--density", "0.57", "--risk", "45", "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["--density", "0.4", "--risk", "45"], "density must be a number in [0.5, 1]; got 0.4"),
+    (["--density", "0.6", "--risk", "101"], "risk must be a number in [0, 100]"),
+    (["--density", "nan", "--risk", "45"], "got nan"),
+])
+def test_bad_input_is_a_clean_error(argv, text, capsys):
+    assert main(["fuzzy", *argv]) == 2
+    assert text in capsys.readouterr().err
