@@ -1,0 +1,527 @@
+"""Linear time-varying MPC of the kinematic bicycle model on OSQP (paper §IV, Alg. 1; SPEC §4).
+
+The same :class:`MPC` object is used twice, as in the paper:
+
+* :meth:`MPC.predict` pre-executes a candidate decision: the decision's target
+  lane and reference speed give a reference, the QP is solved and its predicted
+  states (N x 4, rows at ``dt .. N dt``) are returned; the vehicle is untouched.
+  The shield and the cost term ``c_r`` read these.
+* :meth:`MPC.execute` is the ego's low-level controller, called at every
+  simulation step: the first control of the same QP, toward the vehicle's
+  ``target_lane_index`` and ``target_speed`` (set from the decision by
+  :class:`mergelab.vehicles.EgoVehicle` with the same functions of
+  :mod:`mergelab.actions`, so predict and execute agree).
+
+The QP, for horizon ``N`` and the reference ``X_r(1..N)`` (centre line of the
+target lane, ``s_r(k) = s_r(k-1) + v_r dt``, heading of the lane, speed ``v_r``,
+reference control 0)::
+
+    min  sum_{k=1..N} (X_k - X_r,k)' Q (X_k - X_r,k) + sum_{k=0..N-1} U_k' P U_k
+    s.t. X_0 = x0,  X_{k+1} = A_k X_k + B_k U_k + c_k,  |a_k| <= a_max,  |delta_k| <= delta_max
+
+with ``(A_k, B_k, c_k)`` the bicycle model linearised about the current state
+(k = 0) and the reference (k >= 1), :func:`mergelab.dynamics.linearise`. It is
+the paper's error formulation ``e_X(k+1) = A_k e_X(k) + B_k e_U(k)`` written
+with the states themselves as variables (the sparse formulation): the
+constraint matrix keeps one sparsity pattern, so OSQP is set up once per
+object and every call only ``update``s ``q``, ``l``, ``u`` and ``Ax`` and
+warm-starts from the previous solution.
+
+When OSQP does not report "solved" (or anything raises), the controller returns
+a defined fallback instead: brake at ``fallback_brake`` (never below zero
+speed) and steer to hold the current lane; :attr:`MPC.fallback_count` counts
+these events and :attr:`MPC.last_status` says what happened.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from highway_env.road.lane import SineLane, StraightLane
+from scipy.optimize import lsq_linear
+
+from mergelab import actions as A
+from mergelab import dynamics as D
+
+G = 9.81
+"""Gravitational acceleration [m/s^2]."""
+
+
+@dataclass
+class MPCConfig:
+    """Parameters of the MPC (defaults from SPEC §4 where it fixes them).
+
+    Attributes
+    ----------
+    horizon : int
+        Prediction horizon ``N`` [steps] (SPEC: 10).
+    dt : float
+        Step of the discrete model [s] (SPEC: 0.1, the simulation step).
+    q_x, q_y, q_v, q_phi : float
+        Diagonal of the state weight ``Q`` (position along x, y [1/m^2], speed
+        [s^2/m^2], heading [1/rad^2]). Not fixed by the paper; chosen so that a
+        5 m lane change settles in about 2 s without overshoot.
+    p_a, p_delta : float
+        Diagonal of the control weight ``P`` (acceleration, steering).
+    a_max : float
+        Bound ``|a| <= a_max`` [m/s^2] (SPEC: 0.5 g).
+    delta_max : float
+        Bound ``|delta| <= delta_max`` [rad] (SPEC: pi/8).
+    l_f, l_r : float
+        Axle distances of the bicycle model [m] (highway-env: 2.5, 2.5).
+    eps_abs, eps_rel, max_iter, polish, check_termination, adaptive_rho_interval : OSQP settings.
+        ``eps`` of 1e-4 keeps the objective within 1e-3 (relative) of an exact
+        solution (tested), ``max_iter`` bounds the worst case.
+    fallback_brake : float
+        Deceleration of the fallback control [m/s^2] (within ``a_max``).
+    fallback_lookahead : float
+        Lane-holding fallback: it aims at the lane centre this many seconds ahead [s].
+    fallback_heading_time : float
+        Lane-holding fallback: time constant of its heading correction [s].
+    """
+
+    horizon: int = 10
+    dt: float = 0.1
+    q_x: float = 1.0
+    q_y: float = 1.0
+    q_v: float = 1.0
+    q_phi: float = 10.0
+    p_a: float = 1.0
+    p_delta: float = 100.0
+    a_max: float = 0.5 * G
+    delta_max: float = math.pi / 8
+    l_f: float = D.L_F
+    l_r: float = D.L_R
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    max_iter: int = 4000
+    polish: bool = False
+    check_termination: int = 5
+    adaptive_rho_interval: int = 25
+    fallback_brake: float = 0.5 * G
+    fallback_lookahead: float = 1.0
+    fallback_heading_time: float = 0.5
+
+    def __post_init__(self) -> None:
+        if int(self.horizon) != self.horizon or self.horizon < 1:
+            raise ValueError(f"horizon={self.horizon!r}: expected an integer >= 1")
+        self.horizon = int(self.horizon)
+        for name in ("dt", "a_max", "delta_max", "l_f", "l_r", "eps_abs", "eps_rel",
+                     "fallback_lookahead", "fallback_heading_time"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name}={value!r}: expected a finite number > 0")
+        for name in ("q_x", "q_y", "q_v", "q_phi", "p_a", "p_delta"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name}={value!r}: expected a finite weight >= 0")
+        if self.p_a <= 0 or self.p_delta <= 0:
+            raise ValueError(f"p_a={self.p_a!r}, p_delta={self.p_delta!r}: control weights must be > 0 "
+                             "(they keep the QP strictly convex)")
+        if not 0 <= self.fallback_brake <= self.a_max:
+            raise ValueError(f"fallback_brake={self.fallback_brake!r}: expected a value in [0, a_max={self.a_max}]")
+        if self.delta_max >= math.pi / 2:
+            raise ValueError(f"delta_max={self.delta_max!r}: expected a steering bound below pi/2")
+        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
+            raise ValueError(f"max_iter={self.max_iter!r}: expected an integer >= 1")
+
+    @property
+    def Q(self) -> np.ndarray:
+        """State weight ``diag(q_x, q_y, q_v, q_phi)``."""
+        return np.diag([self.q_x, self.q_y, self.q_v, self.q_phi])
+
+    @property
+    def P(self) -> np.ndarray:
+        """Control weight ``diag(p_a, p_delta)``."""
+        return np.diag([self.p_a, self.p_delta])
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """Control bounds ``[a_max, delta_max]``."""
+        return np.array([self.a_max, self.delta_max])
+
+
+@dataclass
+class MPCSolution:
+    """Result of one QP solve.
+
+    Attributes
+    ----------
+    states : (N, 4) predicted states at ``dt .. N dt`` (the linear model's).
+    controls : (N, 2) controls ``U_0 .. U_{N-1}``.
+    solved : whether OSQP reported "solved".
+    status : OSQP's status string (or ``"error: ..."``).
+    objective : the QP objective (with its constant term), ``nan`` when not solved.
+    iterations : OSQP iterations.
+    """
+
+    states: np.ndarray
+    controls: np.ndarray
+    solved: bool
+    status: str
+    objective: float = float("nan")
+    iterations: int = 0
+    fallback: bool = field(default=False)
+
+
+# --- reference path from highway-env's lane geometry ---------------------------------
+
+def lane_centre(lane, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions ``(len(s), 2)`` and headings ``(len(s),)`` of a lane's centre line at ``s``.
+
+    Vectorised for highway-env's ``StraightLane`` and ``SineLane`` (the lanes of
+    this road); other lane types are evaluated point by point. Beyond the end of
+    the lane the centre line continues straight along the end heading (a sine
+    lane would otherwise curve back; the next lane of this road is straight).
+    """
+    s = np.asarray(s, dtype=float)
+    s_in = np.minimum(s, lane.length)
+    beyond = s - s_in
+    if isinstance(lane, StraightLane):  # SineLane subclasses StraightLane
+        lat = np.zeros_like(s_in)
+        heading = np.full_like(s_in, lane.heading)
+        if isinstance(lane, SineLane):
+            arg = lane.pulsation * s_in + lane.phase
+            lat = lane.amplitude * np.sin(arg)
+            heading = heading + np.arctan(lane.amplitude * lane.pulsation * np.cos(arg))
+        pos = lane.start + s_in[:, None] * lane.direction + lat[:, None] * lane.direction_lateral
+    else:
+        pos = np.array([lane.position(si, 0.0) for si in s_in])
+        heading = np.array([lane.heading_at(si) for si in s_in])
+    h_end = heading[-1] if len(heading) else 0.0
+    pos = pos + beyond[:, None] * np.array([np.cos(h_end), np.sin(h_end)])
+    return pos, heading
+
+
+def reference_states(lane, position, v_r: float, horizon: int, dt: float) -> np.ndarray:
+    """Reference ``X_r(1..N)`` on a lane's centre line: ``s_r(k) = s_r(k-1) + v_r dt``.
+
+    ``s_r(0)`` is the orthogonal projection of ``position`` on the lane; the
+    reference speed is ``v_r`` and the reference heading the lane's heading.
+    """
+    s0, _ = lane.local_coordinates(np.asarray(position, dtype=float))
+    s = s0 + v_r * dt * np.arange(1, horizon + 1)
+    pos, heading = lane_centre(lane, s)
+    ref = np.empty((horizon, D.NX))
+    ref[:, :2] = pos
+    ref[:, 2] = v_r
+    ref[:, 3] = heading
+    return ref
+
+
+def wrap_angle(angle):
+    """Angle wrapped to (-pi, pi]."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+# --- the controller -------------------------------------------------------------------
+
+class MPC:
+    """LTV-MPC on one OSQP problem, set up once, updated and warm-started on every call.
+
+    Parameters
+    ----------
+    config : MPCConfig, optional
+        Defaults to ``MPCConfig()``.
+
+    Attributes
+    ----------
+    fallback_count : int
+        How many calls of :meth:`predict` / :meth:`execute` returned the fallback.
+    solve_count : int
+        How many QPs were solved (attempted).
+    last_status : str
+        Status of the latest solve ("solved", OSQP's status, or "error: ...").
+    last_solution : MPCSolution | None
+        The latest solution (predicted states, controls, status).
+    """
+
+    def __init__(self, config: MPCConfig | None = None) -> None:
+        self.config = config if config is not None else MPCConfig()
+        if not isinstance(self.config, MPCConfig):
+            raise ValueError(f"config={config!r}: expected an MPCConfig or None")
+        self.fallback_count = 0
+        self.solve_count = 0
+        self.last_status = "not run"
+        self.last_solution: MPCSolution | None = None
+        self._build()
+
+    # -- QP layout: z = [X_0 .. X_N, U_0 .. U_{N-1}] ------------------------------------
+    def _build(self) -> None:
+        cfg = self.config
+        N, nx, nu = cfg.horizon, D.NX, D.NU
+        self.n_x = nx * (N + 1)
+        self.n_var = self.n_x + nu * N
+        n_eq = nx * (N + 1)
+        self.n_con = n_eq + nu * N
+
+        # Cost 1/2 z' H z + q' z: H = 2 blkdiag(0, Q, .., Q, P, .., P).
+        h = np.concatenate([np.zeros(nx), np.tile(np.diag(cfg.Q), N), np.tile(np.diag(cfg.P), N)])
+        H = sp.diags(2.0 * h, format="csc")
+
+        # Constraint matrix pattern. The entries of A_k, B_k that can be non-zero are
+        # structural even where a value happens to be 0 (e.g. sin(phi) on a straight
+        # lane), so the pattern never changes between updates.
+        a_pat = np.array([(0, 0), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (3, 2), (3, 3)])
+        b_pat = np.array([(0, 1), (1, 1), (2, 0), (3, 1)])
+        k = np.arange(N)[:, None]
+        rows_fixed = np.concatenate([np.arange(n_eq), n_eq + np.arange(nu * N)])
+        cols_fixed = np.concatenate([np.arange(n_eq), self.n_x + np.arange(nu * N)])
+        rows_a = (nx * (k + 1) + a_pat[:, 0]).ravel()
+        cols_a = (nx * k + a_pat[:, 1]).ravel()
+        rows_b = (nx * (k + 1) + b_pat[:, 0]).ravel()
+        cols_b = (self.n_x + nu * k + b_pat[:, 1]).ravel()
+        rows = np.concatenate([rows_fixed, rows_a, rows_b])
+        cols = np.concatenate([cols_fixed, cols_a, cols_b])
+        self._a_pat, self._b_pat = a_pat, b_pat
+        self._n_fixed = len(rows_fixed)
+        # Find where each of our entries lands in OSQP's CSC data array.
+        tag = sp.csc_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)),
+                            shape=(self.n_con, self.n_var))
+        tag.sort_indices()
+        self._csc_order = tag.data.astype(int) - 1
+        self._coo = np.ones(len(rows))
+        # Initial values: the model linearised at standstill on a lane of heading 0.
+        ref = np.zeros((N, nx))
+        Ak, Bk, ck = D.linearise(np.zeros((N, nx)), np.zeros((N, nu)), cfg.dt, cfg.l_f, cfg.l_r)
+        Amat = sp.csc_matrix((self._constraint_data(Ak, Bk), tag.indices, tag.indptr),
+                             shape=tag.shape)
+        l, u = self._bounds(np.zeros(nx), ck)
+        self._solver = osqp.OSQP()
+        self._solver.setup(H, self._linear_cost(ref), Amat, l, u, verbose=False,
+                           eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=int(cfg.max_iter),
+                           polishing=cfg.polish, warm_starting=True,
+                           check_termination=cfg.check_termination,
+                           adaptive_rho_interval=cfg.adaptive_rho_interval)
+
+    def _constraint_data(self, Ak: np.ndarray, Bk: np.ndarray) -> np.ndarray:
+        """CSC data of the constraint matrix for given ``A_k, B_k``: rows ``X_{k+1} - A_k X_k - B_k U_k``."""
+        a = -Ak[:, self._a_pat[:, 0], self._a_pat[:, 1]].ravel()
+        b = -Bk[:, self._b_pat[:, 0], self._b_pat[:, 1]].ravel()
+        self._coo[self._n_fixed:] = np.concatenate([a, b])
+        return self._coo[self._csc_order]
+
+    def _linear_cost(self, ref: np.ndarray) -> np.ndarray:
+        q = np.zeros(self.n_var)
+        q[D.NX:self.n_x] = (-2.0 * ref * np.diag(self.config.Q)).ravel()
+        return q
+
+    def _bounds(self, x0: np.ndarray, ck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        eq = np.concatenate([x0, ck.ravel()])
+        box = np.tile(self.config.u_max, self.config.horizon)
+        return np.concatenate([eq, -box]), np.concatenate([eq, box])
+
+    # -- pure array-level methods ---------------------------------------------------------
+    def linearisation(self, x0, ref_states) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A_k, B_k, c_k)`` for k = 0..N-1: about ``x0`` at k = 0 and the reference after, control 0."""
+        cfg = self.config
+        X_lin = np.vstack([x0, ref_states[:-1]])
+        return D.linearise(X_lin, np.zeros((cfg.horizon, D.NU)), cfg.dt, cfg.l_f, cfg.l_r)
+
+    def _check(self, x0, ref_states) -> tuple[np.ndarray, np.ndarray]:
+        N = self.config.horizon
+        x0 = np.asarray(x0, dtype=float)
+        ref_states = np.asarray(ref_states, dtype=float)
+        if x0.shape != (D.NX,):
+            raise ValueError(f"x0 has shape {x0.shape}, expected ({D.NX},) = [x, y, v, phi]")
+        if ref_states.shape != (N, D.NX):
+            raise ValueError(f"ref_states has shape {ref_states.shape}, expected ({N}, {D.NX})")
+        # The heading of x0 is taken within pi of the reference's (no jump at +-pi).
+        x0 = x0.copy()
+        x0[3] = ref_states[0, 3] + wrap_angle(x0[3] - ref_states[0, 3])
+        return x0, ref_states
+
+    def solve(self, x0, ref_states) -> MPCSolution:
+        """Solve the QP for the initial state ``x0`` and the reference ``X_r(1..N)``.
+
+        Never raises on a solver failure: the returned solution then has
+        ``solved=False`` and the status (states and controls may be NaN).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (4,)
+            Current state ``[x, y, v, phi]``.
+        ref_states : array_like, shape (N, 4)
+            Reference states at ``dt .. N dt``.
+
+        Returns
+        -------
+        MPCSolution
+        """
+        x0, ref_states = self._check(x0, ref_states)
+        cfg, N = self.config, self.config.horizon
+        self.solve_count += 1
+        try:
+            Ak, Bk, ck = self.linearisation(x0, ref_states)
+            l, u = self._bounds(x0, ck)
+            self._solver.update(q=self._linear_cost(ref_states), l=l, u=u, Ax=self._constraint_data(Ak, Bk))
+            res = self._solver.solve(raise_error=False)
+            solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+            status = res.info.status
+            z = np.asarray(res.x, dtype=float) if res.x is not None else np.full(self.n_var, np.nan)
+            iters = int(res.info.iter)
+            obj = float(res.info.obj_val) + float(np.sum(ref_states**2 * np.diag(cfg.Q)))
+        except Exception as exc:  # noqa: BLE001 - a failed solve must never reach the environment
+            solved, status, z, iters, obj = False, f"error: {exc}", np.full(self.n_var, np.nan), 0, np.nan
+        if solved and not np.all(np.isfinite(z)):
+            solved, status = False, "non-finite solution"
+        self.last_status = status
+        sol = MPCSolution(states=z[D.NX:self.n_x].reshape(N, D.NX),
+                          controls=z[self.n_x:].reshape(N, D.NU),
+                          solved=solved, status=status, objective=obj if solved else float("nan"),
+                          iterations=iters)
+        self.last_solution = sol
+        return sol
+
+    def objective(self, x0, ref_states, controls) -> float:
+        """The QP objective of a control sequence under the linear model (for checks)."""
+        x0, ref_states = self._check(x0, ref_states)
+        Ak, Bk, ck = self.linearisation(x0, ref_states)
+        controls = np.asarray(controls, dtype=float)
+        x, cost = x0, 0.0
+        Q, P = np.diag(self.config.Q), np.diag(self.config.P)
+        for k in range(self.config.horizon):
+            x = Ak[k] @ x + Bk[k] @ controls[k] + ck[k]
+            cost += float(np.sum(Q * (x - ref_states[k]) ** 2) + np.sum(P * controls[k] ** 2))
+        return cost
+
+    def solve_dense(self, x0, ref_states) -> MPCSolution:
+        """The same QP, condensed to the controls and solved by scipy (``lsq_linear``).
+
+        Eliminating the states, ``X = Phi x0 + Gamma U + w`` and the problem is a
+        bounded linear least-squares problem ``min ||M U - b||^2, |U| <= u_max``.
+        A reference for tests, the lesson and the benchmark (slower than OSQP).
+        """
+        x0, ref_states = self._check(x0, ref_states)
+        cfg, N, nx, nu = self.config, self.config.horizon, D.NX, D.NU
+        Ak, Bk, ck = self.linearisation(x0, ref_states)
+        Gamma = np.zeros((N * nx, N * nu))
+        free = np.zeros(N * nx)  # states with U = 0
+        x = x0
+        for k in range(N):
+            x = Ak[k] @ x + ck[k]
+            free[k * nx:(k + 1) * nx] = x
+            if k:
+                Gamma[k * nx:(k + 1) * nx, :k * nu] = Ak[k] @ Gamma[(k - 1) * nx:k * nx, :k * nu]
+            Gamma[k * nx:(k + 1) * nx, k * nu:(k + 1) * nu] = Bk[k]
+        sq = np.sqrt(np.tile(np.diag(cfg.Q), N))
+        sp_ = np.sqrt(np.tile(np.diag(cfg.P), N))
+        M = np.vstack([sq[:, None] * Gamma, np.diag(sp_)])
+        b = np.concatenate([sq * (ref_states.ravel() - free), np.zeros(N * nu)])
+        box = np.tile(cfg.u_max, N)
+        res = lsq_linear(M, b, bounds=(-box, box), method="bvls", tol=1e-12)
+        U = res.x.reshape(N, nu)
+        states = (free + Gamma @ res.x).reshape(N, nx)
+        return MPCSolution(states=states, controls=U, solved=bool(res.success), status=str(res.message),
+                           objective=float(2 * res.cost), iterations=int(res.nit))
+
+    def fallback_control(self, x0, lane_heading: float, lateral_offset: float) -> np.ndarray:
+        """The defined safe control ``[a, delta]``: brake and hold the lane.
+
+        Brakes at ``fallback_brake`` (no more than stops the vehicle within one
+        step) and steers toward the lane centre ``fallback_lookahead`` seconds
+        ahead, correcting the heading with time constant ``fallback_heading_time``;
+        both within the bounds.
+        """
+        cfg = self.config
+        x0 = np.asarray(x0, dtype=float)
+        v, phi = float(x0[2]), float(x0[3])
+        a = -min(cfg.fallback_brake, max(v, 0.0) / cfg.dt)
+        lookahead = max(abs(v) * cfg.fallback_lookahead, 2 * cfg.l_r)
+        phi_des = lane_heading - math.atan2(lateral_offset, lookahead)
+        rate = float(wrap_angle(phi_des - phi)) / cfg.fallback_heading_time
+        sin_beta = float(np.clip(cfg.l_r * rate / max(abs(v), 1.0), -1.0, 1.0))
+        delta = math.atan(math.tan(math.asin(sin_beta)) * (cfg.l_f + cfg.l_r) / cfg.l_r)
+        return np.array([a, float(np.clip(delta, -cfg.delta_max, cfg.delta_max))])
+
+    def clip(self, control) -> np.ndarray:
+        """A control clipped to the bounds (OSQP meets them only to its tolerance)."""
+        return np.clip(np.asarray(control, dtype=float), -self.config.u_max, self.config.u_max)
+
+    # -- highway-env vehicles --------------------------------------------------------------
+    def _fallback_for(self, vehicle) -> np.ndarray:
+        try:
+            lane = vehicle.road.network.get_lane(vehicle.lane_index)
+            s, lat = lane.local_coordinates(vehicle.position)
+            heading = float(lane.heading_at(s))
+        except Exception:  # noqa: BLE001 - no lane: hold the heading
+            heading, lat = float(vehicle.heading), 0.0
+        return self.fallback_control(_state(vehicle), heading, float(lat))
+
+    def plan(self, vehicle, lane_index, v_r: float) -> MPCSolution:
+        """Solve the QP from the vehicle's state toward the centre of ``lane_index`` at speed ``v_r``."""
+        lane = vehicle.road.network.get_lane(lane_index)
+        ref = reference_states(lane, vehicle.position, v_r, self.config.horizon, self.config.dt)
+        return self.solve(_state(vehicle), ref)
+
+    def predict(self, vehicle, action) -> np.ndarray:
+        """Predicted states ``(N, 4)`` at ``dt .. N dt`` if ``vehicle`` took the decision ``action``.
+
+        The decision maps to (target lane, ``v_r``) with
+        :func:`mergelab.actions.target_lane_index` and
+        :func:`mergelab.actions.reference_speed`, as :class:`~mergelab.vehicles.EgoVehicle`
+        does for execution. The vehicle is not changed. On a failed solve the
+        fallback control is rolled out with the bicycle model (and counted).
+
+        Parameters
+        ----------
+        vehicle : highway-env vehicle with ``road``, ``position``, ``speed``,
+            ``heading`` and ``target_lane_index`` (or ``lane_index``).
+        action : int or str
+            A decision (``LEFT=0 .. SLOWER=4`` or its name).
+        """
+        action = A.as_index(action)
+        try:
+            current = getattr(vehicle, "target_lane_index", None) or vehicle.lane_index
+            lane_index = A.target_lane_index(vehicle.road, current, vehicle.position, action)
+            sol = self.plan(vehicle, lane_index, A.reference_speed(vehicle.speed, action))
+            if sol.solved:
+                return sol.states.copy()
+        except Exception as exc:  # noqa: BLE001
+            self.last_status = f"error: {exc}"
+        return self._fallback_rollout(vehicle)
+
+    def _fallback_rollout(self, vehicle) -> np.ndarray:
+        self.fallback_count += 1
+        cfg = self.config
+        try:
+            lane = vehicle.road.network.get_lane(vehicle.lane_index)
+        except Exception:  # noqa: BLE001
+            lane = None
+        x = _state(vehicle)
+        out = np.empty((cfg.horizon, D.NX))
+        for k in range(cfg.horizon):
+            if lane is not None:
+                s, lat = lane.local_coordinates(x[:2])
+                u = self.fallback_control(x, float(lane.heading_at(s)), float(lat))
+            else:
+                u = self.fallback_control(x, float(x[3]), 0.0)
+            x = D.step(x, u, cfg.dt, cfg.l_f, cfg.l_r)
+            out[k] = x
+        return out
+
+    def execute(self, vehicle) -> tuple[float, float]:
+        """The control ``(acceleration, steering)`` to apply now.
+
+        Toward ``vehicle.target_lane_index`` at ``vehicle.target_speed`` (set by
+        the decision). Never raises: on a failed solve it returns the fallback
+        (brake, hold lane) and increments :attr:`fallback_count`.
+        """
+        try:
+            sol = self.plan(vehicle, vehicle.target_lane_index, float(vehicle.target_speed))
+            if sol.solved:
+                a, delta = self.clip(sol.controls[0])
+                return float(a), float(delta)
+        except Exception as exc:  # noqa: BLE001
+            self.last_status = f"error: {exc}"
+        self.fallback_count += 1
+        a, delta = self._fallback_for(vehicle)
+        return float(a), float(delta)
+
+
+def _state(vehicle) -> np.ndarray:
+    return np.array([vehicle.position[0], vehicle.position[1], vehicle.speed, vehicle.heading], dtype=float)
