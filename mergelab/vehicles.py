@@ -44,6 +44,24 @@ class EgoVehicle(ControlledVehicle):
         self.target_lane_index = A.target_lane_index(self.road, self.target_lane_index, self.position, action)
         self.target_speed = A.reference_speed(self.speed, action)
 
+    def follow_road(self) -> None:
+        """At the end of the target lane, continue on the next lane only if it really continues it.
+
+        highway-env's ``follow_road`` would turn the end of the acceleration lane
+        into a free lane change onto the main lane; here the next lane must start
+        where the current one ends (within half a lane width), so a ramp vehicle
+        that never merges meets the obstacle.
+        """
+        lane = self.road.network.get_lane(self.target_lane_index)
+        if not lane.after_end(self.position):
+            return
+        nxt_index = self.road.network.next_lane(self.target_lane_index, route=self.route,
+                                                position=self.position, np_random=self.road.np_random)
+        nxt = self.road.network.get_lane(nxt_index)
+        gap = np.linalg.norm(nxt.position(0.0, 0.0) - lane.position(lane.length, 0.0))
+        if gap <= lane.width_at(lane.length) / 2:
+            self.target_lane_index = nxt_index
+
     def act(self, action=None) -> None:
         if action is not None:
             self.decide(A.as_index(action))

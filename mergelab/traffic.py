@@ -1,0 +1,167 @@
+"""Faster traffic simulation for the merge road, by subclassing highway-env.
+
+highway-env's ``Road`` finds each vehicle's neighbours and checks collisions
+with Python loops over every vehicle (O(n^2) per simulation step), and every
+vehicle looks up its lane among all lanes after each step. With 12 vehicles
+that dominates the cost of a decision. Here:
+
+* :class:`MergeRoad` treats the main line (three collinear straight edges at
+  y = 0) as one lane when looking for the vehicles in front of and behind a
+  main-lane vehicle, vectorised in numpy. This equals highway-env's
+  connected-lanes neighbour search on this road, and lets IDM vehicles see
+  across edge boundaries (the plain search does not, which makes them rear-end
+  a merging ego at x = merge start). Other lanes use highway-env's own search.
+* Collisions: a numpy broad phase keeps only pairs that can touch, with the
+  same sphere test highway-env's ``_is_colliding`` starts with, so the result
+  is unchanged; the exact polygon test is highway-env's.
+* :class:`MainLaneIDMVehicle` is highway-env's ``IDMVehicle`` that never
+  changes lane and finds its lane index from its x position while it is well
+  inside the main lane (the lane the network search would return). While it is
+  there its IDM acceleration and lane-keeping steering are computed with
+  scalar math instead of small numpy arrays: the same formulas as
+  highway-env's ``IDMVehicle.act`` on a straight lane of heading 0 (a test
+  checks both give the same command).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+from highway_env.road.road import Road
+from highway_env.vehicle.behavior import IDMVehicle
+
+
+class MergeRoad(Road):
+    """A ``Road`` whose main line is the straight line y = 0 split into ``main_edges`` at ``main_breaks``."""
+
+    def __init__(self, *args, main_edges=(), main_breaks=(), main_width: float = 5.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.main_edges = tuple(main_edges)
+        self.main_breaks = list(main_breaks)  # x where edge k ends and edge k+1 starts
+        self.main_half_width = main_width / 2.0
+        self._acting = None  # positions cached while vehicles decide (they do not move then)
+
+    # ----------------------------------------------------------- lane lookup
+    def main_lane_index(self, x: float):
+        """The main-line edge containing x (ties at a break go to the earlier edge, like the network search)."""
+        k = bisect.bisect_left(self.main_breaks, x)
+        return (*self.main_edges[k], 0)
+
+    def is_main(self, lane_index) -> bool:
+        return bool(lane_index) and lane_index[2] == 0 and tuple(lane_index[:2]) in self.main_edges
+
+    # ----------------------------------------------------------- neighbours
+    def _positions(self):
+        if self._acting is not None:
+            return self._acting
+        entities = self.vehicles + self.objects
+        return entities, np.array([e.position for e in entities], dtype=float).reshape(-1, 2)
+
+    def act(self) -> None:
+        self._acting = None
+        self._acting = self._positions()
+        try:
+            super().act()
+        finally:
+            self._acting = None
+
+    def neighbour_vehicles(self, vehicle, lane_index=None):
+        lane_index = lane_index or vehicle.lane_index
+        if not self.is_main(lane_index):
+            return super().neighbour_vehicles(vehicle, lane_index)
+        entities, pos = self._positions()
+        if not len(entities):
+            return None, None
+        s = vehicle.position[0]
+        on = np.abs(pos[:, 1]) <= self.main_half_width + 1.0  # highway-env's on_lane margin of 1 m
+        for i, e in enumerate(entities):
+            if e is vehicle:
+                on[i] = False
+        x = pos[:, 0]
+        front_mask = on & (x >= s)
+        rear_mask = on & (x < s)
+        v_front = entities[int(np.flatnonzero(front_mask)[np.argmin(x[front_mask])])] if front_mask.any() else None
+        v_rear = entities[int(np.flatnonzero(rear_mask)[np.argmax(x[rear_mask])])] if rear_mask.any() else None
+        return v_front, v_rear
+
+    # ----------------------------------------------------------- collisions
+    def step(self, dt: float) -> None:
+        for vehicle in self.vehicles:
+            vehicle.step(dt)
+        vehicles, objects = self.vehicles, self.objects
+        entities = vehicles + objects
+        n_v = len(vehicles)
+        if n_v == 0:
+            return
+        pos = np.array([e.position for e in entities], dtype=float)
+        diag = np.array([e.diagonal for e in entities])
+        speed = np.array([v.speed for v in vehicles])
+        dist = np.hypot(*(pos[:n_v, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        reach = (diag[:n_v, None] + diag[None, :]) / 2 + speed[:, None] * dt
+        close = dist <= reach
+        for i in range(n_v):
+            for j in np.flatnonzero(close[i, i + 1 :]) + i + 1:
+                vehicles[i].handle_collisions(entities[j], dt)
+
+
+class MainLaneIDMVehicle(IDMVehicle):
+    """highway-env's IDM vehicle on the main line: no lane changes, fast lane lookup."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.enable_lane_change = False
+
+    def _on_main_line(self) -> bool:
+        road = self.road
+        return (isinstance(road, MergeRoad) and abs(self.position[1]) < 0.8 * road.main_half_width
+                and abs(self.heading) < 0.3 and road.is_main(self.target_lane_index))
+
+    def act(self, action=None) -> None:
+        if self.crashed:
+            return
+        self.follow_road()
+        if not self._on_main_line():
+            return super().act(action)
+        x, y = float(self.position[0]), float(self.position[1])
+        v, phi = float(self.speed), float(self.heading)
+        # lane keeping: ControlledVehicle.steering_control on a straight lane of heading 0
+        lateral_speed_command = -self.KP_LATERAL * y
+        heading_command = math.asin(min(max(lateral_speed_command / _not_zero(v), -1.0), 1.0))
+        heading_ref = min(max(heading_command, -math.pi / 4), math.pi / 4)
+        heading_rate = self.KP_HEADING * (((heading_ref - phi) + math.pi) % (2 * math.pi) - math.pi)
+        slip = math.asin(min(max(self.LENGTH / 2 / _not_zero(v) * heading_rate, -1.0), 1.0))
+        steering = math.atan(2 * math.tan(slip))
+        steering = min(max(steering, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE)
+        # longitudinal: IDMVehicle.acceleration
+        front, _ = self.road.neighbour_vehicles(self, self.lane_index)
+        target = float(self.target_speed)
+        if self.lane is not None and self.lane.speed_limit is not None:
+            target = min(max(target, 0.0), self.lane.speed_limit)
+        acc = self.COMFORT_ACC_MAX * (1 - (max(v, 0.0) / abs(_not_zero(target))) ** self.DELTA)
+        if front is not None:
+            d = float(front.position[0]) - x
+            cos_phi, sin_phi = math.cos(phi), math.sin(phi)
+            f_v, f_phi = float(front.speed), float(front.heading)
+            dv = (v * cos_phi - f_v * math.cos(f_phi)) * cos_phi + (v * sin_phi - f_v * math.sin(f_phi)) * sin_phi
+            ab = -self.COMFORT_ACC_MAX * self.COMFORT_ACC_MIN
+            d_star = self.DISTANCE_WANTED + v * self.TIME_WANTED + v * dv / (2 * math.sqrt(ab))
+            acc -= self.COMFORT_ACC_MAX * (d_star / _not_zero(d)) ** 2
+        acc = min(max(acc, -self.ACC_MAX), self.ACC_MAX)
+        self.action = {"steering": steering, "acceleration": acc}
+
+    def on_state_update(self) -> None:
+        road = self.road
+        if isinstance(road, MergeRoad) and abs(self.position[1]) < 0.8 * road.main_half_width \
+                and abs(self.heading) < 0.3 and not road.record_history:
+            self.lane_index = road.main_lane_index(self.position[0])
+            self.lane = road.network.get_lane(self.lane_index)
+            return
+        super().on_state_update()
+
+
+def _not_zero(x: float, eps: float = 1e-2) -> float:
+    if abs(x) > eps:
+        return x
+    return eps if x >= 0 else -eps
