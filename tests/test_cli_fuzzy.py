@@ -1,4 +1,4 @@
-"""The ``mergelab fuzzy`` subcommand: output, the saved picture, clean errors."""
+"""The faces of the fuzzy module: the ``mergelab fuzzy`` subcommand and the lesson-02 widget panel."""
 
 from __future__ import annotations
 
@@ -29,3 +29,31 @@ def test_plot_is_saved(tmp_path, capsys):
 def test_bad_input_is_a_clean_error(argv, text, capsys):
     assert main(["fuzzy", *argv]) == 2
     assert text in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- the widget panel (lesson 02)
+def test_panel_builds_headless_and_follows_the_library():
+    from mergelab import fuzzy
+    from mergelab.widgets_fuzzy import FuzzyPanel
+
+    panel = FuzzyPanel(surface_n=11)
+    assert panel.eta == pytest.approx(fuzzy.cost_limit(0.57, 45))
+    panel.density.value, panel.risk.value = 0.9, 10.0
+    assert panel.eta == pytest.approx(fuzzy.cost_limit(0.9, 10.0))
+    panel.rule.value = ("conservative", "high")
+    assert panel.consequent.value == "small"
+    panel.consequent.value = "large"  # edit one rule of Table I
+    assert panel.system.rules[("conservative", "high")] == "large"
+    assert panel.eta == pytest.approx(fuzzy.DEFAULT.with_rule("conservative", "high", "large").cost_limit(0.9, 10.0))
+    assert "crimson" in panel.table.value
+    panel.reset.click()
+    assert panel.system is fuzzy.DEFAULT and panel.consequent.value == "small"
+
+
+def test_panel_reports_when_no_rule_fires():
+    from mergelab.fuzzy import FuzzyCostLimit
+    from mergelab.widgets_fuzzy import FuzzyPanel
+
+    panel = FuzzyPanel(surface_n=11)
+    panel.set_system(FuzzyCostLimit(rules={("aggressive", "low"): "large"}))
+    assert panel.eta is None and "no rule fires" in panel.readout.value
