@@ -1,0 +1,86 @@
+"""The networks of discrete SAC (paper §V-A, Fig. "structure of the neural networks").
+
+Both heads map a flat observation to one number per discrete action:
+
+* :class:`QNetwork`: ``q(s) = [Q(s, a^1), ..., Q(s, a^|A|)]`` (soft Q critics and
+  the cost critic Q_c share this shape);
+* :class:`CategoricalPolicy`: logits over the ``|A|`` actions, from which
+  ``pi(.|s)`` and ``log pi(.|s)`` follow by a (log-)softmax.
+
+SPEC §6: two hidden layers of 256 units with ReLU, the defaults here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+DEFAULT_HIDDEN: tuple[int, ...] = (256, 256)
+
+
+def mlp(in_dim: int, out_dim: int, hidden: Sequence[int] = DEFAULT_HIDDEN) -> nn.Sequential:
+    """A multilayer perceptron ``in_dim -> hidden... -> out_dim`` with ReLU between layers.
+
+    Raises
+    ------
+    ValueError
+        If a dimension is not a positive integer.
+    """
+    dims = [in_dim, *hidden, out_dim]
+    for name, d in zip(["in_dim", *[f"hidden[{i}]" for i in range(len(hidden))], "out_dim"], dims):
+        if isinstance(d, bool) or not isinstance(d, int) or d < 1:
+            raise ValueError(f"{name}={d!r} must be a positive integer")
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(dims[:-1], dims[1:])):
+        layers.append(nn.Linear(a, b))
+        if i < len(dims) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class QNetwork(nn.Module):
+    """``obs (B, obs_dim) -> Q values (B, n_actions)``."""
+
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int] = DEFAULT_HIDDEN):
+        super().__init__()
+        self.obs_dim, self.n_actions, self.hidden = obs_dim, n_actions, tuple(hidden)
+        self.body = mlp(obs_dim, n_actions, hidden)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.body(obs)
+
+
+class CategoricalPolicy(nn.Module):
+    """A categorical policy ``pi_theta(.|s)`` over ``n_actions`` discrete actions."""
+
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int] = DEFAULT_HIDDEN):
+        super().__init__()
+        self.obs_dim, self.n_actions, self.hidden = obs_dim, n_actions, tuple(hidden)
+        self.body = mlp(obs_dim, n_actions, hidden)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """The logits ``(B, n_actions)``."""
+        return self.body(obs)
+
+    def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(logits, probs, log_probs)``, each ``(B, n_actions)``.
+
+        ``log_probs`` comes from ``log_softmax`` (exact, finite even where a
+        probability underflows to 0), never from ``log(probs)``.
+        """
+        logits = self(obs)
+        log_probs = torch.log_softmax(logits, dim=-1)
+        return logits, log_probs.exp(), log_probs
+
+    @torch.no_grad()
+    def greedy(self, obs: torch.Tensor) -> torch.Tensor:
+        """The most probable action per row, ``(B,)`` int64."""
+        return self(obs).argmax(dim=-1)
+
+    @torch.no_grad()
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """One action per row drawn from ``pi(.|s)``, ``(B,)`` int64."""
+        probs = torch.softmax(self(obs), dim=-1)
+        return torch.multinomial(probs, 1, generator=generator).squeeze(-1)
