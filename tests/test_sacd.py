@@ -1,0 +1,283 @@
+"""Lagrangian SAC-Discrete: targets, losses, the multiplier, determinism, checkpoints, presets."""
+
+import io
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from mergelab.agents import (
+    SACD,
+    NonFiniteLossError,
+    NStepReplayBuffer,
+    SACDConfig,
+    get_preset,
+    load_policy,
+    preset_names,
+)
+from mergelab.agents.replay import Batch
+
+OBS_DIM, N_ACTIONS = 4, 5
+SMALL = dict(hidden_sizes=(16, 16))
+
+
+def agent(seed: int = 0, **cfg) -> SACD:
+    return SACD(OBS_DIM, N_ACTIONS, SACDConfig(**{**SMALL, **cfg}), seed=seed)
+
+
+def random_batch(size: int = 32, seed: int = 0, reward: float | None = None, cost: float | None = None,
+                 done: float = 0.0) -> Batch:
+    g = torch.Generator().manual_seed(seed)
+    full = lambda v: torch.full((size,), float(v))  # noqa: E731
+    return Batch(
+        obs=torch.randn(size, OBS_DIM, generator=g),
+        actions=torch.randint(0, N_ACTIONS, (size,), generator=g),
+        rewards=full(reward) if reward is not None else torch.randn(size, generator=g),
+        costs=full(cost) if cost is not None else torch.rand(size, generator=g),
+        next_obs=torch.randn(size, OBS_DIM, generator=g),
+        discounts=full(0.99),
+        dones=full(done),
+    )
+
+
+def set_constant(net: torch.nn.Module, values) -> None:
+    """Make a Q network output ``values`` (one per action) for every state."""
+    last = net.body[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.as_tensor(values, dtype=torch.float32).expand_as(last.bias))
+
+
+def soft_value(ag: SACD, next_obs: torch.Tensor):
+    """From scratch: V(s') and V_c(s') under pi, from the target networks."""
+    with torch.no_grad():
+        logits = ag.policy(next_obs)
+        p, logp = torch.softmax(logits, -1), torch.log_softmax(logits, -1)
+        q = torch.min(ag.q1_target(next_obs), ag.q2_target(next_obs))
+        v = (p * (q - ag.alpha * logp)).sum(-1)
+        vc = (p * ag.qc_target(next_obs)).sum(-1) if ag.qc_target is not None else None
+    return v, vc
+
+
+# --------------------------------------------------------------- the multiplier
+@pytest.mark.parametrize("estimate", ["policy", "batch"])
+def test_lambda_rises_above_eta_falls_below_and_stays_nonnegative(estimate):
+    def frozen(qc_value: float, **cfg) -> SACD:
+        ag = agent(cost_limit=0.05, lr_cost_critic=0.0, lr_lambda=1e-3, lambda_cost_estimate=estimate, **cfg)
+        set_constant(ag.qc, qc_value)  # frozen cost critic: Q_c = qc_value everywhere
+        return ag
+
+    batch = random_batch()
+    above = frozen(1.0)  # Q_c > eta
+    lams = [above.lambda_] + [above.update(batch)["lambda"] for _ in range(20)]
+    assert all(b > a for a, b in zip(lams, lams[1:])), lams
+    below = frozen(0.0)  # Q_c < eta
+    lams = [below.lambda_] + [below.update(batch)["lambda"] for _ in range(20)]
+    assert all(b < a for a, b in zip(lams, lams[1:])), lams
+    # switching sides: Adam's momentum carries lambda on for a while (and its second moment,
+    # filled by |Q_c - eta| = 0.95, makes the steps of |Q_c - eta| = 0.05 small), then it turns
+    set_constant(above.qc, 0.0)
+    peak = above.lambda_
+    lams = [above.update(batch)["lambda"] for _ in range(150)]
+    assert lams[-1] < peak and all(b < a for a, b in zip(lams[50:], lams[51:])), lams
+    # never below 0: projected onto lambda >= 0, and it reaches 0 exactly
+    low = frozen(0.0, lambda_init=0.004)
+    lams = [low.update(batch)["lambda"] for _ in range(30)]
+    assert min(lams) >= 0.0 and lams[-1] == 0.0, lams
+
+
+def test_lambda_penalty_steers_the_policy_away_from_costly_actions():
+    ag = agent(lr_critic=0.0, lr_cost_critic=0.0, lr_policy=1e-2, lr_lambda=0.0, lambda_init=1.0)
+    for net in (ag.q1, ag.q2):
+        set_constant(net, 0.0)
+    set_constant(ag.qc, [5.0, 0.0, 0.0, 0.0, 0.0])  # action 0 is expensive
+    batch = random_batch(64)
+    p0 = ag.policy.distribution(batch.obs)[1][:, 0].mean().item()
+    for _ in range(30):
+        ag.update(batch)
+    p1 = ag.policy.distribution(batch.obs)[1][:, 0].mean().item()
+    assert p1 < 0.5 * p0
+
+
+# ------------------------------------------------------------------- targets
+def test_cost_critic_target_is_built_from_costs_not_rewards():
+    ag = agent()
+    # terminal transitions: the target is the immediate signal alone
+    y, y_c = ag.targets(random_batch(reward=5.0, cost=0.3, done=1.0))
+    assert torch.allclose(y, torch.full_like(y, 5.0)) and torch.allclose(y_c, torch.full_like(y_c, 0.3))
+    # bootstrapped transitions: cost + discount * sum_a pi(a|s') Q_c,targ(s', a)
+    batch = random_batch(reward=5.0, cost=0.3, done=0.0)
+    set_constant(ag.qc_target, [0.1, 0.2, 0.3, 0.4, 0.5])
+    y, y_c = ag.targets(batch)
+    v, vc = soft_value(ag, batch.next_obs)
+    assert torch.allclose(y_c, 0.3 + 0.99 * vc, atol=1e-6)
+    assert torch.allclose(y, 5.0 + 0.99 * v, atol=1e-6)
+    assert not torch.allclose(y_c, y)
+    # unconstrained SACD learns from reward - cost
+    un = agent(constrained=False)
+    y_u, none = un.targets(random_batch(reward=5.0, cost=0.3, done=1.0))
+    assert none is None and torch.allclose(y_u, torch.full_like(y_u, 4.7))
+
+
+@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("end", ["terminated", "truncated"])
+def test_n_step_target_matches_hand_computation(n, end):
+    """A scripted 5-step episode through the buffer and the agent's targets, against numbers by hand."""
+    gamma = 0.9
+    ag = agent(gamma=gamma, n_step=n)
+    buf = NStepReplayBuffer(10, OBS_DIM, n=n, gamma=gamma, seed=0)
+    states = [np.full(OBS_DIM, 0.1 * k, dtype=np.float32) for k in range(6)]
+    r, c = [1.0, 2.0, 3.0, 4.0, 5.0], [0.1, 0.2, 0.0, 0.5, 0.1]
+    for t in range(5):
+        buf.add(states[t], t, r[t], c[t], states[t + 1], end == "terminated" and t == 4,
+                end == "truncated" and t == 4)
+    batch = buf.batch_at(np.arange(len(buf)))
+    y, y_c = ag.targets(batch)
+    if n == 1:
+        R, C = r, c
+        disc, nxt = [0.9] * 5, [1, 2, 3, 4, 5]
+        done = [0, 0, 0, 0, 1]
+    else:
+        R = [5.23, 7.94, 10.65, 8.5, 5.0]
+        C = [0.28, 0.605, 0.531, 0.59, 0.1]
+        disc, nxt = [0.729, 0.729, 0.729, 0.81, 0.9], [3, 4, 5, 5, 5]
+        done = [0, 0, 1, 1, 1]
+    if end == "truncated":
+        done = [0] * 5  # truncation bootstraps
+    v, vc = soft_value(ag, torch.as_tensor(np.stack([states[k] for k in nxt])))
+    mask = 1.0 - torch.tensor(done, dtype=torch.float32)
+    expect_y = torch.tensor(R) + torch.tensor(disc) * mask * v
+    expect_yc = torch.tensor(C) + torch.tensor(disc) * mask * vc
+    assert torch.allclose(y, expect_y, atol=1e-5), (y, expect_y)
+    assert torch.allclose(y_c, expect_yc, atol=1e-5), (y_c, expect_yc)
+    if end == "terminated":
+        assert torch.allclose(y[-1], torch.tensor(5.0)) and torch.allclose(y_c[-1], torch.tensor(0.1))
+
+
+def test_losses_match_a_from_scratch_computation():
+    ag = agent(cost_limit=0.02, lambda_init=0.7)
+    b = random_batch(16, seed=3)
+    out = ag.losses(b)
+    with torch.no_grad():
+        y, y_c = ag.targets(b)
+        a = b.actions
+        q1, q2, qc = ag.q1(b.obs), ag.q2(b.obs), ag.qc(b.obs)
+        p = torch.softmax(ag.policy(b.obs), -1)
+        logp = torch.log(p)
+        rows = torch.arange(16)
+        alpha, lam = ag.alpha, 0.7
+        expect = {
+            "q1_loss": 0.5 * ((q1[rows, a] - y) ** 2).mean(),
+            "q2_loss": 0.5 * ((q2[rows, a] - y) ** 2).mean(),
+            "cost_loss": 0.5 * ((qc[rows, a] - y_c) ** 2).mean(),
+            "policy_loss": (p * (alpha * logp - torch.min(q1, q2) + lam * qc)).sum(-1).mean(),
+            "alpha_loss": (-alpha * ((p * logp).sum(-1) + 0.5 * math.log(N_ACTIONS))).mean(),
+            "lambda_loss": -lam * ((p * qc).sum(-1).mean() - 0.02),
+        }
+    for name, value in expect.items():
+        assert torch.allclose(out[name].detach(), value, atol=1e-5), name
+
+
+# ------------------------------------------------------- determinism, checkpoints
+def test_same_seed_gives_identical_updates_and_actions():
+    runs = []
+    for seed in (0, 0, 1):
+        ag = agent(seed=seed)
+        stats = [ag.update(random_batch(seed=k)) for k in range(5)]
+        acts = [ag.act(np.zeros(OBS_DIM)) for _ in range(20)]
+        runs.append((stats, acts, [p.detach().clone() for p in ag.policy.parameters()]))
+    assert runs[0][0] == runs[1][0] and runs[0][1] == runs[1][1]
+    assert all(torch.equal(a, b) for a, b in zip(runs[0][2], runs[1][2]))
+    assert runs[0][0] != runs[2][0]
+
+
+def test_state_dict_resumes_exactly():
+    a = agent(seed=4)
+    for k in range(3):
+        a.update(random_batch(seed=k))
+    a.act(np.zeros(OBS_DIM))
+    blob = io.BytesIO()
+    torch.save(a.state_dict(), blob)
+    blob.seek(0)
+    b = agent(seed=99)
+    b.load_state_dict(torch.load(blob, weights_only=True))
+    for k in range(3, 6):
+        assert a.update(random_batch(seed=k)) == b.update(random_batch(seed=k))
+    assert [a.act(np.ones(OBS_DIM)) for _ in range(10)] == [b.act(np.ones(OBS_DIM)) for _ in range(10)]
+    with pytest.raises(ValueError, match="constrained"):
+        agent(constrained=False).load_state_dict(a.state_dict())
+    with pytest.raises(ValueError, match="format"):
+        b.load_state_dict({"format": "something else"})
+
+
+def test_policy_state_round_trip():
+    ag = agent(seed=2)
+    ag.update(random_batch())
+    policy = load_policy(ag.policy_state())
+    x = torch.randn(50, OBS_DIM)
+    assert np.array_equal(policy.greedy(x).numpy(), ag.act(x.numpy(), greedy=True))
+    assert "optimizers" not in ag.policy_state()
+    bad = ag.policy_state()
+    bad["hidden_sizes"] = (8,)
+    with pytest.raises(ValueError, match="shapes"):
+        load_policy(bad)
+    with pytest.raises(ValueError, match="format"):
+        load_policy(ag.state_dict())
+
+
+# -------------------------------------------------------------------- failures
+@pytest.mark.parametrize("field,loss", [("rewards", "q1_loss"), ("costs", "cost_loss")])
+def test_non_finite_loss_raises_and_leaves_the_agent_untouched(field, loss):
+    ag = agent()
+    batch = random_batch()
+    getattr(batch, field)[0] = float("nan")
+    before = [p.detach().clone() for p in ag.q1.parameters()]
+    with pytest.raises(NonFiniteLossError, match=loss) as err:
+        ag.update(batch)
+    assert err.value.name == loss and ag.updates == 0
+    assert all(torch.equal(p, q) for p, q in zip(before, ag.q1.parameters()))
+
+
+def test_unconstrained_mode_has_no_cost_critic():
+    ag = agent(constrained=False)
+    stats = ag.update(random_batch())
+    assert ag.qc is None and stats["lambda"] == 0.0 and stats["cost_loss"] == 0.0
+    assert set(stats) == {"q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss",
+                          "alpha", "lambda", "entropy", "qc_mean"}
+
+
+def test_bad_config_and_inputs_raise_value_errors():
+    with pytest.raises(ValueError, match="gamma"):
+        SACDConfig(gamma=1.5)
+    with pytest.raises(ValueError, match="lambda_cost_estimate"):
+        SACDConfig(lambda_cost_estimate="max")
+    with pytest.raises(ValueError, match="n_actions"):
+        SACD(4, 1)
+    with pytest.raises(ValueError, match="obs has shape"):
+        agent().act(np.zeros(OBS_DIM + 1))
+
+
+def test_act_samples_valid_actions_and_greedy_is_argmax():
+    ag = agent()
+    acts = ag.act(np.zeros((200, OBS_DIM)))
+    assert acts.dtype == np.int64 and acts.min() >= 0 and acts.max() < N_ACTIONS
+    assert len(set(acts.tolist())) > 1  # near-uniform initial policy explores
+    x = np.random.default_rng(0).standard_normal((10, OBS_DIM)).astype(np.float32)
+    logits = ag.policy(torch.as_tensor(x)).detach().numpy()
+    np.testing.assert_array_equal(ag.act(x, greedy=True), logits.argmax(-1))
+
+
+# --------------------------------------------------------------------- presets
+def test_presets():
+    assert preset_names() == ["sacd", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple"]
+    tm = get_preset("sacd-lag-tm")
+    assert (tm.constrained, tm.shield, tm.n_step, tm.label) == (True, "mpc", 3, "SACD-λ-TM")
+    assert get_preset("sacd").constrained is False and get_preset("sacd").shield is None
+    assert get_preset("sacd-lag-simple").shield == "simple"
+    cfg = tm.sacd_config(cost_limit=0.03)
+    assert cfg.n_step == 3 and cfg.constrained and cfg.cost_limit == 0.03
+    with pytest.raises(ValueError, match="sacd-lag-tm"):
+        get_preset("sacd-lagtm")
+    with pytest.raises(ValueError, match="contradicts"):
+        tm.sacd_config(n_step=1)
