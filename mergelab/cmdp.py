@@ -16,7 +16,7 @@ what this module does, top to bottom:
 3. :func:`solve_lp` — the exact constrained optimum from the occupancy-measure
    linear programme, with the optimal multiplier ``lambda*`` read from the dual.
 4. :func:`solve_mdp` / :func:`fixed_penalty` — an *unconstrained* MDP with the
-   reward ``r - w c`` (value iteration): what a fixed safety penalty buys.
+   reward ``r - w c`` (policy iteration): what a fixed safety penalty buys.
 5. :func:`primal_dual` — best response to ``r - lambda c`` plus projected dual
    ascent on ``lambda``, optionally with noisy cost estimates (the paper's
    imperfect dual ascent, Lemma 1 / Theorem 2).
@@ -348,9 +348,7 @@ def policy_evaluation(cmdp: TabularCMDP, pi) -> tuple[float, float]:
         ``mu0 . (I - gamma P_pi)^{-1} r_pi`` and the same with ``c``.
     """
     pi = _check_policy(cmdp, pi)
-    P_pi = np.einsum("sa,sat->st", pi, cmdp.P)
-    rhs = np.stack([(pi * cmdp.r).sum(1), (pi * cmdp.c).sum(1)], axis=1)
-    V = np.linalg.solve(np.eye(cmdp.n_states) - cmdp.gamma * P_pi, rhs)
+    V = _values(cmdp, pi, np.stack([cmdp.r, cmdp.c], axis=-1))
     j_r, j_c = cmdp.mu0 @ V
     return float(j_r), float(j_c)
 
@@ -458,34 +456,58 @@ class PenaltySolution:
 
 
 def solve_mdp(cmdp: TabularCMDP, reward: np.ndarray, temperature: float = 0.0,
-              tol: float = 1e-10, max_iter: int = 10_000, V0: np.ndarray | None = None
+              tol: float = 1e-10, max_iter: int = 10_000, init: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
-    """Value iteration for the unconstrained MDP ``(P, reward, gamma)``.
+    """Optimal policy of the unconstrained MDP ``(P, reward, gamma)``.
 
-    With ``temperature = 0`` the Bellman optimality backup
-    ``V <- max_a [reward + gamma P V]`` and a greedy policy (ties to the lowest
-    action index); with ``temperature = tau > 0`` the soft (entropy-regularised,
-    SAC-style) backup ``V <- tau log sum_a exp(Q / tau)`` and ``pi = softmax(Q / tau)``.
+    ``temperature = 0``: Howard's policy iteration — evaluate the policy exactly
+    (:func:`_values`), switch every state to a strictly better greedy action
+    (by more than ``tol``), stop when none is; exact after finitely many steps,
+    ties go to the current (else the lowest-index) action.
+    ``temperature = tau > 0``: soft (entropy-regularised, SAC-style) value
+    iteration ``V <- tau log sum_a exp(Q / tau)`` until ``max |dV| < tol``,
+    then ``pi = softmax(Q / tau)``.
+
+    Parameters
+    ----------
+    init : ndarray, optional
+        Warm start: a policy (S, A) for policy iteration, values (S,) for soft
+        value iteration (what :func:`primal_dual` passes between iterations).
 
     Returns
     -------
     (policy, V) : ndarray (S, A), ndarray (S,)
     """
-    if temperature < 0:
-        raise ValueError(f"temperature: expected >= 0, got {temperature!r}")
-    V = np.zeros(cmdp.n_states) if V0 is None else np.array(V0, dtype=float)
+    if not (np.isfinite(temperature) and temperature >= 0):
+        raise ValueError(f"temperature: expected a finite value >= 0, got {temperature!r}")
+    S, A = cmdp.n_states, cmdp.n_actions
+    if temperature == 0:
+        actions = np.zeros(S, dtype=int) if init is None else np.asarray(init).argmax(axis=1)
+        for _ in range(max_iter):
+            V = _values(cmdp, np.eye(A)[actions], reward)
+            Q = reward + cmdp.gamma * cmdp.P @ V
+            better = Q.max(axis=1) > Q[np.arange(S), actions] + tol
+            if not better.any():
+                break
+            actions = np.where(better, Q.argmax(axis=1), actions)
+        return np.eye(A)[actions], V
+    V = np.zeros(S) if init is None else np.array(init, dtype=float)
     for _ in range(max_iter):
-        Q = reward + cmdp.gamma * cmdp.P @ V
-        V_new = _soft_max(Q, temperature)
+        V_new = _soft_max(reward + cmdp.gamma * cmdp.P @ V, temperature)
         done = np.max(np.abs(V_new - V)) < tol
         V = V_new
         if done:
             break
     Q = reward + cmdp.gamma * cmdp.P @ V
-    if temperature == 0:
-        return np.eye(cmdp.n_actions)[np.argmax(Q, axis=1)], V
     z = np.exp((Q - Q.max(axis=1, keepdims=True)) / temperature)
     return z / z.sum(axis=1, keepdims=True), V
+
+
+def _values(cmdp: TabularCMDP, pi: np.ndarray, reward: np.ndarray) -> np.ndarray:
+    """``V = (I - gamma P_pi)^{-1} r_pi`` for one reward (S, A) or several (S, A, k)."""
+    P_pi = np.einsum("sa,sat->st", pi, cmdp.P)
+    r_pi = np.einsum("sa,sa...->s...", pi, reward)
+    return np.linalg.solve(np.eye(cmdp.n_states) - cmdp.gamma * P_pi, r_pi)
 
 
 def _soft_max(Q: np.ndarray, temperature: float) -> np.ndarray:
@@ -610,9 +632,10 @@ def primal_dual(cmdp: TabularCMDP, lr_lambda: float, iters: int, lambda0: float 
     j_r, j_c, j_hat = np.empty(K), np.empty(K), np.empty(K)
     d_sum = np.zeros((cmdp.n_states, cmdp.n_actions))
     j_r_avg, j_c_avg = np.empty(K), np.empty(K)
-    V = None
+    pi = V = None
     for k in range(K):
-        pi, V = solve_mdp(cmdp, cmdp.r - lam[k] * cmdp.c, temperature, V0=V)
+        pi, V = solve_mdp(cmdp, cmdp.r - lam[k] * cmdp.c, temperature,
+                          init=(V if temperature > 0 else pi) if k else None)
         d = occupancy(cmdp, pi)
         j_r[k], j_c[k] = float(np.sum(cmdp.r * d)), float(np.sum(cmdp.c * d))
         if estimate_episodes is not None:
