@@ -403,7 +403,8 @@ class OnRampMergeEnv(AbstractEnv):
             "cost_terms": terms,
             "rewards": dict(self._last_reward_terms),
             "crashed": bool(self.vehicle.crashed),
-            "merged": self.is_merged(),
+            "merged": bool(self.merged_once),  # completed a merge onto the main lane without collision
+            "on_main_lane": self.is_merged(),
             "success": bool(self.goal_reached and not self.vehicle.crashed
                             and self.episode_cost < 0.5),
             "goal_reached": bool(self.goal_reached),
