@@ -78,7 +78,7 @@ def trap(x, a: float, b: float, c: float, d: float) -> np.ndarray:
     if not a <= b <= c <= d:
         raise ValueError(f"trap corners must satisfy a <= b <= c <= d; got {(a, b, c, d)}")
     x = np.asarray(x, dtype=float)
-    # A vertical edge is a step; np.where keeps the division out of that case.
+    # A vertical edge (b == a or d == c) is a step, so no division by zero happens.
     rise = (x >= a).astype(float) if b == a else (x - a) / (b - a)
     fall = (x <= d).astype(float) if d == c else (d - x) / (d - c)
     return np.clip(np.minimum(rise, fall), 0.0, 1.0)

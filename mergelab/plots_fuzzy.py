@@ -22,14 +22,14 @@ def _variable(ax, var: LinguisticVariable, colours, xlabel: str, n: int = 501) -
     for s, colour in zip(var.sets, colours):
         ax.plot(x, s(x), color=colour, label=s.name)
     ax.set(xlabel=xlabel, ylabel="membership", xlim=(var.low, var.high), ylim=(-0.02, 1.05))
-    ax.legend(loc="center right", fontsize="small")
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize="small", frameon=False)
 
 
 def plot_memberships(system: FuzzyCostLimit | None = None, axes=None):
     """The paper's membership-function figure: risk level, traffic density, cost limit."""
     system = system or fuzzy.DEFAULT
     if axes is None:
-        fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), constrained_layout=True)
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.5), constrained_layout=True)
     fig = axes[0].figure
     _variable(axes[0], system.risk, INPUT_COLOURS, "(a) risk level (%)")
     _variable(axes[1], system.density, INPUT_COLOURS, "(b) traffic density")
