@@ -60,10 +60,12 @@ def f(X, U, l_f: float = L_F, l_r: float = L_R) -> np.ndarray:
     v, phi = X[..., 2], X[..., 3]
     a, delta = U[..., 0], U[..., 1]
     beta = slip_angle(delta, l_f, l_r)
-    return np.stack(
-        [v * np.cos(phi + beta), v * np.sin(phi + beta), a * np.ones_like(v), v * np.sin(beta) / l_r],
-        axis=-1,
-    )
+    out = np.empty(np.broadcast_shapes(X.shape[:-1], U.shape[:-1]) + (NX,))
+    out[..., 0] = v * np.cos(phi + beta)
+    out[..., 1] = v * np.sin(phi + beta)
+    out[..., 2] = a
+    out[..., 3] = v * np.sin(beta) / l_r
+    return out
 
 
 def step(X, U, dt: float, l_f: float = L_F, l_r: float = L_R) -> np.ndarray:
@@ -79,6 +81,48 @@ def rollout(x0, controls, dt: float, l_f: float = L_F, l_r: float = L_R) -> np.n
     for k, u in enumerate(controls):  # sequential by nature: each step needs the previous state
         x = step(x, u, dt, l_f, l_r)
         out[k] = x
+    return out
+
+
+JACOBIAN_ENTRIES = (("A", 0, 2), ("A", 0, 3), ("A", 1, 2), ("A", 1, 3), ("A", 3, 2),
+                    ("B", 0, 1), ("B", 1, 1), ("B", 2, 0), ("B", 3, 1))
+"""Where the entries returned by :func:`jacobian_entries` sit in A and B (all others are 0)."""
+
+
+def jacobian_entries(X, U=None, l_f: float = L_F, l_r: float = L_R) -> np.ndarray:
+    """The entries of A and B that can be non-zero, in the order of :data:`JACOBIAN_ENTRIES`.
+
+    ``U=None`` means zero steering (the MPC's reference control), where
+    ``beta = 0`` and ``beta' = l_r / (l_f + l_r)``: fewer operations, same values.
+
+    Returns
+    -------
+    np.ndarray, shape (..., 9)
+    """
+    X = np.asarray(X, dtype=float)
+    v, phi = X[..., 2], X[..., 3]
+    if U is None:
+        shape = X.shape[:-1]
+        beta, db, sin_b, cos_b = 0.0, l_r / (l_f + l_r), 0.0, 1.0
+    else:
+        U = np.asarray(U, dtype=float)
+        shape = np.broadcast_shapes(X.shape[:-1], U.shape[:-1])
+        delta = U[..., 1]
+        beta = slip_angle(delta, l_f, l_r)
+        db = dbeta_ddelta(delta, l_f, l_r)
+        sin_b, cos_b = np.sin(beta), np.cos(beta)
+    c, s = np.cos(phi + beta), np.sin(phi + beta)
+    vc, vs = v * c, v * s
+    out = np.empty(shape + (len(JACOBIAN_ENTRIES),))
+    out[..., 0] = c  # dx'/dv
+    out[..., 1] = -vs  # dx'/dphi
+    out[..., 2] = s  # dy'/dv
+    out[..., 3] = vc  # dy'/dphi
+    out[..., 4] = sin_b / l_r  # dphi'/dv
+    out[..., 5] = -vs * db  # dx'/ddelta
+    out[..., 6] = vc * db  # dy'/ddelta
+    out[..., 7] = 1.0  # dv'/da
+    out[..., 8] = v * cos_b * db / l_r  # dphi'/ddelta
     return out
 
 
@@ -98,25 +142,12 @@ def jacobians(X, U, l_f: float = L_F, l_r: float = L_R) -> tuple[np.ndarray, np.
     A : np.ndarray, shape (..., 4, 4)
     B : np.ndarray, shape (..., 4, 2)
     """
-    X = np.asarray(X, dtype=float)
-    U = np.asarray(U, dtype=float)
-    shape = np.broadcast_shapes(X.shape[:-1], U.shape[:-1])
-    v, phi = X[..., 2], X[..., 3]
-    delta = U[..., 1]
-    beta = slip_angle(delta, l_f, l_r)
-    db = dbeta_ddelta(delta, l_f, l_r)
-    c, s = np.cos(phi + beta), np.sin(phi + beta)
+    entries = jacobian_entries(X, U, l_f, l_r)
+    shape = entries.shape[:-1]
     A = np.zeros(shape + (NX, NX))
-    A[..., 0, 2] = c
-    A[..., 0, 3] = -v * s
-    A[..., 1, 2] = s
-    A[..., 1, 3] = v * c
-    A[..., 3, 2] = np.sin(beta) / l_r
     B = np.zeros(shape + (NX, NU))
-    B[..., 0, 1] = -v * s * db
-    B[..., 1, 1] = v * c * db
-    B[..., 2, 0] = 1.0
-    B[..., 3, 1] = v * np.cos(beta) * db / l_r
+    for n, (which, i, j) in enumerate(JACOBIAN_ENTRIES):  # 9 entries, not a loop over the horizon
+        (A if which == "A" else B)[..., i, j] = entries[..., n]
     return A, B
 
 

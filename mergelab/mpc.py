@@ -73,7 +73,7 @@ class MPCConfig:
         Bound ``|delta| <= delta_max`` [rad] (SPEC: pi/8).
     l_f, l_r : float
         Axle distances of the bicycle model [m] (highway-env: 2.5, 2.5).
-    eps_abs, eps_rel, max_iter, polish, check_termination, adaptive_rho_interval : OSQP settings.
+    eps_abs, eps_rel, max_iter, polish, check_termination, rho, adaptive_rho_interval : OSQP settings.
         ``eps`` of 1e-4 keeps the objective within 1e-3 (relative) of an exact
         solution (tested), ``max_iter`` bounds the worst case.
     fallback_brake : float
@@ -101,6 +101,7 @@ class MPCConfig:
     max_iter: int = 4000
     polish: bool = False
     check_termination: int = 5
+    rho: float = 0.1
     adaptive_rho_interval: int = 25
     fallback_brake: float = 0.5 * G
     fallback_lookahead: float = 1.0
@@ -110,7 +111,7 @@ class MPCConfig:
         if int(self.horizon) != self.horizon or self.horizon < 1:
             raise ValueError(f"horizon={self.horizon!r}: expected an integer >= 1")
         self.horizon = int(self.horizon)
-        for name in ("dt", "a_max", "delta_max", "l_f", "l_r", "eps_abs", "eps_rel",
+        for name in ("dt", "a_max", "delta_max", "l_f", "l_r", "eps_abs", "eps_rel", "rho",
                      "fallback_lookahead", "fallback_heading_time"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
@@ -197,15 +198,41 @@ def lane_centre(lane, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, heading
 
 
-def reference_states(lane, position, v_r: float, horizon: int, dt: float) -> np.ndarray:
+def next_lane_index(network, lane_index, tolerance: float = 1.0):
+    """The lane that continues ``lane_index`` without a jump, or ``None``.
+
+    Deterministic (unlike highway-env's ``next_lane``, which may draw at random):
+    among the lanes leaving the end node, the one starting within ``tolerance``
+    metres of this lane's end, when the end node has a single next node.
+    """
+    _from, _to, _ = lane_index
+    following = network.graph.get(_to, {})
+    if len(following) != 1:
+        return None
+    lane = network.get_lane(lane_index)
+    end = lane.position(lane.length, 0.0)
+    (nxt, lanes), = following.items()
+    gaps = [np.linalg.norm(cand.position(0.0, 0.0) - end) for cand in lanes]
+    best = int(np.argmin(gaps))
+    return (_to, nxt, best) if gaps[best] <= tolerance else None
+
+
+def reference_states(lane, position, v_r: float, horizon: int, dt: float,
+                     next_lane=None) -> np.ndarray:
     """Reference ``X_r(1..N)`` on a lane's centre line: ``s_r(k) = s_r(k-1) + v_r dt``.
 
     ``s_r(0)`` is the orthogonal projection of ``position`` on the lane; the
     reference speed is ``v_r`` and the reference heading the lane's heading.
+    Where ``s_r`` passes the end of the lane it continues on ``next_lane`` when
+    one is given (e.g. the ramp's straight part into its sine part), otherwise
+    straight along the end heading.
     """
     s0, _ = lane.local_coordinates(np.asarray(position, dtype=float))
     s = s0 + v_r * dt * np.arange(1, horizon + 1)
     pos, heading = lane_centre(lane, s)
+    if next_lane is not None and s[-1] > lane.length:
+        past = s > lane.length
+        pos[past], heading[past] = lane_centre(next_lane, s[past] - lane.length)
     ref = np.empty((horizon, D.NX))
     ref[:, :2] = pos
     ref[:, 2] = v_r
@@ -260,7 +287,9 @@ class MPC:
         self.n_con = n_eq + nu * N
 
         # Cost 1/2 z' H z + q' z: H = 2 blkdiag(0, Q, .., Q, P, .., P).
-        h = np.concatenate([np.zeros(nx), np.tile(np.diag(cfg.Q), N), np.tile(np.diag(cfg.P), N)])
+        self._q_diag = np.diag(cfg.Q).copy()
+        self._box = np.tile(cfg.u_max, N)
+        h = np.concatenate([np.zeros(nx), np.tile(self._q_diag, N), np.tile(np.diag(cfg.P), N)])
         H = sp.diags(2.0 * h, format="csc")
 
         # Constraint matrix pattern. The entries of A_k, B_k that can be non-zero are
@@ -268,6 +297,11 @@ class MPC:
         # lane), so the pattern never changes between updates.
         a_pat = np.array([(0, 0), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (3, 2), (3, 3)])
         b_pat = np.array([(0, 1), (1, 1), (2, 0), (3, 1)])
+        # Where dynamics.jacobian_entries' values go in the A_k / B_k patterns (-1: the identity).
+        where = {(w, i, j): n for n, (w, i, j) in enumerate(D.JACOBIAN_ENTRIES)}
+        self._a_src = np.array([where.get(("A", i, j), -1) for i, j in a_pat])
+        self._b_src = np.array([where[("B", i, j)] for i, j in b_pat])
+        self._a_eye = (self._a_src < 0).astype(float)
         k = np.arange(N)[:, None]
         rows_fixed = np.concatenate([np.arange(n_eq), n_eq + np.arange(nu * N)])
         cols_fixed = np.concatenate([np.arange(n_eq), self.n_x + np.arange(nu * N)])
@@ -286,41 +320,64 @@ class MPC:
         self._csc_order = tag.data.astype(int) - 1
         self._coo = np.ones(len(rows))
         # Initial values: the model linearised at standstill on a lane of heading 0.
-        ref = np.zeros((N, nx))
-        Ak, Bk, ck = D.linearise(np.zeros((N, nx)), np.zeros((N, nu)), cfg.dt, cfg.l_f, cfg.l_r)
-        Amat = sp.csc_matrix((self._constraint_data(Ak, Bk), tag.indices, tag.indptr),
-                             shape=tag.shape)
-        l, u = self._bounds(np.zeros(nx), ck)
+        Amat = sp.csc_matrix((self._constraint_data(D.jacobian_entries(np.zeros((N, nx)))),
+                              tag.indices, tag.indptr), shape=tag.shape)
+        l, u = self._bounds(np.zeros((N, nx)))
         self._solver = osqp.OSQP()
-        self._solver.setup(H, self._linear_cost(ref), Amat, l, u, verbose=False,
+        # q = 0: the cost is on the errors themselves, so it never needs an update.
+        self._solver.setup(H, np.zeros(self.n_var), Amat, l, u, verbose=False,
                            eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=int(cfg.max_iter),
                            polishing=cfg.polish, warm_starting=True,
-                           check_termination=cfg.check_termination,
+                           check_termination=cfg.check_termination, rho=cfg.rho,
                            adaptive_rho_interval=cfg.adaptive_rho_interval)
 
-    def _constraint_data(self, Ak: np.ndarray, Bk: np.ndarray) -> np.ndarray:
-        """CSC data of the constraint matrix for given ``A_k, B_k``: rows ``X_{k+1} - A_k X_k - B_k U_k``."""
-        a = -Ak[:, self._a_pat[:, 0], self._a_pat[:, 1]].ravel()
-        b = -Bk[:, self._b_pat[:, 0], self._b_pat[:, 1]].ravel()
-        self._coo[self._n_fixed:] = np.concatenate([a, b])
+    def _constraint_data(self, entries: np.ndarray) -> np.ndarray:
+        """CSC data of the constraint matrix from the Jacobian entries ``(N, 9)``.
+
+        Rows ``e_{k+1} - A_k e_k - B_k u_k`` with ``A_k = I + A dt``, ``B_k = B dt``.
+        """
+        dt = self.config.dt
+        a = -(self._a_eye + dt * entries[:, np.maximum(self._a_src, 0)] * (1.0 - self._a_eye))
+        b = -dt * entries[:, self._b_src]
+        self._coo[self._n_fixed:] = np.concatenate([a.ravel(), b.ravel()])
         return self._coo[self._csc_order]
 
-    def _linear_cost(self, ref: np.ndarray) -> np.ndarray:
-        q = np.zeros(self.n_var)
-        q[D.NX:self.n_x] = (-2.0 * ref * np.diag(self.config.Q)).ravel()
-        return q
-
-    def _bounds(self, x0: np.ndarray, ck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        eq = np.concatenate([x0, ck.ravel()])
-        box = np.tile(self.config.u_max, self.config.horizon)
-        return np.concatenate([eq, -box]), np.concatenate([eq, box])
+    def _bounds(self, dk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        eq = np.concatenate([np.zeros(D.NX), dk.ravel()])  # e_0 = 0, then the model's residuals
+        return np.concatenate([eq, -self._box]), np.concatenate([eq, self._box])
 
     # -- pure array-level methods ---------------------------------------------------------
     def linearisation(self, x0, ref_states) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A_k, B_k, c_k)`` for k = 0..N-1: about ``x0`` at k = 0 and the reference after, control 0."""
+        """Error dynamics ``e_{k+1} = A_k e_k + B_k u_k + d_k`` for k = 0..N-1.
+
+        The nominal trajectory is ``Xbar_0 = x0``, ``Xbar_k = X_r(k)`` for k >= 1,
+        with control 0 (reference steering 0); ``e_k = X_k - Xbar_k``.
+        ``(A_k, B_k)`` is the bicycle model linearised about ``Xbar_k`` and
+        discretised, and ``d_k = Xbar_k + f(Xbar_k, 0) dt - Xbar_{k+1}`` is by how
+        much the reference itself fails to follow the model (0 on a straight lane
+        at constant speed; on a curve, the heading change the MPC must steer for).
+
+        Returns
+        -------
+        Ak : (N, 4, 4), Bk : (N, 4, 2), dk : (N, 4)
+        """
+        x0, ref_states = self._check(x0, ref_states)
+        entries, dk = self._linearise(x0, ref_states)
         cfg = self.config
-        X_lin = np.vstack([x0, ref_states[:-1]])
-        return D.linearise(X_lin, np.zeros((cfg.horizon, D.NU)), cfg.dt, cfg.l_f, cfg.l_r)
+        A, B = D.jacobians(np.vstack([x0, ref_states[:-1]]), np.zeros((cfg.horizon, D.NU)), cfg.l_f, cfg.l_r)
+        Ak, Bk = D.discretise(A, B, cfg.dt)
+        return Ak, Bk, dk
+
+    def _linearise(self, x0: np.ndarray, ref_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Jacobian entries about the nominal trajectory, and the residuals ``d_k`` (vectorised)."""
+        cfg = self.config
+        nominal = np.vstack([x0, ref_states])
+        entries = D.jacobian_entries(nominal[:-1], None, cfg.l_f, cfg.l_r)
+        dk = nominal[:-1] - nominal[1:]
+        # f(Xbar, 0) = [v cos(phi), v sin(phi), 0, 0] = [dy'/dphi, -dx'/dphi, 0, 0] of the entries.
+        dk[:, 0] += cfg.dt * entries[:, 3]
+        dk[:, 1] -= cfg.dt * entries[:, 1]
+        return entries, dk
 
     def _check(self, x0, ref_states) -> tuple[np.ndarray, np.ndarray]:
         N = self.config.horizon
@@ -338,6 +395,10 @@ class MPC:
     def solve(self, x0, ref_states) -> MPCSolution:
         """Solve the QP for the initial state ``x0`` and the reference ``X_r(1..N)``.
 
+        The variables are the errors ``e_0 .. e_N`` about the nominal trajectory
+        (:meth:`linearisation`) and the controls ``u_0 .. u_{N-1}``: the paper's
+        error formulation, in OSQP's sparse form. Only ``l``, ``u`` (the residuals
+        ``d_k``) and ``Ax`` (``A_k``, ``B_k``) change between calls.
         Never raises on a solver failure: the returned solution then has
         ``solved=False`` and the status (states and controls may be NaN).
 
@@ -353,24 +414,24 @@ class MPC:
         MPCSolution
         """
         x0, ref_states = self._check(x0, ref_states)
-        cfg, N = self.config, self.config.horizon
+        N = self.config.horizon
         self.solve_count += 1
         try:
-            Ak, Bk, ck = self.linearisation(x0, ref_states)
-            l, u = self._bounds(x0, ck)
-            self._solver.update(q=self._linear_cost(ref_states), l=l, u=u, Ax=self._constraint_data(Ak, Bk))
+            entries, dk = self._linearise(x0, ref_states)
+            l, u = self._bounds(dk)
+            self._solver.update(l=l, u=u, Ax=self._constraint_data(entries))
             res = self._solver.solve(raise_error=False)
             solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
             status = res.info.status
             z = np.asarray(res.x, dtype=float) if res.x is not None else np.full(self.n_var, np.nan)
             iters = int(res.info.iter)
-            obj = float(res.info.obj_val) + float(np.sum(ref_states**2 * np.diag(cfg.Q)))
+            obj = float(res.info.obj_val)
         except Exception as exc:  # noqa: BLE001 - a failed solve must never reach the environment
             solved, status, z, iters, obj = False, f"error: {exc}", np.full(self.n_var, np.nan), 0, np.nan
         if solved and not np.all(np.isfinite(z)):
             solved, status = False, "non-finite solution"
         self.last_status = status
-        sol = MPCSolution(states=z[D.NX:self.n_x].reshape(N, D.NX),
+        sol = MPCSolution(states=ref_states + z[D.NX:self.n_x].reshape(N, D.NX),
                           controls=z[self.n_x:].reshape(N, D.NU),
                           solved=solved, status=status, objective=obj if solved else float("nan"),
                           iterations=iters)
@@ -378,46 +439,43 @@ class MPC:
         return sol
 
     def objective(self, x0, ref_states, controls) -> float:
-        """The QP objective of a control sequence under the linear model (for checks)."""
-        x0, ref_states = self._check(x0, ref_states)
-        Ak, Bk, ck = self.linearisation(x0, ref_states)
+        """The QP objective of a control sequence under the linear error model (for checks)."""
+        Ak, Bk, dk = self.linearisation(x0, ref_states)
         controls = np.asarray(controls, dtype=float)
-        x, cost = x0, 0.0
-        Q, P = np.diag(self.config.Q), np.diag(self.config.P)
+        e, cost = np.zeros(D.NX), 0.0
         for k in range(self.config.horizon):
-            x = Ak[k] @ x + Bk[k] @ controls[k] + ck[k]
-            cost += float(np.sum(Q * (x - ref_states[k]) ** 2) + np.sum(P * controls[k] ** 2))
+            e = Ak[k] @ e + Bk[k] @ controls[k] + dk[k]
+            cost += float(np.sum(self._q_diag * e**2) + np.sum(np.diag(self.config.P) * controls[k] ** 2))
         return cost
 
     def solve_dense(self, x0, ref_states) -> MPCSolution:
         """The same QP, condensed to the controls and solved by scipy (``lsq_linear``).
 
-        Eliminating the states, ``X = Phi x0 + Gamma U + w`` and the problem is a
-        bounded linear least-squares problem ``min ||M U - b||^2, |U| <= u_max``.
-        A reference for tests, the lesson and the benchmark (slower than OSQP).
+        Eliminating the errors, ``E = Gamma U + w`` (``w``: the errors with U = 0)
+        and the problem is a bounded linear least-squares problem
+        ``min ||M U - b||^2, |U| <= u_max``, ``M = [Q^1/2 Gamma; P^1/2]``,
+        ``b = [-Q^1/2 w; 0]``. A reference for the tests, the lesson and the
+        benchmark (exact active set, slower than OSQP).
         """
-        x0, ref_states = self._check(x0, ref_states)
         cfg, N, nx, nu = self.config, self.config.horizon, D.NX, D.NU
-        Ak, Bk, ck = self.linearisation(x0, ref_states)
+        Ak, Bk, dk = self.linearisation(x0, ref_states)
         Gamma = np.zeros((N * nx, N * nu))
-        free = np.zeros(N * nx)  # states with U = 0
-        x = x0
-        for k in range(N):
-            x = Ak[k] @ x + ck[k]
-            free[k * nx:(k + 1) * nx] = x
+        free = np.zeros(N * nx)
+        e = np.zeros(nx)
+        for k in range(N):  # row block k: e_{k+1}
+            e = Ak[k] @ e + dk[k]
+            free[k * nx:(k + 1) * nx] = e
             if k:
                 Gamma[k * nx:(k + 1) * nx, :k * nu] = Ak[k] @ Gamma[(k - 1) * nx:k * nx, :k * nu]
             Gamma[k * nx:(k + 1) * nx, k * nu:(k + 1) * nu] = Bk[k]
-        sq = np.sqrt(np.tile(np.diag(cfg.Q), N))
-        sp_ = np.sqrt(np.tile(np.diag(cfg.P), N))
-        M = np.vstack([sq[:, None] * Gamma, np.diag(sp_)])
-        b = np.concatenate([sq * (ref_states.ravel() - free), np.zeros(N * nu)])
-        box = np.tile(cfg.u_max, N)
-        res = lsq_linear(M, b, bounds=(-box, box), method="bvls", tol=1e-12)
-        U = res.x.reshape(N, nu)
-        states = (free + Gamma @ res.x).reshape(N, nx)
-        return MPCSolution(states=states, controls=U, solved=bool(res.success), status=str(res.message),
-                           objective=float(2 * res.cost), iterations=int(res.nit))
+        sq = np.sqrt(np.tile(self._q_diag, N))
+        M = np.vstack([sq[:, None] * Gamma, np.diag(np.sqrt(np.tile(np.diag(cfg.P), N)))])
+        b = np.concatenate([-sq * free, np.zeros(N * nu)])
+        res = lsq_linear(M, b, bounds=(-self._box, self._box), method="bvls", tol=1e-12)
+        _, ref_states = self._check(x0, ref_states)
+        states = ref_states + (free + Gamma @ res.x).reshape(N, nx)
+        return MPCSolution(states=states, controls=res.x.reshape(N, nu), solved=bool(res.success),
+                           status=str(res.message), objective=float(2 * res.cost), iterations=int(res.nit))
 
     def fallback_control(self, x0, lane_heading: float, lateral_offset: float) -> np.ndarray:
         """The defined safe control ``[a, delta]``: brake and hold the lane.
@@ -454,8 +512,14 @@ class MPC:
 
     def plan(self, vehicle, lane_index, v_r: float) -> MPCSolution:
         """Solve the QP from the vehicle's state toward the centre of ``lane_index`` at speed ``v_r``."""
-        lane = vehicle.road.network.get_lane(lane_index)
-        ref = reference_states(lane, vehicle.position, v_r, self.config.horizon, self.config.dt)
+        network, cfg = vehicle.road.network, self.config
+        lane = network.get_lane(lane_index)
+        nxt = None
+        s0, _ = lane.local_coordinates(vehicle.position)
+        if s0 + max(v_r, 0.0) * cfg.dt * cfg.horizon > lane.length:
+            nxt_index = next_lane_index(network, lane_index)
+            nxt = network.get_lane(nxt_index) if nxt_index is not None else None
+        ref = reference_states(lane, vehicle.position, v_r, cfg.horizon, cfg.dt, next_lane=nxt)
         return self.solve(_state(vehicle), ref)
 
     def predict(self, vehicle, action) -> np.ndarray:
