@@ -281,3 +281,15 @@ def test_presets():
         get_preset("sacd-lagtm")
     with pytest.raises(ValueError, match="contradicts"):
         tm.sacd_config(n_step=1)
+
+
+def test_from_gymnasium_spaces_and_matching_buffer():
+    from gymnasium import spaces
+
+    obs_space = spaces.Box(-1.0, 1.0, shape=(9, 5), dtype=np.float32)
+    ag = SACD.from_spaces(obs_space, spaces.Discrete(5), get_preset("sacd-lag-tm").sacd_config(**SMALL))
+    assert (ag.obs_dim, ag.n_actions) == (45, 5)
+    buf = ag.make_buffer()
+    assert (buf.n, buf.gamma, buf.capacity) == (3, 0.99, 100_000)
+    with pytest.raises(ValueError, match="Discrete"):
+        SACD.from_spaces(obs_space, spaces.Box(0, 1, shape=(2,)))
