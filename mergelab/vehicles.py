@@ -27,6 +27,9 @@ class EgoVehicle(ControlledVehicle):
         every simulation step; ``None`` uses highway-env's PID controllers.
     """
 
+    color = (50, 200, 0)
+    """Drawn green by highway-env's renderer (it only knows its own ego class)."""
+
     def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0,
                  target_lane_index=None, target_speed: float | None = None, route=None,
                  controller=None):
