@@ -38,6 +38,7 @@ from scipy.optimize import linprog
 
 __all__ = [
     "TabularCMDP",
+    "MergeToyConfig",
     "LPSolution",
     "PenaltySolution",
     "PrimalDualResult",
@@ -580,12 +581,18 @@ def primal_dual(cmdp: TabularCMDP, lr_lambda: float, iters: int, lambda0: float 
     3. dual: projected ascent ``lambda_{k+1} = max(0, lambda_k + lr_lambda (J_C_hat - eta))``
        (the gradient of the paper's dual function ``d(lambda)``).
 
-    The greedy iterates chatter between the deterministic policies that tie at
-    ``lambda*``; it is their **average** (the mixture, i.e. the averaged
-    occupancy) that converges to the LP optimum, with an error of order
-    ``lr_lambda``. A too-large step makes ``lambda`` swing widely; noisy ``J_C``
-    estimates (the paper's imperfect dual ascent) leave ``lambda_k`` in a
-    neighbourhood of ``lambda*`` that grows with the error (Theorem 2).
+    Convergence is by **averaging**: the greedy iterates chatter between the
+    deterministic policies that tie at ``lambda*`` (``lambda_k`` within about
+    ``lr_lambda * |J_C - eta|`` of ``lambda*``), and it is their mixture, the
+    averaged occupancy, that converges to the LP optimum; summing the dual steps
+    gives ``j_c_avg[k] - eta = (lambda_{k+1} - lambda_0) / (lr_lambda (k + 1))``
+    while the projection is inactive. With ``temperature > 0`` the dual function
+    is smooth and the last iterate itself converges when
+    ``lr_lambda < 2 / |dJ_C/dlambda|`` (to the entropy-regularised problem's
+    multiplier, a little off ``lambda*``) and oscillates above that. A too-large
+    step makes ``lambda`` swing widely; noisy ``J_C`` estimates (the paper's
+    imperfect dual ascent) leave ``lambda_k`` in a neighbourhood of ``lambda*``
+    that grows with the error (Theorem 2).
 
     Parameters
     ----------
