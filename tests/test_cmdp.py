@@ -125,6 +125,15 @@ def test_primal_dual_reaches_the_lp_on_random_instances(seed):
     assert np.mean(res.lam[1500:]) == pytest.approx(lp.lam, abs=0.05)
 
 
+def test_slack_constraint_gives_zero_multiplier_and_projection_holds_it(toy):
+    slack = toy.with_eta(1.0)
+    lp, greedy = solve_lp(slack), fixed_penalty(slack, 0.0)
+    assert lp.lam == 0.0 and lp.j_r == pytest.approx(greedy.j_r, abs=1e-9)
+    res = primal_dual(slack, lr_lambda=1.0, iters=50, lambda0=2.0)
+    assert np.all(res.lam[5:] == 0.0)  # projected onto lambda >= 0, not bouncing around it
+    assert res.j_r[-1] == pytest.approx(greedy.j_r)
+
+
 def test_soft_primal_last_iterate_converges_with_a_small_step(toy, toy_lp):
     res = primal_dual(toy, lr_lambda=5.0, iters=300, lambda0=1.0, temperature=0.02)
     assert np.ptp(res.lam[-50:]) < 1e-8  # settled: no oscillation
