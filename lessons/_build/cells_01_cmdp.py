@@ -119,8 +119,8 @@ $\lambda^\ast = \partial J_R^\ast / \partial \eta$: how much reward one more uni
 First from scratch with `scipy.optimize.linprog`, then with `cmdp.solve_lp`:
 """),
         _code(r"""
-S, A = toy.n_states, toy.n_actions
-flow = np.kron(np.eye(S), np.ones((1, A))) - toy.gamma * toy.P.reshape(S * A, S).T  # [s', (s, a)]
+n_s, n_a = toy.n_states, toy.n_actions
+flow = np.kron(np.eye(n_s), np.ones((1, n_a))) - toy.gamma * toy.P.reshape(n_s * n_a, n_s).T  # [s', (s, a)]
 res = linprog(-toy.r.ravel(), A_ub=toy.c.reshape(1, -1), b_ub=[toy.eta],
               A_eq=flow, b_eq=toy.mu0, bounds=(0, None), method="highs")
 my_j_r = -res.fun
@@ -236,14 +236,14 @@ warns about in §II ("oscillations, particularly if the learning rates are not a
 problem is a slightly different problem.)
 """),
         _code(r"""
-runs = {
+pd_runs = {
     r"best response, $\alpha_\lambda=1$": cmdp.primal_dual(toy, 1.0, 300),
     r"best response, $\alpha_\lambda=50$": cmdp.primal_dual(toy, 50.0, 300),
     r"softmax $\tau=0.02$, $\alpha_\lambda=10$": cmdp.primal_dual(toy, 10.0, 300, temperature=0.02),
     r"softmax $\tau=0.02$, $\alpha_\lambda=60$": cmdp.primal_dual(toy, 60.0, 300, temperature=0.02),
 }
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.5), sharey=True)
-for i, (name, run) in enumerate(runs.items()):
+for i, (name, run) in enumerate(pd_runs.items()):
     ax = axes[i // 2]
     ax.plot(run.lam, lw=0.8, label=name)
     amplitude = np.ptp(run.lam[150:])
