@@ -293,3 +293,32 @@ def test_from_gymnasium_spaces_and_matching_buffer():
     assert (buf.n, buf.gamma, buf.capacity) == (3, 0.99, 100_000)
     with pytest.raises(ValueError, match="Discrete"):
         SACD.from_spaces(obs_space, spaces.Box(0, 1, shape=(2,)))
+
+
+def test_constraint_changes_the_learned_choice_on_a_bandit():
+    """One-step bandit: action 0 pays reward 2 at cost 1, action 1 pays 0.5 at no cost.
+
+    Reward - cost prefers action 0 (1 > 0.5), so SACD pays a cost near 1 per step. With
+    eta = 0.1 the constrained agent's multiplier rises until 2 - lambda < 0.5 and its
+    average cost over the second half of training (the primal-dual *average* iterate, which
+    is what converges) comes down near eta (0.10-0.22 over seeds 0-5).
+    """
+    R, C = np.array([2.0, 0.5, 0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+    fast = dict(hidden_sizes=(16, 16), cost_limit=0.1, lr_policy=3e-3, lr_critic=3e-3, lr_cost_critic=3e-3,
+                lr_alpha=3e-3, lr_lambda=2e-2, target_entropy_ratio=0.2)
+    steps, avg_cost, lam = 1200, {}, {}
+    for constrained in (False, True):
+        ag = SACD(3, 5, SACDConfig(constrained=constrained, **fast), seed=0)
+        buf = NStepReplayBuffer(2000, 3, n=1, gamma=0.99, seed=0)
+        rng = np.random.default_rng(0)
+        costs = []
+        for t in range(steps):
+            s = rng.standard_normal(3).astype(np.float32)
+            a = ag.act(s)
+            costs.append(C[a])
+            buf.add(s, a, R[a], C[a], s, True, False)
+            if t >= 100:
+                lam[constrained] = ag.update(buf.sample(64))["lambda"]
+        avg_cost[constrained] = float(np.mean(costs[steps // 2:]))
+    assert avg_cost[False] > 0.8 and lam[False] == 0.0
+    assert avg_cost[True] < 0.35 and lam[True] > 0.5
