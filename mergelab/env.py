@@ -173,8 +173,8 @@ class OnRampMergeEnv(AbstractEnv):
             "safe_distance": 12.0,  # d_s [m] of the spacing d = d_s + v_rear / rho
             "initial_speed": [17.0, 27.0],  # [m/s], every vehicle including the ego
             "leader_jitter": 1.0,  # leader placed within +- jitter/2 gaps of the merge-zone end
-            "controller": "highway",  # ego low-level control: "mpc" or "highway" (highway-env's PID)
-            "predictor": "simple",  # predictor of the cost term c_r: "mpc" or "simple"
+            "controller": "mpc",  # ego low-level control: "mpc" or "highway" (highway-env's PID)
+            "predictor": "mpc",  # predictor of the cost term c_r: "mpc" or "simple"
             "mpc": {},  # overrides of mergelab.mpc.MPCConfig
             "horizon": 10,  # N, steps of prediction
             "sigma": 5,  # index of the predicted state used by c_r and the shield

@@ -36,6 +36,7 @@ these events and :attr:`MPC.last_status` says what happened.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -275,7 +276,26 @@ class MPC:
         self.solve_count = 0
         self.last_status = "not run"
         self.last_solution: MPCSolution | None = None
+        self._vehicle = None  # weak reference to the vehicle of the latest call
         self._build()
+
+    def reset(self) -> None:
+        """Forget the warm start and the adapted step size ``rho``.
+
+        Called automatically when :meth:`predict` / :meth:`execute` see a new
+        vehicle (a new episode), so that an episode replayed with the same seed
+        and decisions gives the same controls bit for bit.
+        """
+        self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
+        self._solver.update_settings(rho=self.config.rho)
+
+    def _follow(self, vehicle) -> None:
+        if self._vehicle is None or self._vehicle() is not vehicle:
+            self.reset()
+            try:
+                self._vehicle = weakref.ref(vehicle)
+            except TypeError:  # an object without weak references: reset every call
+                self._vehicle = None
 
     # -- QP layout: z = [X_0 .. X_N, U_0 .. U_{N-1}] ------------------------------------
     def _build(self) -> None:
@@ -512,6 +532,7 @@ class MPC:
 
     def plan(self, vehicle, lane_index, v_r: float) -> MPCSolution:
         """Solve the QP from the vehicle's state toward the centre of ``lane_index`` at speed ``v_r``."""
+        self._follow(vehicle)
         network, cfg = vehicle.road.network, self.config
         lane = network.get_lane(lane_index)
         nxt = None

@@ -294,3 +294,15 @@ def test_other_horizons_work():
     assert mpc.predict(ego, A.IDLE).shape == (4, 4)
     drive(ego, 1.0)
     assert mpc.fallback_count == 0
+
+
+def test_a_new_vehicle_replays_bit_for_bit():
+    # The warm start is state; the MPC resets it when it sees a new vehicle (a new episode),
+    # so the same episode twice gives the same controls (gymnasium's determinism check).
+    mpc = MPC()
+    logs = []
+    for _ in range(2):
+        ego = make_ego(two_lane_road(), y=5.0, lane=1, mpc=mpc)
+        ego.decide(A.LEFT)
+        logs.append(drive(ego, 1.5))
+    np.testing.assert_array_equal(logs[0], logs[1])
