@@ -42,10 +42,14 @@ Paper notes (where the paper's equations are loose or silent, and what this modu
   visited anywhere in an episode, not ``J_C`` from the initial state that the
   CMDP constrains; comparing it with ``eta`` is the paper's approximation
   (its eq. ``J_pi^C = Q_c(s_t, a_t)``), kept as is.
-* The temperature loss G(xi) is the paper's, with xi = exp(log xi) learned
+* The temperature loss G(xi) is the paper's (which omits the expectation over
+  ``s_t``; we average over the batch), with xi = exp(log xi) learned
   through its logarithm so it stays positive. The authors' target entropy
   ``-|A|`` (a continuous-SAC habit) is meaningless for a categorical policy,
   whose entropy lies in ``[0, log |A|]``; we use a fraction of ``log |A|``.
+* With a shield, the buffer holds the *executed* action ``a^⊙`` (Algorithm 2,
+  line 9), but ``V(s')`` and ``V_c(s')`` average over the raw ``pi(.|s')``: the
+  critics value the unshielded policy from ``s'`` on, as in the paper.
 * All losses are computed from the same parameters and then all optimisers step
   (Algorithm 2 lists the steps one after another; with learning rates of 1e-4 the
   difference is immaterial), so a non-finite loss leaves the agent untouched.
@@ -110,7 +114,10 @@ class SACDConfig:
     """Adam learning rate of log-temperature (paper: alpha_xi = 1e-4)."""
 
     lr_lambda: float = 1e-4
-    """Adam learning rate of the Lagrange multiplier (paper: alpha_lambda = 1e-4)."""
+    """Adam learning rate of the Lagrange multiplier (paper: alpha_lambda = 1e-4). Adam
+    normalises the gradient -(Q_c - eta): lambda moves about lr per update whatever the size
+    of the violation, and after Q_c crosses eta its momentum and second moment keep it moving
+    the old way, slowly, for tens of updates (tests/test_sacd.py shows it)."""
 
     gamma: float = 0.99
     """Discount factor; an m-step transition bootstraps with gamma**m."""
