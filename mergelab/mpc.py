@@ -284,7 +284,8 @@ class MPC:
 
         Called automatically when :meth:`predict` / :meth:`execute` see a new
         vehicle (a new episode), so that an episode replayed with the same seed
-        and decisions gives the same controls bit for bit.
+        and decisions gives the same controls (to floating-point rounding, 1e-15:
+        OSQP keeps a little internal state that a reset does not clear).
         """
         self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
         self._solver.update_settings(rho=self.config.rho)
@@ -350,6 +351,7 @@ class MPC:
                            polishing=cfg.polish, warm_starting=True,
                            check_termination=cfg.check_termination, rho=cfg.rho,
                            adaptive_rho_interval=cfg.adaptive_rho_interval)
+        self.reset()  # the very first episode starts from the same solver state as any later one
 
     def _constraint_data(self, entries: np.ndarray) -> np.ndarray:
         """CSC data of the constraint matrix from the Jacobian entries ``(N, 9)``.

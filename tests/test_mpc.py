@@ -296,7 +296,7 @@ def test_other_horizons_work():
     assert mpc.fallback_count == 0
 
 
-def test_a_new_vehicle_replays_bit_for_bit():
+def test_a_new_vehicle_replays_the_same_episode():
     # The warm start is state; the MPC resets it when it sees a new vehicle (a new episode),
     # so the same episode twice gives the same controls (gymnasium's determinism check).
     mpc = MPC()
@@ -305,4 +305,12 @@ def test_a_new_vehicle_replays_bit_for_bit():
         ego = make_ego(two_lane_road(), y=5.0, lane=1, mpc=mpc)
         ego.decide(A.LEFT)
         logs.append(drive(ego, 1.5))
-    np.testing.assert_array_equal(logs[0], logs[1])
+    np.testing.assert_allclose(logs[0], logs[1], rtol=0, atol=1e-9)
+    no_reset = MPC()
+    no_reset.reset = lambda: None  # keeps the warm start of the previous episode
+    logs2 = []
+    for _ in range(2):
+        ego = make_ego(two_lane_road(), y=5.0, lane=1, mpc=no_reset)
+        ego.decide(A.LEFT)
+        logs2.append(drive(ego, 1.5))
+    assert np.max(np.abs(logs2[0] - logs2[1])) > 1e-9  # the warm start does matter
