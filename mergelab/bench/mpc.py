@@ -9,7 +9,7 @@ Four figures, each as median and p95 over the same set of problems:
   ``lsq_linear`` (:meth:`~mergelab.mpc.MPC.solve_dense`);
 * **decision** — the end-to-end latency of one decision in the environment:
   ``predict`` of the decision, the shield check when :mod:`mergelab.shield`
-  exists, and the five ``execute`` calls of the decision's simulation steps
+  exists (``ActionShield("mpc").check``, which runs the predict itself), and the five ``execute`` calls of the decision's simulation steps
   (simulation time excluded).
 
 Goals (issue 4): warm solve <= 150 us median, decision latency <= 2 ms median.
@@ -116,7 +116,7 @@ def _shield_check():
             obj = cls()
         except Exception:  # noqa: BLE001
             return None
-    for name in ("safe_action", "shield", "check", "__call__"):
+    for name in ("check",):  # ActionShield.check(env, action) -> (safe action, situation)
         method = getattr(obj, name, None)
         if callable(method):
             return method
@@ -153,12 +153,13 @@ def time_decisions(n: int, seed: int = 0) -> tuple[list[float], bool, int]:
         action = int(rng.integers(A.N_ACTIONS))
         u = env.unwrapped
         t = time.perf_counter()
-        mpc.predict(u.vehicle, action)
-        if use_shield:
+        if use_shield:  # the shield pre-executes the decision itself (MPC predict)
             try:
-                shield(u, action)
+                action = shield(u, action)[0]
             except Exception:  # noqa: BLE001 - the shield's API differs: time without it
                 use_shield = False
+        if not use_shield:
+            mpc.predict(u.vehicle, action)
         spent[0] = time.perf_counter() - t
         _, _, terminated, truncated, _ = env.step(action)
         times.append(spent[0])
@@ -189,7 +190,7 @@ def run(args) -> int:
     print(f"  {'scipy (dense lsq_linear)':28s} {scipy_[0]:9.1f} {scipy_[1]:9.1f}   x{scipy_[0] / warm[0]:.1f} of warm")
     dec, with_shield, fallbacks = time_decisions(args.decisions, args.seed)
     d = _stats(dec)
-    what = "predict + shield + 5 execute" if with_shield else "predict + 5 execute (no shield yet)"
+    what = "shield check (MPC predict) + 5 execute" if with_shield else "predict + 5 execute (no shield)"
     print(f"Decision latency ({what}, {len(dec)} decisions in the env), microseconds:")
     print(f"  median {d[0]:.1f}  p95 {d[1]:.1f}   goal <= {DECISION_GOAL_US:.0f} median: "
           f"{'met' if d[0] <= DECISION_GOAL_US else 'MISSED'}; paper's bound 50000 (x{50000 / d[0]:.0f})")
