@@ -207,6 +207,9 @@ def save_gif(frames, path: str | os.PathLike, fps: int = 10) -> Path:
     try:
         images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
                        optimize=True)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
