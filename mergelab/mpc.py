@@ -14,18 +14,19 @@ The same :class:`MPC` object is used twice, as in the paper:
 
 The QP, for horizon ``N`` and the reference ``X_r(1..N)`` (centre line of the
 target lane, ``s_r(k) = s_r(k-1) + v_r dt``, heading of the lane, speed ``v_r``,
-reference control 0)::
+reference control 0), in the paper's error variables ``e_k = X_k - Xbar_k``
+about the nominal trajectory ``Xbar = [x0, X_r(1), .., X_r(N)]``::
 
-    min  sum_{k=1..N} (X_k - X_r,k)' Q (X_k - X_r,k) + sum_{k=0..N-1} U_k' P U_k
-    s.t. X_0 = x0,  X_{k+1} = A_k X_k + B_k U_k + c_k,  |a_k| <= a_max,  |delta_k| <= delta_max
+    min  sum_{k=1..N} e_k' Q e_k + sum_{k=0..N-1} u_k' P u_k
+    s.t. e_0 = 0,  e_{k+1} = A_k e_k + B_k u_k + d_k,  |a_k| <= a_max,  |delta_k| <= delta_max
 
-with ``(A_k, B_k, c_k)`` the bicycle model linearised about the current state
-(k = 0) and the reference (k >= 1), :func:`mergelab.dynamics.linearise`. It is
-the paper's error formulation ``e_X(k+1) = A_k e_X(k) + B_k e_U(k)`` written
-with the states themselves as variables (the sparse formulation): the
-constraint matrix keeps one sparsity pattern, so OSQP is set up once per
-object and every call only ``update``s ``q``, ``l``, ``u`` and ``Ax`` and
-warm-starts from the previous solution.
+with ``(A_k, B_k)`` the bicycle model linearised about ``Xbar_k`` and
+discretised (:mod:`mergelab.dynamics`, vectorised over the horizon) and
+``d_k = Xbar_k + f(Xbar_k, 0) dt - Xbar_{k+1}`` what the reference itself fails
+to follow the model. Errors and controls are all variables (the sparse
+formulation): the constraint matrix keeps one sparsity pattern, ``q = 0``
+never changes, so OSQP is set up once per object and every call only
+``update``s ``l``, ``u`` and ``Ax`` and warm-starts from the previous solution.
 
 When OSQP does not report "solved" (or anything raises), the controller returns
 a defined fallback instead: brake at ``fallback_brake`` (never below zero
@@ -341,6 +342,7 @@ class MPC:
         self._csc_order = tag.data.astype(int) - 1
         self._coo = np.ones(len(rows))
         # Initial values: the model linearised at standstill on a lane of heading 0.
+        self._A_indices, self._A_indptr, self._H = tag.indices.copy(), tag.indptr.copy(), H
         Amat = sp.csc_matrix((self._constraint_data(D.jacobian_entries(np.zeros((N, nx)))),
                               tag.indices, tag.indptr), shape=tag.shape)
         l, u = self._bounds(np.zeros((N, nx)))
@@ -459,6 +461,19 @@ class MPC:
                           iterations=iters)
         self.last_solution = sol
         return sol
+
+    def qp(self, x0, ref_states) -> dict:
+        """The QP of :meth:`solve` in OSQP's form ``min 1/2 z'Pz + q'z, l <= Az <= u``.
+
+        ``z = [e_0 .. e_N, u_0 .. u_{N-1}]``; returns ``{"P", "q", "A", "l", "u"}``
+        (``P``, ``A`` as scipy CSC matrices) for the lesson and checks.
+        """
+        x0, ref_states = self._check(x0, ref_states)
+        entries, dk = self._linearise(x0, ref_states)
+        l, u = self._bounds(dk)
+        A = sp.csc_matrix((self._constraint_data(entries).copy(), self._A_indices, self._A_indptr),
+                          shape=(self.n_con, self.n_var))
+        return {"P": self._H.copy(), "q": np.zeros(self.n_var), "A": A, "l": l.copy(), "u": u.copy()}
 
     def objective(self, x0, ref_states, controls) -> float:
         """The QP objective of a control sequence under the linear error model (for checks)."""
