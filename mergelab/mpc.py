@@ -280,6 +280,21 @@ class MPC:
         self._vehicle = None  # weak reference to the vehicle of the latest call
         self._build()
 
+    def __getstate__(self) -> dict:
+        """Copy and pickle by configuration: the OSQP workspace cannot be copied, it is set up anew.
+
+        This is what lets ``copy.deepcopy(env)`` branch an episode (the copy's MPC
+        starts without a warm start, like a new episode).
+        """
+        return {"config": self.config, "fallback_count": self.fallback_count,
+                "solve_count": self.solve_count, "last_status": self.last_status}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["config"])
+        self.fallback_count = state["fallback_count"]
+        self.solve_count = state["solve_count"]
+        self.last_status = state["last_status"]
+
     def reset(self) -> None:
         """Forget the warm start and the adapted step size ``rho``.
 

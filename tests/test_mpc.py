@@ -314,3 +314,22 @@ def test_a_new_vehicle_replays_the_same_episode():
         ego.decide(A.LEFT)
         logs2.append(drive(ego, 1.5))
     assert np.max(np.abs(logs2[0] - logs2[1])) > 1e-9  # the warm start does matter
+
+
+def test_an_env_with_its_mpc_can_be_deep_copied_to_branch_an_episode():
+    import copy
+
+    import gymnasium as gym
+
+    import mergelab  # noqa: F401
+
+    env = gym.make("mergelab/OnRampMerge-v0")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(3)
+    branch = copy.deepcopy(env.unwrapped)
+    assert branch.vehicle.controller is not env.unwrapped.vehicle.controller
+    assert branch.predictor is branch.vehicle.controller  # one MPC serves predict and execute
+    for _ in range(6):
+        a, b = env.step(1)[0], branch.step(1)[0]
+        np.testing.assert_allclose(a, b, atol=1e-6)
