@@ -130,18 +130,23 @@ def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = KINDS, method: 
     if path.is_dir():
         path = path / "checkpoint.pt"
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file (expected a mergelab {' or '.join(kinds)} file)")
+        raise FileNotFoundError(f"{path}: no such file (expected a file of kind {' or '.join(kinds)})")
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # truncated zip, bad pickle, not a torch file at all
         raise ValueError(f"{path} is not a readable mergelab file (truncated or corrupt?): "
-                         f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}") from None
+                         f"{type(err).__name__}: {_first_sentence(err)}") from None
     kind = obj.get("kind") if isinstance(obj, dict) else None
     if kind not in kinds:
         raise ValueError(f"{path} has kind={kind!r}; expected {' or '.join(map(repr, kinds))}")
     if method is not None and obj.get("method") != method:
         raise ValueError(f"{path} holds method {obj.get('method')!r}; expected {method!r}")
     return obj
+
+
+def _first_sentence(err: Exception) -> str:
+    text = str(err).strip().splitlines()[0] if str(err).strip() else ""
+    return text.split(". ")[0]
 
 
 def git_commit(cwd: str | os.PathLike | None = None) -> str | None:

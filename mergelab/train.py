@@ -515,8 +515,8 @@ class Trainer:
         return {"kind": ckpt.POLICY_KIND, "method": self.preset.name, "label": self.preset.label,
                 "shield": self.preset.shield, "obs_dim": a.obs_dim, "n_actions": a.n_actions,
                 "hidden_sizes": list(a.config.hidden_sizes), "policy": a.policy_state(),
-                "eta_rule": json.dumps(self.config.eta_rule()), "density": str(self.config.density),
-                "env": json.dumps(self.config.env), "seed": self.config.seed, "env_steps": self.env_steps,
+                "eta_rule": self.config.eta_rule(), "density": str(self.config.density),
+                "env": dict(self.config.env), "seed": self.config.seed, "env_steps": self.env_steps,
                 "episodes": self.episodes, "wall_time": self.wall_time, "commit": ckpt.git_commit() or "",
                 "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}
 
