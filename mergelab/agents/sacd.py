@@ -466,8 +466,8 @@ class SACD:
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
             self.lam.copy_(state["lambda"])
-        for k, o in self.optimizers.items():
-            o.load_state_dict(state["optimizers"][k])
+        for k, o in self.optimizers.items():  # deep copy: torch would share the moment tensors
+            o.load_state_dict(copy.deepcopy(state["optimizers"][k]))
         self.updates = int(state["updates"])
         self._act_rng.set_state(state["act_rng"])
 
