@@ -179,7 +179,7 @@ class DuelingDQN:
         q = self.q(batch.obs).gather(1, batch.actions.long().view(-1, 1)).squeeze(1)
         loss = F.smooth_l1_loss(q, y)
         if not torch.isfinite(loss):
-            raise NonFiniteLossError("q_loss", float(loss), self.updates)
+            raise NonFiniteLossError("q_loss", loss.detach().item(), self.updates)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.config.max_grad_norm is not None:
