@@ -238,14 +238,24 @@ class Plan:
 # --- polynomials (vectorised over candidates) ----------------------------------------
 
 def quartic_longitudinal(s0: float, v0: float, a0: float, end_times: np.ndarray, end_speeds: np.ndarray,
-                         t: np.ndarray) -> tuple[np.ndarray, ...]:
+                         t: np.ndarray, hold: float = 0.0) -> tuple[np.ndarray, ...]:
     """Werling's velocity keeping: quartic ``s(t)`` from ``(s0, v0, a0)`` to ``(v_T, a=0)`` at ``T``.
 
     After ``T`` the speed ``v_T`` is held. ``end_times`` and ``end_speeds`` are
     paired arrays of shape ``(n,)``; returns ``s, v, a, jerk`` of shape ``(n, len(t))``.
     With ``s = s0 + v0 t + a0 t^2 / 2 + c3 t^3 + c4 t^4`` the end conditions give
     ``c4 = (v0 + a0 T / 2 - v_T) / (2 T^3)`` and ``c3 = -(a0 + 12 c4 T^2) / (6 T)``.
+    With ``hold > 0`` the speed ``v0`` is first kept for ``hold`` seconds (what
+    the decision ``LEFT`` asks of the MPC) and the quartic starts from there with
+    ``a = 0``; ``T`` then counts from the start of the quartic.
     """
+    t = np.asarray(t, dtype=float)
+    if hold > 0:
+        s, v, a, jerk = quartic_longitudinal(s0 + v0 * hold, v0, 0.0, end_times, end_speeds,
+                                             np.maximum(t - hold, 0.0))
+        before = t[None, :] < hold
+        return (np.where(before, s0 + v0 * t[None, :], s), np.where(before, v0, v),
+                np.where(before, 0.0, a), np.where(before, 0.0, jerk))
     T = np.asarray(end_times, dtype=float)[:, None]
     vT = np.asarray(end_speeds, dtype=float)[:, None]
     c4 = (v0 + a0 * T / 2 - vT) / (2 * T**3)
@@ -370,55 +380,106 @@ class LatticePlanner:
         c, t = self.config, self.t
         g = env.geometry
         ego = env.vehicle
-        s0, d0 = float(ego.position[0]), float(ego.position[1])
-        v0 = float(ego.speed * math.cos(ego.heading))
-        d0_dot = float(ego.speed * math.sin(ego.heading))
-        a0 = float(np.clip(getattr(ego, "action", {}).get("acceleration", 0.0), -c.a_max, c.a_max))
+        state = dict(s0=float(ego.position[0]), d0=float(ego.position[1]),
+                     v0=float(ego.speed * math.cos(ego.heading)), d1=float(ego.speed * math.sin(ego.heading)),
+                     a0=float(np.clip(getattr(ego, "action", {}).get("acceleration", 0.0), -c.a_max, c.a_max)))
         v_des = c.desired_speed if c.desired_speed is not None else env.average_speed()
-
-        # longitudinal candidates (n_lon, n_t)
-        s, v, a, jerk_s = quartic_longitudinal(s0, v0, a0, self._lon_T, self._lon_v, t)
-        n_lon = len(s)
-
-        # lateral candidates: stay (road-following) and merges (t_lc, T_lat)
         target = tuple(ego.target_lane_index)
-        toward_main = target[2] == 0 and tuple(target[:2]) in MAIN_EDGES
-        if toward_main:  # merged, or the lane change is under way: d -> 0, the MPC's business
+        if target[2] == 0 and tuple(target[:2]) in MAIN_EDGES:
             mode = "on main lane" if env.is_merged() else "committed"
-            t_lc = np.array([0.0])
-            T_lat = np.array([c.committed_time])
-            dq, dq1, dq2, jq = quintic_lateral(np.array([d0]), np.array([d0_dot]), np.array([0.0]), 0.0,
-                                               T_lat, t[None, :])
-            merge = np.array([True])
-            check_lateral = np.array([False])
         else:
             mode = "ramp"
-            delays, durations = np.meshgrid(np.array(c.merge_delays), np.array(c.lateral_times), indexing="ij")
-            delays, durations = delays.ravel(), durations.ravel()
-            in_zone = env.in_merge_zone()
-            if not in_zone:
-                keep = delays > 0  # LEFT does nothing before the acceleration lane
-                delays, durations = delays[keep], durations[keep]
-            m = len(delays)
-            start_d = np.where(delays == 0, d0, g.lane_width)
-            start_d1 = np.where(delays == 0, d0_dot, 0.0)
-            dq, dq1, dq2, jq = quintic_lateral(start_d, start_d1, np.zeros(m), 0.0, durations,
-                                               t[None, :] - delays[:, None])
-            # the "stay" row: never starts a lane change
-            t_lc = np.concatenate([[np.inf], delays])
-            T_lat = np.concatenate([[0.0], durations])
-            pad = np.zeros((1, len(t)))
-            dq, dq1, dq2, jq = (np.concatenate([pad, x]) for x in (dq, dq1, dq2, jq))
-            merge = np.concatenate([[False], np.ones(m, bool)])
-            check_lateral = merge.copy()
-        n_lat = len(t_lc)
+        traffic = env.traffic_arrays()
+
+        # families of candidates: (longitudinal set, lateral set)
+        lon = quartic_longitudinal(state["s0"], state["v0"], state["a0"], self._lon_T, self._lon_v, t)
+        families = [(lon, self._lateral(mode, state, g, now=False))]
+        if mode == "ramp" and env.in_merge_zone():  # LEFT now: the speed is held for one decision
+            held = quartic_longitudinal(state["s0"], state["v0"], state["a0"], self._lon_T, self._lon_v, t,
+                                        hold=c.decision_period)
+            families.append((held, self._lateral(mode, state, g, now=True)))
+        results = [self._evaluate(lon_set, lat, mode, g, v_des, traffic, check_followers=True)
+                   for lon_set, lat in families]
+        n_candidates = sum(r["feasible"].size for r in results)
+        n_feasible = sum(int(r["feasible"].sum()) for r in results)
+        note = ""
+        if n_feasible == 0 and mode != "ramp":
+            # in the main lane the followers' IDM already brakes for the ego: ignore them rather than brake
+            results = [self._evaluate(lon_set, lat, mode, g, v_des, traffic, check_followers=False)
+                       for lon_set, lat in families]
+            n_feasible = sum(int(r["feasible"].sum()) for r in results)
+            note = " (followers ignored)"
+        rejected = {k: sum(r["rejected"][k] for r in results) for k in results[0]["rejected"]}
+
+        if n_feasible == 0:
+            self.fallbacks += 1
+            empty = np.zeros(0)
+            plan = Plan(empty, empty, empty, empty, empty, float("inf"), n_candidates, 0, 0.0,
+                        "no feasible candidate", A.SLOWER, rejected=rejected)
+        else:
+            k = int(np.argmin([r["cost"].min() for r in results]))
+            best, ((lon_s, lon_v, lon_a, _), lat) = results[k], families[k]
+            i, j = np.unravel_index(int(np.argmin(best["cost"])), best["cost"].shape)
+            merges = bool(lat["merge"][j]) and mode != "on main lane"
+            lc = float(lat["t_lc"][j]) if merges else None
+            if mode != "ramp":
+                reason = mode + note
+            else:
+                reason = "stay" if not merges else ("merge now" if lc == 0 else "merge later")
+            plan = Plan(t.copy(), lon_s[i].copy(), best["d"][i, j].copy(), lon_v[i].copy(), lon_a[i].copy(),
+                        float(best["cost"][i, j]), n_candidates, n_feasible, 0.0, reason, A.IDLE,
+                        merges=merges, merge_time=lc, end_time=float(self._lon_T[i]),
+                        end_speed=float(self._lon_v[i]), rejected=rejected)
+            plan.action = self._decision(env, plan)
+        plan.planning_time_s = time.perf_counter() - start
+        self.planning_times.append(plan.planning_time_s)
+        self.decisions += 1
+        self.last_plan = plan
+        return plan
+
+    def _lateral(self, mode: str, state: dict, g, now: bool) -> dict:
+        """Lateral candidates as a dict: ``t_lc``, ``T_lat`` (n_lat,), ``q`` = the quintic's
+        ``d, d', d'', d'''`` (n_lat, n_t), ``merge`` and ``check`` (its bounds are checked).
+
+        ``mode == "ramp"``: ``now`` gives the lane changes that start at once
+        (from the measured lateral state); otherwise *stay* (``t_lc = inf``) and
+        the lane changes at later decision times (from the lane centre). Other
+        modes: the one lane change under way (or lane keeping) toward ``d = 0``,
+        which the MPC executes, so its bounds are not checked.
+        """
+        c, t = self.config, self.t
+        if mode != "ramp":
+            T_lat = np.array([c.committed_time])
+            q = quintic_lateral(np.array([state["d0"]]), np.array([state["d1"]]), np.zeros(1), 0.0, T_lat,
+                                t[None, :])
+            return dict(t_lc=np.zeros(1), T_lat=T_lat, q=q, merge=np.ones(1, bool), check=np.zeros(1, bool))
+        delays, durations = np.meshgrid(np.array(c.merge_delays), np.array(c.lateral_times), indexing="ij")
+        delays, durations = delays.ravel(), durations.ravel()
+        keep = delays == 0 if now else delays > 0
+        delays, durations = delays[keep], durations[keep]
+        m = len(delays)
+        d0 = np.full(m, state["d0"] if now else g.lane_width)
+        d1 = np.full(m, state["d1"] if now else 0.0)
+        q = quintic_lateral(d0, d1, np.zeros(m), 0.0, durations, t[None, :] - delays[:, None])
+        if now:
+            return dict(t_lc=delays, T_lat=durations, q=q, merge=np.ones(m, bool), check=np.ones(m, bool))
+        pad = np.zeros((1, len(t)))
+        q = tuple(np.concatenate([pad, x]) for x in q)  # the "stay" row
+        flags = np.concatenate([[False], np.ones(m, bool)])
+        return dict(t_lc=np.concatenate([[np.inf], delays]), T_lat=np.concatenate([[0.0], durations]), q=q,
+                    merge=flags, check=flags.copy())
+
+    def _evaluate(self, lon, lat: dict, mode: str, g, v_des: float, traffic, check_followers: bool) -> dict:
+        """Check and cost every (longitudinal, lateral) pair: ``feasible``, ``cost``, ``d``, ``rejected``."""
+        c, t = self.config, self.t
+        s, v, a, jerk_s = lon
+        dq, dq1, dq2, jq = lat["q"]
+        t_lc, T_lat, merge, check_lateral = lat["t_lc"], lat["T_lat"], lat["merge"], lat["check"]
+        n_lon, n_lat = len(s), len(t_lc)
 
         # combined d(t): the lane centre before t_lc, the quintic after (n_lon, n_lat, n_t)
         started = t[None, None, :] >= t_lc[None, :, None]
-        if mode == "ramp":
-            lane_d = ramp_centre(s, g)  # the acceleration lane (d = w) from merge_start on
-        else:
-            lane_d = np.zeros_like(s)
+        lane_d = ramp_centre(s, g) if mode == "ramp" else np.zeros_like(s)  # d = w from merge_start on
         d = np.where(started, dq[None], lane_d[:, None, :])
         d1 = np.where(started, dq1[None], 0.0)
         d2 = np.where(started, dq2[None], 0.0)
@@ -427,7 +488,7 @@ class LatticePlanner:
         # longitudinal bounds (n_lon,)
         lon_ok = (np.abs(a) <= c.a_max + 1e-9).all(1) & (v >= -0.1).all(1)
         rejected["acceleration"] = int((~lon_ok).sum() * n_lat)
-        # lateral bounds and curvature of planned lane changes (n_lon, n_lat)
+        # lateral bounds and curvature of planned lane changes
         lat_acc_ok = (np.abs(dq2) <= c.a_lat_max + 1e-9).all(1) | ~check_lateral
         speed = np.maximum(np.hypot(v[:, None, :], d1), 0.1)
         kappa = (v[:, None, :] * d2 - d1 * a[:, None, :]) / speed**3
@@ -448,51 +509,25 @@ class LatticePlanner:
             road_ok = ~(beyond & (d > g.lane_width / 2)).any(2)
         rejected["road"] = int((~(entry_ok & road_ok)).sum())
 
-        # collisions with the other vehicles at constant velocity (n_lon, n_lat, n_veh, n_t)
-        collide = self._collisions(env, s, d, started, t_lc, s_at_lc)
+        # collisions with the other vehicles at constant velocity
+        collide = self._collisions(traffic, s, d, started, t_lc, s_at_lc, check_followers)
         rejected["collision"] = int(collide.sum())
-
         feasible = lon_ok[:, None] & lat_acc_ok[None, :] & kappa_ok & entry_ok & road_ok & ~collide
-        n_candidates, n_feasible = int(feasible.size), int(feasible.sum())
 
         # cost J (n_lon, n_lat)
-        dt = c.dt
-        J_s = (jerk_s**2).sum(1) * dt
-        J_d = np.where(check_lateral, (jq**2).sum(1) * dt, 0.0)
-        d_end = np.where(merge, 0.0, d[:, :, -1] if mode != "ramp" else lane_d[:, -1:])
+        J_s = (jerk_s**2).sum(1) * c.dt
+        J_d = np.where(check_lateral, (jq**2).sum(1) * c.dt, 0.0)
+        d_end = np.where(merge[None, :], 0.0, d[:, :, -1])
         lat_time = np.where(merge, np.where(np.isfinite(t_lc), t_lc, 0.0) + T_lat, 0.0)
         cost = (c.k_j * (J_s[:, None] + J_d[None, :]) + c.k_t * (self._lon_T[:, None] + lat_time[None, :])
                 + c.k_d * d_end**2 + c.k_v * (self._lon_v[:, None] - v_des) ** 2)
-        cost = np.where(feasible, cost, np.inf)
+        return {"feasible": feasible, "cost": np.where(feasible, cost, np.inf), "d": d, "rejected": rejected}
 
-        if n_feasible == 0:
-            self.fallbacks += 1
-            empty = np.zeros(0)
-            plan = Plan(empty, empty, empty, empty, empty, float("inf"), n_candidates, 0, 0.0,
-                        "no feasible candidate", A.SLOWER, rejected=rejected)
-        else:
-            i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
-            merges = bool(merge[j]) and mode != "on main lane"
-            lc = float(t_lc[j]) if merges and mode == "ramp" else (0.0 if merges else None)
-            if mode != "ramp":
-                reason = mode
-            else:
-                reason = "stay" if not merges else ("merge now" if lc == 0 else "merge later")
-            plan = Plan(t.copy(), s[i].copy(), d[i, j].copy(), v[i].copy(), a[i].copy(), float(cost[i, j]),
-                        n_candidates, n_feasible, 0.0, reason, A.IDLE, merges=merges, merge_time=lc,
-                        end_time=float(self._lon_T[i]), end_speed=float(self._lon_v[i]), rejected=rejected)
-            plan.action = self._decision(env, plan)
-        plan.planning_time_s = time.perf_counter() - start
-        self.planning_times.append(plan.planning_time_s)
-        self.decisions += 1
-        self.last_plan = plan
-        return plan
-
-    def _collisions(self, env, s, d, started, t_lc, s_at_lc) -> np.ndarray:
+    def _collisions(self, traffic, s, d, started, t_lc, s_at_lc, check_followers: bool = True) -> np.ndarray:
         """``(n_lon, n_lat)``: the candidate's rectangle overlaps another vehicle's at some check time."""
         c, t = self.config, self.t
         n_lon, n_lat = s.shape[0], len(t_lc)
-        pos, vel = env.traffic_arrays()
+        pos, vel = traffic
         if not len(pos):
             return np.zeros((n_lon, n_lat), bool)
         # only vehicles that can come within reach over the horizon
@@ -521,7 +556,8 @@ class LatticePlanner:
         x_o_entry = x_o[:, k]  # (n_veh, n_lat)
         s_entry = np.where(np.isfinite(s_at_lc), s_at_lc, s[:, :1])  # (n_lon, n_lat)
         follower = x_o_entry.T[None, :, :] < s_entry[:, :, None]  # (n_lon, n_lat, n_veh)
-        window = t[None, :] <= (t_entry + c.follower_reaction)[:, None]  # (n_lat, n_t)
+        reaction = c.follower_reaction if check_followers else -1.0  # -1: never checked
+        window = t[None, :] <= (t_entry + reaction)[:, None]  # (n_lat, n_t)
         checked = ~follower[..., None] | window[None, :, None, :]
         hit = lon_overlap[:, None] & lat_overlap & checked
         return hit.any(axis=(2, 3))
