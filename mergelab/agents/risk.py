@@ -1,0 +1,161 @@
+"""A risk-conditioned Lagrangian SACD: one policy for every user (beyond the paper).
+
+The paper trains one policy per risk preference, because the cost limit eta
+enters only the multiplier's loss. Here eta is part of the input instead: the
+observation carries ``eta / eta_scale`` as its last feature (see
+:class:`mergelab.conditioning.EtaObservation`), so the policy and the critics
+see the limit they are to respect, and during training eta is drawn per episode
+over the fuzzy module's range.
+
+The multiplier becomes a function of eta: a **table over eta bins**,
+``lambda_k`` for ``eta`` in bin ``k``. Each bin is its own CMDP constraint, so
+each ``lambda_k`` follows the projected dual ascent of the paper's Lemma 1 on
+the transitions whose eta falls in its bin,
+
+``J_lambda = - sum_k lambda_k * mean_{i in bin k} (Q_c(s_i) - eta_i)``,
+
+and the policy loss charges each sample with its own bin's multiplier,
+``sum_a pi(a|s_i) [alpha log pi - min Q + lambda_{k(i)} Q_c]``. A table rather
+than a small network: the table keeps the projection ``lambda_k >= 0`` and the
+per-constraint meaning of each multiplier exactly, needs no extra learning
+rate or architecture, and eta takes values in a narrow interval ([0.02, 0.08]
+for the default fuzzy sets) where a handful of bins resolve the users the
+fuzzy module distinguishes. Between bins the policy interpolates through its
+eta input; the multiplier does not need to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+
+from mergelab.agents.replay import Batch
+from mergelab.agents.sacd import SACD, SACDConfig
+from mergelab.agents.sacd import STATE_FORMAT as SACD_STATE_FORMAT
+
+
+@dataclass(frozen=True)
+class RiskConditioning:
+    """How eta is fed to the agent and how its multiplier table is binned."""
+
+    eta_low: float = 0.02
+    """Smallest eta of the fuzzy module's default sets (conservative user, dense traffic)."""
+    eta_high: float = 0.08
+    """Largest eta (aggressive user, light traffic)."""
+    n_bins: int = 6
+    """Bins of the multiplier table over [eta_low, eta_high] (0.01 wide by default)."""
+    eta_scale: float = 0.1
+    """The observation carries eta / eta_scale (the fuzzy output universe is [0, 0.1])."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.eta_low < self.eta_high:
+            raise ValueError(f"eta_low={self.eta_low!r}, eta_high={self.eta_high!r}: expected 0 <= low < high")
+        if isinstance(self.n_bins, bool) or not isinstance(self.n_bins, int) or self.n_bins < 1:
+            raise ValueError(f"n_bins={self.n_bins!r} must be an integer >= 1")
+        if not self.eta_scale > 0:
+            raise ValueError(f"eta_scale={self.eta_scale!r} must be > 0")
+
+    def bin_of(self, eta: torch.Tensor) -> torch.Tensor:
+        """Bin index of each eta (values outside the range go to the end bins)."""
+        width = (self.eta_high - self.eta_low) / self.n_bins
+        return ((eta - self.eta_low) / width).floor().clamp(0, self.n_bins - 1).long()
+
+    def bin_centres(self) -> np.ndarray:
+        width = (self.eta_high - self.eta_low) / self.n_bins
+        return self.eta_low + width * (np.arange(self.n_bins) + 0.5)
+
+
+class RiskConditionedSACD(SACD):
+    """:class:`SACD` whose last observation feature is ``eta / eta_scale``, with a multiplier per eta bin.
+
+    ``obs_dim`` includes the eta feature. Only the constrained mode makes sense here.
+    """
+
+    STATE_FORMAT = "mergelab.sacd-risk/1"
+
+    def __init__(self, obs_dim: int, n_actions: int, config: SACDConfig | None = None, seed: int = 0,
+                 conditioning: RiskConditioning | None = None):
+        config = config if config is not None else SACDConfig()
+        if not config.constrained:
+            raise ValueError("RiskConditionedSACD needs a constrained config (constrained=True)")
+        super().__init__(obs_dim, n_actions, config, seed)
+        self.conditioning = conditioning if conditioning is not None else RiskConditioning()
+        # replace the scalar multiplier by a table, each entry starting at lambda_0
+        self.lam = torch.full((self.conditioning.n_bins,), float(config.lambda_init), device=self.device,
+                              requires_grad=True)
+        self.optimizers["lambda"] = torch.optim.Adam([self.lam], lr=config.lr_lambda)
+
+    def eta_of(self, obs: torch.Tensor) -> torch.Tensor:
+        """The eta each observation carries."""
+        return obs[:, -1] * self.conditioning.eta_scale
+
+    @property
+    def lambda_(self) -> float:
+        """Mean of the multiplier table (for logs); see :attr:`lambdas` for the table."""
+        return self.lam.detach().mean().item()
+
+    @property
+    def lambdas(self) -> np.ndarray:
+        return self.lam.detach().cpu().numpy().copy()
+
+    def lambda_for(self, eta: float) -> float:
+        """The multiplier that applies to a cost limit ``eta``."""
+        return float(self.lam.detach()[self.conditioning.bin_of(torch.tensor([float(eta)]))][0])
+
+    def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
+        y, y_c = self.targets(batch)
+        a = batch.actions.long().unsqueeze(-1)
+        q1_all, q2_all = self.q1(batch.obs), self.q2(batch.obs)
+        out = {
+            "q1_loss": 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
+            "q2_loss": 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
+        }
+        _, probs, logp = self.policy.distribution(batch.obs)
+        alpha = self.log_alpha.exp()
+        q_min = torch.min(q1_all, q2_all).detach()
+        qc_all = self.qc(batch.obs)
+        out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
+        qc_det = qc_all.detach()
+        eta = self.eta_of(batch.obs)
+        bins = self.conditioning.bin_of(eta)
+        lam_i = self.lam.detach()[bins]
+        inner = alpha.detach() * logp - q_min + lam_i.unsqueeze(-1) * qc_det
+        if self.config.lambda_cost_estimate == "policy":
+            qc_i = (probs.detach() * qc_det).sum(-1)
+        else:
+            qc_i = qc_det.gather(1, a).squeeze(1)
+        # per-bin mean violation; bins without samples in this batch do not move
+        n_bins = self.conditioning.n_bins
+        counts = torch.bincount(bins, minlength=n_bins).to(qc_i.dtype)
+        violation = torch.zeros(n_bins, dtype=qc_i.dtype).index_add_(0, bins, qc_i - eta)
+        mean_violation = violation / counts.clamp(min=1.0)
+        out["lambda_loss"] = -(self.lam * mean_violation).sum()
+        out["qc_mean"] = qc_i.mean()
+        out["policy_loss"] = (probs * inner).sum(-1).mean()
+        neg_entropy = (probs.detach() * logp.detach()).sum(-1)
+        out["alpha_loss"] = -(alpha * (neg_entropy + self.target_entropy)).mean()
+        out["entropy"] = -neg_entropy.mean()
+        return out
+
+    def state_dict(self) -> dict:
+        state = super().state_dict()
+        state["format"] = self.STATE_FORMAT
+        state["conditioning"] = asdict(self.conditioning)
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if not isinstance(state, dict) or state.get("format") != self.STATE_FORMAT:
+            found = state.get("format") if isinstance(state, dict) else type(state).__name__
+            raise ValueError(f"state format={found!r}; expected {self.STATE_FORMAT!r}")
+        if RiskConditioning(**state["conditioning"]) != self.conditioning:
+            raise ValueError(f"checkpoint conditioning {state['conditioning']} differs from "
+                             f"this agent's {asdict(self.conditioning)}")
+        super().load_state_dict(dict(state, format=SACD_STATE_FORMAT))
+
+    def policy_state(self) -> dict:
+        state = super().policy_state()
+        state["conditioning"] = asdict(self.conditioning)
+        state["lambdas"] = self.lambdas.tolist()
+        return state

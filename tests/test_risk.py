@@ -1,0 +1,96 @@
+"""The risk-conditioned agent and the eta observation wrapper."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+
+import mergelab  # noqa: F401
+from mergelab import fuzzy
+from mergelab.agents.replay import Batch
+from mergelab.agents.risk import RiskConditionedSACD, RiskConditioning
+from mergelab.agents.sacd import SACDConfig
+from mergelab.conditioning import EtaObservation
+
+SMALL = SACDConfig(hidden_sizes=(16, 16), batch_size=8, buffer_size=100, constrained=True, lr_lambda=0.05)
+
+
+def batch_with(etas, obs_dim=4, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    n = len(etas)
+    obs = torch.randn(n, obs_dim, generator=g)
+    obs[:, -1] = torch.tensor(etas) / 0.1
+    nxt = torch.randn(n, obs_dim, generator=g)
+    nxt[:, -1] = obs[:, -1]
+    return Batch(obs=obs, actions=torch.zeros(n, dtype=torch.long), rewards=torch.zeros(n),
+                 costs=torch.full((n,), 0.5), next_obs=nxt, discounts=torch.full((n,), 0.99),
+                 dones=torch.ones(n))
+
+
+def test_bins_cover_the_fuzzy_range():
+    c = RiskConditioning()
+    etas = torch.tensor([0.0, 0.02, 0.0299, 0.03, 0.0595, 0.08, 0.2])
+    assert c.bin_of(etas).tolist() == [0, 0, 0, 1, 3, 5, 5]
+    np.testing.assert_allclose(c.bin_centres(), [0.025, 0.035, 0.045, 0.055, 0.065, 0.075])
+
+
+def test_each_bin_multiplier_moves_only_with_its_own_samples():
+    agent = RiskConditionedSACD(4, 3, SMALL, seed=0)
+    with torch.no_grad():  # a cost critic that says Q_c = 0.05 everywhere
+        for p in agent.qc.parameters():
+            p.zero_()
+        agent.qc.body[-1].bias.fill_(0.05)
+    before = agent.lambdas
+    # bin 0 (eta 0.025 < Q_c 0.05: violated) and bin 5 (eta 0.075 > 0.05: satisfied); bins 1-4 absent
+    for _ in range(5):
+        agent.update(batch_with([0.025] * 4 + [0.075] * 4))
+        with torch.no_grad():  # keep the critic's estimate fixed
+            for p in agent.qc.parameters():
+                p.zero_()
+            agent.qc.body[-1].bias.fill_(0.05)
+    after = agent.lambdas
+    assert after[0] > before[0]
+    assert after[5] < before[5]
+    np.testing.assert_array_equal(after[1:5], before[1:5])
+    assert agent.lambda_for(0.026) == pytest.approx(after[0])
+
+
+def test_multipliers_stay_nonnegative():
+    agent = RiskConditionedSACD(4, 3, SACDConfig(**{**SMALL.__dict__, "lambda_init": 0.01}), seed=0)
+    for _ in range(10):
+        agent.update(batch_with([0.075] * 8))
+    assert agent.lambdas.min() >= 0.0
+
+
+def test_state_round_trip_and_format_checks():
+    a = RiskConditionedSACD(4, 3, SMALL, seed=1)
+    a.update(batch_with([0.03] * 8))
+    b = RiskConditionedSACD(4, 3, SMALL, seed=2)
+    b.load_state_dict(a.state_dict())
+    np.testing.assert_array_equal(a.lambdas, b.lambdas)
+    with pytest.raises(ValueError, match="format"):
+        b.load_state_dict({**a.state_dict(), "format": "mergelab.sacd/1"})
+    with pytest.raises(ValueError, match="constrained"):
+        RiskConditionedSACD(4, 3, SACDConfig(constrained=False))
+    assert a.policy_state()["conditioning"]["n_bins"] == 6
+
+
+def test_eta_wrapper_appends_the_episode_limit():
+    env = EtaObservation(gym.make("mergelab/OnRampMerge-v0"), risk=45)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (46,)
+    assert info["eta"] == pytest.approx(float(fuzzy.cost_limit(env.unwrapped.rho, 45)))
+    assert obs[-1] == pytest.approx(info["eta"] / 0.1, rel=1e-6)
+    obs2, *_ , info2 = env.step(1)
+    assert obs2[-1] == obs[-1] and info2["eta"] == info["eta"]
+    check_env(env, skip_render_check=True)
+
+
+def test_eta_wrapper_draws_risk_per_episode_reproducibly():
+    env = EtaObservation(gym.make("mergelab/OnRampMerge-v0"))
+    risks = [env.reset(seed=s)[1]["risk"] for s in range(6)]
+    again = [env.reset(seed=s)[1]["risk"] for s in range(6)]
+    assert risks == again and len(set(risks)) == 6 and all(0 <= r <= 100 for r in risks)
+    with pytest.raises(ValueError, match="risk"):
+        EtaObservation(gym.make("mergelab/OnRampMerge-v0"), risk=150)
