@@ -30,6 +30,15 @@ def test_quartic_meets_its_end_conditions_and_holds_speed():
     assert np.allclose(np.gradient(s[0], t)[5:-5], v[0, 5:-5], atol=1e-3)
 
 
+def test_quartic_with_hold_keeps_the_speed_first():
+    t = np.round(np.arange(0, 6.01, 0.1), 10)
+    s, v, a, _ = quartic_longitudinal(0.0, 20.0, 2.0, np.array([2.0]), np.array([10.0]), t, hold=0.5)
+    assert np.allclose(v[0, t <= 0.5], 20.0) and np.allclose(a[0, t < 0.5], 0.0)
+    assert np.allclose(s[0, t <= 0.5], 20.0 * t[t <= 0.5])
+    assert v[0, t == 2.5][0] == pytest.approx(10.0) and np.allclose(v[0, t >= 2.5], 10.0)
+    assert np.all(np.diff(v[0]) <= 1e-12)  # monotone braking from 20 to 10
+
+
 def test_quintic_meets_its_end_conditions():
     tau = np.round(np.arange(-1.0, 5.01, 0.01), 10)[None, :].repeat(2, 0)
     d, d1, d2, _ = quintic_lateral(np.array([5.0, 2.0]), np.array([0.0, -3.0]), np.array([0.0, 1.0]), 0.0,

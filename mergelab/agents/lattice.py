@@ -27,8 +27,14 @@ the Frenet frame of the main line, which is straight along x: ``s = x``,
    turned into the decision whose MPC prediction follows it: ``LEFT`` when the
    chosen candidate starts its lane change now, otherwise whichever of
    ``FASTER`` / ``IDLE`` / ``SLOWER`` the MPC predicts (``env.predict_ego``)
-   to be closest to the plan's speed at the next decision. No feasible
-   candidate: ``SLOWER`` (brake, keep the lane), counted in ``fallbacks``.
+   to follow the plan's speeds most closely over the MPC's 1 s horizon.
+   ``LEFT`` holds the current speed (``v_r = v``), so the candidates that
+   change lane *now* are sampled with the speed held for one decision before
+   their quartic starts: what is checked is what will be executed.
+   No feasible candidate: ``SLOWER`` (brake, keep the lane), counted in
+   ``fallbacks``; except that once the ego is in (or entering) the main lane
+   the planner first tries again ignoring the followers, because braking in
+   front of a closing follower is the worst choice there.
 
 Two deliberate departures from a textbook Werling planner, because the tracker
 is the MPC of SPEC §4 and not a trajectory follower:
@@ -43,8 +49,9 @@ is the MPC of SPEC §4 and not a trajectory follower:
   the lane entry; vehicles ahead are checked over the whole horizon.
 
 The planner reads the scene only through the environment's public accessors
-(``vehicle``, ``traffic_arrays``, ``is_merged``, ``in_merge_zone``,
-``on_ramp``, ``average_speed``, ``predict_ego``, ``geometry``). It uses no torch.
+(``vehicle`` and its position, speed, heading, acceleration and target lane,
+``traffic_arrays``, ``is_merged``, ``in_merge_zone``, ``average_speed``,
+``predict_ego``, ``geometry``). It uses no torch.
 
 Reference: M. Werling, J. Ziegler, S. Kammel, S. Thrun, "Optimal trajectory
 generation for dynamic street scenarios in a Frenet frame", ICRA 2010.
