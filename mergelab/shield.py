@@ -469,8 +469,7 @@ def _replay(env_fn, predictor, params, seed, prefix):
 
     The environment is deterministic given the seed and the actions, and a fresh
     one has a fresh MPC (its warm start is part of the state), so this rebuilds
-    the very state the original episode reached. (An MPC holds an OSQP solver,
-    which neither deep-copies nor pickles, so ``copy.deepcopy`` cannot branch.)
+    the very state the original episode reached, solver state included.
     """
     env = ShieldWrapper(env_fn(), predictor=predictor, params=params)
     env.reset(seed=seed)
@@ -523,10 +522,13 @@ def check_theorem1(env_fn: Callable[[], gym.Env], policy: Callable[[int], Callab
     predictor, params : the shield's.
     confidence : level of the Wilson interval.
     max_steps : bound on the decisions of one rollout.
-    branch : "auto", "copy" or "replay": how to return to a state. "copy" deep-copies
-        the shielded env (fast; only possible without an MPC anywhere, since OSQP
-        objects do not copy); "replay" re-simulates from the seed with the recorded
-        actions (always works); "auto" copies when it can.
+    branch : "auto", "copy" or "replay": how to return to a state. The state is always
+        first rebuilt by re-simulating from the seed with the recorded actions (exact).
+        "replay" does that again for every rollout (always works); "copy" deep-copies
+        the rebuilt env for each rollout (faster; an MPC copies by configuration, so
+        the copies' OSQP solvers start without the original's warm start, a
+        difference within the solver tolerance, the same for both branches);
+        "auto" copies when the env can be copied and replays otherwise.
 
     Returns
     -------
@@ -569,8 +571,8 @@ def check_theorem1(env_fn: Callable[[], gym.Env], policy: Callable[[int], Callab
                 copy.deepcopy(at_state)
             except TypeError:
                 if branch == "copy":
-                    raise ValueError("branch='copy': this environment holds an MPC (OSQP), which cannot be "
-                                     "deep-copied; use branch='replay' or 'auto'") from None
+                    raise ValueError("branch='copy': this environment cannot be deep-copied; "
+                                     "use branch='replay' or 'auto'") from None
                 copyable = False
         q = {raw: np.empty(n_rollouts), safe: np.empty(n_rollouts)}
         c0 = {}

@@ -224,3 +224,17 @@ def test_shield_reduces_random_policy_collisions_at_medium_density():
         rates[shielded] = np.mean([run_episode(env, random_policy(k), seed=k)["crashed"] for k in range(n)])
     print(f"collision rate over {n} episodes: unshielded {rates[False]:.3f}, shielded {rates[True]:.3f}")
     assert rates[True] <= rates[False] - 0.05, rates
+
+
+def test_stage_rejects_bad_input_and_the_explorer_builds_headless():
+    from mergelab.widgets_shield import ShieldExplorer
+
+    e = make()
+    with pytest.raises(ValueError, match="ego_lane='shoulder'"):
+        stage(e, ego_x=720.0, ego_lane="shoulder")
+    with pytest.raises(ValueError, match="ego_x=650.0"):
+        stage(e, ego_x=650.0, ego_lane="merge")
+    explorer = ShieldExplorer(make, seed=7, step=8)
+    assert explorer.decision.raw == A.LEFT
+    explorer.action.value = A.RIGHT  # observing widgets recompute the decision
+    assert explorer.decision.raw == A.RIGHT and explorer.decision.reason

@@ -55,8 +55,6 @@ def test_copy_and_replay_branches_give_the_same_estimates():
     copied = check_theorem1(no_mpc, random_policy, branch="copy", **kw)
     replayed = check_theorem1(no_mpc, random_policy, branch="replay", **kw)
     assert copied.rows() == replayed.rows()
-    with pytest.raises(ValueError, match="branch='copy'"):  # the default env drives the ego with the MPC
-        check_theorem1(make, random_policy, n_states=1, n_rollouts=1, seed=3, predictor="simple", branch="copy")
 
 
 def test_check_theorem1_estimates_and_fraction():

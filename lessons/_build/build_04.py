@@ -349,10 +349,12 @@ episode, `n_rollouts` times each (rollout $j$ of both branches with the same pol
 estimates $Q_c$ as the mean discounted cost. It returns the fraction of states with
 $\hat Q_c(s, a^{\odot}) < \hat Q_c(s, a)$ and its Wilson 95 % interval.
 
-To branch, the environment must return to the state. `copy.deepcopy` works for highway-env, but an
-MPC holds an OSQP solver, which neither copies nor pickles; so `check_theorem1` re-simulates from the
-seed with the recorded actions in a fresh environment (it is deterministic; a test checks that
-replaying and copying give identical numbers where copying is possible).
+To branch, the environment must return to the state. `check_theorem1` first re-simulates the episode
+from its seed with the recorded actions in a fresh environment (everything here is deterministic,
+solver included: a test checks it), then deep-copies that state for each rollout. An MPC holds an
+OSQP workspace, which cannot be copied; `mergelab.mpc.MPC` copies by configuration, so the copies'
+solvers start without the original's warm start (a difference within the solver tolerance, the same
+for both branches). `branch="replay"` re-simulates for every rollout instead: exact, and slower.
 """)
 
 code(r"""
@@ -385,7 +387,8 @@ plt.show()
 
 md(r"""
 **What the full measurement says.** Run with `TH1_STATES, TH1_ROLLOUTS = 100, 8` (random policy,
-medium density, MPC predictor, $\gamma = 0.99$, seed 0; 97 s on one core of our 2-core machine):
+medium density, MPC predictor, $\gamma = 0.99$, seed 0, `branch="auto"`; 97 s on one core of
+our 2-core machine):
 
 | states | claim holds | 95 % Wilson interval | ties | higher | proof's assumption $c^{\odot} < c$ holds |
 |---|---|---|---|---|---|
