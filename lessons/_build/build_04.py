@@ -387,7 +387,7 @@ plt.show()
 
 md(r"""
 **What the full measurement says.** Run with `TH1_STATES, TH1_ROLLOUTS = 100, 8` (random policy,
-medium density, MPC predictor, $\gamma = 0.99$, seed 0, `branch="auto"`; 97 s on one core of
+medium density, MPC predictor, $\gamma = 0.99$, seed 0, `branch="auto"`; about 2 minutes on one core of
 our 2-core machine):
 
 | states | claim holds | 95 % Wilson interval | ties | higher | proof's assumption $c^{\odot} < c$ holds |
