@@ -15,6 +15,12 @@ and the method's own shield is in the loop by default. The metrics:
 ``average_reward``             mean undiscounted episode return ``sum_t r_t``
 ``interventions_per_episode``  mean number of decisions the shield replaced
 =============================  ======================================================
+
+Trained policies of every method (SACD presets, Dueling DQN, PPO) are read from
+the same ``policy.pt`` format; the Lattice planner (``--agent lattice``) is
+evaluated by the same loop, and its report adds ``planning_time_ms``: the wall
+time of each planning decision (mean, median, p95, max over all decisions of
+all episodes) and the decisions with no feasible candidate (``fallbacks``).
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import torch
 
 from mergelab import checkpoint as ckpt
 
-AGENTS = ("gap", "idle", "random")
+AGENTS = ("gap", "idle", "random", "lattice")
 """Hand-written policies evaluable with ``--agent``."""
 SHIELDS = ("auto", "none", "mpc", "simple")
 METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
@@ -48,6 +54,7 @@ class LoadedPolicy:
     network: torch.nn.Module
     meta: dict
     path: Path
+    obs_dim: int = 0
 
     @property
     def method(self) -> str:
@@ -60,13 +67,35 @@ class LoadedPolicy:
 
     def act(self, obs: np.ndarray, greedy: bool = True, generator: torch.Generator | None = None) -> int:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(1, -1)
-        if x.shape[1] != self.network.obs_dim:
+        if x.shape[1] != self.obs_dim:
             raise ValueError(f"observation has {x.shape[1]} features; the policy in {self.path} expects "
-                             f"{self.network.obs_dim}")
+                             f"{self.obs_dim}")
         with torch.no_grad():
             if greedy:
                 return int(self.network.greedy(x)[0])
+            if not hasattr(self.network, "sample"):
+                raise ValueError(f"{self.path}: method {self.method!r} has a greedy policy only; evaluate it "
+                                 "without --stochastic")
             return int(self.network.sample(x, generator)[0])
+
+
+def rebuild_policy(state: dict) -> torch.nn.Module:
+    """The policy network of any method from its ``policy_state()`` (dispatch on its ``"format"``).
+
+    Raises
+    ------
+    ValueError
+        If the format is unknown or the weights do not fit the shapes.
+    """
+    from mergelab.agents import load_policy
+    from mergelab.agents import dqn, ppo, sacd
+
+    loaders = {sacd.POLICY_FORMAT: load_policy, dqn.POLICY_FORMAT: dqn.load_q_policy,
+               ppo.POLICY_FORMAT: ppo.load_ppo_policy}
+    fmt = state.get("format") if isinstance(state, dict) else None
+    if fmt not in loaders:
+        raise ValueError(f"policy format={fmt!r}; expected one of {list(loaders)}")
+    return loaders[fmt](state)
 
 
 def load_policy_file(path: str | os.PathLike, method: str | None = None) -> LoadedPolicy:
@@ -87,24 +116,22 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
         If it is truncated or corrupt, not a mergelab policy or checkpoint, from another
         method, or its weights do not fit its shapes.
     """
-    from mergelab.agents import load_policy
-
     path = Path(path)
     if path.is_dir():
         path = path / "policy.pt"
     obj = ckpt.load(path, (ckpt.POLICY_KIND, ckpt.CHECKPOINT_KIND), method=method)
     try:
-        network = load_policy(obj["policy"])
+        network = rebuild_policy(obj["policy"])
     except (KeyError, ValueError) as err:
         raise ValueError(f"{path}: the policy inside cannot be rebuilt: {err}") from None
     meta = {k: v for k, v in obj.items() if k in ("method", "label", "shield", "obs_dim", "n_actions",
                                                    "hidden_sizes", "eta_rule", "density", "seed", "env_steps",
                                                    "episodes", "wall_time", "commit", "date")}
     if obj["kind"] == ckpt.CHECKPOINT_KIND:
-        from mergelab.agents import get_preset
+        from mergelab.train import get_method
 
-        meta["shield"] = get_preset(obj["method"]).shield
-    return LoadedPolicy(network, meta, path)
+        meta["shield"] = obj["shield"] if "shield" in obj else get_method(obj["method"]).shield
+    return LoadedPolicy(network, meta, path, int(obj["policy"]["obs_dim"]))
 
 
 def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0) -> Callable:
@@ -127,6 +154,10 @@ def hand_written(name: str, seed: int = 0) -> Callable:
     from mergelab import actions as A
     from mergelab.policies import GapMergePolicy, always, random_policy
 
+    if name == "lattice":
+        from mergelab.agents.lattice import lattice_policy
+
+        return lattice_policy()
     if name == "gap":
         return GapMergePolicy()
     if name == "idle":
@@ -250,12 +281,23 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
     t0 = time.perf_counter()
     rows = run_episodes(fn, density, episodes, seed_base, used_shield, progress=progress)
     wall = time.perf_counter() - t0
+    if agent is not None and hasattr(hw, "timing"):  # a planner: its time per decision is part of the result
+        who["planning_time_ms"] = planning_time_ms(hw)
     return {**who, "density": density, "episodes": int(episodes), "seed_base": int(seed_base),
             "greedy": not stochastic, "shield": used_shield or "none", "metrics": metrics(rows),
             "command": " ".join(["mergelab", *sys.argv[1:]]) if Path(sys.argv[0]).name == "mergelab"
             else " ".join(sys.argv), "commit": ckpt.git_commit(),
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "wall_time_s": wall,
             "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(), "per_episode": rows}
+
+
+def planning_time_ms(planner) -> dict:
+    """A planner's time per decision in milliseconds: ``n, mean, median, p95, max`` (and ``fallbacks``)."""
+    t = planner.timing()
+    out = {"n": int(t["n"]), **{k: 1e3 * float(t[k]) for k in ("mean", "median", "p95", "max")}}
+    if hasattr(planner, "fallbacks"):
+        out["fallbacks"] = int(planner.fallbacks)
+    return out
 
 
 def format_report(report: dict) -> str:
@@ -271,4 +313,7 @@ def format_report(report: dict) -> str:
             f"  average time   {t:>8s}  (successful episodes)\n"
             f"  average reward {m['average_reward']:8.2f}\n"
             f"  interventions  {m['interventions_per_episode']:8.2f} per episode\n"
-            f"  wall time      {report['wall_time_s']:8.1f} s")
+            f"  wall time      {report['wall_time_s']:8.1f} s"
+            + ("" if "planning_time_ms" not in report else
+               "\n  planning time  {mean:8.1f} ms mean, {median:.1f} ms median, {p95:.1f} ms p95, {max:.1f} ms max "
+               "per decision ({n} decisions)".format(**report["planning_time_ms"])))

@@ -1,4 +1,13 @@
-"""Training a (Lagrangian) SAC-Discrete agent in the merge scenario (paper Algorithm 2; SPEC §6).
+"""Training every learning method of the comparison in the merge scenario (paper Algorithm 2; SPEC §6).
+
+The methods (:data:`METHODS`, ``mergelab train --algo NAME``) share this harness:
+the environment, the shield, the per-episode cost limit, the episode seeds,
+the CSV log, the checkpoint layout and the policy file:
+
+* the SACD presets (:mod:`mergelab.agents.presets`) and Dueling DQN
+  (:mod:`mergelab.agents.dqn`, reward − cost, no shield) run in :class:`Trainer`;
+* PPO is Stable-Baselines3's, driven by :class:`mergelab.baselines_ppo.PPOTrainer`
+  on reward − cost, logging the same columns into the same files.
 
 One :class:`Trainer` wires the environment, the shield (when the method has
 one), the agent, its replay buffer and the cost limit eta together, and runs
@@ -29,6 +38,7 @@ per-transition constraint in expectation, without changing the agent.
 Episode columns are means over the episodes that ended in the epoch (``nan``
 if none); loss columns are means over the epoch's updates (``nan`` before
 learning starts); ``lambda``, ``alpha`` and ``eta`` are the values at the row.
+A column a method does not have (``lambda`` of Dueling DQN, ``alpha`` of PPO) is ``nan``.
 
 **Checkpoints and resuming.** Every ``checkpoint_every`` steps, and at the end,
 ``checkpoint.pt`` is written atomically: agent (networks and optimisers), replay
@@ -70,7 +80,9 @@ import torch
 
 from mergelab import checkpoint as ckpt
 from mergelab import fuzzy
-from mergelab.agents import SACD, NonFiniteLossError, SACDConfig, get_preset, preset_names
+from mergelab.agents import PRESETS, SACD, NonFiniteLossError, SACDConfig, preset_names
+from mergelab.agents.dqn import DQNConfig, DuelingDQN
+from mergelab.agents.ppo import PPOConfig
 
 ENV_ID = "mergelab/OnRampMerge-v0"
 DEFAULT_RISK = 50.0
@@ -84,12 +96,102 @@ LOG_COLUMNS = (
 the multiplier compares with ``eta``; ``interventions`` shield interventions per episode."""
 CONTROLLED = ("constrained", "n_step", "cost_limit")
 """SACDConfig fields set by the preset and the cost-limit rule, not by ``--config``."""
+SHIELD_CHOICES = ("auto", "none", "mpc", "simple")
+"""``TrainConfig.shield``: the method's own (``auto``), none, or the shield with that predictor."""
 RECENT = 100
 """Episodes in the progress bar's running means."""
 
 
 class TrainingDiverged(RuntimeError):
     """A loss became NaN or infinite; training stopped and the last good checkpoint was kept."""
+
+
+@dataclass(frozen=True)
+class Method:
+    """One method of the comparison, as the harness sees it.
+
+    Attributes
+    ----------
+    name, label : str
+        Command-line name and the paper's name (tables, plots).
+    backend : str
+        ``"trainer"`` (:class:`Trainer`: SACD presets, Dueling DQN) or ``"sb3"`` (PPO).
+    config_cls : type
+        The agent's hyperparameter dataclass (``--config KEY=VALUE`` sets its fields).
+    shield : str or None
+        The method's own shield predictor (None: no shield).
+    controlled : tuple of str
+        Fields of ``config_cls`` fixed by the method (not settable by ``--config``).
+    shield_optional : bool
+        Whether ``--config shield=...`` may add a shield (the constraint-free baselines only;
+        a SACD preset *is* its shield choice).
+    absent : tuple of str
+        Log columns the method has no value for (written as ``nan``).
+    description : str
+        One line for ``--help`` and lessons.
+    """
+
+    name: str
+    label: str
+    backend: str
+    config_cls: type
+    shield: str | None
+    controlled: tuple[str, ...]
+    description: str
+    shield_optional: bool = False
+    absent: tuple[str, ...] = ()
+
+    @property
+    def constrained(self) -> bool:
+        return self.name in PRESETS and PRESETS[self.name].constrained
+
+    def agent_config(self, cost_limit: float, **overrides):
+        """The agent's hyperparameters: the method's fixed fields, then ``overrides``."""
+        if self.name in PRESETS:
+            return PRESETS[self.name].sacd_config(cost_limit=cost_limit, **overrides)
+        if self.config_cls is DQNConfig:
+            return DQNConfig(n_step=1, **overrides)
+        return self.config_cls(**overrides)
+
+    def make_agent(self, observation_space, action_space, config, seed: int):
+        """A fresh agent with the SACD interface (``act``, ``update``, ``make_buffer``, ...)."""
+        if self.backend != "trainer":
+            raise ValueError(f"method {self.name!r} is trained by its {self.backend!r} backend, not by Trainer")
+        cls = SACD if self.config_cls is SACDConfig else DuelingDQN
+        return cls.from_spaces(observation_space, action_space, config, seed=seed)
+
+
+_NOT_SACD = ("lambda", "alpha", "cost_loss", "alpha_loss", "qc")
+METHODS: dict[str, Method] = {
+    **{p.name: Method(p.name, p.label, "trainer", SACDConfig, p.shield, CONTROLLED, p.description)
+       for p in PRESETS.values()},
+    "dueling-dqn": Method("dueling-dqn", "Dueling DQN", "trainer", DQNConfig, None, ("n_step",),
+                          "Dueling double DQN on reward - cost, epsilon-greedy, no shield (paper baseline)",
+                          shield_optional=True, absent=(*_NOT_SACD, "policy_loss", "entropy")),
+    "ppo": Method("ppo", "PPO", "sb3", PPOConfig, None, (),
+                  "Stable-Baselines3 PPO on reward - cost, no shield (paper baseline)",
+                  shield_optional=True, absent=_NOT_SACD),
+}
+"""Every trainable method: the SACD presets, then the constraint-free baselines."""
+
+
+def method_names() -> list[str]:
+    """The trainable methods' names (SACD presets first, in the paper's order)."""
+    return list(METHODS)
+
+
+def get_method(name: str) -> Method:
+    """The method called ``name``.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is unknown; the message lists the known names.
+    """
+    try:
+        return METHODS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown method {name!r}; expected one of {', '.join(METHODS)}") from None
 
 
 @dataclass
@@ -99,7 +201,7 @@ class TrainConfig:
     Attributes
     ----------
     algo : str
-        Method preset (:func:`mergelab.agents.preset_names`), default the paper's ``sacd-lag-tm``.
+        Method (:func:`method_names`), default the paper's ``sacd-lag-tm``.
     density : str or float
         ``"low"``, ``"medium"``, ``"high"`` (SPEC §1 presets) or a fixed rho in [0.5, 1].
     steps : int
@@ -117,11 +219,18 @@ class TrainConfig:
         Environment steps between checkpoints (one is always written at the end).
     threads : int
         ``torch.set_num_threads``; part of what makes a run reproducible.
-    sacd : dict
-        Overrides of :class:`~mergelab.agents.SACDConfig` fields (e.g. ``hidden_sizes``,
-        ``batch_size``, ``learning_starts``), except those in :data:`CONTROLLED`.
+    agent : dict
+        Overrides of the method's hyperparameters (:class:`~mergelab.agents.SACDConfig`,
+        :class:`~mergelab.agents.dqn.DQNConfig` or :class:`~mergelab.agents.ppo.PPOConfig` fields,
+        e.g. ``hidden_sizes``, ``batch_size``), except those the method fixes (``Method.controlled``).
+        A ``"shield"`` entry is moved to ``shield``.
     env : dict
         Overrides of the environment's config (e.g. ``{"controller": "highway"}``).
+    shield : str
+        ``"auto"`` (the method's own, default), or for the constraint-free baselines ``"none"``,
+        ``"mpc"`` or ``"simple"`` (e.g. PPO with the shield the authors' PPO ignored).
+    sacd : dict, optional
+        Older name of ``agent`` (accepted, moved into ``agent``).
     """
 
     algo: str = "sacd-lag-tm"
@@ -133,11 +242,17 @@ class TrainConfig:
     epoch_steps: int = 1_000
     checkpoint_every: int = 10_000
     threads: int = 1
-    sacd: dict = field(default_factory=dict)
+    agent: dict = field(default_factory=dict)
     env: dict = field(default_factory=dict)
+    shield: str = "auto"
+    sacd: dict | None = None
 
     def __post_init__(self) -> None:
-        get_preset(self.algo)  # raises ValueError listing the names
+        method = get_method(self.algo)  # raises ValueError listing the names
+        if self.sacd is not None:
+            if self.agent and dict(self.sacd) != dict(self.agent):
+                raise ValueError("give agent overrides as agent=..., not both agent and sacd")
+            self.agent, self.sacd = dict(self.sacd), None
         from mergelab.env import DENSITY_PRESETS, validate_rho
 
         if isinstance(self.density, str):
@@ -167,22 +282,48 @@ class TrainConfig:
             except ValueError as err:
                 raise ValueError(f"risk={self.risk!r}: {err}") from None
             self.risk = float(self.risk)
-        self.sacd, self.env = dict(self.sacd), dict(self.env)
-        known = {f.name for f in fields(SACDConfig)} - set(CONTROLLED)
-        bad = sorted(set(self.sacd) - known)
+        self.agent, self.env = dict(self.agent), dict(self.env)
+        if "shield" in self.agent:
+            given = self.agent.pop("shield")
+            if self.shield != "auto" and given != self.shield:
+                raise ValueError(f"shield={self.shield!r} and --config shield={given!r}: give one")
+            self.shield = "none" if given is None else given
+        if self.shield not in SHIELD_CHOICES:
+            raise ValueError(f"shield={self.shield!r}; expected one of {list(SHIELD_CHOICES)}")
+        if self.shield != "auto" and not method.shield_optional:
+            raise ValueError(f"shield={self.shield!r}: method {self.algo!r} fixes its shield "
+                             f"({method.shield or 'none'}); only {[m for m, v in METHODS.items() if v.shield_optional]} "
+                             "take a shield option")
+        known = {f.name for f in fields(method.config_cls)} - set(method.controlled)
+        bad = sorted(set(self.agent) - known)
         if bad:
-            raise ValueError(f"unknown or preset-controlled SACD option(s) {bad}; allowed: {sorted(known)}")
-        self.sacd_config()  # validates the values
+            kind = "SACD" if method.config_cls is SACDConfig else method.label
+            raise ValueError(f"unknown or preset-controlled {kind} option(s) {bad}; allowed: {sorted(known)}")
+        self.agent_config()  # validates the values
 
     @property
-    def preset(self):
-        return get_preset(self.algo)
+    def method(self) -> Method:
+        return get_method(self.algo)
 
-    def sacd_config(self) -> SACDConfig:
-        """The agent's hyperparameters: the preset's, the overrides, eta = the fixed limit (or a placeholder
+    @property
+    def preset(self) -> Method:
+        """The method (older name)."""
+        return self.method
+
+    @property
+    def shield_predictor(self) -> str | None:
+        """The shield actually used: the method's own for ``"auto"``, else the chosen one (None: none)."""
+        if self.shield == "auto":
+            return self.method.shield
+        return None if self.shield == "none" else self.shield
+
+    def agent_config(self):
+        """The agent's hyperparameters: the method's, the overrides, eta = the fixed limit (or a placeholder
         the trainer replaces before every update)."""
         eta = self.cost_limit if self.cost_limit is not None else fuzzy.cost_limit(0.75, self.risk)
-        return self.preset.sacd_config(cost_limit=eta, **self.sacd)
+        return self.method.agent_config(eta, **self.agent)
+
+    sacd_config = agent_config
 
     def eta_rule(self) -> dict:
         """How eta is chosen, for ``config.json`` and the policy's metadata."""
@@ -203,7 +344,7 @@ def _positive_int(name: str, value) -> int:
 
 
 def parse_overrides(items: list[str] | None) -> tuple[dict, dict]:
-    """``["hidden_sizes=32,32", "env.controller=highway"]`` -> ``(sacd overrides, env overrides)``.
+    """``["hidden_sizes=32,32", "env.controller=highway"]`` -> ``(agent overrides, env overrides)``.
 
     Values are read as Python literals when they parse (``32,32`` is a tuple,
     ``1e-3`` a float, ``None``), else kept as strings. Keys are checked by
@@ -316,15 +457,19 @@ class Trainer:
 
     def __init__(self, config: TrainConfig, out: str | os.PathLike | None = None):
         self.config = config
-        self.preset = config.preset
+        self.method = self.preset = config.method
+        if self.method.backend != "trainer":
+            raise ValueError(f"algo={config.algo!r} is trained by make_trainer (backend {self.method.backend!r}), "
+                             "not by Trainer")
+        self.shield = config.shield_predictor
         self.out = Path(out) if out is not None else None
-        self.env = make_env(config.density, config.env, self.preset.shield)
+        self.env = make_env(config.density, config.env, self.shield)
         base = self.env.unwrapped
         torch.manual_seed(config.seed)
         np.random.seed(config.seed)
         random.seed(config.seed)
-        self.agent = SACD.from_spaces(base.observation_space, base.action_space, config.sacd_config(),
-                                      seed=config.seed)
+        self.agent = self.method.make_agent(base.observation_space, base.action_space, config.agent_config(),
+                                            config.seed)
         self.buffer = self.agent.make_buffer(seed=config.seed + 1)
         self.rng = np.random.default_rng([config.seed, 7])  # warm-up actions
         cap = self.buffer.capacity
@@ -382,7 +527,7 @@ class Trainer:
         self.env_steps += 1
         if (self.env_steps >= cfg.learning_starts and len(self.buffer) > 0
                 and self.env_steps % cfg.update_every == 0):
-            if cfg.constrained:
+            if getattr(cfg, "constrained", False):
                 cfg.cost_limit = self.eta
             for _ in range(cfg.gradient_steps):
                 stats = self.agent.update(self.buffer.sample(cfg.batch_size, self.agent.device))
@@ -413,6 +558,9 @@ class Trainer:
             "interventions": _nanmean([e["interventions"] for e in eps]), "eta": self.eta,
             "wall_time": self.wall_time, "qc": per("qc_mean"), "updates": self.agent.updates,
         }
+        if isinstance(self.agent, DuelingDQN):  # one Q network: its loss is q1_loss
+            row["q_loss"] = per("q1_loss")
+        row.update(dict.fromkeys(self.method.absent, math.nan))
         self.log.append(row)
         self._reset_epoch()
         return row
@@ -471,49 +619,33 @@ class Trainer:
 
     # ------------------------------------------------------------ files
     def _write_csv_header_and_rows(self) -> None:
-        """(Re)write ``log.csv`` from the log in memory: a resumed run drops rows written after its checkpoint."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(LOG_COLUMNS)
-        for row in self.log:
-            w.writerow([_format(row[c]) for c in LOG_COLUMNS])
-        ckpt.atomic_write_text(self.out / "log.csv", buf.getvalue())
+        write_log_csv(self.out, self.log)
 
     def _append_csv(self, row: dict) -> None:
-        if self.out is None:
-            return
-        with open(self.out / "log.csv", "a", encoding="utf-8", newline="") as f:
-            csv.writer(f, lineterminator="\n").writerow([_format(row[c]) for c in LOG_COLUMNS])
-            f.flush()
+        if self.out is not None:
+            append_log_row(self.out, row)
 
     def provenance(self) -> dict:
         """Commit, date, machine, threads."""
-        return {"commit": ckpt.git_commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                "cores": os.cpu_count(), "torch_threads": self.config.threads, "torch": torch.__version__,
-                "python": platform.python_version(), "platform": platform.platform()}
+        return provenance(self.config.threads)
 
     def _write_config_json(self) -> None:
         path = self.out / "config.json"
-        history = []
-        if path.exists():
-            try:
-                history = json.loads(path.read_text()).get("segments", [])
-            except (OSError, ValueError):
-                history = []
-        history.append({"from_step": self.env_steps, "to_step": self.config.steps,
-                        "command": " ".join(sys.argv), **self.provenance()})
-        doc = {"method": self.preset.name, "label": self.preset.label, "shield": self.preset.shield,
-               "train": asdict(self.config), "sacd": asdict(self.agent.config), "eta_rule": self.config.eta_rule(),
+        history = config_segments(path, self.env_steps, self.config)
+        doc = {"method": self.method.name, "label": self.method.label, "shield": self.shield,
+               "train": asdict(self.config), "agent": asdict(self.agent.config), "eta_rule": self.config.eta_rule(),
                "obs_dim": self.agent.obs_dim, "n_actions": self.agent.n_actions,
                "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32)",
                "log_columns": list(LOG_COLUMNS), **self.provenance(), "segments": history}
+        if isinstance(self.agent, SACD):
+            doc["sacd"] = doc["agent"]  # the key of the SACD-only harness, kept for readers of old runs
         ckpt.atomic_write_json(path, doc)
 
     def policy_file(self) -> dict:
         """The small ``policy.pt`` content: weights plus what is needed to run and trace them."""
         a = self.agent
-        return {"kind": ckpt.POLICY_KIND, "method": self.preset.name, "label": self.preset.label,
-                "shield": self.preset.shield, "obs_dim": a.obs_dim, "n_actions": a.n_actions,
+        return {"kind": ckpt.POLICY_KIND, "method": self.method.name, "label": self.method.label,
+                "shield": self.shield, "obs_dim": a.obs_dim, "n_actions": a.n_actions,
                 "hidden_sizes": list(a.config.hidden_sizes), "policy": a.policy_state(),
                 "eta_rule": self.config.eta_rule(), "density": str(self.config.density),
                 "env": dict(self.config.env), "seed": self.config.seed, "env_steps": self.env_steps,
@@ -527,7 +659,7 @@ class Trainer:
         np_state = np.random.get_state()
         py_state = random.getstate()
         return {
-            "kind": ckpt.CHECKPOINT_KIND, "method": self.preset.name,
+            "kind": ckpt.CHECKPOINT_KIND, "method": self.method.name, "shield": self.shield,
             "train_config": json.dumps(asdict(self.config)),
             "agent": self.agent.state_dict(), "policy": self.agent.policy_state(), "buffer": buf,
             "eta": {"slots": torch.from_numpy(self.eta_slots[: self.eta_filled].copy()), "next": self.eta_next,
@@ -565,14 +697,18 @@ class Trainer:
             raise ValueError(f"cannot change {bad} when resuming; only {sorted(allowed)}")
         out = Path(out)
         state = ckpt.load(out / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
-        stored = json.loads(state["train_config"])
-        stored.update({k: v for k, v in changes.items() if v is not None})
-        stored["sacd"] = {k: tuple(v) if isinstance(v, list) else v for k, v in stored["sacd"].items()}
-        self = cls(TrainConfig(**stored), out)
+        config = stored_config(state, **changes)
+        if config.algo != state.get("method"):
+            raise ValueError(f"{out / 'checkpoint.pt'} holds method {state.get('method')!r} but its "
+                             f"configuration says {config.algo!r}")
+        self = cls(config, out)
         self._load_state(state)
         return self
 
     def _load_state(self, state: dict) -> None:
+        if state.get("method") != self.method.name:
+            raise ValueError(f"checkpoint holds method {state.get('method')!r}; this trainer runs "
+                             f"{self.method.name!r}")
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict({k: (np.array(v) if isinstance(v, str) else v.numpy())
                                      for k, v in state["buffer"].items()})
@@ -605,6 +741,75 @@ class Trainer:
         torch.set_rng_state(r["torch"])
 
 
+def write_log_csv(out: Path, log: list[dict]) -> None:
+    """(Re)write ``out/log.csv`` from the rows in memory: a resumed run drops rows written after its checkpoint."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(LOG_COLUMNS)
+    for row in log:
+        w.writerow([_format(row[c]) for c in LOG_COLUMNS])
+    ckpt.atomic_write_text(Path(out) / "log.csv", buf.getvalue())
+
+
+def append_log_row(out: Path, row: dict) -> None:
+    """Append one :data:`LOG_COLUMNS` row to ``out/log.csv``."""
+    with open(Path(out) / "log.csv", "a", encoding="utf-8", newline="") as f:
+        csv.writer(f, lineterminator="\n").writerow([_format(row[c]) for c in LOG_COLUMNS])
+        f.flush()
+
+
+def provenance(threads: int) -> dict:
+    """Commit, date, machine, threads (for ``config.json`` and reports)."""
+    return {"commit": ckpt.git_commit(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "cores": os.cpu_count(), "torch_threads": threads, "torch": torch.__version__,
+            "python": platform.python_version(), "platform": platform.platform()}
+
+
+def config_segments(path: Path, from_step: int, config: TrainConfig) -> list[dict]:
+    """The ``segments`` of ``config.json`` at ``path`` (one per start or resume), plus the one starting now."""
+    history = []
+    if path.exists():
+        try:
+            history = json.loads(path.read_text()).get("segments", [])
+        except (OSError, ValueError):
+            history = []
+    history.append({"from_step": from_step, "to_step": config.steps, "command": " ".join(sys.argv),
+                    **provenance(config.threads)})
+    return history
+
+
+def stored_config(state: dict, **changes) -> TrainConfig:
+    """The :class:`TrainConfig` stored in a checkpoint, with ``changes`` (``steps``, ``checkpoint_every``) applied."""
+    stored = json.loads(state["train_config"])
+    stored.update({k: v for k, v in changes.items() if v is not None})
+    if stored.get("sacd") is not None and "agent" not in stored:  # written before the methods registry
+        stored["agent"] = stored["sacd"]
+    stored["sacd"] = None
+    stored["agent"] = {k: tuple(v) if isinstance(v, list) else v for k, v in stored.get("agent", {}).items()}
+    return TrainConfig(**stored)
+
+
+def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None):
+    """The trainer of ``config.algo``'s backend: :class:`Trainer`, or PPO's
+    :class:`~mergelab.baselines_ppo.PPOTrainer` (needs stable-baselines3)."""
+    if config.method.backend == "sb3":
+        from mergelab.baselines_ppo import PPOTrainer
+
+        return PPOTrainer(config, out)
+    return Trainer(config, out)
+
+
+def resume_trainer(out: str | os.PathLike, **changes):
+    """The trainer continuing the run in ``out`` (any method), see :meth:`Trainer.resume`."""
+    state = ckpt.load(Path(out) / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
+    method = get_method(state.get("method"))
+    if method.backend == "sb3":
+        from mergelab.baselines_ppo import PPOTrainer
+
+        return PPOTrainer.resume(out, **changes)
+    return Trainer.resume(out, **changes)
+
+
 def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool = True) -> TrainResult:
     """Train from scratch; see :class:`Trainer`. Refuses an ``out`` that already holds a checkpoint.
 
@@ -617,14 +822,15 @@ def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool
     """
     if out is not None and (Path(out) / "checkpoint.pt").exists():
         raise ValueError(f"{Path(out) / 'checkpoint.pt'} exists; resume it (--resume {out}) or choose another --out")
-    return Trainer(config, out).run(quiet=quiet)
+    return make_trainer(config, out).run(quiet=quiet)
 
 
 def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = True,
            checkpoint_every: int | None = None) -> TrainResult:
     """Continue the run in ``out`` from its last checkpoint up to ``steps`` (default: its configured steps)."""
-    return Trainer.resume(out, steps=steps, checkpoint_every=checkpoint_every).run(quiet=quiet)
+    return resume_trainer(out, steps=steps, checkpoint_every=checkpoint_every).run(quiet=quiet)
 
 
-__all__ = ["LOG_COLUMNS", "TrainConfig", "TrainResult", "Trainer", "TrainingDiverged", "episode_seed",
-           "make_env", "parse_overrides", "preset_names", "resume", "train"]
+__all__ = ["LOG_COLUMNS", "METHODS", "Method", "TrainConfig", "TrainResult", "Trainer", "TrainingDiverged",
+           "episode_seed", "get_method", "make_env", "make_trainer", "method_names", "parse_overrides",
+           "preset_names", "resume", "resume_trainer", "stored_config", "train"]

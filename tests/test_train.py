@@ -196,8 +196,8 @@ def test_bad_train_arguments_are_clean_errors(argv, text, tmp_path, capsys):
 
 def test_bad_algo_and_resume_misuse(runs, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["train", "--algo", "ppo", "--out", str(tmp_path)])
-    assert exc.value.code == 2 and "invalid choice: 'ppo'" in capsys.readouterr().err
+        main(["train", "--algo", "trpo", "--out", str(tmp_path)])
+    assert exc.value.code == 2 and "invalid choice: 'trpo'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", "--cost-limit", "0.05", "--risk", "50", "--out", str(tmp_path)])
     capsys.readouterr()

@@ -14,7 +14,8 @@ def register(subparsers) -> None:
         "the method's own shield (--shield auto), and print / write the metrics of SPEC §7.")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--policy", metavar="PATH", help="policy.pt or checkpoint.pt written by mergelab train")
-    who.add_argument("--agent", choices=AGENTS, help="a hand-written policy instead")
+    who.add_argument("--agent", choices=AGENTS, help="a hand-written policy or the Lattice planner instead "
+                     "(lattice also reports its planning time per decision)")
     p.add_argument("--density", default="medium", help="low, medium, high or a float rho (default medium)")
     p.add_argument("--episodes", type=int, default=400, help="episodes (default 400)")
     p.add_argument("--seed-base", type=int, default=DEFAULT_SEED_BASE,
