@@ -133,7 +133,7 @@ def test_bad_policy_files_are_clear_errors(trained, tmp_path, capsys):
     ({"agent": "gap", "density": "dense"}, "density='dense'; expected one of"),
     ({"agent": "gap", "density": 0.3}, "outside [0.5, 1]"),
     ({"agent": "gap", "episodes": 0}, "episodes=0; expected an integer >= 1"),
-    ({"agent": "lattice"}, "agent='lattice'; expected one of"),
+    ({"agent": "werling"}, "agent='werling'; expected one of"),
     ({"agent": "gap", "shield": "always"}, "shield='always'; expected one of"),
     ({}, "give exactly one of policy"),
 ])
