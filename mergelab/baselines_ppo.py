@@ -252,8 +252,14 @@ class PPOTrainer:
         try:
             with deterministic_torch(self.config.threads):
                 if self.env_steps < until:
-                    self.model.learn(total_timesteps=until - self.env_steps, callback=_callback_class()(self),
-                                     reset_num_timesteps=False, progress_bar=False)
+                    try:
+                        self.model.learn(total_timesteps=until - self.env_steps, callback=_callback_class()(self),
+                                         reset_num_timesteps=False, progress_bar=False)
+                    except ValueError as err:  # torch's Categorical refuses NaN logits before a loss is logged
+                        if all(torch.isfinite(p).all() for p in self.model.policy.parameters()):
+                            raise
+                        raise TrainingDiverged(f"training stopped at env step {self.env_steps}: PPO's weights "
+                                               f"became non-finite ({err})") from err
             if self.out is not None and self._saved_at != self.env_steps:
                 self.save()
         finally:

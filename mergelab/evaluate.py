@@ -54,7 +54,12 @@ class LoadedPolicy:
     network: torch.nn.Module
     meta: dict
     path: Path
-    obs_dim: int = 0
+    obs_dim: int | None = None
+    """Observation size (default: the network's ``obs_dim``)."""
+
+    def __post_init__(self) -> None:
+        if self.obs_dim is None:
+            self.obs_dim = int(self.network.obs_dim)
 
     @property
     def method(self) -> str:

@@ -221,3 +221,23 @@ def test_lattice_evaluates_through_the_cli_with_its_planning_time(tmp_path, caps
     assert report["method"] == "lattice" and report["shield"] == "none"
     assert report["metrics"]["collision_rate"] == 0.0  # the planner checks every candidate against the traffic
     assert np.isfinite(report["metrics"]["average_reward"])
+
+
+def test_a_non_finite_ppo_loss_stops_training_and_keeps_the_last_checkpoint(tmp_path, monkeypatch):
+    from stable_baselines3 import PPO
+
+    from mergelab.baselines_ppo import PPOTrainer
+    from mergelab.train import TrainingDiverged
+
+    real = PPO.train
+
+    def broken(self):
+        real(self)
+        self.logger.record("train/value_loss", float("nan"))
+
+    monkeypatch.setattr(PPO, "train", broken)
+    cfg = TrainConfig(algo="ppo", steps=96, epoch_steps=16, checkpoint_every=32,
+                      agent={"hidden_sizes": (16,), "n_steps": 32, "batch_size": 16, "n_epochs": 1})
+    with pytest.raises(TrainingDiverged, match="env step 32: PPO value_loss is nan"):
+        PPOTrainer(cfg, tmp_path).run()
+    assert ckpt.load(tmp_path / "checkpoint.pt", method="ppo")["counters"]["env_steps"] == 32
