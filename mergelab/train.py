@@ -14,7 +14,7 @@ one), the agent, its replay buffer and the cost limit eta together, and runs
 the loop of Algorithm 2 one decision at a time:
 
 1. choose ``a_raw``: uniformly at random for the first ``learning_starts`` steps,
-   then sampled from ``pi(.|s)``;
+   then sampled from ``pi(.|s)`` (Dueling DQN: epsilon-greedy on its Q values);
 2. step the (shielded) environment; the shield executes ``a_exec`` (= ``a_raw``
    when it does not intervene);
 3. store ``(s, a_exec, r, c, s', terminated, truncated)`` (Algorithm 2, line 9:

@@ -77,6 +77,6 @@ def run(args: argparse.Namespace) -> int:
     last = result.log[-1] if result.log else {}
     print(f"{trainer.method.label}: {result.env_steps} env steps, {result.episodes} episodes, "
           f"{result.wall_time:.1f} s; wrote {out}/log.csv, checkpoint.pt, policy.pt"
-          + (f"; last epoch success {last['success']:.2f}, cost {last['cost']:.3f}, lambda {last['lambda']:.3f}"
-             if last else ""))
+          + (f"; last epoch success {last['success']:.2f}, cost {last['cost']:.3f}" if last else "")
+          + (f", lambda {last['lambda']:.3f}" if last and last["lambda"] == last["lambda"] else ""))
     return 0
