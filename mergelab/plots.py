@@ -215,3 +215,28 @@ def save_gif(frames, path: str | os.PathLike, fps: int = 10) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def compare_trajectories(trajectories: dict, bounds: dict | None = None):
+    """Speed, acceleration, steering and yaw against time for several recorded trajectories
+    (:class:`mergelab.drive.Trajectory`), with each one's merge time marked (the paper's
+    human-versus-policy figure)."""
+    import matplotlib.pyplot as plt
+
+    bounds = bounds or {"acceleration": 0.5 * 9.81, "steering": np.pi / 8}
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True, layout="constrained")
+    panels = [("speed", "speed [m/s]"), ("acceleration", "acceleration [m/s²]"),
+              ("steering", "steering [rad]"), ("yaw", "yaw [rad]")]
+    for ax, (key, label) in zip(axes.flat, panels):
+        for name, tr in trajectories.items():
+            (line,) = ax.plot(tr.t, getattr(tr, key), label=name)
+            if tr.merge_time is not None:
+                ax.axvline(tr.merge_time, color=line.get_color(), ls=":", lw=1)
+        if key in bounds:
+            for sign in (-1, 1):
+                ax.axhline(sign * bounds[key], color="#999999", ls="--", lw=0.8)
+        ax.set_ylabel(label)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=8)
+    return fig

@@ -36,6 +36,9 @@ class EgoVehicle(ControlledVehicle):
         super().__init__(road, position, heading, speed, target_lane_index, target_speed, route)
         self.controller = controller
         self.last_decision: int = A.IDLE
+        self.trace: list[tuple[float, ...]] | None = None
+        """When a list, every simulation step appends ``(x, y, v, phi, a, delta)``: the state and the
+        control applied from it (see :mod:`mergelab.drive`)."""
 
     def state(self) -> np.ndarray:
         """The bicycle-model state ``[x, y, v, phi]``."""
@@ -69,6 +72,13 @@ class EgoVehicle(ControlledVehicle):
         if action is not None:
             self.decide(A.as_index(action))
         self.follow_road()
+        # highway-env calls act(decision) and then, in the same simulation step, act() again from
+        # Road.act(): compute the control once per state and target
+        key = (float(self.position[0]), float(self.position[1]), float(self.speed), float(self.heading),
+               self.target_lane_index, float(self.target_speed))
+        if key == getattr(self, "_control_key", None):
+            return
+        self._control_key = key
         if self.controller is None:
             steering = float(np.clip(self.steering_control(self.target_lane_index),
                                      -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
@@ -77,3 +87,6 @@ class EgoVehicle(ControlledVehicle):
             acceleration, steering = self.controller.execute(self)
             control = {"steering": float(steering), "acceleration": float(acceleration)}
         Vehicle.act(self, control)
+        if self.trace is not None:
+            self.trace.append((float(self.position[0]), float(self.position[1]), float(self.speed),
+                               float(self.heading), control["acceleration"], control["steering"]))
