@@ -4,8 +4,10 @@ Transcribed from ``paper/paper.tex``: the comparison with the constraint-free RL
 methods (``table:rl``), with the Lattice planner (``table:lattice and ours``) and
 the ablation study (``table:ablations``). Every method was trained at medium
 density for 0.5 M environment steps (five seeds) and evaluated over 400 episodes
-at each density; the paper does not say whether a cell is one seed's policy or a
-mean over seeds, and gives no spread.
+at each density. The paper does not say whether a cell is one seed's policy or a
+mean over seeds; the numbers say it is a mean (0.003 x 400 = 1.2 collisions,
+94.3 % x 400 = 377.2 successes, and the text's "average number of collisions
+... 1.2, 2, and 2"). It gives no spread.
 
 Numbering. SPEC §7 and the issue call these "Tables II–V". Counted in the order
 the LaTeX source places its captions (fuzzy rules, glossary, hyperparameters,
