@@ -37,6 +37,7 @@ import numpy as np
 import torch
 
 from mergelab import checkpoint as ckpt
+from mergelab import fuzzy
 
 AGENTS = ("gap", "idle", "random", "lattice")
 """Hand-written policies evaluable with ``--agent``."""
@@ -131,7 +132,10 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
         raise ValueError(f"{path}: the policy inside cannot be rebuilt: {err}") from None
     meta = {k: v for k, v in obj.items() if k in ("method", "label", "shield", "obs_dim", "n_actions",
                                                    "hidden_sizes", "eta_rule", "density", "seed", "env_steps",
-                                                   "episodes", "wall_time", "commit", "date")}
+                                                   "episodes", "wall_time", "commit", "date", "risk_conditioned")}
+    meta["risk_conditioned"] = bool(meta.get("risk_conditioned", False))
+    if "conditioning" in obj["policy"]:
+        meta["conditioning"] = obj["policy"]["conditioning"]
     if obj["kind"] == ckpt.CHECKPOINT_KIND:
         from mergelab.train import get_method
 
@@ -139,16 +143,42 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     return LoadedPolicy(network, meta, path, int(obj["policy"]["obs_dim"]))
 
 
-def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0) -> Callable:
+def conditioning_for(loaded: LoadedPolicy, risk: float | None) -> dict | None:
+    """The eta-observation wrapper arguments a policy needs at a risk level (None: it does not see eta).
+
+    Raises
+    ------
+    ValueError
+        If a risk-conditioned policy is given no ``risk``, or ``risk`` is outside [0, 100].
+    """
+    if risk is not None:
+        fuzzy.cost_limit(0.75, risk)  # validates risk
+    if not loaded.meta.get("risk_conditioned"):
+        return None
+    if risk is None:
+        raise ValueError(f"{loaded.path} holds a risk-conditioned policy: give the user's risk preference "
+                         "(--risk R, a number in [0, 100])")
+    scale = loaded.meta.get("conditioning", {}).get("eta_scale", 0.1)
+    return {"risk": float(risk), "eta_scale": scale}
+
+
+def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
+                   risk: float | None = None) -> Callable:
     """``policy(unwrapped_env) -> action`` for a trained policy file (used by ``mergelab render``).
 
-    The observation is computed from the environment (``env.observation_type.observe()``).
+    The observation is computed from the environment (``env.observation_type.observe()``); a
+    risk-conditioned policy gets ``eta / 0.1`` appended, eta = ``cost_limit(env.rho, risk)``.
     """
     loaded = load_policy_file(path)
+    cond = conditioning_for(loaded, risk)
     gen = torch.Generator().manual_seed(int(seed))
 
     def policy(env) -> int:
-        return loaded.act(env.observation_type.observe(), greedy=greedy, generator=gen)
+        obs = env.observation_type.observe()
+        if cond is not None:
+            eta = float(fuzzy.cost_limit(env.rho, cond["risk"]))
+            obs = np.append(obs, np.float32(eta / cond["eta_scale"])).astype(np.float32)
+        return loaded.act(obs, greedy=greedy, generator=gen)
 
     policy.__name__ = f"trained_{loaded.method}"
     return policy
@@ -182,7 +212,8 @@ def resolve_shield(shield: str, default: str | None) -> str | None:
 
 
 def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE,
-                 shield: str | None = None, env_config: dict | None = None, progress: bool = False) -> list[dict]:
+                 shield: str | None = None, env_config: dict | None = None, progress: bool = False,
+                 conditioning: dict | None = None) -> list[dict]:
     """Run ``policy(obs, unwrapped_env) -> action`` for ``episodes`` episodes with seeds ``seed_base + i``.
 
     Returns one dict per episode: ``seed, return, cost, success, crashed, merged, time, steps,
@@ -194,7 +225,7 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
 
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
-    env = make_env(density, env_config, shield)
+    env = make_env(density, env_config, shield, conditioning)
     base = env.unwrapped
     rows = []
     for i in tqdm(range(int(episodes)), disable=not progress or not sys.stderr.isatty(), unit="episode"):
@@ -212,7 +243,8 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
             done = terminated or truncated
         rows.append({"seed": int(seed_base) + i, "return": ret, "cost": cost, "success": bool(info["success"]),
                      "crashed": bool(info["crashed"]), "merged": bool(info["merged"]), "time": float(info["time"]),
-                     "steps": steps, "interventions": interventions, "rho": float(base.rho)})
+                     "steps": steps, "interventions": interventions, "rho": float(base.rho),
+                     **({"eta": float(info["eta"])} if "eta" in info else {})})
     env.close()
     return rows
 
@@ -237,7 +269,8 @@ def metrics(rows: list[dict]) -> dict:
 
 def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, density="medium",
              episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE, stochastic: bool = False,
-             shield: str = "auto", method: str | None = None, progress: bool = False) -> dict:
+             shield: str = "auto", method: str | None = None, progress: bool = False,
+             risk: float | None = None) -> dict:
     """Evaluate a trained policy file (``policy``) or a hand-written ``agent``; returns the report dict.
 
     Parameters
@@ -251,6 +284,8 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
     stochastic : sample from pi instead of acting greedily (seeded by ``seed_base``).
     shield : "auto" (the method's own; none for hand-written agents), "none", "mpc" or "simple".
     method : if given, the policy file must hold this method.
+    risk : the user's risk preference [%]; required by a risk-conditioned policy (its eta input is
+        ``cost_limit(rho, risk)`` of each episode), recorded for the others.
 
     Raises
     ------
@@ -272,8 +307,10 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         density = validate_rho(density)
     if isinstance(seed_base, bool) or not isinstance(seed_base, (int, np.integer)) or seed_base < 0:
         raise ValueError(f"seed_base={seed_base!r}; expected an integer >= 0")
+    conditioning = None
     if policy is not None:
         loaded = load_policy_file(policy, method=method)
+        conditioning = conditioning_for(loaded, risk)
         gen = torch.Generator().manual_seed(int(seed_base))
         fn = lambda obs, env: loaded.act(obs, greedy=not stochastic, generator=gen)  # noqa: E731
         used_shield = resolve_shield(shield, loaded.shield)
@@ -284,10 +321,13 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         used_shield = resolve_shield(shield, None)
         who = {"agent": agent, "method": agent}
     t0 = time.perf_counter()
-    rows = run_episodes(fn, density, episodes, seed_base, used_shield, progress=progress)
+    rows = run_episodes(fn, density, episodes, seed_base, used_shield, progress=progress,
+                        conditioning=conditioning)
     wall = time.perf_counter() - t0
     if agent is not None and hasattr(hw, "timing"):  # a planner: its time per decision is part of the result
         who["planning_time_ms"] = planning_time_ms(hw)
+    if risk is not None:
+        who["risk"] = float(risk)
     return {**who, "density": density, "episodes": int(episodes), "seed_base": int(seed_base),
             "greedy": not stochastic, "shield": used_shield or "none", "metrics": metrics(rows),
             "command": " ".join(["mergelab", *sys.argv[1:]]) if Path(sys.argv[0]).name == "mergelab"
@@ -319,6 +359,10 @@ def format_report(report: dict) -> str:
             f"  average reward {m['average_reward']:8.2f}\n"
             f"  interventions  {m['interventions_per_episode']:8.2f} per episode\n"
             f"  wall time      {report['wall_time_s']:8.1f} s"
+            + ("" if "risk" not in report else f"\n  risk           {report['risk']:8.1f} %"
+               + ("" if "eta" not in report["per_episode"][0] else
+                  f"  (eta {min(r['eta'] for r in report['per_episode']):.4f}..."
+                  f"{max(r['eta'] for r in report['per_episode']):.4f} over the episodes)"))
             + ("" if "planning_time_ms" not in report else
                "\n  planning time  {mean:8.1f} ms mean, {median:.1f} ms median, {p95:.1f} ms p95, {max:.1f} ms max "
                "per decision ({n} decisions)".format(**report["planning_time_ms"])))

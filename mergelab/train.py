@@ -86,6 +86,8 @@ from mergelab.agents.ppo import PPOConfig
 
 ENV_ID = "mergelab/OnRampMerge-v0"
 DEFAULT_RISK = 50.0
+RISK_RANGE = (0.0, 100.0)
+"""Risk preferences [%] a risk-conditioned policy is trained over (drawn uniformly per episode)."""
 """Risk preference [%] used when neither ``cost_limit`` nor ``risk`` is given (a neutral user)."""
 LOG_COLUMNS = (
     "env_steps", "episodes", "return", "cost", "success", "crash", "lambda", "alpha", "q_loss",
@@ -153,10 +155,14 @@ class Method:
             return DQNConfig(n_step=1, **overrides)
         return self.config_cls(**overrides)
 
-    def make_agent(self, observation_space, action_space, config, seed: int):
+    def make_agent(self, observation_space, action_space, config, seed: int, risk_conditioned: bool = False):
         """A fresh agent with the SACD interface (``act``, ``update``, ``make_buffer``, ...)."""
         if self.backend != "trainer":
             raise ValueError(f"method {self.name!r} is trained by its {self.backend!r} backend, not by Trainer")
+        if risk_conditioned:
+            from mergelab.agents.risk import RiskConditionedSACD
+
+            return RiskConditionedSACD.from_spaces(observation_space, action_space, config, seed=seed)
         cls = SACD if self.config_cls is SACDConfig else DuelingDQN
         return cls.from_spaces(observation_space, action_space, config, seed=seed)
 
@@ -246,6 +252,7 @@ class TrainConfig:
     env: dict = field(default_factory=dict)
     shield: str = "auto"
     sacd: dict | None = None
+    risk_conditioned: bool = False
 
     def __post_init__(self) -> None:
         method = get_method(self.algo)  # raises ValueError listing the names
@@ -268,6 +275,13 @@ class TrainConfig:
             _positive_int(name, getattr(self, name))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed={self.seed!r}; expected an integer >= 0")
+        if self.risk_conditioned:
+            if not method.constrained:
+                raise ValueError(f"risk_conditioned needs a constrained SACD method; {self.algo!r} is not "
+                                 f"(use one of {[m for m, v in METHODS.items() if v.constrained]})")
+            if self.cost_limit is not None or self.risk is not None:
+                raise ValueError("risk_conditioned draws the risk preference per episode: give neither "
+                                 f"cost_limit ({self.cost_limit!r}) nor risk ({self.risk!r})")
         if self.cost_limit is not None and self.risk is not None:
             raise ValueError(f"cost_limit={self.cost_limit!r} and risk={self.risk!r}: give one of them, not both")
         if self.cost_limit is not None:
@@ -327,10 +341,19 @@ class TrainConfig:
 
     def eta_rule(self) -> dict:
         """How eta is chosen, for ``config.json`` and the policy's metadata."""
+        if self.risk_conditioned:
+            return {"rule": "risk-conditioned", "risk": f"U{list(RISK_RANGE)} per episode",
+                    "density": "each episode's rho (env.unwrapped.rho)",
+                    "function": "mergelab.fuzzy.cost_limit(rho, risk)",
+                    "input": "eta / 0.1 appended to the observation (mergelab.conditioning.EtaObservation)"}
         if self.cost_limit is not None:
             return {"rule": "fixed", "eta": self.cost_limit}
         return {"rule": "fuzzy", "risk": self.risk, "density": "each episode's rho (env.unwrapped.rho)",
                 "function": "mergelab.fuzzy.cost_limit(rho, risk)"}
+
+    def conditioning(self) -> dict | None:
+        """Arguments of the eta observation wrapper (None: the policy does not see eta)."""
+        return {"risk_range": RISK_RANGE} if self.risk_conditioned else None
 
     def eta_for(self, rho: float) -> float:
         """eta of an episode of density ``rho``."""
@@ -377,8 +400,10 @@ def episode_seed(seed: int, episode: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(episode)]).generate_state(1, dtype=np.uint32)[0])
 
 
-def make_env(density, env_overrides: dict | None = None, shield: str | None = None):
-    """The merge environment, wrapped in the action shield with predictor ``shield`` unless None.
+def make_env(density, env_overrides: dict | None = None, shield: str | None = None,
+             conditioning: dict | None = None):
+    """The merge environment, wrapped in the action shield with predictor ``shield`` unless None,
+    and in :class:`~mergelab.conditioning.EtaObservation` with ``conditioning`` unless None.
 
     Raises
     ------
@@ -397,6 +422,10 @@ def make_env(density, env_overrides: dict | None = None, shield: str | None = No
             raise ValueError(f"shield={shield!r} needs mergelab.shield.ShieldWrapper, which is not available "
                              f"({err})") from None
         env = ShieldWrapper(env, predictor=shield)
+    if conditioning is not None:
+        from mergelab.conditioning import EtaObservation
+
+        env = EtaObservation(env, **conditioning)
     return env
 
 
@@ -463,13 +492,13 @@ class Trainer:
                              "not by Trainer")
         self.shield = config.shield_predictor
         self.out = Path(out) if out is not None else None
-        self.env = make_env(config.density, config.env, self.shield)
-        base = self.env.unwrapped
+        self.env = make_env(config.density, config.env, self.shield, config.conditioning())
         torch.manual_seed(config.seed)
         np.random.seed(config.seed)
         random.seed(config.seed)
-        self.agent = self.method.make_agent(base.observation_space, base.action_space, config.agent_config(),
-                                            config.seed)
+        self.agent = self.method.make_agent(self.env.observation_space, self.env.action_space,
+                                            config.agent_config(), config.seed,
+                                            risk_conditioned=config.risk_conditioned)
         self.buffer = self.agent.make_buffer(seed=config.seed + 1)
         self.rng = np.random.default_rng([config.seed, 7])  # warm-up actions
         cap = self.buffer.capacity
@@ -483,9 +512,10 @@ class Trainer:
 
     # ------------------------------------------------------------ episodes
     def _start_episode(self) -> None:
-        self.obs, _ = self.env.reset(seed=episode_seed(self.config.seed, self.episodes))
-        self.ep = {"raw": [], "return": 0.0, "cost": 0.0, "interventions": 0,
-                   "eta": self.config.eta_for(self.env.unwrapped.rho), "rho": float(self.env.unwrapped.rho)}
+        self.obs, info = self.env.reset(seed=episode_seed(self.config.seed, self.episodes))
+        rho = float(self.env.unwrapped.rho)
+        eta = info["eta"] if self.config.risk_conditioned else self.config.eta_for(rho)
+        self.ep = {"raw": [], "return": 0.0, "cost": 0.0, "interventions": 0, "eta": eta, "rho": rho}
 
     def _reset_epoch(self) -> None:
         self.epoch = {"episodes": [], "updates": 0, "sums": dict.fromkeys(
@@ -648,6 +678,7 @@ class Trainer:
                 "shield": self.shield, "obs_dim": a.obs_dim, "n_actions": a.n_actions,
                 "hidden_sizes": list(a.config.hidden_sizes), "policy": a.policy_state(),
                 "eta_rule": self.config.eta_rule(), "density": str(self.config.density),
+                "risk_conditioned": bool(self.config.risk_conditioned),
                 "env": dict(self.config.env), "seed": self.config.seed, "env_steps": self.env_steps,
                 "episodes": self.episodes, "wall_time": self.wall_time, "commit": ckpt.git_commit() or "",
                 "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}

@@ -94,3 +94,59 @@ def test_eta_wrapper_draws_risk_per_episode_reproducibly():
     assert risks == again and len(set(risks)) == 6 and all(0 <= r <= 100 for r in risks)
     with pytest.raises(ValueError, match="risk"):
         EtaObservation(gym.make("mergelab/OnRampMerge-v0"), risk=150)
+
+
+def test_risk_conditioned_training_and_evaluation_use_the_risk(tmp_path, capsys):
+    import json
+
+    from mergelab.cli import main
+    from mergelab.evaluate import load_policy_file
+
+    out = tmp_path / "rc"
+    assert main(["train", "--algo", "sacd-lag-tm", "--risk-conditioned", "--steps", "300", "--epoch-steps", "100",
+                 "--out", str(out), "--quiet", "--config", "hidden_sizes=16,16", "batch_size=16",
+                 "learning_starts=100"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["eta_rule"]["rule"] == "risk-conditioned"
+    loaded = load_policy_file(out / "policy.pt")
+    assert loaded.meta["risk_conditioned"] and loaded.network.obs_dim == 46
+    reports = {}
+    for risk in (10, 90):
+        path = tmp_path / f"eval{risk}.json"
+        assert main(["evaluate", "--policy", str(out / "policy.pt"), "--density", "medium", "--episodes", "2",
+                     "--risk", str(risk), "--json", str(path)]) == 0
+        reports[risk] = json.loads(path.read_text())
+    for r10, r90 in zip(reports[10]["per_episode"], reports[90]["per_episode"]):
+        assert r10["rho"] == r90["rho"]  # the same episodes ...
+        assert r10["eta"] == pytest.approx(float(fuzzy.cost_limit(r10["rho"], 10)))
+        assert r90["eta"] == pytest.approx(float(fuzzy.cost_limit(r90["rho"], 90)))
+        assert r90["eta"] > r10["eta"]  # ... with different limits
+    # the conditioning is used: on some visited state the two limits give different actions
+    env = EtaObservation(gym.make("mergelab/OnRampMerge-v0"), risk=50)
+    obs, _ = env.reset(seed=0)
+    states = []
+    for t in range(40):
+        states.append(obs)
+        obs, _, te, tr, _ = env.step(t % 5)
+        if te or tr:
+            obs, _ = env.reset(seed=t + 1)
+    x = torch.as_tensor(np.array(states))
+    lo, hi = x.clone(), x.clone()
+    lo[:, -1], hi[:, -1] = 0.02 / 0.1, 0.08 / 0.1
+    with torch.no_grad():
+        p_lo = torch.softmax(loaded.network(lo), -1)
+        p_hi = torch.softmax(loaded.network(hi), -1)
+    assert (p_lo - p_hi).abs().max() > 1e-4  # the eta input reaches the output (the committed policy's
+    # different *actions* at different risks are tested in tests/test_data.py)
+    # a risk-conditioned policy without a risk is refused with a clear message
+    assert main(["evaluate", "--policy", str(out / "policy.pt"), "--episodes", "1"]) == 2
+    assert "--risk" in capsys.readouterr().err
+
+
+def test_risk_conditioning_needs_a_constrained_method():
+    from mergelab.train import TrainConfig
+
+    with pytest.raises(ValueError, match="constrained"):
+        TrainConfig(algo="sacd", risk_conditioned=True)
+    with pytest.raises(ValueError, match="neither"):
+        TrainConfig(algo="sacd-lag-tm", risk_conditioned=True, risk=40)

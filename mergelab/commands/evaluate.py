@@ -24,6 +24,8 @@ def register(subparsers) -> None:
     p.add_argument("--shield", choices=SHIELDS, default="auto",
                    help="auto: the method's own (none for --agent); none; mpc; simple")
     p.add_argument("--algo", metavar="METHOD", help="require the policy file to hold this method")
+    p.add_argument("--risk", type=float, help="the user's risk preference in %% (required by a risk-conditioned "
+                   "policy, whose eta input it sets; recorded for the others)")
     p.add_argument("--json", metavar="OUT", help="write the report (metrics, per-episode rows, provenance) here")
     p.set_defaults(func=run)
 
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     report = evaluate(policy=args.policy, agent=args.agent, density=args.density, episodes=args.episodes,
                       seed_base=args.seed_base, stochastic=args.stochastic, shield=args.shield,
-                      method=args.algo, progress=True)
+                      method=args.algo, progress=True, risk=args.risk)
     print(format_report(report))
     if args.json:
         ckpt.atomic_write_json(args.json, report)

@@ -37,6 +37,9 @@ def register(subparsers) -> None:
                    "hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield=mpc|simple|none "
                    "for dueling-dqn and ppo, or env.KEY=VALUE environment overrides")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--risk-conditioned", action="store_true",
+                   help="one policy for every user: eta (from a risk drawn per episode in [0, 100] %%) is part "
+                   "of the policy's and critics' input, with a multiplier per eta bin (constrained SACD methods)")
     p.set_defaults(func=run)
 
 
@@ -45,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.resume:
         fixed = {"algo": args.algo, "density": args.density, "seed": args.seed, "cost_limit": args.cost_limit,
-                 "risk": args.risk, "epoch_steps": args.epoch_steps, "threads": args.threads}
+                 "risk": args.risk, "epoch_steps": args.epoch_steps, "threads": args.threads,
+                 "risk_conditioned": args.risk_conditioned or None}
         given = sorted(k for k, v in fixed.items() if v is not None) + (["config"] if args.config else [])
         if given:
             raise ValueError(f"--resume continues the stored run; do not give {given} (only --steps, "
@@ -62,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
                                   "seed": args.seed, "cost_limit": args.cost_limit, "risk": args.risk,
                                   "epoch_steps": args.epoch_steps, "checkpoint_every": args.checkpoint_every,
                                   "threads": args.threads}.items() if v is not None}
-        config = T.TrainConfig(**cfg, agent=agent, env=env)
+        config = T.TrainConfig(**cfg, agent=agent, env=env, risk_conditioned=args.risk_conditioned)
         from pathlib import Path
 
         if (Path(args.out) / "checkpoint.pt").exists():
