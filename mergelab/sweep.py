@@ -120,6 +120,28 @@ def method_sort_key(method: str) -> tuple:
     return (METHOD_ORDER.index(method), "") if method in METHOD_ORDER else (len(METHOD_ORDER), method)
 
 
+def merge_config_options(args: list[str]) -> list[str]:
+    """Gather every ``--config KEY=VALUE ...`` of ``args`` into one, at the end.
+
+    ``mergelab train --config`` takes a list and a second ``--config`` would replace the first, so
+    the sweep's common and per-method overrides are merged (a later value for the same key wins).
+    """
+    rest, config, i = [], {}, 0
+    while i < len(args):
+        if args[i] == "--config" or args[i].startswith("--config="):
+            items = [args[i].split("=", 1)[1]] if "=" in args[i] else []
+            i += 1
+            while i < len(args) and not args[i].startswith("--"):
+                items.append(args[i])
+                i += 1
+            for item in items:
+                config[item.partition("=")[0]] = item
+        else:
+            rest.append(args[i])
+            i += 1
+    return rest + (["--config", *config.values()] if config else [])
+
+
 # ---------------------------------------------------------------- one run
 @dataclass(frozen=True)
 class RunSpec:
@@ -277,6 +299,9 @@ class SweepConfig:
         process already started, else a new local one.
     extra : list of str
         Extra ``mergelab train`` arguments for fresh runs (not the ones in :data:`OWN_OPTIONS`).
+    method_extra : dict, optional
+        Further arguments for one method only, after ``extra`` (methods take different ``--config``
+        keys: e.g. ``{"ppo": ["--config", "n_steps=256"]}``).
     """
 
     algos: list[str]
@@ -288,6 +313,7 @@ class SweepConfig:
     backend: str = "local"
     address: str | None = None
     extra: list[str] = field(default_factory=list)
+    method_extra: dict[str, list[str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.algos = parse_list(self.algos) if isinstance(self.algos, str) else list(self.algos)
@@ -307,15 +333,22 @@ class SweepConfig:
         if self.address is not None and self.backend != "ray":
             raise ValueError(f"address={self.address!r} is for the Ray backend; give backend='ray' too")
         self.extra = list(self.extra)
-        own = [a for a in self.extra if a.split("=")[0] in OWN_OPTIONS]
-        if own:
-            raise ValueError(f"extra train arguments {own} are set by the sweep itself ({', '.join(OWN_OPTIONS)})")
+        self.method_extra = {str(k): list(v) for k, v in dict(self.method_extra or {}).items()}
+        stray = sorted(set(self.method_extra) - set(self.algos))
+        if stray:
+            raise ValueError(f"method_extra names {stray}, which are not among algos={self.algos}")
+        for args in [self.extra, *self.method_extra.values()]:
+            own = [a for a in args if a.split("=")[0] in OWN_OPTIONS]
+            if own:
+                raise ValueError(f"extra train arguments {own} are set by the sweep itself "
+                                 f"({', '.join(OWN_OPTIONS)})")
         self.out = Path(self.out).resolve()
         self.density = str(self.density)
 
     def runs(self) -> list[RunSpec]:
         """Every (method, seed), method-major."""
-        return [RunSpec(a, k, int(self.steps), self.density, str(self.out / a / f"seed{k}"), tuple(self.extra))
+        return [RunSpec(a, k, int(self.steps), self.density, str(self.out / a / f"seed{k}"),
+                        tuple(merge_config_options(self.extra + self.method_extra.get(a, []))))
                 for a in self.algos for k in self.seeds]
 
 
@@ -851,6 +884,7 @@ def load_evaluations(runs: list[Run], densities: Iterable[str] = paper.DENSITIES
 
 
 __all__ = ["BACKENDS", "CURVE_COLUMNS", "MARKER", "Run", "RunSpec", "STATUS_FILE", "SweepConfig", "SweepResult",
-           "discover_runs", "episode_costs", "evaluate_runs", "execute_run", "load_evaluations", "moving_average",
+           "discover_runs", "episode_costs", "evaluate_runs", "execute_run", "load_evaluations", "merge_config_options",
+           "moving_average",
            "parse_list", "parse_seeds", "read_log", "results_table", "run_state", "run_sweep", "t_interval",
            "table_csv", "table_markdown", "train_command", "training_curves", "write_table"]

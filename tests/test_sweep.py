@@ -213,3 +213,24 @@ def test_cli_refuses_unknown_method_before_starting_anything(tmp_path, capsys):
     assert rc == 2
     assert BOGUS in capsys.readouterr().err
     assert not (tmp_path / "sacd").exists()
+
+
+def test_per_method_arguments_and_merged_config(tmp_path):
+    cfg = S.SweepConfig(algos=["sacd", "ppo"], seeds=[0], steps=10, out=tmp_path,
+                        extra=["--epoch-steps", "5", "--config", "hidden_sizes=16,16", "batch_size=16"],
+                        method_extra={"sacd": ["--config", "learning_starts=50", "batch_size=32"],
+                                      "ppo": ["--config", "n_steps=64"]})
+    sacd, ppo = cfg.runs()
+    assert sacd.extra == ("--epoch-steps", "5", "--config", "hidden_sizes=16,16", "batch_size=32", "learning_starts=50")
+    assert ppo.extra == ("--epoch-steps", "5", "--config", "hidden_sizes=16,16", "batch_size=16", "n_steps=64")
+    with pytest.raises(ValueError, match="not among algos"):
+        S.SweepConfig(algos=["sacd"], seeds=[0], steps=10, out=tmp_path, method_extra={"ppo": []})
+    with pytest.raises(ValueError, match="set by the sweep"):
+        S.SweepConfig(algos=["sacd"], seeds=[0], steps=10, out=tmp_path, method_extra={"sacd": ["--steps", "9"]})
+    args = cli.build_parser().parse_args(["sweep", "--algos", "sacd,ppo", "--steps", "10", "--out", str(tmp_path),
+                                          "--for", "ppo", "--config n_steps=64", "--for", "ppo", "--risk 20",
+                                          "--", "--epoch-steps", "5"])
+    from mergelab.commands.sweep import method_extra
+
+    assert method_extra(args.method_extra) == {"ppo": ["--config", "n_steps=64", "--risk", "20"]}
+    assert args.extra == ["--epoch-steps", "5"]

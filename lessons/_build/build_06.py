@@ -192,7 +192,10 @@ md(r"""
   marker's steps reach `--steps`. Running the same command again skips finished runs and continues the
   ones with a `checkpoint.pt` with `mergelab train --resume` (training resumes exactly, lesson 05).
   Raising `--steps` later extends every run;
-- **a progress bar over runs**, and `--jobs` (default: the number of cores, one torch thread each).
+- **a progress bar over runs**, and `--jobs` (default: the number of cores, one torch thread each);
+- arguments after `--` go to every run; `--for METHOD 'ARGS'` adds some for one method only, since the
+  methods take different `--config` keys (PPO has `n_steps`, SACD has `learning_starts`); the `--config`
+  lists are merged.
 
 ```bash
 # the paper's comparison and ablation: 7 methods x 5 seeds x 0.5 M steps, trained at medium density

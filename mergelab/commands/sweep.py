@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 
 
@@ -13,7 +14,8 @@ def register(subparsers) -> None:
         "JOBS at once (default: the machine's core count). A run that fails is reported (exit code, last "
         "stderr lines, OUT/sweep.json) and the others go on. Running the same command again resumes: "
         "finished runs are skipped, runs with a checkpoint continue with --resume. Arguments after `--` "
-        "go to every fresh `mergelab train` (e.g. -- --config batch_size=64 --epoch-steps 500).",
+        "go to every fresh `mergelab train` (e.g. -- --config batch_size=64 --epoch-steps 500); --for METHOD ARGS "
+        "adds arguments for one method only (methods take different --config keys).",
         epilog="example: mergelab sweep --algos sacd,sacd-lag-tm --seeds 0-4 --steps 500000 --out runs/paper "
         "-- --epoch-steps 5000")
     p.add_argument("--algos", required=True, help="comma-separated methods (mergelab train --algo names)")
@@ -25,6 +27,9 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes (standard library) or Ray tasks (pip install 'mergelab[ray]')")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    p.add_argument("--for", dest="method_extra", nargs=2, action="append", default=[], metavar=("METHOD", "ARGS"),
+                   help="extra mergelab train arguments for one method only, as one quoted string, e.g. "
+                   "--for ppo '--config n_steps=256' (repeatable)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("extra", nargs="*", metavar="-- TRAIN_ARGS", help="extra mergelab train arguments, after --")
     p.set_defaults(func=run)
@@ -41,11 +46,20 @@ def train_algos() -> list[str] | None:
     return list(action.choices) if action is not None and action.choices else None
 
 
+def method_extra(pairs: list[list[str]]) -> dict[str, list[str]]:
+    """``[["ppo", "--config n_steps=256"]]`` -> ``{"ppo": ["--config", "n_steps=256"]}`` (repeats add up)."""
+    out: dict[str, list[str]] = {}
+    for method, text in pairs:
+        out.setdefault(method, []).extend(shlex.split(text))
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from mergelab.sweep import SweepConfig, run_sweep
 
     config = SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,
-                         jobs=args.jobs, backend=args.backend, address=args.address, extra=args.extra)
+                         jobs=args.jobs, backend=args.backend, address=args.address, extra=args.extra,
+                         method_extra=method_extra(args.method_extra))
     result = run_sweep(config, progress=not args.no_progress, known_algos=train_algos())
     n, failed = len(result.records), result.failed
     skipped = sum(r.get("action") == "skipped" for r in result.records.values())
