@@ -104,40 +104,16 @@ class RiskConditionedSACD(SACD):
         """The multiplier that applies to a cost limit ``eta``."""
         return float(self.lam.detach()[self.conditioning.bin_of(torch.tensor([float(eta)]))][0])
 
-    def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
-        y, y_c = self.targets(batch)
-        a = batch.actions.long().unsqueeze(-1)
-        q1_all, q2_all = self.q1(batch.obs), self.q2(batch.obs)
-        out = {
-            "q1_loss": 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
-            "q2_loss": 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
-        }
-        _, probs, logp = self.policy.distribution(batch.obs)
-        alpha = self.log_alpha.exp()
-        q_min = torch.min(q1_all, q2_all).detach()
-        qc_all = self.qc(batch.obs)
-        out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
-        qc_det = qc_all.detach()
+    def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each sample pays its own bin's multiplier; each bin's multiplier follows the mean violation
+        of its own samples (bins without samples in the batch do not move)."""
         eta = self.eta_of(batch.obs)
         bins = self.conditioning.bin_of(eta)
-        lam_i = self.lam.detach()[bins]
-        inner = alpha.detach() * logp - q_min + lam_i.unsqueeze(-1) * qc_det
-        if self.config.lambda_cost_estimate == "policy":
-            qc_i = (probs.detach() * qc_det).sum(-1)
-        else:
-            qc_i = qc_det.gather(1, a).squeeze(1)
-        # per-bin mean violation; bins without samples in this batch do not move
         n_bins = self.conditioning.n_bins
         counts = torch.bincount(bins, minlength=n_bins).to(qc_i.dtype)
         violation = torch.zeros(n_bins, dtype=qc_i.dtype).index_add_(0, bins, qc_i - eta)
         mean_violation = violation / counts.clamp(min=1.0)
-        out["lambda_loss"] = -(self.lam * mean_violation).sum()
-        out["qc_mean"] = qc_i.mean()
-        out["policy_loss"] = (probs * inner).sum(-1).mean()
-        neg_entropy = (probs.detach() * logp.detach()).sum(-1)
-        out["alpha_loss"] = -(alpha * (neg_entropy + self.target_entropy)).mean()
-        out["entropy"] = -neg_entropy.mean()
-        return out
+        return self.lam.detach()[bins], -(self.lam * mean_violation).sum()
 
     def state_dict(self) -> dict:
         state = super().state_dict()

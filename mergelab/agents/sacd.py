@@ -354,18 +354,24 @@ class SACD:
             qc_all = self.qc(batch.obs)
             out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
             qc_det = qc_all.detach()
-            inner = inner + self.lam.detach() * qc_det
             if cfg.lambda_cost_estimate == "policy":
-                qc_est = (probs.detach() * qc_det).sum(-1).mean()
+                qc_i = (probs.detach() * qc_det).sum(-1)
             else:
-                qc_est = qc_det.gather(1, a).mean()
-            out["lambda_loss"] = -self.lam * (qc_est - cfg.cost_limit)
-            out["qc_mean"] = qc_est
+                qc_i = qc_det.gather(1, a).squeeze(1)
+            lam_i, out["lambda_loss"] = self.multiplier_terms(batch, qc_i)
+            inner = inner + lam_i.unsqueeze(-1) * qc_det
+            out["qc_mean"] = qc_i.mean()
         out["policy_loss"] = (probs * inner).sum(-1).mean()
         neg_entropy = (probs.detach() * logp.detach()).sum(-1)
         out["alpha_loss"] = -(alpha * (neg_entropy + self.target_entropy)).mean()
         out["entropy"] = -neg_entropy.mean()
         return out
+
+    def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The multiplier each sample is charged with (``(B,)``, detached) and the multiplier loss
+        ``J_lambda = -lambda (mean_i Q_c(s_i) - eta)``; ``qc_i`` is each sample's cost estimate."""
+        lam = self.lam.detach().expand(qc_i.shape[0])
+        return lam, -self.lam * (qc_i.mean() - self.config.cost_limit)
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on every network, the temperature and the multiplier.

@@ -1,0 +1,75 @@
+"""The committed results in data/: policies load and evaluate, and the files say how they were made."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import mergelab
+from mergelab import fuzzy
+from mergelab.evaluate import evaluate, load_policy_file
+
+DATA = Path(mergelab.__file__).resolve().parents[1] / "data"
+PER_LEVEL = {"conservative": 10, "neutral": 50, "aggressive": 90}
+RUNS = [f"sacd-lag-tm-{n}" for n in PER_LEVEL] + ["sacd-lag-tm-risk-conditioned"]
+
+
+@pytest.mark.parametrize("run", RUNS)
+def test_committed_run_has_policy_log_config_and_provenance(run):
+    d = DATA / run
+    for name in ("policy.pt", "log.csv", "config.json"):
+        assert (d / name).is_file(), f"{d / name} is missing"
+    assert not (d / "checkpoint.pt").exists()  # optimiser state and replay buffers are not committed
+    cfg = json.loads((d / "config.json").read_text())
+    for seg in cfg["segments"]:
+        assert seg["commit"] and seg["cores"] >= 1 and seg["date"]
+    assert run in (DATA / "README.md").read_text()
+
+
+@pytest.mark.parametrize("name", list(PER_LEVEL))
+def test_per_level_policies_load_and_evaluate(name):
+    loaded = load_policy_file(DATA / f"sacd-lag-tm-{name}" / "policy.pt", method="sacd-lag-tm")
+    assert loaded.meta["eta_rule"]["risk"] == PER_LEVEL[name]
+    rep = evaluate(policy=DATA / f"sacd-lag-tm-{name}" / "policy.pt", density="medium", episodes=3)
+    assert rep["shield"] == "mpc" and 0 <= rep["metrics"]["success_rate"] <= 100
+
+
+def test_risk_conditioned_policy_evaluates_and_uses_the_risk():
+    path = DATA / "sacd-lag-tm-risk-conditioned" / "policy.pt"
+    loaded = load_policy_file(path)
+    assert loaded.meta["risk_conditioned"]
+    reps = {r: evaluate(policy=path, density="high", episodes=3, risk=r) for r in (10, 90)}
+    for a, b in zip(reps[10]["per_episode"], reps[90]["per_episode"]):
+        assert a["eta"] == pytest.approx(float(fuzzy.cost_limit(a["rho"], 10)))
+        assert b["eta"] == pytest.approx(float(fuzzy.cost_limit(b["rho"], 90)))
+        assert a["eta"] < b["eta"]
+    # on some committed-evaluation state the two risk levels give different greedy actions
+    import gymnasium as gym
+
+    from mergelab.conditioning import EtaObservation
+    from mergelab.policies import GapMergePolicy
+
+    env = EtaObservation(gym.make("mergelab/OnRampMerge-v0", config={"density": "high"}), risk=50)
+    states = []
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        pol = GapMergePolicy()
+        while not done:
+            states.append(obs)
+            obs, _, te, tr, _ = env.step(pol(env.unwrapped))
+            done = te or tr
+    x = torch.as_tensor(np.array(states))
+    lo, hi = x.clone(), x.clone()
+    lo[:, -1] = float(fuzzy.cost_limit(0.9, 10)) / 0.1
+    hi[:, -1] = float(fuzzy.cost_limit(0.9, 90)) / 0.1
+    with torch.no_grad():
+        a_lo, a_hi = loaded.network.greedy(lo), loaded.network.greedy(hi)
+    assert (a_lo != a_hi).any(), "the policy ignores its eta input"
+
+
+def test_merge_gif_is_from_mergelab_render():
+    assert (DATA / "merge.gif").stat().st_size > 10_000
+    assert "mergelab render" in (DATA / "README.md").read_text()
