@@ -60,7 +60,12 @@ def run(args: argparse.Namespace) -> int:
     config = SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,
                          jobs=args.jobs, backend=args.backend, address=args.address, extra=args.extra,
                          method_extra=method_extra(args.method_extra))
-    result = run_sweep(config, progress=not args.no_progress, known_algos=train_algos())
+    try:
+        result = run_sweep(config, progress=not args.no_progress, known_algos=train_algos())
+    except KeyboardInterrupt:
+        print(f"\nsweep interrupted; running runs were stopped at their last checkpoint. Run the same command "
+              f"again to resume (status in {config.out / 'sweep.json'})", file=sys.stderr)
+        return 130
     n, failed = len(result.records), result.failed
     skipped = sum(r.get("action") == "skipped" for r in result.records.values())
     print(f"sweep: {n - len(failed)}/{n} runs finished ({skipped} already were), {len(failed)} failed; "
