@@ -9,8 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import nbformat
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+import nbtools
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -19,15 +18,8 @@ import cells_01_cmdp  # noqa: E402
 OUT = HERE.parent / "01_merge_as_cmdp.ipynb"
 SOLUTIONS = HERE.parent / "solutions" / "01_merge_as_cmdp.py"
 
-cells: list = []
-
-
-def md(text: str) -> None:
-    cells.append(new_markdown_cell(text.strip("\n")))
-
-
-def code(text: str) -> None:
-    cells.append(new_code_cell(text.strip("\n")))
+md, code, write = nbtools.builder()
+cells = md.cells
 
 
 md(r"""
@@ -365,9 +357,4 @@ print("merge-at-once collision rate:", np.mean([r["crashed"] for r in runs]))
 
 
 if __name__ == "__main__":
-    nb = new_notebook(cells=cells, metadata={
-        "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
-        "language_info": {"name": "python"}})
-    nbformat.write(nb, OUT)
-    SOLUTIONS.write_text(solutions())
-    print("wrote", OUT, "and", SOLUTIONS)
+    write(OUT, (SOLUTIONS, solutions()))

@@ -9,20 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import nbformat
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+import nbtools
 
 OUT = Path(__file__).resolve().parents[1] / "04_action_shield.ipynb"
 
-cells: list = []
-
-
-def md(text: str) -> None:
-    cells.append(new_markdown_cell(text.strip("\n")))
-
-
-def code(text: str) -> None:
-    cells.append(new_code_cell(text.strip("\n")))
+md, code, write = nbtools.builder()
+cells = md.cells
 
 
 md(r"""
@@ -544,15 +536,5 @@ and measures what the shield does to learning.
 """)
 
 
-def main() -> None:
-    nb = new_notebook(cells=cells, metadata={
-        "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
-        "language_info": {"name": "python"},
-    })
-    nbformat.validate(nb)
-    nbformat.write(nb, OUT)
-    print(f"wrote {OUT} ({len(cells)} cells)")
-
-
 if __name__ == "__main__":
-    main()
+    write(OUT)

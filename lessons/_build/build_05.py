@@ -8,22 +8,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import nbformat
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+import nbtools
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE.parent / "05_lagrangian_sacd.ipynb"
 SOLUTIONS = HERE.parent / "solutions" / "05_lagrangian_sacd.py"
 
-cells: list = []
-
-
-def md(text: str) -> None:
-    cells.append(new_markdown_cell(text.strip("\n")))
-
-
-def code(text: str) -> None:
-    cells.append(new_code_cell(text.strip("\n")))
+md, code, write = nbtools.builder()
+cells = md.cells
 
 
 md(r"""
@@ -418,9 +410,4 @@ print(y_c, answers)
 
 
 if __name__ == "__main__":
-    nb = new_notebook(cells=cells, metadata={
-        "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
-        "language_info": {"name": "python"}})
-    nbformat.write(nb, OUT)
-    SOLUTIONS.write_text(solutions())
-    print("wrote", OUT, "and", SOLUTIONS)
+    write(OUT, (SOLUTIONS, solutions()))
