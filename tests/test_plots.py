@@ -67,7 +67,10 @@ def test_every_subcommand_has_help(capsys):
         main(["--help"])
     assert e.value.code == 0
     text = capsys.readouterr().out
-    for name in ("bench", "render", "fuzzy"):
+    from mergelab.cli import command_names
+
+    assert {"bench", "render", "fuzzy", "train", "evaluate", "sweep", "table", "plot"} <= set(command_names())
+    for name in command_names():
         assert name in text
         with pytest.raises(SystemExit):
             main([name, "--help"])

@@ -7,7 +7,7 @@ import argparse
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "plot", help="training curves (mean and 95 % t-interval over seeds) and per-episode cost histograms",
+        "plot", help="training curves (mean and 95 %% t-interval over seeds) and per-episode cost histograms",
         description="Draw average reward, average cost and crash ratio against environment steps for every "
         "method of a sweep (mean over seeds, Student-t 95 %% interval of the mean), and the histogram of "
         "per-episode evaluation costs (from the eval_<density>.json files that mergelab table writes). "
