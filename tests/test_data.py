@@ -13,7 +13,9 @@ from mergelab.evaluate import evaluate, load_policy_file
 
 DATA = Path(mergelab.__file__).resolve().parents[1] / "data"
 PER_LEVEL = {"conservative": 10, "neutral": 50, "aggressive": 90}
-RUNS = [f"sacd-lag-tm-{n}" for n in PER_LEVEL] + ["sacd-lag-tm-risk-conditioned"]
+RUN_DIRS = {"conservative": "risk/conservative", "neutral": "results/sacd-lag-tm/seed0",
+            "aggressive": "risk/aggressive"}
+RUNS = list(RUN_DIRS.values()) + ["risk/risk-conditioned"]
 
 
 @pytest.mark.parametrize("run", RUNS)
@@ -30,14 +32,18 @@ def test_committed_run_has_policy_log_config_and_provenance(run):
 
 @pytest.mark.parametrize("name", list(PER_LEVEL))
 def test_per_level_policies_load_and_evaluate(name):
-    loaded = load_policy_file(DATA / f"sacd-lag-tm-{name}" / "policy.pt", method="sacd-lag-tm")
+    path = DATA / RUN_DIRS[name] / "policy.pt"
+    loaded = load_policy_file(path, method="sacd-lag-tm")
     assert loaded.meta["eta_rule"]["risk"] == PER_LEVEL[name]
-    rep = evaluate(policy=DATA / f"sacd-lag-tm-{name}" / "policy.pt", density="medium", episodes=3)
+    for density in ("high", "medium", "low"):  # the committed 400-episode evaluations
+        report = json.loads((path.parent / f"eval_{density}.json").read_text())
+        assert report["episodes"] == 400 and report["method"] == "sacd-lag-tm"
+    rep = evaluate(policy=path, density="medium", episodes=3)
     assert rep["shield"] == "mpc" and 0 <= rep["metrics"]["success_rate"] <= 100
 
 
 def test_risk_conditioned_policy_evaluates_and_uses_the_risk():
-    path = DATA / "sacd-lag-tm-risk-conditioned" / "policy.pt"
+    path = DATA / "risk" / "risk-conditioned" / "policy.pt"
     loaded = load_policy_file(path)
     assert loaded.meta["risk_conditioned"]
     reps = {r: evaluate(policy=path, density="high", episodes=3, risk=r) for r in (10, 90)}

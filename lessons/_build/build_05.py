@@ -58,7 +58,7 @@ from mergelab.shield import ShieldWrapper
 from mergelab.train import TrainConfig, train
 
 ROOT = Path(mergelab.__file__).resolve().parents[1]
-DATA = ROOT / "data" / "sacd-lag-tm-neutral"
+DATA = ROOT / "data" / "results" / "sacd-lag-tm" / "seed0"  # the neutral user's run (issue 6)
 torch.set_num_threads(1)
 print("committed run:", DATA.relative_to(ROOT), "->", sorted(p.name for p in DATA.iterdir()))
 """)
@@ -235,7 +235,7 @@ for row in live.log:
 md(r"""
 ## 6. The committed run
 
-The full run in `data/sacd-lag-tm-neutral/` was made with `mergelab train` (the command, commit,
+The full run in `data/results/sacd-lag-tm/seed0/` (a neutral user, risk 50 %) was made with `mergelab train` (the command, commit,
 date, wall time and core count are in `data/README.md` and its `config.json`). Its curves:
 """)
 

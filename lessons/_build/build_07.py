@@ -59,8 +59,10 @@ from mergelab.widgets_risk import RiskDial
 ROOT = Path(mergelab.__file__).resolve().parents[1]
 DATA = ROOT / "data"
 USERS = {"conservative": 10, "neutral": 50, "aggressive": 90}
-PER_LEVEL = {risk: DATA / f"sacd-lag-tm-{name}" / "policy.pt" for name, risk in USERS.items()}
-CONDITIONED = DATA / "sacd-lag-tm-risk-conditioned" / "policy.pt"
+RUN_DIRS = {"conservative": DATA / "risk" / "conservative", "neutral": DATA / "results" / "sacd-lag-tm" / "seed0",
+            "aggressive": DATA / "risk" / "aggressive"}
+PER_LEVEL = {USERS[name]: d / "policy.pt" for name, d in RUN_DIRS.items()}
+CONDITIONED = DATA / "risk" / "risk-conditioned" / "policy.pt"
 DENSITIES = ["high", "medium", "low"]
 """)
 
@@ -107,7 +109,7 @@ def table(rows):
     for name, evals in rows.items():
         print(f"{name:28s} " + " ".join(f"{evals[d]['success_rate']:14.1f} {evals[d]['collision_rate']:14.3f}" for d in DENSITIES))
 
-per_level = {name: {d: load_eval(DATA / f"sacd-lag-tm-{name}" / f"eval_{d}.json") for d in DENSITIES} for name in USERS}
+per_level = {name: {d: load_eval(RUN_DIRS[name] / f"eval_{d}.json") for d in DENSITIES} for name in USERS}
 table(per_level)
 print()
 print(f"{'policy':28s} " + " ".join(f"{d + ' cost':>12s} {d + ' time':>12s}" for d in DENSITIES))
@@ -148,7 +150,7 @@ the separately trained policies, on the same evaluation seeds:
 """)
 
 code(r"""
-conditioned = {name: {d: load_eval(DATA / "sacd-lag-tm-risk-conditioned" / f"eval_r{risk}_{d}.json") for d in DENSITIES}
+conditioned = {name: {d: load_eval(CONDITIONED.parent / f"eval_r{risk}_{d}.json") for d in DENSITIES}
                for name, risk in USERS.items()}
 rows = {}
 for name in USERS:
@@ -302,8 +304,8 @@ stricter = eta_30 < float(fuzzy.cost_limit(0.85, 50))
 print("eta(0.85, 30 %) =", round(eta_30, 4), "stricter than neutral:", stricter)
 
 # Exercise 2: the nearest per-level risk to 65 % is 50 %
-per_level = {10: Path("data/sacd-lag-tm-conservative/policy.pt"), 50: Path("data/sacd-lag-tm-neutral/policy.pt"),
-             90: Path("data/sacd-lag-tm-aggressive/policy.pt")}
+per_level = {10: Path("data/risk/conservative/policy.pt"), 50: Path("data/results/sacd-lag-tm/seed0/policy.pt"),
+             90: Path("data/risk/aggressive/policy.pt")}
 chosen, how = choose_policy(65, conditioned=None, per_level=per_level)
 assert chosen == per_level[50]
 print(how)
