@@ -251,11 +251,12 @@ for ax, (key, label) in zip(axes.flat, [("return", "episode return"), ("cost", "
     ax.plot(x, [r[key] for r in log])
     ax.set_title(label)
     ax.set_xlabel("environment steps")
-axes[1, 1].plot(x, [r["qc"] for r in log], ls="--", label="Q_c estimate")
-axes[1, 1].plot(x, [r["eta"] for r in log], ls=":", label="η (mean over buffer)")
-axes[1, 1].legend(fontsize=8)
+twin = axes[1, 1].twinx()
+twin.plot(x, [r["qc"] for r in log], ls="--", color="C1", label="Q_c estimate (right)")
+twin.plot(x, [r["eta"] for r in log], ls=":", color="C2", label="η, mean over buffer (right)")
+twin.legend(fontsize=8, loc="center right")
 plt.show()
-print("algo:", config["algo"], " steps:", int(x[-1]), " eta rule:", config.get("eta_rule"))
+print("method:", config["method"], " steps:", int(x[-1]), " eta rule:", config["eta_rule"]["rule"], "risk", config["eta_rule"]["risk"])
 """)
 
 code(r"""
@@ -316,13 +317,22 @@ print(f"λ: start {lam[0]:.3f}, end {lam[-1]:.3f}; largest change per epoch {np.
 """)
 
 md(r"""
-What the record shows is worth saying plainly: $\hat Q_c$ is the discounted cost-to-go from states
-anywhere in an episode (including the risky states near the end of the acceleration lane that the
-early, exploring policy visited and that stay in the buffer), not the episode's expected cost
-$J_C$ from the start state that the CMDP constrains. Comparing it with $\eta$ is the paper's
-approximation ($J^C_\pi = Q_c(s_t, a_t)$); with it the constraint stays active and $\lambda$ keeps
-rising even when the evaluated average episode cost is far below... or above... $\eta$ — look at
-the two numbers in your own run before trusting either.
+What the record shows, read plainly:
+
+* $\hat Q_c$ is the critic's discounted cost-to-go averaged over **replay** states, not the episode's
+  expected cost $J_C$ from the start state that the CMDP constrains; comparing it with $\eta$ is the
+  paper's approximation ($J^C_\pi = Q_c(s_t, a_t)$). Early on the buffer is full of the exploring
+  policy's risky states, so $\hat Q_c - \eta$ is large (about 0.4) although the episodes' costs fall
+  quickly; it shrinks only as low-cost transitions replace them.
+* While $\hat Q_c > \eta$ the multiplier climbs at the pace Adam allows (about $10^{-4}$ per update,
+  0.1 per 1000 steps), whatever the size of the violation. When $\hat Q_c$ crosses $\eta$ (late in the
+  run) it turns and falls: the projected dual ascent of Lemma 1 reaching the region where the
+  constraint binds. The run stops before $\lambda$ could settle, so the neighbourhood of Theorem 2 is
+  not visible here; lesson 01 shows it where $\lambda^*$ is known.
+* The evaluated average episode cost (0.009 at medium density) is far below $\eta \approx 0.05$ long
+  before $\lambda$ turns: with the shield and the reward for merging, the constraint on episode cost
+  is met with a wide margin, and the multiplier's trajectory reflects the critic's estimate more than
+  the policy's real cost.
 
 ## Exercises
 """)
