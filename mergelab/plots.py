@@ -193,6 +193,20 @@ def frame_captions(summary: dict, frames_per_decision: int = 6) -> list[str]:
     return captions
 
 
+def gif_bytes(frames, fps: int = 10) -> bytes:
+    """The frames as an animated GIF in memory (for an ``ipywidgets.Image``, which plays it without JavaScript)."""
+    import io
+
+    from PIL import Image
+
+    if not len(frames):
+        raise ValueError("gif_bytes needs at least one frame")
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    buf = io.BytesIO()
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    return buf.getvalue()
+
+
 def save_gif(frames, path: str | os.PathLike, fps: int = 10) -> Path:
     """Write the frames as an animated GIF, atomically (a temporary file renamed into place)."""
     from PIL import Image

@@ -7,6 +7,8 @@ The recorded trajectory is ``panel.session.trajectory()``.
 
 from __future__ import annotations
 
+import io
+
 import ipywidgets as widgets
 import matplotlib.pyplot as plt
 from IPython.display import display
@@ -33,9 +35,9 @@ class DrivePanel:
             b.on_click(lambda _, a=action: self.press(a))
             self.buttons.append(b)
         self.status = widgets.HTML()
-        self.out = widgets.Output()
+        self.image = widgets.Image(format="png")
         self.widget = widgets.VBox([widgets.HBox([self.seed, self.reset_button]), widgets.HBox(self.buttons),
-                                    self.status, self.out])
+                                    self.status, self.image])
         self.reset()
 
     def reset(self) -> None:
@@ -55,11 +57,11 @@ class DrivePanel:
 
     def _draw(self, message: str) -> None:
         self.status.value = f"<b>{message}</b>"
-        self.out.clear_output(wait=True)
-        with self.out:
-            ax = plots.draw_road(self.session.env)
-            display(ax.figure)
-            plt.close(ax.figure)
+        ax = plots.draw_road(self.session.env)
+        buf = io.BytesIO()
+        ax.figure.savefig(buf, format="png", dpi=80)
+        plt.close(ax.figure)
+        self.image.value = buf.getvalue()
 
     def _ipython_display_(self):
         display(self.widget)

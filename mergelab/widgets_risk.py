@@ -12,7 +12,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import ipywidgets as widgets
-from IPython.display import HTML, display
+from IPython.display import display
 
 from mergelab import fuzzy, plots
 from mergelab.evaluate import load_policy_fn, load_policy_file
@@ -67,9 +67,9 @@ class RiskDial:
         self.button = widgets.Button(description="merge", button_style="success")
         self.button.on_click(lambda _: self.run())
         self.text = widgets.HTML()
-        self.out = widgets.Output()
+        self.movie = widgets.Image(format="gif")
         self.widget = widgets.VBox([widgets.HBox([self.risk, self.density, self.seed, self.button]),
-                                    self.text, self.out])
+                                    self.text, self.movie])
         self.last: dict | None = None
 
     def run(self) -> dict:
@@ -80,11 +80,8 @@ class RiskDial:
         self.text.value = (f"rho = {res['rho']:.2f}, eta = cost_limit(rho, {self.risk.value:.0f} %) = "
                            f"<b>{res['eta']:.4f}</b>; {res['how']}<br>{outcome}, t = {s['time']:.1f} s, "
                            f"cost = {s['cost']:.2f}, return = {s['return']:.2f}")
-        self.out.clear_output(wait=True)
-        with self.out:
-            k = self.frame_step
-            display(HTML(plots.episode_html(res["frames"][::k], fps=max(1, 10 // k),
-                                            captions=plots.frame_captions(s)[::k])))
+        k = self.frame_step
+        self.movie.value = plots.gif_bytes(res["frames"][::k], fps=max(1, 10 // k))
         self.last = res
         return res
 

@@ -165,6 +165,24 @@ for name in USERS:
               f"time separate {s['average_time']:.2f} conditioned {c['average_time']:.2f}")
 """)
 
+md(r"""
+What the committed numbers show (one seed each, 400 episodes per cell, so differences of a few
+tenths of a percent are one or two episodes):
+
+* The separately trained policies all merge almost always (≥ 99.25 % success). The conservative one
+  takes the longest at every density, as expected; its average cost is *not* the lowest — at every
+  density it is the highest of the three. With costs this small (0.003–0.015 per episode, against
+  limits of 0.02–0.08) every policy meets its own limit by a wide margin, and the ordering of the
+  costs is noise and training-run differences rather than the limit at work.
+* The risk-conditioned policy orders its cost by risk at medium and light traffic (medium:
+  0.012 → 0.017 → 0.022; low: 0.004 → 0.015 → 0.043 for risk 10 → 50 → 90 %), and its time grows a
+  little with risk instead of shrinking. In dense traffic it is at 100 % for every user. Where the
+  limit is loose (aggressive user, light traffic) it spends the cost it is allowed, and its success
+  rate drops to 95 % there: success also requires an episode cost below 0.5.
+* So one network does follow the dial, without retraining, but the dial moves cost more than it
+  moves time; matching the separate policies is closest for the conservative user.
+""")
+
 code(r"""
 obj = torch.load(CONDITIONED, weights_only=True)
 table_ = obj["policy"]["lambdas"]
@@ -216,6 +234,14 @@ fig = plots.compare_trajectories({"scripted human": human, "SACD-λ-TM (neutral)
 plt.show()
 for name, tr in [("scripted human", human), ("policy", agent)]:
     print(f"{name:15s} merged at {tr.merge_time} s, episode {tr.duration} s, success {tr.success}")
+""")
+
+md(r"""
+The scripted human and the policy merge within half a second of each other on this seed; both
+brake early on the ramp to line up with a gap and both use the full steering range briefly when
+they change lane (the MPC's steering bound $\pi/8$, dashed). The paper's figure compares a person
+at a keyboard; the panel above lets you make that run yourself and put it in the same figure with
+`panel.session.trajectory()`.
 """)
 
 md(r"""
