@@ -40,22 +40,10 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _env_rate(env, n: int, seed: int) -> float:
-    rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    episode = 0
-    start = time.perf_counter()
-    for _ in range(n):
-        _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
-        if terminated or truncated:
-            episode += 1
-            env.reset(seed=seed + episode)
-    return n / (time.perf_counter() - start)
-
-
 def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,
             batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
     """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
+    from mergelab.bench.env import decisions_per_second
     from mergelab.train import TrainConfig, Trainer, deterministic_torch, make_env
 
     for name, v in (("decisions", decisions), ("rounds", rounds), ("updates", updates)):
@@ -70,9 +58,9 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
     trainer.run(until=batch_size)  # warm-up: random actions fill the buffer, no updates timed
     rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": []}
     for r in range(rounds):
-        rates["env"].append(_env_rate(bare, decisions, seed + 1000 * r))
+        rates["env"].append(decisions_per_second(bare, decisions, seed + 1000 * r))
         if shielded is not None:
-            rates["env+shield"].append(_env_rate(shielded, decisions, seed + 1000 * r))
+            rates["env+shield"].append(decisions_per_second(shielded, decisions, seed + 1000 * r))
         t0 = time.perf_counter()
         trainer.run(until=trainer.env_steps + decisions)
         rates["training"].append(decisions / (time.perf_counter() - t0))
