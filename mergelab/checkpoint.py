@@ -29,6 +29,8 @@ from pathlib import Path
 
 import torch
 
+from mergelab.provenance import invocation, record_invocation  # noqa: F401  (re-exported)
+
 CHECKPOINT_KIND = "mergelab.checkpoint/1"
 POLICY_KIND = "mergelab.policy-file/1"
 KINDS = (CHECKPOINT_KIND, POLICY_KIND)

@@ -15,6 +15,7 @@ import sys
 
 import mergelab
 from mergelab import commands
+from mergelab.provenance import record_invocation
 
 
 def command_names() -> list[str]:
@@ -38,6 +39,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    record_invocation(argv)
     first = argv[0] if argv else None
     parser = build_parser(first if first in command_names() else None)
     args = parser.parse_args(argv)

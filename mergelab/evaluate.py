@@ -330,8 +330,7 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         who["risk"] = float(risk)
     return {**who, "density": density, "episodes": int(episodes), "seed_base": int(seed_base),
             "greedy": not stochastic, "shield": used_shield or "none", "metrics": metrics(rows),
-            "command": " ".join(["mergelab", *sys.argv[1:]]) if Path(sys.argv[0]).name == "mergelab"
-            else " ".join(sys.argv), "commit": ckpt.git_commit(),
+            "command": ckpt.invocation(), "commit": ckpt.git_commit(),
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "wall_time_s": wall,
             "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(), "per_episode": rows}
 

@@ -804,7 +804,7 @@ def config_segments(path: Path, from_step: int, config: TrainConfig) -> list[dic
             history = json.loads(path.read_text()).get("segments", [])
         except (OSError, ValueError):
             history = []
-    history.append({"from_step": from_step, "to_step": config.steps, "command": " ".join(sys.argv),
+    history.append({"from_step": from_step, "to_step": config.steps, "command": ckpt.invocation(),
                     **provenance(config.threads)})
     return history
 
