@@ -1,7 +1,5 @@
 """Pictures: road plan, frames, animation, GIF, and the render command."""
 
-import os
-
 import gymnasium as gym
 import matplotlib
 import numpy as np

@@ -30,7 +30,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from mergelab.agents.networks import DEFAULT_HIDDEN, mlp
+from mergelab.agents.networks import DEFAULT_HIDDEN, mlp, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd import NonFiniteLossError
 
@@ -133,7 +133,7 @@ class DuelingDQN:
     @classmethod
     def from_spaces(cls, observation_space, action_space, config: DQNConfig | None = None,
                     seed: int = 0) -> "DuelingDQN":
-        return cls(int(np.prod(observation_space.shape)), int(action_space.n), config, seed)
+        return cls(*space_dims(observation_space, action_space), config, seed)
 
     def make_buffer(self, seed: int | None = None) -> NStepReplayBuffer:
         cfg = self.config

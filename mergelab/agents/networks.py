@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -84,3 +85,21 @@ class CategoricalPolicy(nn.Module):
         """One action per row drawn from ``pi(.|s)``, ``(B,)`` int64."""
         probs = torch.softmax(self(obs), dim=-1)
         return torch.multinomial(probs, 1, generator=generator).squeeze(-1)
+
+
+def space_dims(observation_space, action_space) -> tuple[int, int]:
+    """``(obs_dim, n_actions)`` of a gymnasium ``Box`` observation and ``Discrete(n)`` action space.
+
+    Raises
+    ------
+    ValueError
+        If the spaces are of another kind.
+    """
+    from gymnasium import spaces
+
+    if not isinstance(observation_space, spaces.Box):
+        raise ValueError(f"observation_space={observation_space!r}; expected a gymnasium Box")
+    if not isinstance(action_space, spaces.Discrete) or int(action_space.start) != 0:
+        raise ValueError(f"action_space={action_space!r}; expected gymnasium Discrete(n) starting at 0")
+    return int(np.prod(observation_space.shape)), int(action_space.n)
+

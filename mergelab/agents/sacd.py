@@ -65,7 +65,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mergelab.agents.networks import CategoricalPolicy, QNetwork
+from mergelab.agents.networks import CategoricalPolicy, QNetwork, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 
 STATE_FORMAT = "mergelab.sacd/1"
@@ -275,13 +275,7 @@ class SACD:
     def from_spaces(cls, observation_space, action_space, config: SACDConfig | None = None,
                     seed: int = 0) -> "SACD":
         """Build an agent for a gymnasium ``Box`` observation space and ``Discrete`` action space."""
-        from gymnasium import spaces
-
-        if not isinstance(observation_space, spaces.Box):
-            raise ValueError(f"observation_space={observation_space!r}; expected a gymnasium Box")
-        if not isinstance(action_space, spaces.Discrete) or int(action_space.start) != 0:
-            raise ValueError(f"action_space={action_space!r}; expected gymnasium Discrete(n) starting at 0")
-        return cls(int(np.prod(observation_space.shape)), int(action_space.n), config, seed)
+        return cls(*space_dims(observation_space, action_space), config, seed)
 
     def make_buffer(self, seed: int | None = None) -> NStepReplayBuffer:
         """A replay buffer matching this agent's config (capacity, n_step, gamma)."""
