@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import torch
 
-from mergelab import checkpoint as ckpt
-from mergelab.cli import main
-from mergelab.train import LOG_COLUMNS, METHODS, TrainConfig, Trainer, resume_trainer
+from mergelab.run import checkpoint as ckpt
+from mergelab.ui.cli import main
+from mergelab.run.train import LOG_COLUMNS, METHODS, TrainConfig, Trainer, resume_trainer
 
 STEPS, EPOCH, EPISODES = 120, 60, 2
 OFF_POLICY = ["hidden_sizes=16,16", "batch_size=16", "learning_starts=60", "update_every=4", "buffer_size=2000"]
@@ -109,7 +109,7 @@ def check_evaluation(out, algo: str, shield, tmp_path, capsys):
 def test_ppo_policy_file_reproduces_the_sb3_actor(runs):
     from stable_baselines3 import PPO
 
-    from mergelab.evaluate import load_policy_file
+    from mergelab.run.evaluate import load_policy_file
 
     model = PPO.load(runs / "ppo" / "sb3_model.zip", device="cpu")
     loaded = load_policy_file(runs / "ppo" / "policy.pt", method="ppo")
@@ -126,8 +126,8 @@ def test_ppo_trains_on_reward_minus_cost_and_logs_the_reward():
     import gymnasium as gym
 
     import mergelab  # noqa: F401
-    from mergelab.baselines_ppo import RewardMinusCost, SeededEpisodes
-    from mergelab.train import episode_seed
+    from mergelab.run.baselines_ppo import RewardMinusCost, SeededEpisodes
+    from mergelab.run.train import episode_seed
 
     bare, wrapped = gym.make("mergelab/OnRampMerge-v0"), SeededEpisodes(RewardMinusCost(
         gym.make("mergelab/OnRampMerge-v0")), seed=5, first_episode=3)
@@ -168,7 +168,7 @@ def test_ppo_with_the_shield_the_authors_left_out(tmp_path):
     assert ckpt.load(out / "policy.pt")["shield"] == "mpc"
     _, rows = read_log(out / "log.csv")
     assert rows[0]["interventions"] >= 0  # counted (not nan) when the shield is in the loop
-    from mergelab.evaluate import evaluate
+    from mergelab.run.evaluate import evaluate
 
     assert evaluate(policy=out, episodes=1)["shield"] == "mpc"  # its own shield by default
 
@@ -198,7 +198,7 @@ def test_a_checkpoint_from_another_method_is_refused(runs, tmp_path, capsys):
     assert "holds method 'ppo'; expected 'dueling-dqn'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="holds method 'dueling-dqn'; this trainer runs 'sacd'"):
         Trainer(TrainConfig(algo="sacd", sacd={"hidden_sizes": (16, 16)}))._load_state(ckpt.load(dqn))
-    from mergelab.baselines_ppo import PPOTrainer
+    from mergelab.run.baselines_ppo import PPOTrainer
 
     with pytest.raises(ValueError, match="holds method 'dueling-dqn'; expected 'ppo'"):
         PPOTrainer.resume(dqn)
@@ -226,8 +226,8 @@ def test_lattice_evaluates_through_the_cli_with_its_planning_time(tmp_path, caps
 def test_a_non_finite_ppo_loss_stops_training_and_keeps_the_last_checkpoint(tmp_path, monkeypatch):
     from stable_baselines3 import PPO
 
-    from mergelab.baselines_ppo import PPOTrainer
-    from mergelab.train import TrainingDiverged
+    from mergelab.run.baselines_ppo import PPOTrainer
+    from mergelab.run.train import TrainingDiverged
 
     real = PPO.train
 

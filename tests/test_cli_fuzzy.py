@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mergelab.cli import main
+from mergelab.ui.cli import main
 
 
 def test_worked_example_prints_steps_and_eta(capsys):
@@ -33,8 +33,8 @@ def test_bad_input_is_a_clean_error(argv, text, capsys):
 
 # --------------------------------------------------------------------------- the widget panel (lesson 02)
 def test_panel_builds_headless_and_follows_the_library():
-    from mergelab import fuzzy
-    from mergelab.widgets_fuzzy import FuzzyPanel
+    from mergelab.core import fuzzy
+    from mergelab.ui.widgets.fuzzy import FuzzyPanel
 
     panel = FuzzyPanel(surface_n=11)
     assert panel.eta == pytest.approx(fuzzy.cost_limit(0.57, 45))
@@ -51,8 +51,8 @@ def test_panel_builds_headless_and_follows_the_library():
 
 
 def test_panel_reports_when_no_rule_fires():
-    from mergelab.fuzzy import FuzzyCostLimit
-    from mergelab.widgets_fuzzy import FuzzyPanel
+    from mergelab.core.fuzzy import FuzzyCostLimit
+    from mergelab.ui.widgets.fuzzy import FuzzyPanel
 
     panel = FuzzyPanel(surface_n=11)
     panel.set_system(FuzzyCostLimit(rules={("aggressive", "low"): "large"}))

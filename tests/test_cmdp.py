@@ -1,9 +1,9 @@
-"""Tests of mergelab.cmdp: exact LP optimum, fixed penalty, primal-dual, imperfect dual ascent."""
+"""Tests of mergelab.core.cmdp: exact LP optimum, fixed penalty, primal-dual, imperfect dual ascent."""
 
 import numpy as np
 import pytest
 
-from mergelab.cmdp import (
+from mergelab.core.cmdp import (
     MergeToyConfig,
     TabularCMDP,
     deterministic_policies,

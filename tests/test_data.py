@@ -8,8 +8,8 @@ import pytest
 import torch
 
 import mergelab
-from mergelab import fuzzy
-from mergelab.evaluate import evaluate, load_policy_file
+from mergelab.core import fuzzy
+from mergelab.run.evaluate import evaluate, load_policy_file
 
 DATA = Path(mergelab.__file__).resolve().parents[1] / "data"
 PER_LEVEL = {"conservative": 10, "neutral": 50, "aggressive": 90}
@@ -54,8 +54,8 @@ def test_risk_conditioned_policy_evaluates_and_uses_the_risk():
     # on some committed-evaluation state the two risk levels give different greedy actions
     import gymnasium as gym
 
-    from mergelab.conditioning import EtaObservation
-    from mergelab.policies import GapMergePolicy
+    from mergelab.sim.conditioning import EtaObservation
+    from mergelab.agents.policies import GapMergePolicy
 
     env = EtaObservation(gym.make("mergelab/OnRampMerge-v0", config={"density": "high"}), risk=50)
     states = []

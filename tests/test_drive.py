@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import mergelab  # noqa: F401
-from mergelab import actions as A
-from mergelab.drive import DriveSession, drive
-from mergelab.policies import GapMergePolicy
-from mergelab.widgets_drive import DrivePanel
+from mergelab.core import actions as A
+from mergelab.run.drive import DriveSession, drive
+from mergelab.agents.policies import GapMergePolicy
+from mergelab.ui.widgets.drive import DrivePanel
 
 
 def test_panel_step_gives_the_same_trajectory_as_stepping_the_env():

@@ -1,4 +1,4 @@
-"""Tests of the kinematic bicycle model, its Jacobians and discretisation (mergelab.dynamics)."""
+"""Tests of the kinematic bicycle model, its Jacobians and discretisation (mergelab.core.dynamics)."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
-from mergelab import dynamics as D
+from mergelab.core import dynamics as D
 
 
 def random_states(rng, n):

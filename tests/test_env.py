@@ -6,9 +6,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import mergelab  # noqa: F401  (registers the env)
-from mergelab import actions as A
-from mergelab.env import GEOMETRY, OnRampMergeEnv, sample_density
-from mergelab.policies import GapMergePolicy, always, random_policy, run_episode
+from mergelab.core import actions as A
+from mergelab.sim.env import GEOMETRY, OnRampMergeEnv, sample_density
+from mergelab.agents.policies import GapMergePolicy, always, random_policy, run_episode
 
 
 def make(**config):

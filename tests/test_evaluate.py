@@ -11,10 +11,10 @@ import pytest
 import torch
 
 import mergelab  # noqa: F401
-from mergelab import checkpoint as ckpt
-from mergelab.cli import main
-from mergelab.evaluate import METRICS, evaluate, load_policy_file, load_policy_fn, metrics
-from mergelab.train import TrainConfig, Trainer
+from mergelab.run import checkpoint as ckpt
+from mergelab.ui.cli import main
+from mergelab.run.evaluate import METRICS, evaluate, load_policy_file, load_policy_fn, metrics
+from mergelab.run.train import TrainConfig, Trainer
 
 EPISODES = 4
 

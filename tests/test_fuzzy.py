@@ -1,4 +1,4 @@
-"""Tests for mergelab.fuzzy: the paper's worked example, the surface, a scikit-fuzzy oracle, bad inputs."""
+"""Tests for mergelab.core.fuzzy: the paper's worked example, the surface, a scikit-fuzzy oracle, bad inputs."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import timeit
 import numpy as np
 import pytest
 
-from mergelab import fuzzy
-from mergelab.fuzzy import FuzzyCostLimit, FuzzySet, LinguisticVariable, trap, tri
+from mergelab.core import fuzzy
+from mergelab.core.fuzzy import FuzzyCostLimit, FuzzySet, LinguisticVariable, trap, tri
 
 
 # --------------------------------------------------------------------------- membership functions

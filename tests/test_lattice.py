@@ -6,12 +6,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import mergelab.registration  # noqa: F401  (registers mergelab/OnRampMerge-v0)
-from mergelab import actions as A
+import mergelab.sim.registration  # noqa: F401  (registers mergelab/OnRampMerge-v0)
+from mergelab.core import actions as A
 from mergelab.agents.lattice import (LatticeConfig, LatticePlanner, Plan, quartic_longitudinal,
                                      quintic_lateral, ramp_centre)
-from mergelab.policies import run_episode
-from mergelab.traffic import MainLaneIDMVehicle
+from mergelab.agents.policies import run_episode
+from mergelab.sim.traffic import MainLaneIDMVehicle
 
 
 # --- polynomials --------------------------------------------------------------------

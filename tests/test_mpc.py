@@ -1,4 +1,4 @@
-"""Tests of the OSQP MPC (mergelab.mpc): bounds, QP optimality, closed loop, fallback, predict/execute."""
+"""Tests of the OSQP MPC (mergelab.sim.mpc): bounds, QP optimality, closed loop, fallback, predict/execute."""
 
 import math
 
@@ -8,10 +8,10 @@ from highway_env.road.lane import SineLane, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 from scipy.optimize import lsq_linear
 
-from mergelab import actions as A
-from mergelab import dynamics as D
-from mergelab.mpc import MPC, MPCConfig, lane_centre, reference_states
-from mergelab.vehicles import EgoVehicle
+from mergelab.core import actions as A
+from mergelab.core import dynamics as D
+from mergelab.sim.mpc import MPC, MPCConfig, lane_centre, reference_states
+from mergelab.sim.vehicles import EgoVehicle
 
 DT = 0.1
 
@@ -180,7 +180,7 @@ def test_left_reaches_the_other_lane_centre_within_three_seconds():
 
 def test_left_from_the_acceleration_lane_in_the_environment():
     gym = pytest.importorskip("gymnasium")
-    import mergelab.registration  # noqa: F401
+    import mergelab.sim.registration  # noqa: F401
 
     env = gym.make("mergelab/OnRampMerge-v0", config={"controller": "mpc", "density": 0.5})
     env.reset(seed=3)

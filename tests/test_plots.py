@@ -7,10 +7,10 @@ import pytest
 from PIL import Image
 
 import mergelab  # noqa: F401
-from mergelab import actions as A
-from mergelab import plots
-from mergelab.cli import main
-from mergelab.policies import always
+from mergelab.core import actions as A
+from mergelab.ui.plots import road as plots
+from mergelab.ui.cli import main
+from mergelab.agents.policies import always
 
 matplotlib.use("Agg")
 
@@ -65,7 +65,7 @@ def test_every_subcommand_has_help(capsys):
         main(["--help"])
     assert e.value.code == 0
     text = capsys.readouterr().out
-    from mergelab.cli import command_names
+    from mergelab.ui.cli import command_names
 
     assert {"bench", "render", "fuzzy", "train", "evaluate", "sweep", "table", "plot"} <= set(command_names())
     for name in command_names():

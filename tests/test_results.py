@@ -1,5 +1,5 @@
-"""Tests for the paper's numbers (mergelab.paper_results), the table and curve aggregation of
-mergelab.sweep and the pictures of mergelab.plots_results, on small synthetic run directories."""
+"""Tests for the paper's numbers (mergelab.run.paper_results), the table and curve aggregation of
+mergelab.run.sweep and the pictures of mergelab.ui.plots.results, on small synthetic run directories."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mergelab import paper_results as P
-from mergelab import plots_results as PR
-from mergelab import sweep as S
+from mergelab.run import paper_results as P
+from mergelab.ui.plots import results as PR
+from mergelab.run import sweep as S
 
 PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper" / "paper.tex"
 TEX_NAMES = {"Dueling DQN": "dueling-dqn", "SACD": "sacd", "PPO": "ppo", "Lattice": "lattice",
@@ -230,7 +230,7 @@ def test_plot_functions_draw_what_they_are_given(sweep_dir):
 
 
 def test_plot_and_table_refuse_an_empty_directory(tmp_path):
-    from mergelab import cli
+    from mergelab.ui import cli
 
     with pytest.raises(ValueError, match="no runs"):
         PR.plot_sweep(tmp_path)

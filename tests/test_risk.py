@@ -7,11 +7,11 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import mergelab  # noqa: F401
-from mergelab import fuzzy
+from mergelab.core import fuzzy
 from mergelab.agents.replay import Batch
 from mergelab.agents.risk import RiskConditionedSACD, RiskConditioning
 from mergelab.agents.sacd import SACDConfig
-from mergelab.conditioning import EtaObservation
+from mergelab.sim.conditioning import EtaObservation
 
 SMALL = SACDConfig(hidden_sizes=(16, 16), batch_size=8, buffer_size=100, constrained=True, lr_lambda=0.05)
 
@@ -99,8 +99,8 @@ def test_eta_wrapper_draws_risk_per_episode_reproducibly():
 def test_risk_conditioned_training_and_evaluation_use_the_risk(tmp_path, capsys):
     import json
 
-    from mergelab.cli import main
-    from mergelab.evaluate import load_policy_file
+    from mergelab.ui.cli import main
+    from mergelab.run.evaluate import load_policy_file
 
     out = tmp_path / "rc"
     assert main(["train", "--algo", "sacd-lag-tm", "--risk-conditioned", "--steps", "300", "--epoch-steps", "100",
@@ -144,7 +144,7 @@ def test_risk_conditioned_training_and_evaluation_use_the_risk(tmp_path, capsys)
 
 
 def test_risk_conditioning_needs_a_constrained_method():
-    from mergelab.train import TrainConfig
+    from mergelab.run.train import TrainConfig
 
     with pytest.raises(ValueError, match="constrained"):
         TrainConfig(algo="sacd", risk_conditioned=True)

@@ -8,11 +8,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import mergelab  # noqa: F401  (registers the env)
-from mergelab import actions as A
-from mergelab.policies import random_policy, run_episode
-from mergelab.shield import (REPLACEMENT, TRIGGERS, ActionShield, ShieldParams, ShieldWrapper, first_situation,
+from mergelab.core import actions as A
+from mergelab.agents.policies import random_policy, run_episode
+from mergelab.sim.shield import (REPLACEMENT, TRIGGERS, ActionShield, ShieldParams, ShieldWrapper, first_situation,
                              shield_action, situation_1, situation_2, situation_3, target_lane_x)
-from mergelab.widgets_shield import stage
+from mergelab.ui.widgets.shield import stage
 
 P = ShieldParams()
 
@@ -167,7 +167,7 @@ def test_simple_and_mpc_predictors_can_decide_differently(env, scene, action, mp
 
 
 def test_mpc_shield_uses_the_egos_own_mpc_when_it_drives():
-    from mergelab.mpc import MPC
+    from mergelab.sim.mpc import MPC
 
     e = make(controller="mpc")
     e.reset(seed=0)
@@ -227,7 +227,7 @@ def test_shield_reduces_random_policy_collisions_at_medium_density():
 
 
 def test_stage_rejects_bad_input_and_the_explorer_builds_headless():
-    from mergelab.widgets_shield import ShieldExplorer
+    from mergelab.ui.widgets.shield import ShieldExplorer
 
     e = make()
     with pytest.raises(ValueError, match="ego_lane='shoulder'"):

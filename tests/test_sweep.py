@@ -1,4 +1,4 @@
-"""Tests for mergelab.sweep and the sweep / table / plot commands, with tiny budgets.
+"""Tests for mergelab.run.sweep and the sweep / table / plot commands, with tiny budgets.
 
 One module-scoped sweep (2 methods x 2 seeds, 200 steps, small networks, plus a
 method that cannot start) is shared by the tests below: it completes, one of its
@@ -16,9 +16,9 @@ import sys
 
 import pytest
 
-from mergelab import cli
-from mergelab import sweep as S
-from mergelab.train import TrainConfig, train
+from mergelab.ui import cli
+from mergelab.run import sweep as S
+from mergelab.run.train import TrainConfig, train
 
 STEPS = 200
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 50}
@@ -182,7 +182,7 @@ def test_run_state_and_commands(tmp_path):
     assert spec.out == str(tmp_path.resolve() / "sacd" / "seed3")
     assert S.run_state(spec.out, 50) == "new"
     cmd = S.train_command(spec, resume=False)
-    assert cmd[1:4] == ["-m", "mergelab.cli", "train"] and cmd[-2:] == ["--risk", "20"]
+    assert cmd[1:4] == ["-m", "mergelab.ui.cli", "train"] and cmd[-2:] == ["--risk", "20"]
     assert cmd[cmd.index("--threads") + 1] == "1" and cmd[cmd.index("--seed") + 1] == "3"
     resume = S.train_command(spec, resume=True)
     assert "--resume" in resume and "--risk" not in resume and "--config" not in resume
@@ -230,7 +230,7 @@ def test_per_method_arguments_and_merged_config(tmp_path):
     args = cli.build_parser().parse_args(["sweep", "--algos", "sacd,ppo", "--steps", "10", "--out", str(tmp_path),
                                           "--for", "ppo", "--config n_steps=64", "--for", "ppo", "--risk 20",
                                           "--", "--epoch-steps", "5"])
-    from mergelab.commands.sweep import method_extra
+    from mergelab.ui.commands.sweep import method_extra
 
     assert method_extra(args.method_extra) == {"ppo": ["--config", "n_steps=64", "--risk", "20"]}
     assert args.extra == ["--epoch-steps", "5"]

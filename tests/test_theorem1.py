@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import mergelab  # noqa: F401  (registers the env)
-from mergelab import actions as A
-from mergelab.policies import random_policy
-from mergelab.shield import ShieldWrapper, check_theorem1, wilson_interval
+from mergelab.core import actions as A
+from mergelab.agents.policies import random_policy
+from mergelab.sim.shield import ShieldWrapper, check_theorem1, wilson_interval
 
 
 def make(**config):

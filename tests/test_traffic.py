@@ -8,9 +8,9 @@ from highway_env.road.road import Road
 from highway_env.vehicle.behavior import IDMVehicle
 
 import mergelab  # noqa: F401
-from mergelab import actions as A
-from mergelab.policies import random_policy
-from mergelab.traffic import MainLaneIDMVehicle, MergeRoad
+from mergelab.core import actions as A
+from mergelab.agents.policies import random_policy
+from mergelab.sim.traffic import MainLaneIDMVehicle, MergeRoad
 
 
 def scene(seed, **config):

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from mergelab import checkpoint as ckpt
-from mergelab import fuzzy
+from mergelab.run import checkpoint as ckpt
+from mergelab.core import fuzzy
 from mergelab.agents import NonFiniteLossError, SACD
-from mergelab.cli import main
-from mergelab.train import LOG_COLUMNS, TrainConfig, Trainer, TrainingDiverged, episode_seed, parse_overrides
+from mergelab.ui.cli import main
+from mergelab.run.train import LOG_COLUMNS, TrainConfig, Trainer, TrainingDiverged, episode_seed, parse_overrides
 
 # tiny budgets: small networks, small batches, an update every 4th step
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 32, "learning_starts": 300, "update_every": 4,
@@ -166,7 +166,7 @@ def test_checkpoint_errors_name_the_path_and_the_expectation(runs, tmp_path):
     cut.write_bytes((out / "checkpoint.pt").read_bytes()[:5000])
     with pytest.raises(ValueError, match="cut.pt is not a readable mergelab file"):
         ckpt.load(cut)
-    with pytest.raises(ValueError, match="policy.pt has kind='mergelab.policy-file/1'; expected 'mergelab.checkpoint/1'"):
+    with pytest.raises(ValueError, match="policy.pt has kind='mergelab.policy-file/1'; expected 'mergelab.run.checkpoint/1'"):
         ckpt.load(out / "policy.pt", ckpt.CHECKPOINT_KIND)
     with pytest.raises(ValueError, match="holds method 'sacd-lag-tm'; expected 'sacd'"):
         ckpt.load(out / "checkpoint.pt", method="sacd")

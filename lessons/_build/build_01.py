@@ -48,10 +48,11 @@ import numpy as np
 from IPython.display import HTML, display
 
 import mergelab
-from mergelab import actions as A
-from mergelab import costs, plots
-from mergelab.env import GEOMETRY
-from mergelab.policies import GapMergePolicy, always, run_episode
+from mergelab.core import actions as A
+from mergelab.core import costs
+from mergelab.ui.plots import road as plots
+from mergelab.sim.env import GEOMETRY
+from mergelab.agents.policies import GapMergePolicy, always, run_episode
 
 print("mergelab", mergelab.__version__)
 """)
@@ -154,7 +155,7 @@ The five actions are highway-env's `DiscreteMetaAction`:
 > **Paper note (action order).** The paper lists its actions as
 > $[A^\triangleleft, A^\triangleright, A^\uparrow, A^\oslash, A^\downarrow]$ = [left, right,
 > accelerate, idle, decelerate], a different order from highway-env's. Always map actions by
-> **name** (`mergelab.actions.LEFT`, ...), never by position.
+> **name** (`mergelab.core.actions.LEFT`, ...), never by position.
 """)
 
 code(r"""
@@ -191,7 +192,7 @@ $$ c = c_a + c_r + c_u $$
 * $c_u = 0.5$, unexpected decision: `RIGHT` while merged, or `RIGHT` on the ramp.
 
 `info["cost"]` carries $c$ every step and `info["cost_terms"]` each term. The terms are pure functions
-in `mergelab.costs`; first the occupancy indicator from scratch, then the library:
+in `mergelab.core.costs`; first the occupancy indicator from scratch, then the library:
 """)
 
 code(r"""
@@ -203,7 +204,7 @@ rng = np.random.default_rng(0)
 for _ in range(200):
     rel_x, rel_vx = rng.uniform(-12, 12, 4), rng.uniform(-4, 4, 4)
     assert my_lane_occupied(rel_x, rel_vx) == costs.lane_occupied(rel_x, rel_vx)
-print("from-scratch occupancy indicator agrees with mergelab.costs.lane_occupied")
+print("from-scratch occupancy indicator agrees with mergelab.core.costs.lane_occupied")
 """)
 
 code(r"""
@@ -253,7 +254,7 @@ md(r"""
 Before any learning: two hand-written drivers, evaluated at the three densities.
 
 * **always IDLE** never merges: it drives to the end of the acceleration lane and hits the obstacle.
-* **gap merging** (`mergelab.policies.GapMergePolicy`) accelerates on the ramp, lines up with the
+* **gap merging** (`mergelab.agents.policies.GapMergePolicy`) accelerates on the ramp, lines up with the
   nearest main-lane gap that has room, merges when the gaps ahead and behind are large enough now
   and 2 s later, then holds its speed.
 
@@ -333,8 +334,8 @@ import gymnasium as gym
 import numpy as np
 
 import mergelab  # noqa: F401
-from mergelab import actions as A
-from mergelab.policies import run_episode
+from mergelab.core import actions as A
+from mergelab.agents.policies import run_episode
 
 # Exercise 1
 gap_20 = 12 + 20 / 0.8  # d = d_s + v / rho = 37 m

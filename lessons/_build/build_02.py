@@ -24,7 +24,7 @@ md(r"""
 - explain why the CMDP cost limit $\eta$ should depend on the person and on the traffic;
 - run the four steps of Mamdani inference (fuzzification, rule evaluation, aggregation,
   centroid defuzzification) by hand and in a few lines of numpy;
-- use `mergelab.fuzzy` to compute $\eta$ for any risk preference and traffic density, and edit its
+- use `mergelab.core.fuzzy` to compute $\eta$ for any risk preference and traffic density, and edit its
   sets and rules;
 - read the surface $\eta(\rho, \text{risk})$, including where it is *not* monotone and why.
 
@@ -40,9 +40,9 @@ import os
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mergelab import fuzzy
-from mergelab.fuzzy import FuzzyCostLimit
-from mergelab.plots_fuzzy import plot_aggregation, plot_memberships, plot_surface
+from mergelab.core import fuzzy
+from mergelab.core.fuzzy import FuzzyCostLimit
+from mergelab.ui.plots.fuzzy import plot_aggregation, plot_memberships, plot_surface
 
 FAST = bool(os.environ.get("MERGELAB_FAST"))
 SURFACE_N = 61 if FAST else 201  # grid points per axis for the eta surface
@@ -129,7 +129,7 @@ for variable in (fuzzy.RISK, fuzzy.DENSITY, fuzzy.ETA):
     for s in variable.sets:
         mine = my_tri(x, *s.params) if s.shape == "tri" else my_trap(x, *s.params)
         assert np.allclose(mine, s(x)), (variable.name, s.name)
-print("my_trap/my_tri agree with mergelab.fuzzy on all 9 sets")
+print("my_trap/my_tri agree with mergelab.core.fuzzy on all 9 sets")
 """)
 
 code(r"""
@@ -303,12 +303,12 @@ md(r"""
 
 Move the sliders to see the clipped sets, their union, the centroid and $\eta$ redrawn. Pick one
 rule of Table I in the first dropdown and change its consequent in the second: the table (edited
-cells in red) and the surface change. The panel only calls the tested `mergelab.fuzzy` functions.
+cells in red) and the surface change. The panel only calls the tested `mergelab.core.fuzzy` functions.
 Without a live kernel (e.g. in CI) it is still built, just not interactive.
 """)
 
 code(r"""
-from mergelab.widgets_fuzzy import FuzzyPanel
+from mergelab.ui.widgets.fuzzy import FuzzyPanel
 
 panel = FuzzyPanel(surface_n=31 if FAST else 61)
 assert abs(panel.eta - fuzzy.cost_limit(0.57, 45)) < 1e-12
@@ -423,7 +423,7 @@ md(r"""
   a function of the user's risk preference and the traffic density.
 - Mamdani inference: fuzzify with `tri`/`trap` (mind the vertical shoulders), AND = min and OR = max
   over the rules of Table I, clip and union the output sets, take the centroid.
-- `mergelab.fuzzy.cost_limit(density, risk)` does all four steps, for scalars (about 15 µs a call)
+- `mergelab.core.fuzzy.cost_limit(density, risk)` does all four steps, for scalars (about 15 µs a call)
   and arrays; `FuzzyCostLimit.with_rule` / `with_set` edit the system, and bad input raises a
   `ValueError` that names the input, its value and its range.
 - The worked example reproduces: $(0.57, 45\,\%) \to$ strengths 0.25 / 0.35 / 0.65 $\to \eta = 0.0595$.
@@ -431,7 +431,7 @@ md(r"""
   clip height dips and the centroid moves back, by up to about 0.005.
 - mergelab follows Table I where the paper's prose disagrees with it.
 
-**Next:** the training loop calls `mergelab.fuzzy.cost_limit(rho, risk)` once per episode and hands
+**Next:** the training loop calls `mergelab.core.fuzzy.cost_limit(rho, risk)` once per episode and hands
 $\eta$ to the Lagrangian SACD, whose multiplier $\lambda$ grows whenever the episode cost exceeds it.
 """)
 

@@ -50,13 +50,13 @@ from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
-import mergelab.registration  # registers mergelab/OnRampMerge-v0
-from mergelab import actions as A
-from mergelab import dynamics as D
-from mergelab import plots
-from mergelab.mpc import MPC, MPCConfig, reference_states
-from mergelab.predictors import others_constant_velocity
-from mergelab.vehicles import EgoVehicle
+import mergelab.sim.registration  # registers mergelab/OnRampMerge-v0
+from mergelab.core import actions as A
+from mergelab.core import dynamics as D
+from mergelab.ui.plots import road as plots
+from mergelab.sim.mpc import MPC, MPCConfig, reference_states
+from mergelab.sim.predictors import others_constant_velocity
+from mergelab.sim.vehicles import EgoVehicle
 """)
 
 md(r"""
@@ -116,7 +116,7 @@ plt.show()
 """)
 
 md(r"""
-From scratch, in a few lines, then the same through `mergelab.dynamics` and through highway-env's own
+From scratch, in a few lines, then the same through `mergelab.core.dynamics` and through highway-env's own
 `Vehicle.step`: all three must agree.
 """)
 
@@ -190,7 +190,7 @@ md(r"""
 > the denominator $(l_f+l_r)^2\cos^2\delta_r + l_r\tan^2\delta_r$ (it should be
 > $L^2\cos^2\delta + l_r^{2}\sin^2\delta$), a **minus** sign in the second row ($\partial \dot y/\partial\delta$
 > is $+v\cos(\varphi+\beta)\beta'$), and $v/l$ in the last row where the model has $v/l_r$.
-> `mergelab.dynamics.paper_B` is the printed matrix; the finite differences decide.
+> `mergelab.core.dynamics.paper_B` is the printed matrix; the finite differences decide.
 """)
 
 code(r"""
@@ -219,7 +219,7 @@ $$
 
 the paper's Eq. (7) plus the term $\mathbf d_k$, which is zero when the reference is itself a trajectory of the
 model (a straight lane at constant speed) and carries the curvature of a sine lane otherwise.
-`mergelab.dynamics.linearise` does all $N$ steps in one vectorised call (a Python loop over $k$ costs
+`mergelab.core.dynamics.linearise` does all $N$ steps in one vectorised call (a Python loop over $k$ costs
 about ten times more). How good is the linear prediction? Against the nonlinear model, for a gentle steering sequence:
 """)
 
@@ -264,7 +264,7 @@ inputs are both variables):
   for the controls. Its **sparsity pattern never changes**; only the values of $A_k, B_k$ do;
 - $l = u = [0, \mathbf d_0, \dots, \mathbf d_{N-1}]$ on the dynamics rows, $\mp[a_{\max}, \delta_{\max}]$ on the control rows.
 
-So `mergelab.mpc.MPC` calls `OSQP.setup` **once** and, on every call, only `update(l=..., u=..., Ax=...)`
+So `mergelab.sim.mpc.MPC` calls `OSQP.setup` **once** and, on every call, only `update(l=..., u=..., Ax=...)`
 and solves from the previous solution (warm start). Here is the constraint matrix, and the same QP set up
 by hand with OSQP:
 """)
@@ -300,14 +300,14 @@ md(r"""
 ## 5. `predict` versus `execute`
 
 Algorithm 1 uses the MPC twice. `predict(vehicle, action)` maps a **candidate** decision to (target lane, $v_r$) with
-`mergelab.actions.target_lane_index` and `reference_speed` ($v_r = v \pm \Delta v$, $\Delta v = 5$ m/s), solves the QP
+`mergelab.core.actions.target_lane_index` and `reference_speed` ($v_r = v \pm \Delta v$, $\Delta v = 5$ m/s), solves the QP
 and returns the predicted states $\mathbf X_1..\mathbf X_N$ (rows at $\Delta t..N\Delta t$); the vehicle is untouched. The
 shield reads row $\sigma - 1$ (0.5 s ahead). `execute(vehicle)` is the low-level controller called at every
 simulation step: the first control of the QP toward the vehicle's current `target_lane_index` and `target_speed`,
 which the ego sets from the executed decision with the same two functions.
 
 > **Paper note.** The authors' code used different speed steps for prediction and execution, so the shield judged a
-> manoeuvre the car would not drive. In mergelab both go through `mergelab.actions` with one $\Delta v$, and both
+> manoeuvre the car would not drive. In mergelab both go through `mergelab.core.actions` with one $\Delta v$, and both
 > solve the same QP: after a decision, the first `execute` reproduces `predict`'s trajectory (a test checks it).
 
 If OSQP does not report *solved* (or anything fails), both return a defined **fallback** (brake at $0.5g$ without
@@ -377,7 +377,7 @@ $\le 150\ \mu s$ per warm solve and $\le 2$ ms per decision; the paper allows 50
 """)
 
 code(r"""
-from mergelab.bench.mpc import collect_problems, time_solvers
+from mergelab.run.bench.mpc import collect_problems, time_solvers
 
 problems = collect_problems(60 if FAST else 300)
 times = time_solvers(problems)
@@ -392,7 +392,7 @@ md(r"""
 
 Choose the ego's state and a decision; the panel draws the MPC's predicted trajectory over the horizon on the road,
 with the other vehicles' constant-velocity predictions ($x_i(N) = x_i(0) + N v_i \Delta t$, what the shield compares
-against). Everything drawn comes from `MPC.predict` and `mergelab.predictors.others_constant_velocity`.
+against). Everything drawn comes from `MPC.predict` and `mergelab.sim.predictors.others_constant_velocity`.
 """)
 
 code(r"""
@@ -525,7 +525,7 @@ md(r"""
 ## 10. Summary
 
 - The kinematic bicycle model $f(\mathbf X, \mathbf U)$ with slip angle $\beta$ is highway-env's own vehicle model;
-  `mergelab.dynamics` gives $f$, its analytic Jacobians (checked by finite differences; the paper's printed $B$ has
+  `mergelab.core.dynamics` gives $f$, its analytic Jacobians (checked by finite differences; the paper's printed $B$ has
   a wrong denominator, a wrong sign and $l$ for $l_r$) and the Euler discretisation, vectorised over the horizon.
 - The MPC's QP is sparse in (errors, controls): $P$ and $q$ are constant, the pattern of $A$ is fixed, so OSQP is set up
   once and each call updates $l$, $u$, $A_x$ and warm-starts: about a hundred microseconds per solve, several times

@@ -22,7 +22,7 @@ md(r"""
 
 **After this lesson you can**
 - state the shield's three situations (paper Algorithm 3) as equations and as a few lines of numpy;
-- put any agent behind `mergelab.shield.ShieldWrapper` and read what it replaced, and why;
+- put any agent behind `mergelab.sim.shield.ShieldWrapper` and read what it replaced, and why;
 - compare the MPC and the simple predictor inside the shield, and say when they disagree;
 - state Theorem 1, say what its proof assumes, and check the claim by Monte-Carlo rollouts,
   including the states where it fails;
@@ -43,12 +43,12 @@ import numpy as np
 from IPython.display import HTML, display
 
 import mergelab  # registers mergelab/OnRampMerge-v0
-from mergelab import actions as A
-from mergelab import costs
-from mergelab.policies import random_policy, run_episode
-from mergelab.shield import (ActionShield, ShieldParams, ShieldWrapper, check_theorem1, shield_action,
+from mergelab.core import actions as A
+from mergelab.core import costs
+from mergelab.agents.policies import random_policy, run_episode
+from mergelab.sim.shield import (ActionShield, ShieldParams, ShieldWrapper, check_theorem1, shield_action,
                              situation_1, situation_2, situation_3, target_lane_x, wilson_interval)
-from mergelab.widgets_shield import ShieldExplorer, draw_decision, shield_animation, stage
+from mergelab.ui.widgets.shield import ShieldExplorer, draw_decision, shield_animation, stage
 
 FAST = bool(os.environ.get("MERGELAB_FAST"))
 EPISODES = 8 if FAST else 100  # episodes per density for the statistics
@@ -139,12 +139,12 @@ for _ in range(2000):
     assert my_situation_1(a, x_s, y_s, x0, others["xN"], y0) == situation_1(a, x_s, y_s, others)
     assert my_situation_2(a, merged) == situation_2(a, merged)
     assert my_situation_3(a, merged, x_s, x0, vx, y0) == situation_3(a, merged, x_s, target_lane_x(others))
-print("from-scratch rules agree with mergelab.shield on 2000 random inputs")
+print("from-scratch rules agree with mergelab.sim.shield on 2000 random inputs")
 """)
 
 md(r"""
 Situation 1's geometric test is the very function the cost term $c_r$(b) "predicted collision"
-uses, `mergelab.costs.predicted_collision`: the shield and the cost read the same line of code.
+uses, `mergelab.core.costs.predicted_collision`: the shield and the cost read the same line of code.
 
 **Priorities.** Each rule looks at its own actions (LEFT; RIGHT; FASTER and IDLE), so on one action at
 most one rule can fire. mergelab checks a replacement again, in the order 1, 2, 3, until no rule
@@ -166,7 +166,7 @@ print("paper's Omega_3:   ", shield_action(A.RIGHT, merged=True, position_at_sig
 md(r"""
 ## 3. The three situations on the road
 
-`mergelab.widgets_shield.stage` places the ego and a few main-lane vehicles by hand; the shield
+`mergelab.ui.widgets.shield.stage` places the ego and a few main-lane vehicles by hand; the shield
 (`ActionShield("mpc")`) decides, and `draw_decision` draws what it saw: the ego's predicted path for the
 action (the state $\sigma$ steps ahead starred), the stretch $[x_i(0), x_i(N)]$ each vehicle sweeps (bar
 above it), and in red the vehicle that made the rule fire with the $d_y$ band or the $\pm d_x$ bracket.
@@ -344,7 +344,7 @@ $\hat Q_c(s, a^{\odot}) < \hat Q_c(s, a)$ and its Wilson 95 % interval.
 To branch, the environment must return to the state. `check_theorem1` first re-simulates the episode
 from its seed with the recorded actions in a fresh environment (everything here is deterministic,
 solver included: a test checks it), then deep-copies that state for each rollout. An MPC holds an
-OSQP workspace, which cannot be copied; `mergelab.mpc.MPC` copies by configuration, so the copies'
+OSQP workspace, which cannot be copied; `mergelab.sim.mpc.MPC` copies by configuration, so the copies'
 solvers start without the original's warm start (a difference within the solver tolerance, the same
 for both branches). `branch="replay"` re-simulates for every rollout instead: exact, and slower.
 """)

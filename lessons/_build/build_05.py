@@ -50,12 +50,12 @@ import torch
 from IPython.display import HTML, display
 
 import mergelab
-from mergelab import plots
+from mergelab.ui.plots import road as plots
 from mergelab.agents import SACD, SACDConfig, get_preset
 from mergelab.agents.replay import Batch, NStepReplayBuffer
-from mergelab.evaluate import load_policy_fn
-from mergelab.shield import ShieldWrapper
-from mergelab.train import TrainConfig, train
+from mergelab.run.evaluate import load_policy_fn
+from mergelab.sim.shield import ShieldWrapper
+from mergelab.run.train import TrainConfig, train
 
 ROOT = Path(mergelab.__file__).resolve().parents[1]
 DATA = ROOT / "data" / "results" / "sacd-lag-tm" / "seed0"  # the neutral user's run (issue 6)
@@ -217,7 +217,7 @@ assert (stats["lambda"] > lam_before) == (stats["qc_mean"] > cfg.cost_limit)
 md(r"""
 ## 5. Training in the loop (Algorithm 2)
 
-`mergelab.train` runs Algorithm 2: act, let the shield replace an unsafe decision (the MPC predicts
+`mergelab.run.train` runs Algorithm 2: act, let the shield replace an unsafe decision (the MPC predicts
 it, lesson 04), execute, **store the executed action**, update. SACD-λ-TM is the preset with the
 constraint, the MPC shield and $n = 3$. A short live run (small networks under `MERGELAB_FAST`):
 """)

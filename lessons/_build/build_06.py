@@ -58,11 +58,11 @@ from IPython.display import Image, Markdown, display
 from scipy import stats
 
 import mergelab
-from mergelab import paper_results as paper
-from mergelab import plots_results as PR
-from mergelab import sweep as S
-from mergelab.shield import wilson_interval
-from mergelab.train import METHODS
+from mergelab.run import paper_results as paper
+from mergelab.ui.plots import results as PR
+from mergelab.run import sweep as S
+from mergelab.sim.shield import wilson_interval
+from mergelab.run.train import METHODS
 
 FAST = bool(os.environ.get("MERGELAB_FAST"))
 # the live sweep: 2 methods x 1 seed x 200 steps under MERGELAB_FAST (about 30 s on 2 busy cores);
@@ -76,7 +76,7 @@ md(r"""
 ## 1. The methods and what each one tests
 
 Every method below is trained by the same loop, on the same environment and wrappers, logged to
-the same `log.csv` columns and evaluated by the same `mergelab.evaluate` over the same episode
+the same `log.csv` columns and evaluated by the same `mergelab.run.evaluate` over the same episode
 seeds. Only then does a table compare like with like.
 """)
 
@@ -117,7 +117,7 @@ The ablations form a chain: each differs from the method it is compared with in 
 
 > **Paper note (the table numbers).** The issue and SPEC speak of "Tables II–V"; counted in the
 > order the paper's LaTeX places its captions (fuzzy rules, glossary, hyperparameters first), the
-> results are Tables **IV** (RL baselines), **V** (Lattice) and **VI** (ablations). `mergelab.paper_results`
+> results are Tables **IV** (RL baselines), **V** (Lattice) and **VI** (ablations). `mergelab.run.paper_results`
 > keeps both the number and the LaTeX label.
 
 > **Paper note (what the authors' code did).** Its PPO ignored the shield and it has no Lattice
@@ -183,7 +183,7 @@ assert codes == [0, 3, 0]  # the others finished anyway
 """)
 
 md(r"""
-`mergelab.sweep.run_sweep` adds what a long sweep needs:
+`mergelab.run.sweep.run_sweep` adds what a long sweep needs:
 
 - **failures reported, not fatal:** each run's exit code and the last 20 lines of its stderr go to
   `OUT/sweep.json` (rewritten atomically as runs end) and to the screen; the full stderr stays in
@@ -207,7 +207,7 @@ mergelab plot runs/paper --smooth 5                           # training_curves.
 ```
 
 **On a Ray cluster.** 35 runs of 0.5 M steps outgrow a laptop. `--backend ray` submits the same run
-function, `mergelab.sweep.execute_run`, as Ray tasks of one CPU each (`pip install 'mergelab[ray]'`):
+function, `mergelab.run.sweep.execute_run`, as Ray tasks of one CPU each (`pip install 'mergelab[ray]'`):
 
 ```bash
 ray start --head --port 6379                              # on the head node
@@ -431,7 +431,7 @@ paper_sweep = ["sweep", "--algos", "dueling-dqn,sacd,ppo,sacd-lag,sacd-lag-m,sac
 """)
 
 code(r"""
-from mergelab.cli import build_parser
+from mergelab.ui.cli import build_parser
 
 args = build_parser().parse_args(paper_sweep)
 assert args.command == "sweep"

@@ -48,13 +48,14 @@ import torch
 from IPython.display import display
 
 import mergelab
-from mergelab import fuzzy, plots
-from mergelab.drive import drive
-from mergelab.evaluate import load_policy_fn
-from mergelab.policies import GapMergePolicy
-from mergelab.shield import ShieldWrapper
-from mergelab.widgets_drive import DrivePanel
-from mergelab.widgets_risk import RiskDial
+from mergelab.core import fuzzy
+from mergelab.ui.plots import road as plots
+from mergelab.run.drive import drive
+from mergelab.run.evaluate import load_policy_fn
+from mergelab.agents.policies import GapMergePolicy
+from mergelab.sim.shield import ShieldWrapper
+from mergelab.ui.widgets.drive import DrivePanel
+from mergelab.ui.widgets.risk import RiskDial
 
 ROOT = Path(mergelab.__file__).resolve().parents[1]
 DATA = ROOT / "data"
@@ -214,7 +215,7 @@ md(r"""
 The paper compares its policy with a person driving by keyboard. Below, five buttons step the
 environment one decision per click and show the road after each step; the trajectory is recorded.
 For headless runs a scripted "human" stands in: it holds its speed, lines up with a gap and merges
-into the first gap larger than a threshold (`mergelab.policies.GapMergePolicy`).
+into the first gap larger than a threshold (`mergelab.agents.policies.GapMergePolicy`).
 """)
 
 code(r"""
@@ -286,11 +287,11 @@ md(r"""
 ### Exercise 2: the dial's choice
 
 Without a risk-conditioned policy, which per-level policy does the dial use for a user at 65 %?
-Use `mergelab.widgets_risk.choose_policy` and store the path in `chosen`.
+Use `mergelab.ui.widgets.risk.choose_policy` and store the path in `chosen`.
 """)
 
 code(r"""
-from mergelab.widgets_risk import choose_policy
+from mergelab.ui.widgets.risk import choose_policy
 chosen, how = choose_policy(65, conditioned=None, per_level=PER_LEVEL)
 print(how)
 """)
@@ -321,8 +322,8 @@ def solutions() -> str:
 
 from pathlib import Path
 
-from mergelab import fuzzy
-from mergelab.widgets_risk import choose_policy
+from mergelab.core import fuzzy
+from mergelab.ui.widgets.risk import choose_policy
 
 # Exercise 1
 eta_30 = float(fuzzy.cost_limit(0.85, 30))

@@ -3,7 +3,7 @@
 ``cells()`` returns the markdown and code cells (nbformat v4) that the lesson-01
 builder splices in after the scenario part; ``SOLUTION`` is the exercise's
 answer for ``lessons/solutions/01_merge_as_cmdp.py``. The block imports what it
-uses itself (only ``mergelab.cmdp``, numpy and matplotlib) and runs in a few
+uses itself (only ``mergelab.core.cmdp``, numpy and matplotlib) and runs in a few
 seconds.
 """
 
@@ -74,14 +74,14 @@ $r - \lambda c$ with a step on $\lambda$ along $J_C - \eta$.
 > $\lambda \leftarrow \max(0, \lambda + \alpha_\lambda (J_C - \eta))$.
 
 Before training neural networks on the real simulator, we can see all of this **exactly** on a
-small tabular CMDP: `mergelab.cmdp`.
+small tabular CMDP: `mergelab.core.cmdp`.
 """),
         _code(r"""
 import matplotlib.pyplot as plt
 import numpy as np
 from scipy.optimize import linprog
 
-from mergelab import cmdp
+from mergelab.core import cmdp
 
 toy = cmdp.merge_toy_cmdp()
 print(f"gamma = {toy.gamma}, eta = {toy.eta}")

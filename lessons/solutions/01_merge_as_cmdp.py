@@ -4,8 +4,8 @@ import gymnasium as gym
 import numpy as np
 
 import mergelab  # noqa: F401
-from mergelab import actions as A
-from mergelab.policies import run_episode
+from mergelab.core import actions as A
+from mergelab.agents.policies import run_episode
 
 # Exercise 1
 gap_20 = 12 + 20 / 0.8  # d = d_s + v / rho = 37 m

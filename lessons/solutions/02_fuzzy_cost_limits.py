@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mergelab import fuzzy
-from mergelab.fuzzy import FuzzyCostLimit
+from mergelab.core import fuzzy
+from mergelab.core.fuzzy import FuzzyCostLimit
 
 # Exercise 1: firing strengths by hand for risk 60 %, density 0.75.
 # risk 60 -> conservative 0, neutral (75-60)/25 = 0.6, aggressive (60-50)/20 = 0.5

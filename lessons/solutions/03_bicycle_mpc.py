@@ -9,10 +9,10 @@ import numpy as np
 from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
-from mergelab import actions as A
-from mergelab import dynamics as D
-from mergelab.mpc import MPC, MPCConfig
-from mergelab.vehicles import EgoVehicle
+from mergelab.core import actions as A
+from mergelab.core import dynamics as D
+from mergelab.sim.mpc import MPC, MPCConfig
+from mergelab.sim.vehicles import EgoVehicle
 
 
 # Exercise 1: the input Jacobian. beta' = l_r L / (L^2 cos^2 delta + l_r^2 sin^2 delta), L = l_f + l_r.

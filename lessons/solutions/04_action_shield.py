@@ -9,10 +9,10 @@ import gymnasium as gym
 import numpy as np
 
 import mergelab  # noqa: F401  (registers the env)
-from mergelab import actions as A
-from mergelab.policies import random_policy
-from mergelab.shield import ActionShield, check_theorem1, situation_3, target_lane_x, wilson_interval
-from mergelab.widgets_shield import stage
+from mergelab.core import actions as A
+from mergelab.agents.policies import random_policy
+from mergelab.sim.shield import ActionShield, check_theorem1, situation_3, target_lane_x, wilson_interval
+from mergelab.ui.widgets.shield import stage
 
 # Exercise 1: situation 3 by hand. Sigma steps ahead (0.5 s) the main-lane vehicles are at
 # 700 + 10 = 710, 726 + 9.5 = 735.5 and 760 + 12.5 = 772.5 m; the nearest to 731 m is 735.5 m,

@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from mergelab import paper_results as paper
-from mergelab import sweep as S
+from mergelab.run import paper_results as paper
+from mergelab.run import sweep as S
 from mergelab.agents import get_preset
-from mergelab.shield import wilson_interval
+from mergelab.sim.shield import wilson_interval
 
 # Exercise 1: each ablation differs from the method the paper compares it with in one part.
 removes = {"sacd": "constraint", "sacd-lag": "shield", "sacd-lag-m": "n-step", "sacd-lag-simple": "mpc-prediction"}
@@ -48,7 +48,7 @@ if __name__ == "__main__":
     m, lo, hi, _ = S.t_interval(costs_5[:, None])
     assert abs(half_width - (hi[0] - m[0])) < 1e-9
     assert distinguishable == {"ppo"}
-    from mergelab.cli import build_parser
+    from mergelab.ui.cli import build_parser
 
     args = build_parser().parse_args(paper_sweep)
     cfg = S.SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,

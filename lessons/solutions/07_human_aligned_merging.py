@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from mergelab import fuzzy
-from mergelab.widgets_risk import choose_policy
+from mergelab.core import fuzzy
+from mergelab.ui.widgets.risk import choose_policy
 
 # Exercise 1
 eta_30 = float(fuzzy.cost_limit(0.85, 30))

@@ -65,13 +65,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mergelab import actions as A
+from mergelab.core import actions as A
 
 G = 9.81
 """Gravitational acceleration [m/s^2]."""
 
 MAIN_EDGES = (("a", "b"), ("b", "c"), ("c", "d"))
-"""Edges of the main lane (lane id 0) of :mod:`mergelab.env`'s road."""
+"""Edges of the main lane (lane id 0) of :mod:`mergelab.sim.env`'s road."""
 
 
 @dataclass
@@ -213,7 +213,7 @@ class Plan:
         ``"merge now"``, ``"merge later"``, ``"stay"``, ``"committed"`` (the lane
         change is under way), ``"on main lane"`` or ``"no feasible candidate"``.
     action : int
-        The decision handed to the environment (:mod:`mergelab.actions`).
+        The decision handed to the environment (:mod:`mergelab.core.actions`).
     merges : bool
         The chosen candidate changes lane onto the main lane.
     merge_time : float or None
@@ -304,7 +304,7 @@ def quintic_lateral(d0: np.ndarray, d1: np.ndarray, d2: np.ndarray, d_end: float
 
 
 def ramp_centre(x: np.ndarray, geometry) -> np.ndarray:
-    """``d`` of the ramp / acceleration lane centre line at ``x`` (the road of :mod:`mergelab.env`).
+    """``d`` of the ramp / acceleration lane centre line at ``x`` (the road of :mod:`mergelab.sim.env`).
 
     A straight part at ``w + 2 amp``, a half cosine down to ``w`` ending at
     ``merge_start``, then the acceleration lane at ``w``.
@@ -353,7 +353,7 @@ class LatticePlanner:
 
     # ------------------------------------------------------------- interface
     def __call__(self, env) -> int:
-        """Plan and return the decision (a :mod:`mergelab.actions` index); ``env`` is the unwrapped env."""
+        """Plan and return the decision (a :mod:`mergelab.core.actions` index); ``env`` is the unwrapped env."""
         return self.plan(env).action
 
     def reset_stats(self) -> None:

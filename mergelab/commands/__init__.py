@@ -1,1 +1,0 @@
-"""One module per ``mergelab`` subcommand (see :mod:`mergelab.cli`)."""

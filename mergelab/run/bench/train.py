@@ -1,0 +1,100 @@
+"""``mergelab bench train``: what training costs on top of the environment, measured in one run.
+
+Three rates, alternating in rounds so that machine load affects them alike
+(median over rounds), and one latency:
+
+* **env** — decisions per second of the bare environment with random actions;
+* **env + shield** — the same through the method's shield (when it has one);
+* **training** — decisions per second of :class:`mergelab.run.train.Trainer` after
+  learning starts: environment, shield, ``agent.act`` and the gradient updates
+  of every step (one per step by default);
+* **update** — median wall time of one ``SACD.update`` on a sampled batch.
+
+The overhead ratio is env / training: how many times slower a training step
+is than a bare environment step. The projected time of 100 k training steps is
+``100000 / training rate``. The defaults use the SPEC's networks (2 x 256) and
+batch (256) and finish in well under a minute.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def register(subparsers) -> None:
+    from mergelab.agents import preset_names
+
+    p = subparsers.add_parser(
+        "train", help="training decisions/s vs environment-only decisions/s, time per gradient update",
+        description=__doc__.split("\n\n")[0])
+    p.add_argument("--algo", choices=preset_names(), default="sacd-lag-tm", help="method (default sacd-lag-tm)")
+    p.add_argument("--decisions", type=int, default=150, help="decisions timed per rate per round (default 150)")
+    p.add_argument("--rounds", type=int, default=2, help="alternating rounds; medians reported (default 2)")
+    p.add_argument("--updates", type=int, default=50, help="gradient updates timed (default 50)")
+    p.add_argument("--batch-size", type=int, default=256, help="minibatch (default 256, SPEC)")
+    p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256, SPEC)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=run)
+
+
+def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,
+            batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
+    """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
+    from mergelab.run.bench.env import decisions_per_second
+    from mergelab.run.train import TrainConfig, Trainer, deterministic_torch, make_env
+
+    for name, v in (("decisions", decisions), ("rounds", rounds), ("updates", updates)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name}={v!r}; expected an integer >= 1")
+    config = TrainConfig(algo=algo, steps=10**9, seed=seed, threads=threads,
+                         sacd={"hidden_sizes": tuple(hidden), "batch_size": batch_size,
+                               "learning_starts": batch_size})
+    trainer = Trainer(config, out=None)
+    bare = make_env(config.density)
+    shielded = make_env(config.density, shield=trainer.preset.shield) if trainer.preset.shield else None
+    trainer.run(until=batch_size)  # warm-up: random actions fill the buffer, no updates timed
+    rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": []}
+    for r in range(rounds):
+        rates["env"].append(decisions_per_second(bare, decisions, seed + 1000 * r))
+        if shielded is not None:
+            rates["env+shield"].append(decisions_per_second(shielded, decisions, seed + 1000 * r))
+        t0 = time.perf_counter()
+        trainer.run(until=trainer.env_steps + decisions)
+        rates["training"].append(decisions / (time.perf_counter() - t0))
+    agent, buffer = trainer.agent, trainer.buffer
+    times = []
+    with deterministic_torch(threads):
+        for _ in range(updates):
+            batch = buffer.sample(batch_size)
+            t0 = time.perf_counter()
+            agent.update(batch)
+            times.append(time.perf_counter() - t0)
+    med = {k: float(np.median(v)) if v else None for k, v in rates.items()}
+    return {"env": med["env"], "env+shield": med["env+shield"], "training": med["training"],
+            "overhead_ratio": med["env"] / med["training"], "update_s": float(np.median(times)),
+            "update_p95_s": float(np.percentile(times, 95)), "hours_per_100k": 1e5 / med["training"] / 3600,
+            "algo": algo, "shield": trainer.preset.shield, "hidden": tuple(hidden), "batch_size": batch_size,
+            "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
+            / agent.config.update_every, "rounds": rates}
+
+
+def run(args) -> int:
+    try:
+        hidden = tuple(int(h) for h in str(args.hidden).split(","))
+    except ValueError:
+        raise ValueError(f"--hidden {args.hidden!r}; expected comma-separated widths like 256,256") from None
+    res = measure(args.algo, args.decisions, args.rounds, args.updates, args.batch_size, hidden, args.threads,
+                  args.seed)
+    print(f"{res['algo']} (shield {res['shield']}), networks {res['hidden']}, batch {res['batch_size']}, "
+          f"{res['threads']} torch thread(s), {res['gradient_steps_per_decision']:g} update(s) per decision")
+    print(f"environment only:        {res['env']:8.1f} decisions/s")
+    if res["env+shield"] is not None:
+        print(f"environment + shield:    {res['env+shield']:8.1f} decisions/s")
+    print(f"training (all of it):    {res['training']:8.1f} decisions/s")
+    print(f"overhead ratio env/train:{res['overhead_ratio']:8.2f}x")
+    print(f"gradient update:         {res['update_s'] * 1e3:8.2f} ms median ({res['update_p95_s'] * 1e3:.2f} ms p95)")
+    print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at this rate")
+    return 0

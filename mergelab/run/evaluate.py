@@ -1,0 +1,367 @@
+"""Evaluating a driving policy over fixed episodes (paper §VI, Tables II–V; SPEC §7).
+
+Every policy, trained or hand-written, is run by the same code: episode ``i``
+is reset with seed ``seed_base + i`` (the same scenes for every policy), the
+trained policy acts greedily (its most probable action) unless asked to sample,
+and the method's own shield is in the loop by default. The metrics:
+
+=============================  ======================================================
+``success_rate``               % of episodes with ``info["success"]`` (goal reached,
+                               no collision, episode cost < 0.5)
+``collision_rate``             fraction of episodes that ended in a collision
+``average_cost``               mean undiscounted episode cost ``sum_t c_t``
+``average_time``               mean duration [s] of the *successful* episodes
+                               (start to goal); ``None`` if there were none
+``average_reward``             mean undiscounted episode return ``sum_t r_t``
+``interventions_per_episode``  mean number of decisions the shield replaced
+=============================  ======================================================
+
+Trained policies of every method (SACD presets, Dueling DQN, PPO) are read from
+the same ``policy.pt`` format; the Lattice planner (``--agent lattice``) is
+evaluated by the same loop, and its report adds ``planning_time_ms``: the wall
+time of each planning decision (mean, median, p95, max over all decisions of
+all episodes) and the decisions with no feasible candidate (``fallbacks``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from mergelab.run import checkpoint as ckpt
+from mergelab.core import fuzzy
+
+AGENTS = ("gap", "idle", "random", "lattice")
+"""Hand-written policies evaluable with ``--agent``."""
+SHIELDS = ("auto", "none", "mpc", "simple")
+METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
+           "interventions_per_episode")
+DEFAULT_SEED_BASE = 100_000
+"""First evaluation seed; training episode seeds come from a SeedSequence, evaluation ones are these."""
+
+
+@dataclass
+class LoadedPolicy:
+    """A trained policy read from ``policy.pt`` (or a ``checkpoint.pt``) and its metadata."""
+
+    network: torch.nn.Module
+    meta: dict
+    path: Path
+    obs_dim: int | None = None
+    """Observation size (default: the network's ``obs_dim``)."""
+
+    def __post_init__(self) -> None:
+        if self.obs_dim is None:
+            self.obs_dim = int(self.network.obs_dim)
+
+    @property
+    def method(self) -> str:
+        return self.meta.get("method", "?")
+
+    @property
+    def shield(self) -> str | None:
+        """The method's own shield predictor (None: no shield)."""
+        return self.meta.get("shield")
+
+    def act(self, obs: np.ndarray, greedy: bool = True, generator: torch.Generator | None = None) -> int:
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(1, -1)
+        if x.shape[1] != self.obs_dim:
+            raise ValueError(f"observation has {x.shape[1]} features; the policy in {self.path} expects "
+                             f"{self.obs_dim}")
+        with torch.no_grad():
+            if greedy:
+                return int(self.network.greedy(x)[0])
+            if not hasattr(self.network, "sample"):
+                raise ValueError(f"{self.path}: method {self.method!r} has a greedy policy only; evaluate it "
+                                 "without --stochastic")
+            return int(self.network.sample(x, generator)[0])
+
+
+def rebuild_policy(state: dict) -> torch.nn.Module:
+    """The policy network of any method from its ``policy_state()`` (dispatch on its ``"format"``).
+
+    Raises
+    ------
+    ValueError
+        If the format is unknown or the weights do not fit the shapes.
+    """
+    from mergelab.agents import load_policy
+    from mergelab.agents import dqn, ppo, sacd
+
+    loaders = {sacd.POLICY_FORMAT: load_policy, dqn.POLICY_FORMAT: dqn.load_q_policy,
+               ppo.POLICY_FORMAT: ppo.load_ppo_policy}
+    fmt = state.get("format") if isinstance(state, dict) else None
+    if fmt not in loaders:
+        raise ValueError(f"policy format={fmt!r}; expected one of {list(loaders)}")
+    return loaders[fmt](state)
+
+
+def load_policy_file(path: str | os.PathLike, method: str | None = None) -> LoadedPolicy:
+    """Read a trained policy from ``policy.pt`` or ``checkpoint.pt`` (or a run directory).
+
+    Parameters
+    ----------
+    path : path-like
+        A file written by ``mergelab train``; a directory means its ``policy.pt``.
+    method : str, optional
+        If given, the file must hold this method (e.g. ``"sacd-lag-tm"``).
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        If it is truncated or corrupt, not a mergelab policy or checkpoint, from another
+        method, or its weights do not fit its shapes.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "policy.pt"
+    obj = ckpt.load(path, (ckpt.POLICY_KIND, ckpt.CHECKPOINT_KIND), method=method)
+    try:
+        network = rebuild_policy(obj["policy"])
+    except (KeyError, ValueError) as err:
+        raise ValueError(f"{path}: the policy inside cannot be rebuilt: {err}") from None
+    meta = {k: v for k, v in obj.items() if k in ("method", "label", "shield", "obs_dim", "n_actions",
+                                                   "hidden_sizes", "eta_rule", "density", "seed", "env_steps",
+                                                   "episodes", "wall_time", "commit", "date", "risk_conditioned")}
+    meta["risk_conditioned"] = bool(meta.get("risk_conditioned", False))
+    if "conditioning" in obj["policy"]:
+        meta["conditioning"] = obj["policy"]["conditioning"]
+    if obj["kind"] == ckpt.CHECKPOINT_KIND:
+        from mergelab.run.train import get_method
+
+        meta["shield"] = obj["shield"] if "shield" in obj else get_method(obj["method"]).shield
+    return LoadedPolicy(network, meta, path, int(obj["policy"]["obs_dim"]))
+
+
+def conditioning_for(loaded: LoadedPolicy, risk: float | None) -> dict | None:
+    """The eta-observation wrapper arguments a policy needs at a risk level (None: it does not see eta).
+
+    Raises
+    ------
+    ValueError
+        If a risk-conditioned policy is given no ``risk``, or ``risk`` is outside [0, 100].
+    """
+    if risk is not None:
+        fuzzy.cost_limit(0.75, risk)  # validates risk
+    if not loaded.meta.get("risk_conditioned"):
+        return None
+    if risk is None:
+        raise ValueError(f"{loaded.path} holds a risk-conditioned policy: give the user's risk preference "
+                         "(--risk R, a number in [0, 100])")
+    scale = loaded.meta.get("conditioning", {}).get("eta_scale", 0.1)
+    return {"risk": float(risk), "eta_scale": scale}
+
+
+def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
+                   risk: float | None = None) -> Callable:
+    """``policy(unwrapped_env) -> action`` for a trained policy file (used by ``mergelab render``).
+
+    The observation is computed from the environment (``env.observation_type.observe()``); a
+    risk-conditioned policy gets ``eta / 0.1`` appended, eta = ``cost_limit(env.rho, risk)``.
+    """
+    loaded = load_policy_file(path)
+    cond = conditioning_for(loaded, risk)
+    gen = torch.Generator().manual_seed(int(seed))
+
+    def policy(env) -> int:
+        obs = env.observation_type.observe()
+        if cond is not None:
+            eta = float(fuzzy.cost_limit(env.rho, cond["risk"]))
+            obs = np.append(obs, np.float32(eta / cond["eta_scale"])).astype(np.float32)
+        return loaded.act(obs, greedy=greedy, generator=gen)
+
+    policy.__name__ = f"trained_{loaded.method}"
+    return policy
+
+
+def hand_written(name: str, seed: int = 0) -> Callable:
+    """A hand-written policy ``policy(unwrapped_env) -> action`` by name (:data:`AGENTS`)."""
+    from mergelab.core import actions as A
+    from mergelab.agents.policies import GapMergePolicy, always, random_policy
+
+    if name == "lattice":
+        from mergelab.agents.lattice import lattice_policy
+
+        return lattice_policy()
+    if name == "gap":
+        return GapMergePolicy()
+    if name == "idle":
+        return always(A.IDLE)
+    if name == "random":
+        return random_policy(seed)
+    raise ValueError(f"agent={name!r}; expected one of {list(AGENTS)}")
+
+
+def resolve_shield(shield: str, default: str | None) -> str | None:
+    """``"auto"`` -> the method's own shield ``default``; ``"none"`` -> None; else the predictor name."""
+    if shield not in SHIELDS:
+        raise ValueError(f"shield={shield!r}; expected one of {list(SHIELDS)}")
+    if shield == "auto":
+        return default
+    return None if shield == "none" else shield
+
+
+def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE,
+                 shield: str | None = None, env_config: dict | None = None, progress: bool = False,
+                 conditioning: dict | None = None) -> list[dict]:
+    """Run ``policy(obs, unwrapped_env) -> action`` for ``episodes`` episodes with seeds ``seed_base + i``.
+
+    Returns one dict per episode: ``seed, return, cost, success, crashed, merged, time, steps,
+    interventions``.
+    """
+    from tqdm.auto import tqdm
+
+    from mergelab.run.train import make_env
+
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
+    env = make_env(density, env_config, shield, conditioning)
+    base = env.unwrapped
+    rows = []
+    for i in tqdm(range(int(episodes)), disable=not progress or not sys.stderr.isatty(), unit="episode"):
+        obs, info = env.reset(seed=int(seed_base) + i)
+        ret = cost = 0.0
+        steps = interventions = 0
+        done = False
+        while not done:
+            obs, r, terminated, truncated, info = env.step(policy(obs, base))
+            ret += float(r)
+            cost += float(info["cost"])
+            s = info.get("shield")
+            interventions += int(bool(s) and s["situation"] is not None)
+            steps += 1
+            done = terminated or truncated
+        rows.append({"seed": int(seed_base) + i, "return": ret, "cost": cost, "success": bool(info["success"]),
+                     "crashed": bool(info["crashed"]), "merged": bool(info["merged"]), "time": float(info["time"]),
+                     "steps": steps, "interventions": interventions, "rho": float(base.rho),
+                     **({"eta": float(info["eta"])} if "eta" in info else {})})
+    env.close()
+    return rows
+
+
+def metrics(rows: list[dict]) -> dict:
+    """SPEC §7 metrics from :func:`run_episodes` rows (see the module docstring)."""
+    if not rows:
+        raise ValueError("no episodes to summarise")
+    succ = [r for r in rows if r["success"]]
+    mean = lambda k, rs=rows: float(np.mean([r[k] for r in rs]))  # noqa: E731
+    return {
+        "success_rate": 100.0 * len(succ) / len(rows),
+        "collision_rate": mean("crashed"),
+        "average_cost": mean("cost"),
+        "average_time": mean("time", succ) if succ else None,
+        "average_reward": mean("return"),
+        "interventions_per_episode": mean("interventions"),
+        "merge_rate": mean("merged"),
+        "episodes": len(rows),
+    }
+
+
+def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, density="medium",
+             episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE, stochastic: bool = False,
+             shield: str = "auto", method: str | None = None, progress: bool = False,
+             risk: float | None = None) -> dict:
+    """Evaluate a trained policy file (``policy``) or a hand-written ``agent``; returns the report dict.
+
+    Parameters
+    ----------
+    policy : path-like, optional
+        ``policy.pt`` / ``checkpoint.pt`` from ``mergelab train``.
+    agent : str, optional
+        One of :data:`AGENTS` instead of a file.
+    density : "low", "medium", "high" or a float rho
+    episodes, seed_base : episode ``i`` uses seed ``seed_base + i``.
+    stochastic : sample from pi instead of acting greedily (seeded by ``seed_base``).
+    shield : "auto" (the method's own; none for hand-written agents), "none", "mpc" or "simple".
+    method : if given, the policy file must hold this method.
+    risk : the user's risk preference [%]; required by a risk-conditioned policy (its eta input is
+        ``cost_limit(rho, risk)`` of each episode), recorded for the others.
+
+    Raises
+    ------
+    ValueError, FileNotFoundError
+        Bad arguments, or a missing / truncated / wrong-kind / wrong-method file.
+    """
+    from mergelab.sim.env import DENSITY_PRESETS, validate_rho
+
+    if (policy is None) == (agent is None):
+        raise ValueError("give exactly one of policy (a trained policy file) and agent "
+                         f"(one of {list(AGENTS)}); got policy={policy!r}, agent={agent!r}")
+    if isinstance(density, str) and density not in DENSITY_PRESETS:
+        try:
+            density = float(density)
+        except ValueError:
+            raise ValueError(f"density={density!r}; expected one of {sorted(DENSITY_PRESETS)} or a number "
+                             "in [0.5, 1]") from None
+    if not isinstance(density, str):
+        density = validate_rho(density)
+    if isinstance(seed_base, bool) or not isinstance(seed_base, (int, np.integer)) or seed_base < 0:
+        raise ValueError(f"seed_base={seed_base!r}; expected an integer >= 0")
+    conditioning = None
+    if policy is not None:
+        loaded = load_policy_file(policy, method=method)
+        conditioning = conditioning_for(loaded, risk)
+        gen = torch.Generator().manual_seed(int(seed_base))
+        fn = lambda obs, env: loaded.act(obs, greedy=not stochastic, generator=gen)  # noqa: E731
+        used_shield = resolve_shield(shield, loaded.shield)
+        who = {"policy": str(policy), "method": loaded.method, "policy_meta": loaded.meta}
+    else:
+        hw = hand_written(agent, seed=int(seed_base))
+        fn = lambda obs, env: hw(env)  # noqa: E731
+        used_shield = resolve_shield(shield, None)
+        who = {"agent": agent, "method": agent}
+    t0 = time.perf_counter()
+    rows = run_episodes(fn, density, episodes, seed_base, used_shield, progress=progress,
+                        conditioning=conditioning)
+    wall = time.perf_counter() - t0
+    if agent is not None and hasattr(hw, "timing"):  # a planner: its time per decision is part of the result
+        who["planning_time_ms"] = planning_time_ms(hw)
+    if risk is not None:
+        who["risk"] = float(risk)
+    return {**who, "density": density, "episodes": int(episodes), "seed_base": int(seed_base),
+            "greedy": not stochastic, "shield": used_shield or "none", "metrics": metrics(rows),
+            "command": ckpt.invocation(), "commit": ckpt.git_commit(),
+            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "wall_time_s": wall,
+            "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(), "per_episode": rows}
+
+
+def planning_time_ms(planner) -> dict:
+    """A planner's time per decision in milliseconds: ``n, mean, median, p95, max`` (and ``fallbacks``)."""
+    t = planner.timing()
+    out = {"n": int(t["n"]), **{k: 1e3 * float(t[k]) for k in ("mean", "median", "p95", "max")}}
+    if hasattr(planner, "fallbacks"):
+        out["fallbacks"] = int(planner.fallbacks)
+    return out
+
+
+def format_report(report: dict) -> str:
+    """The metrics as a few readable lines."""
+    m = report["metrics"]
+    t = "n/a" if m["average_time"] is None else f"{m['average_time']:.2f} s"
+    return (f"{report['method']} on {report['density']} density, {m['episodes']} episodes "
+            f"(seeds {report['seed_base']}..{report['seed_base'] + m['episodes'] - 1}, "
+            f"{'greedy' if report['greedy'] else 'stochastic'}, shield {report['shield']}):\n"
+            f"  success rate   {m['success_rate']:6.1f} %\n"
+            f"  collision rate {m['collision_rate']:8.3f}\n"
+            f"  average cost   {m['average_cost']:8.3f}\n"
+            f"  average time   {t:>8s}  (successful episodes)\n"
+            f"  average reward {m['average_reward']:8.2f}\n"
+            f"  interventions  {m['interventions_per_episode']:8.2f} per episode\n"
+            f"  wall time      {report['wall_time_s']:8.1f} s"
+            + ("" if "risk" not in report else f"\n  risk           {report['risk']:8.1f} %"
+               + ("" if "eta" not in report["per_episode"][0] else
+                  f"  (eta {min(r['eta'] for r in report['per_episode']):.4f}..."
+                  f"{max(r['eta'] for r in report['per_episode']):.4f} over the episodes)"))
+            + ("" if "planning_time_ms" not in report else
+               "\n  planning time  {mean:8.1f} ms mean, {median:.1f} ms median, {p95:.1f} ms p95, {max:.1f} ms max "
+               "per decision ({n} decisions)".format(**report["planning_time_ms"])))

@@ -1,0 +1,1 @@
+"""One module per ``mergelab`` subcommand (see :mod:`mergelab.ui.cli`)."""

@@ -1,0 +1,28 @@
+"""``mergelab plot``: training curves and cost histograms of a sweep (see :mod:`mergelab.ui.plots.results`)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "plot", help="training curves (mean and 95 %% t-interval over seeds) and per-episode cost histograms",
+        description="Draw average reward, average cost and crash ratio against environment steps for every "
+        "method of a sweep (mean over seeds, Student-t 95 %% interval of the mean), and the histogram of "
+        "per-episode evaluation costs (from the eval_<density>.json files that mergelab table writes). "
+        "Writes DIR/training_curves.png and DIR/cost_histogram.png.")
+    p.add_argument("dir", help="sweep directory (mergelab sweep --out)")
+    p.add_argument("--smooth", type=int, default=1, help="moving average over this many log rows (default 1)")
+    p.add_argument("--density", default="medium", help="density of the cost histogram (default medium)")
+    p.add_argument("--confidence", type=float, default=0.95, help="interval confidence (default 0.95)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mergelab.ui.plots import results as P
+
+    paths = P.plot_sweep(args.dir, smooth=args.smooth, density=args.density, confidence=args.confidence)
+    for kind, path in paths.items():
+        print(f"wrote {path}" if path else f"no {kind}: {P.MISSING[kind]}")
+    return 0

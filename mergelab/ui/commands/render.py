@@ -1,0 +1,69 @@
+"""``mergelab render``: write a GIF of one episode."""
+
+from __future__ import annotations
+
+import os
+
+POLICIES = ("idle", "random", "gap")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "render", help="render one episode to a GIF (headless)",
+        description="Run one episode of the merge scenario and write it as an animated GIF. "
+        "Policies: idle (never merges), random, gap (the hand-written gap-merging driver), "
+        "or --policy PATH to a trained policy checkpoint (when mergelab.run.evaluate is available).")
+    p.add_argument("--policy", default="idle", help=f"one of {', '.join(POLICIES)} or a checkpoint path (default idle)")
+    p.add_argument("--density", default="medium", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--out", default="merge.gif", help="output GIF path (default merge.gif)")
+    p.add_argument("--fps", type=int, default=10, help="frames per second of the GIF (default 10, real time)")
+    p.add_argument("--shield", choices=("none", "mpc", "simple"), default="none",
+                   help="wrap the environment in the action shield with this predictor (default none)")
+    p.set_defaults(func=run)
+
+
+def parse_density(text):
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def make_policy(name: str, seed: int):
+    from mergelab.core import actions as A
+    from mergelab.agents.policies import GapMergePolicy, always, random_policy
+
+    if name == "idle":
+        return always(A.IDLE)
+    if name == "random":
+        return random_policy(seed)
+    if name == "gap":
+        return GapMergePolicy()
+    if os.path.exists(name):
+        from mergelab.run.evaluate import load_policy_fn  # trained policies (SACD issue)
+
+        return load_policy_fn(name)
+    raise ValueError(f"--policy {name!r} is neither one of {list(POLICIES)} nor an existing checkpoint path")
+
+
+def run(args) -> int:
+    os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+    import gymnasium as gym
+
+    import mergelab  # noqa: F401
+    from mergelab.ui.plots import road as plots
+
+    env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array",
+                   config={"density": parse_density(args.density)})
+    if args.shield != "none":
+        from mergelab.sim.shield import ShieldWrapper
+
+        env = ShieldWrapper(env, predictor=args.shield)
+    policy = make_policy(args.policy, args.seed)
+    frames, summary = plots.record_episode(env, policy, seed=args.seed)
+    path = plots.save_gif(frames, args.out, fps=args.fps)
+    outcome = "success" if summary["success"] else ("crash" if summary["crashed"] else "no success")
+    print(f"wrote {path} ({len(frames)} frames): {outcome}, t={summary['time']:.1f} s, "
+          f"return={summary['return']:.2f}, cost={summary['cost']:.2f}")
+    return 0

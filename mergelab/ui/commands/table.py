@@ -1,0 +1,44 @@
+"""``mergelab table``: the paper's results table from a sweep directory (see :mod:`mergelab.run.sweep`)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "table", help="evaluate every run of a sweep and print the paper's table beside the paper's numbers",
+        description="Evaluate every OUT/<method>/seed<k>/policy.pt at each density (or read its cached "
+        "eval_<density>.json), average success rate, collision rate, average cost and average time over seeds "
+        "(mean ± sample std), set the paper's numbers beside them, print the table and write DIR/table.md, "
+        "table.csv and table.json.")
+    p.add_argument("dir", help="sweep directory (mergelab sweep --out)")
+    p.add_argument("--episodes", type=int, default=400, help="evaluation episodes per run and density (default 400)")
+    p.add_argument("--densities", default="high,medium,low", help="comma-separated (default high,medium,low)")
+    p.add_argument("--agents", default="", help="hand-written agents to evaluate once and add (e.g. lattice)")
+    p.add_argument("--seed-base", type=int, help="first evaluation seed (default mergelab.run.evaluate's)")
+    p.add_argument("--jobs", type=int, help="evaluations at once (default os.cpu_count(); 1: in this process)")
+    p.add_argument("--fresh", action="store_true", help="evaluate again even where a matching evaluation exists")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mergelab.run import sweep as S
+
+    densities = S.parse_list(args.densities, "densities")
+    runs = S.discover_runs(args.dir)
+    have = {r.method for r in runs if r.agent}
+    for name in S.parse_list(args.agents, "agents") if args.agents else []:
+        if name not in have:
+            runs.append(S.Run(name, None, Path(args.dir) / name, name))
+    if not runs:
+        raise ValueError(f"no runs (<method>/seed<k>/policy.pt) under {args.dir}; run mergelab sweep first")
+    reports = S.evaluate_runs(runs, densities, episodes=args.episodes, seed_base=args.seed_base, jobs=args.jobs,
+                              reuse=not args.fresh)
+    table = S.results_table(runs, reports, densities)
+    paths = S.write_table(args.dir, table)
+    print(S.table_markdown(table))
+    print(f"wrote {paths['md']}, {paths['csv']}, {paths['json']}")
+    return 0

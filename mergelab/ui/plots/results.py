@@ -1,0 +1,169 @@
+"""Pictures of a sweep: the paper's training-curve and cost-histogram figures (paper §VI).
+
+Face layer: matplotlib over the tested aggregation functions of
+:mod:`mergelab.run.sweep` (:func:`~mergelab.run.sweep.training_curves`,
+:func:`~mergelab.run.sweep.episode_costs`).
+
+* **Training curves** (the paper's "Training process" figure): average reward,
+  average cost and crash ratio of the episodes of each log row, against
+  environment steps; the line is the mean over seeds and the band a Student-t
+  95 % confidence interval of that mean, ``mean ± t_{0.975, n-1} s / sqrt(n)``
+  (the paper says "confidence interval of 95 % over five runs" without naming
+  the kind; with five seeds the t-interval is the textbook one, and bootstrap
+  intervals from five values are too narrow).
+* **Cost histogram** (the paper's "histogram of the average cost"): the
+  per-episode evaluation costs of each method, pooled over seeds, as the
+  fraction of episodes per bin; the legend gives the share of episodes above
+  0.5, the success threshold the paper quotes ("more than 40 % of the cost of
+  Dueling DQN and SACD is higher than 0.5").
+
+PNG files are written atomically (rendered to memory, then moved into place).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+
+from mergelab.run import sweep as S
+from mergelab.run.checkpoint import atomic_write_bytes
+
+CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "crash ratio"}
+BOUNDS = {"crash": (0.0, 1.0), "success": (0.0, 1.0), "cost": (0.0, np.inf)}
+"""Where a column's values can lie; the drawn band is clipped to them (a t-interval from few seeds is not)."""
+COST_THRESHOLD = 0.5
+"""Episode cost above which an episode is not a success (SPEC §1)."""
+MISSING = {"training_curves": "no log.csv in any run directory",
+           "cost_histogram": "no evaluation JSON beside the runs; run `mergelab table DIR` first"}
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
+    """Save ``fig`` as a PNG at ``path`` atomically."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    return atomic_write_bytes(path, lambda f: f.write(buf.getvalue()))
+
+
+def plot_training_curves(curves: dict, columns=S.CURVE_COLUMNS, axes=None, confidence: float = 0.95):
+    """One panel per column: each method's mean over seeds and its confidence band, against env steps.
+
+    Parameters
+    ----------
+    curves : from :func:`mergelab.run.sweep.training_curves`.
+    columns : the log columns to draw (default reward, cost, crash ratio).
+    axes : optional sequence of matplotlib axes, one per column.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    columns = list(columns)
+    if axes is None:
+        fig, axes = plt.subplots(1, len(columns), figsize=(4.6 * len(columns), 3.6), squeeze=False)
+        axes = axes[0]
+    fig = axes[0].figure
+    for method, c in curves.items():
+        x = c["env_steps"]
+        n_seeds = len(c["seeds"])
+        for ax, col in zip(axes, columns):
+            k = c[col]
+            (line,) = ax.plot(x, k["mean"], lw=1.6, label=f"{c['label']} ({n_seeds} seed{'s' * (n_seeds != 1)})")
+            ok = ~np.isnan(k["lower"])
+            lo, hi = BOUNDS.get(col, (-np.inf, np.inf))
+            if ok.any():
+                ax.fill_between(x, np.clip(np.where(ok, k["lower"], np.nan), lo, hi),
+                                np.clip(np.where(ok, k["upper"], np.nan), lo, hi),
+                                color=line.get_color(), alpha=0.2, lw=0)
+    for ax, col in zip(axes, columns):
+        ax.set_title(CURVE_TITLES.get(col, col))
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
+    if curves:
+        axes[0].legend(fontsize=8)
+    fig.suptitle(f"training: mean over seeds, {int(round(confidence * 100))} % t-interval", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_cost_histogram(costs: dict, labels: dict | None = None, bins=None, ax=None, density_name: str = ""):
+    """Per-episode evaluation cost, fraction of episodes per bin, one step-line per method.
+
+    Parameters
+    ----------
+    costs : ``method -> array of episode costs`` (:func:`mergelab.run.sweep.episode_costs`).
+    labels : ``method -> name`` for the legend (default the method names).
+    bins : histogram bin edges (default 0 to the largest cost in steps of 0.1).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig = ax.figure
+    labels = labels or {}
+    top = max([float(np.max(v)) for v in costs.values() if len(v)] + [1.0])
+    bins = np.arange(0.0, top + 0.1, 0.1) if bins is None else np.asarray(bins)
+    for method, v in costs.items():
+        v = np.asarray(v, dtype=float)
+        if not len(v):
+            continue
+        weights = np.full(len(v), 1.0 / len(v))
+        above = 100.0 * float(np.mean(v > COST_THRESHOLD))
+        ax.hist(v, bins=bins, weights=weights, histtype="step", lw=1.6,
+                label=f"{labels.get(method, method)}: {above:.0f} % > {COST_THRESHOLD}")
+    ax.axvline(COST_THRESHOLD, color="k", ls=":", lw=1)
+    ax.set_xlabel("episode cost")
+    ax.set_ylabel("fraction of episodes")
+    ax.set_title(f"per-episode evaluation cost{f' ({density_name} density)' if density_name else ''}")
+    ax.grid(alpha=0.3)
+    if costs:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_sweep(out: str | os.PathLike, smooth: int = 1, density: str = "medium",
+               confidence: float = 0.95) -> dict[str, Path | None]:
+    """Both figures of a sweep directory, saved as ``training_curves.png`` and ``cost_histogram.png``.
+
+    Returns
+    -------
+    dict
+        ``{"training_curves": path or None, "cost_histogram": path or None}`` (None: nothing to draw,
+        see :data:`MISSING`).
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        If ``out`` is not a directory or holds no runs.
+    """
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    runs = S.discover_runs(out)
+    if not runs:
+        raise ValueError(f"no runs (<method>/seed<k>/policy.pt) under {out}; run mergelab sweep first")
+    paths: dict[str, Path | None] = {"training_curves": None, "cost_histogram": None}
+    curves = S.training_curves(runs, smooth=smooth, confidence=confidence)
+    if curves:
+        fig = plot_training_curves(curves, confidence=confidence)
+        paths["training_curves"] = save_figure(fig, out / "training_curves.png")
+        plt.close(fig)
+    costs = S.episode_costs(runs, S.load_evaluations(runs, [density]), density)
+    if costs:
+        labels = {r.method: r.label for r in runs}
+        fig = plot_cost_histogram(costs, labels, density_name=density)
+        paths["cost_histogram"] = save_figure(fig, out / "cost_histogram.png")
+        plt.close(fig)
+    return paths
+
+
+__all__ = ["COST_THRESHOLD", "plot_cost_histogram", "plot_sweep", "plot_training_curves", "save_figure"]

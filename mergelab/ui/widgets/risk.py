@@ -1,0 +1,90 @@
+"""The risk dial: from a person's risk preference and the traffic to the merge the car performs (ipywidgets).
+
+A thin face over :func:`run_merge`, which picks the policy for a risk level
+(the risk-conditioned one, or the nearest of the per-level policies), runs one
+shielded episode and returns its frames and metrics.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import gymnasium as gym
+import ipywidgets as widgets
+from IPython.display import display
+
+from mergelab.core import fuzzy
+from mergelab.ui.plots import road as plots
+from mergelab.run.evaluate import load_policy_fn, load_policy_file
+from mergelab.sim.shield import ShieldWrapper
+
+
+def choose_policy(risk: float, conditioned: str | os.PathLike | None = None,
+                  per_level: dict[float, str | os.PathLike] | None = None) -> tuple[Path, str]:
+    """The policy file for a risk level: the risk-conditioned one if given, else the per-level policy
+    whose risk is nearest. Returns (path, how it was chosen)."""
+    fuzzy.cost_limit(0.75, risk)  # validates risk
+    if conditioned is not None:
+        return Path(conditioned), f"risk-conditioned policy at risk {risk:.0f} %"
+    if not per_level:
+        raise ValueError("choose_policy needs a risk-conditioned policy or per-level policies")
+    level = min(per_level, key=lambda r: abs(r - risk))
+    return Path(per_level[level]), f"per-level policy trained for risk {level:.0f} % (nearest to {risk:.0f} %)"
+
+
+def run_merge(risk: float, density="medium", seed: int = 0, conditioned=None, per_level=None,
+              render: bool = True) -> dict:
+    """One greedy, shielded episode of the policy chosen for ``risk``.
+
+    Returns ``{"frames", "summary", "eta", "rho", "policy", "how"}``.
+    """
+    path, how = choose_policy(risk, conditioned, per_level)
+    loaded = load_policy_file(path)
+    policy = load_policy_fn(path, risk=risk if loaded.meta.get("risk_conditioned") else None)
+    env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array" if render else None,
+                   config={"density": density})
+    env = ShieldWrapper(env, predictor=loaded.shield or "mpc")
+    if render:
+        frames, summary = plots.record_episode(env, policy, seed=seed)
+    else:
+        from mergelab.agents.policies import run_episode
+
+        frames, summary = [], run_episode(env, policy, seed=seed)
+    rho = float(env.unwrapped.rho)
+    return {"frames": frames, "summary": summary, "eta": float(fuzzy.cost_limit(rho, risk)), "rho": rho,
+            "policy": str(path), "how": how}
+
+
+class RiskDial:
+    """A risk slider, a density selector and a seed: compute eta, pick the policy, run and show the merge."""
+
+    def __init__(self, conditioned=None, per_level=None, risk: float = 50, density="medium", seed: int = 0,
+                 frame_step: int = 1):
+        self.conditioned, self.per_level, self.frame_step = conditioned, per_level, frame_step
+        self.risk = widgets.FloatSlider(value=risk, min=0, max=100, step=5, description="risk [%]")
+        self.density = widgets.Dropdown(options=["low", "medium", "high"], value=density, description="traffic")
+        self.seed = widgets.IntText(value=seed, description="seed", layout={"width": "160px"})
+        self.button = widgets.Button(description="merge", button_style="success")
+        self.button.on_click(lambda _: self.run())
+        self.text = widgets.HTML()
+        self.movie = widgets.Image(format="gif")
+        self.widget = widgets.VBox([widgets.HBox([self.risk, self.density, self.seed, self.button]),
+                                    self.text, self.movie])
+        self.last: dict | None = None
+
+    def run(self) -> dict:
+        res = run_merge(self.risk.value, self.density.value, int(self.seed.value), self.conditioned,
+                        self.per_level)
+        s = res["summary"]
+        outcome = "success" if s["success"] else ("crash" if s["crashed"] else "no merge")
+        self.text.value = (f"rho = {res['rho']:.2f}, eta = cost_limit(rho, {self.risk.value:.0f} %) = "
+                           f"<b>{res['eta']:.4f}</b>; {res['how']}<br>{outcome}, t = {s['time']:.1f} s, "
+                           f"cost = {s['cost']:.2f}, return = {s['return']:.2f}")
+        k = self.frame_step
+        self.movie.value = plots.gif_bytes(res["frames"][::k], fps=max(1, 10 // k))
+        self.last = res
+        return res
+
+    def _ipython_display_(self):
+        display(self.widget)
