@@ -16,7 +16,7 @@ def batch(n=4, obs_dim=3, reward=1.0, cost=0.25, done=0.0, seed=0):
     return Batch(obs=torch.randn(n, obs_dim, generator=g), actions=torch.arange(n) % 2,
                  rewards=torch.full((n,), reward), costs=torch.full((n,), cost),
                  next_obs=torch.randn(n, obs_dim, generator=g), discounts=torch.full((n,), 0.99 ** 3),
-                 dones=torch.full((n,), done))
+                 dones=torch.full((n,), done), etas=torch.zeros(n))
 
 
 def test_dueling_head_is_value_plus_centred_advantage():

@@ -133,3 +133,21 @@ def test_bad_inputs_raise_value_errors():
         buf.add(obs(0), -1, 0.0, 0.0, obs(1), False, False)
     with pytest.raises(ValueError, match="empty"):
         buf.sample(4)
+
+
+def test_each_transition_keeps_the_cost_limit_of_its_own_episode(tmp_path):
+    """eta travels with the data: windows carry the eta of the step they start at, across episodes."""
+    buf = NStepReplayBuffer(capacity=10, obs_dim=2, n=3, gamma=0.9, seed=0)
+    for t in range(4):  # episode 1, eta 0.02, truncated after 4 steps: 4 windows
+        buf.add(obs(t), 0, 0.0, 0.0, obs(t + 1), False, t == 3, eta=0.02)
+    buf.add(obs(10), 0, 0.0, 0.0, obs(11), False, False, eta=0.07)  # episode 2, one queued step
+    assert buf.etas[: len(buf)].tolist() == pytest.approx([0.02] * 4)
+    clone = NStepReplayBuffer(capacity=10, obs_dim=2, n=3, gamma=0.9, seed=0)
+    clone.load_state_dict(buf.state_dict())
+    for b in (buf, clone):  # the queued step's eta survives a checkpoint
+        b.add(obs(11), 0, 0.0, 0.0, obs(12), True, False, eta=0.07)
+    for b in (buf, clone):
+        assert b.etas[: len(b)].tolist() == pytest.approx([0.02] * 4 + [0.07] * 2)
+        assert b.batch_at(np.array([0, 5])).etas.tolist() == pytest.approx([0.02, 0.07])
+    with pytest.raises(ValueError, match="eta"):
+        buf.add(obs(0), 0, 0.0, 0.0, obs(1), False, False, eta=float("nan"))

@@ -25,7 +25,7 @@ def batch_with(etas, obs_dim=4, seed=0):
     nxt[:, -1] = obs[:, -1]
     return Batch(obs=obs, actions=torch.zeros(n, dtype=torch.long), rewards=torch.zeros(n),
                  costs=torch.full((n,), 0.5), next_obs=nxt, discounts=torch.full((n,), 0.99),
-                 dones=torch.ones(n))
+                 dones=torch.ones(n), etas=torch.tensor(etas, dtype=torch.float32))
 
 
 def test_bins_cover_the_fuzzy_range():

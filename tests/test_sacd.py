@@ -27,7 +27,7 @@ def agent(seed: int = 0, **cfg) -> SACD:
 
 
 def random_batch(size: int = 32, seed: int = 0, reward: float | None = None, cost: float | None = None,
-                 done: float = 0.0) -> Batch:
+                 done: float = 0.0, eta: float = 0.05) -> Batch:
     g = torch.Generator().manual_seed(seed)
     full = lambda v: torch.full((size,), float(v))  # noqa: E731
     return Batch(
@@ -38,6 +38,7 @@ def random_batch(size: int = 32, seed: int = 0, reward: float | None = None, cos
         next_obs=torch.randn(size, OBS_DIM, generator=g),
         discounts=full(0.99),
         dones=full(done),
+        etas=full(eta),
     )
 
 
@@ -64,7 +65,7 @@ def soft_value(ag: SACD, next_obs: torch.Tensor):
 @pytest.mark.parametrize("estimate", ["policy", "batch"])
 def test_lambda_rises_above_eta_falls_below_and_stays_nonnegative(estimate):
     def frozen(qc_value: float, **cfg) -> SACD:
-        ag = agent(cost_limit=0.05, lr_cost_critic=0.0, lr_lambda=1e-3, lambda_cost_estimate=estimate, **cfg)
+        ag = agent(lr_cost_critic=0.0, lr_lambda=1e-3, lambda_cost_estimate=estimate, **cfg)
         set_constant(ag.qc, qc_value)  # frozen cost critic: Q_c = qc_value everywhere
         return ag
 
@@ -156,8 +157,8 @@ def test_n_step_target_matches_hand_computation(n, end):
 
 
 def test_losses_match_a_from_scratch_computation():
-    ag = agent(cost_limit=0.02, lambda_init=0.7)
-    b = random_batch(16, seed=3)
+    ag = agent(lambda_init=0.7)
+    b = random_batch(16, seed=3, eta=0.02)
     out = ag.losses(b)
     with torch.no_grad():
         y, y_c = ag.targets(b)
@@ -275,8 +276,8 @@ def test_presets():
     assert (tm.constrained, tm.shield, tm.n_step, tm.label) == (True, "mpc", 3, "SACD-λ-TM")
     assert get_preset("sacd").constrained is False and get_preset("sacd").shield is None
     assert get_preset("sacd-lag-simple").shield == "simple"
-    cfg = tm.sacd_config(cost_limit=0.03)
-    assert cfg.n_step == 3 and cfg.constrained and cfg.cost_limit == 0.03
+    cfg = tm.sacd_config(batch_size=64)
+    assert cfg.n_step == 3 and cfg.constrained and cfg.batch_size == 64
     with pytest.raises(ValueError, match="sacd-lag-tm"):
         get_preset("sacd-lagtm")
     with pytest.raises(ValueError, match="contradicts"):
@@ -304,7 +305,7 @@ def test_constraint_changes_the_learned_choice_on_a_bandit():
     is what converges) comes down near eta (0.10-0.22 over seeds 0-5).
     """
     R, C = np.array([2.0, 0.5, 0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0, 0.0])
-    fast = dict(hidden_sizes=(16, 16), cost_limit=0.1, lr_policy=3e-3, lr_critic=3e-3, lr_cost_critic=3e-3,
+    fast = dict(hidden_sizes=(16, 16), lr_policy=3e-3, lr_critic=3e-3, lr_cost_critic=3e-3,
                 lr_alpha=3e-3, lr_lambda=2e-2, target_entropy_ratio=0.2)
     steps, avg_cost, lam = 1200, {}, {}
     for constrained in (False, True):
@@ -316,9 +317,20 @@ def test_constraint_changes_the_learned_choice_on_a_bandit():
             s = rng.standard_normal(3).astype(np.float32)
             a = ag.act(s)
             costs.append(C[a])
-            buf.add(s, a, R[a], C[a], s, True, False)
+            buf.add(s, a, R[a], C[a], s, True, False, eta=0.1)
             if t >= 100:
                 lam[constrained] = ag.update(buf.sample(64))["lambda"]
         avg_cost[constrained] = float(np.mean(costs[steps // 2:]))
     assert avg_cost[False] > 0.8 and lam[False] == 0.0
     assert avg_cost[True] < 0.35 and lam[True] > 0.5
+
+
+def test_the_multiplier_compares_the_cost_estimate_with_the_batch_etas():
+    """Only the etas stored with the sampled transitions set the constraint: the same agent and
+    the same Q_c = 0.05 raise lambda against etas of 0.01 and lower it against etas of 0.09."""
+    rising, falling = agent(lr_cost_critic=0.0, lr_lambda=1e-2), agent(lr_cost_critic=0.0, lr_lambda=1e-2)
+    for ag in (rising, falling):
+        set_constant(ag.qc, 0.05)
+    lam0 = rising.lambda_
+    assert rising.update(random_batch(eta=0.01))["lambda"] > lam0
+    assert falling.update(random_batch(eta=0.09))["lambda"] < lam0

@@ -130,10 +130,10 @@ def test_buffer_holds_the_executed_actions_not_the_raw_ones(runs):
 
 def test_eta_is_the_fuzzy_limit_of_each_episode_rho(runs):
     tr = runs["straight"]
-    slots = tr.eta_slots[: tr.eta_filled]
+    slots = tr.buffer.etas[: len(tr.buffer)]
     lo, hi = fuzzy.cost_limit(np.array([0.5, 0.6, 0.7, 0.8, 0.9, 1.0]), 50.0).min(), 0.1
     assert len(np.unique(slots)) > 5 and slots.min() >= lo - 1e-12 and slots.max() <= hi
-    assert tr.log[-1]["eta"] == pytest.approx(slots.mean())
+    assert tr.log[-1]["eta"] == pytest.approx(slots.mean(), rel=1e-6)
     rho = tr.env.unwrapped.rho
     assert tr.ep["eta"] == pytest.approx(fuzzy.cost_limit(rho, 50.0))
     fixed = small_config(cost_limit=0.03)

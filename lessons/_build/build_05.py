@@ -35,6 +35,7 @@ multiplier loss), Algorithm 2, §V-C (Lemma 1, Theorem 2), Table III (hyperparam
 """)
 
 code(r"""
+import dataclasses
 import json
 import os
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
@@ -168,14 +169,15 @@ and check them against `SACD.losses`.
 """)
 
 code(r"""
-cfg = get_preset("sacd-lag-tm").sacd_config(cost_limit=0.05, hidden_sizes=(32, 32))
+cfg = get_preset("sacd-lag-tm").sacd_config(hidden_sizes=(32, 32))
+eta = 0.05  # the cost limit stored with every transition of this batch
 agent = SACD(obs_dim=45, n_actions=5, config=cfg, seed=0)
 g = torch.Generator().manual_seed(0)
 B = 16
 batch = Batch(obs=torch.rand(B, 45, generator=g) * 2 - 1, actions=torch.randint(0, 5, (B,), generator=g),
               rewards=torch.randn(B, generator=g), costs=torch.rand(B, generator=g) * 0.3,
               next_obs=torch.rand(B, 45, generator=g) * 2 - 1, discounts=torch.full((B,), 0.99**3),
-              dones=(torch.rand(B, generator=g) < 0.2).float())
+              dones=(torch.rand(B, generator=g) < 0.2).float(), etas=torch.full((B,), eta))
 
 with torch.no_grad():
     alpha, lam = agent.log_alpha.exp(), agent.lam
@@ -193,7 +195,7 @@ with torch.no_grad():
     q_min = torch.min(agent.q1(batch.obs), agent.q2(batch.obs))
     policy_loss = (p * (alpha * logp - q_min + lam * qc_all)).sum(-1).mean()
     qc_est = (p * qc_all).sum(-1).mean()  # the policy's expected cost (SACDConfig.lambda_cost_estimate)
-    lambda_loss = -lam * (qc_est - cfg.cost_limit)
+    lambda_loss = -lam * (qc_est - batch.etas.mean())  # each transition carries its own eta
 
 lib = agent.losses(batch)
 for name, mine in [("q1_loss", q1_loss), ("cost_loss", cost_loss), ("policy_loss", policy_loss), ("lambda_loss", lambda_loss)]:
@@ -210,8 +212,8 @@ The multiplier's update direction, on that batch: $\partial J(\lambda)/\partial\
 code(r"""
 lam_before = agent.lambda_
 stats = agent.update(batch)
-print(f"Q_c estimate {stats['qc_mean']:.4f} vs eta {cfg.cost_limit}: lambda {lam_before:.5f} -> {stats['lambda']:.5f}")
-assert (stats["lambda"] > lam_before) == (stats["qc_mean"] > cfg.cost_limit)
+print(f"Q_c estimate {stats['qc_mean']:.4f} vs eta {eta}: lambda {lam_before:.5f} -> {stats['lambda']:.5f}")
+assert (stats["lambda"] > lam_before) == (stats["qc_mean"] > eta)
 """)
 
 md(r"""
@@ -365,14 +367,14 @@ lowers (`-1`) λ, by running one update on an agent whose cost critic you set to
 
 code(r"""
 def direction(qc_value, eta):
-    cfg2 = get_preset("sacd-lag").sacd_config(cost_limit=eta, hidden_sizes=(8, 8), lr_lambda=0.01)
+    cfg2 = get_preset("sacd-lag").sacd_config(hidden_sizes=(8, 8), lr_lambda=0.01)
     ag = SACD(45, 5, cfg2, seed=0)
     with torch.no_grad():
         for p_ in ag.qc.parameters():
             p_.zero_()
         ag.qc.body[-1].bias.fill_(qc_value)
     before = ag.lambda_
-    ag.update(batch)
+    ag.update(dataclasses.replace(batch, etas=torch.full_like(batch.etas, eta)))
     return int(np.sign(ag.lambda_ - before))
 
 answers = {(0.10, 0.05): direction(0.10, 0.05), (0.02, 0.05): direction(0.02, 0.05)}

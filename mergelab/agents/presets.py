@@ -60,7 +60,7 @@ class Preset:
             raise ValueError(f"shield={self.shield!r}; expected one of {SHIELDS}")
 
     def sacd_config(self, **overrides) -> SACDConfig:
-        """An :class:`SACDConfig` for this method; ``overrides`` set other fields (e.g. ``cost_limit``).
+        """An :class:`SACDConfig` for this method; ``overrides`` set other fields (e.g. ``batch_size``).
 
         Raises
         ------

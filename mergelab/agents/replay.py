@@ -19,6 +19,13 @@ episode *terminated* (collision, goal) inside the window: the target then stops
 there. A *truncated* episode (the 30 s time limit) was cut off, not finished, so
 its windows keep ``done = 0`` and the learner bootstraps from ``s_{t+m}``.
 
+Each transition also carries the cost limit ``eta`` that was in force when its
+first step was taken (one per episode: it depends on the user's risk preference
+and the episode's traffic density). A constrained learner compares its cost
+estimate with the ``eta`` of the very transitions it samples, so a buffer that
+mixes episodes of different densities (or users) holds each limit with the
+data it applies to.
+
 Two things the authors' code got wrong and this buffer gets right: costs are
 ``float32`` (their buffer cast costs to ``uint8``, turning every shaping cost
 0.1 / 0.2 / 0.5 into 0), and the bootstrap factor is ``gamma**m`` per transition
@@ -55,6 +62,8 @@ class Batch:
         ``(B,)`` float32, ``gamma**m``.
     dones : torch.Tensor
         ``(B,)`` float32, 1.0 if the episode terminated inside the window (no bootstrap).
+    etas : torch.Tensor
+        ``(B,)`` float32, the cost limit in force when the window started.
     """
 
     obs: torch.Tensor
@@ -64,6 +73,7 @@ class Batch:
     next_obs: torch.Tensor
     discounts: torch.Tensor
     dones: torch.Tensor
+    etas: torch.Tensor
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])
@@ -92,7 +102,7 @@ class NStepReplayBuffer:
         Seed of the sampling generator (its state is part of :meth:`state_dict`).
     """
 
-    _ARRAYS = ("obs", "actions", "rewards", "costs", "next_obs", "discounts", "dones")
+    _ARRAYS = ("obs", "actions", "rewards", "costs", "next_obs", "discounts", "dones", "etas")
 
     def __init__(self, capacity: int, obs_dim: int, n: int = 1, gamma: float = 0.99, seed: int = 0):
         self.capacity = _check_positive_int("capacity", capacity)
@@ -108,10 +118,11 @@ class NStepReplayBuffer:
         self.costs = np.zeros(self.capacity, dtype=np.float32)
         self.discounts = np.zeros(self.capacity, dtype=np.float32)
         self.dones = np.zeros(self.capacity, dtype=np.float32)
+        self.etas = np.zeros(self.capacity, dtype=np.float32)
         self.size = 0
         self._next = 0  # slot the next transition is written to
-        # the last < n steps of the running episode: (obs, action, reward, cost)
-        self._pending: deque[tuple[np.ndarray, int, float, float]] = deque()
+        # the last < n steps of the running episode: (obs, action, reward, cost, eta)
+        self._pending: deque[tuple[np.ndarray, int, float, float, float]] = deque()
         self._rng = np.random.default_rng(seed)
 
     def __len__(self) -> int:
@@ -127,6 +138,7 @@ class NStepReplayBuffer:
         next_obs: np.ndarray,
         terminated: bool,
         truncated: bool,
+        eta: float = 0.0,
     ) -> int:
         """Record one environment step; return how many transitions were stored by it.
 
@@ -141,6 +153,8 @@ class NStepReplayBuffer:
             ``r_t`` and ``c_t`` (``info["cost"]``), finite floats.
         terminated, truncated : bool
             gymnasium's episode-end flags for this step.
+        eta : float
+            The cost limit in force for this step (read by constrained learners only).
 
         Returns
         -------
@@ -152,10 +166,10 @@ class NStepReplayBuffer:
         next_obs = self._check_obs("next_obs", next_obs)
         if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or action < 0:
             raise ValueError(f"action={action!r} must be a non-negative integer")
-        for name, value in (("reward", reward), ("cost", cost)):
+        for name, value in (("reward", reward), ("cost", cost), ("eta", eta)):
             if not np.isfinite(value):
                 raise ValueError(f"{name}={value!r} must be a finite float")
-        self._pending.append((obs, int(action), float(reward), float(cost)))
+        self._pending.append((obs, int(action), float(reward), float(cost), float(eta)))
         stored = 0
         if len(self._pending) == self.n:
             self._store_window(next_obs, bool(terminated))
@@ -197,6 +211,7 @@ class NStepReplayBuffer:
         self.next_obs[i] = next_obs
         self.discounts[i] = self.gamma**m
         self.dones[i] = 1.0 if terminated else 0.0
+        self.etas[i] = self._pending[0][4]
         self._next = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
@@ -238,6 +253,7 @@ class NStepReplayBuffer:
             "pending_actions": np.array([p[1] for p in self._pending], dtype=np.int64),
             "pending_rewards": np.array([p[2] for p in self._pending], dtype=np.float64),
             "pending_costs": np.array([p[3] for p in self._pending], dtype=np.float64),
+            "pending_etas": np.array([p[4] for p in self._pending], dtype=np.float64),
             "rng_state": np.array(json.dumps(self._rng.bit_generator.state)),
         }
 
@@ -256,9 +272,8 @@ class NStepReplayBuffer:
             arr[:size] = state[name]
         self.size, self._next = size, nxt
         self._pending = deque(
-            (np.array(o, dtype=np.float32), int(a), float(r), float(c))
-            for o, a, r, c in zip(
-                state["pending_obs"], state["pending_actions"], state["pending_rewards"], state["pending_costs"]
-            )
+            (np.array(o, dtype=np.float32), int(a), float(r), float(c), float(e))
+            for o, a, r, c, e in zip(state["pending_obs"], state["pending_actions"], state["pending_rewards"],
+                                     state["pending_costs"], state["pending_etas"])
         )
         self._rng.bit_generator.state = json.loads(str(state["rng_state"]))

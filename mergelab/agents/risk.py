@@ -107,7 +107,7 @@ class RiskConditionedSACD(SACD):
     def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Each sample pays its own bin's multiplier; each bin's multiplier follows the mean violation
         of its own samples (bins without samples in the batch do not move)."""
-        eta = self.eta_of(batch.obs)
+        eta = batch.etas
         bins = self.conditioning.bin_of(eta)
         n_bins = self.conditioning.n_bins
         counts = torch.bincount(bins, minlength=n_bins).to(qc_i.dtype)

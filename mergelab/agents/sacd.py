@@ -145,10 +145,6 @@ class SACDConfig:
     """True: cost critic and Lagrange multiplier (SACD-λ...). False: the SACD baseline,
     which learns from reward - cost."""
 
-    cost_limit: float = 0.05
-    """The cost limit eta. The trainer sets it from ``--cost-limit`` or the fuzzy module
-    (SPEC §3); 0.05 is the centre of the fuzzy output universe [0, 0.1]."""
-
     lambda_init: float = 1.0
     """Initial Lagrange multiplier lambda_0 (paper: 1.0). lambda is kept >= 0 by
     *projection*, lambda <- max(0, lambda) after each Adam step, rather than by a softplus:
@@ -193,7 +189,6 @@ class SACDConfig:
         _require("tau", self.tau, 0.0, 1.0, "in [0, 1]")
         _require("target_entropy_ratio", self.target_entropy_ratio, 0.0, 1.0, "in [0, 1]")
         _require("init_alpha", self.init_alpha, 1e-12, math.inf, "a finite number > 0")
-        _require("cost_limit", self.cost_limit, -math.inf, math.inf, "a finite number")
         _require("lambda_init", self.lambda_init, 0.0, math.inf, "a finite number >= 0")
         if self.lambda_cost_estimate not in LAMBDA_COST_ESTIMATES:
             raise ValueError(
@@ -363,9 +358,10 @@ class SACD:
 
     def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The multiplier each sample is charged with (``(B,)``, detached) and the multiplier loss
-        ``J_lambda = -lambda (mean_i Q_c(s_i) - eta)``; ``qc_i`` is each sample's cost estimate."""
+        ``J_lambda = -lambda mean_i (Q_c(s_i) - eta_i)``; ``qc_i`` is each sample's cost estimate and
+        ``eta_i`` (``batch.etas``) the cost limit stored with that transition."""
         lam = self.lam.detach().expand(qc_i.shape[0])
-        return lam, -self.lam * (qc_i.mean() - self.config.cost_limit)
+        return lam, -self.lam * (qc_i.mean() - batch.etas.mean())
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on every network, the temperature and the multiplier.

@@ -96,7 +96,7 @@ LOG_COLUMNS = (
 )
 """CSV columns. ``q_loss`` is the mean of the twin critics' losses; ``qc`` the cost estimate
 the multiplier compares with ``eta``; ``interventions`` shield interventions per episode."""
-CONTROLLED = ("constrained", "n_step", "cost_limit")
+CONTROLLED = ("constrained", "n_step")
 """SACDConfig fields set by the preset and the cost-limit rule, not by ``--config``."""
 SHIELD_CHOICES = ("auto", "none", "mpc", "simple")
 """``TrainConfig.shield``: the method's own (``auto``), none, or the shield with that predictor."""
@@ -147,10 +147,10 @@ class Method:
     def constrained(self) -> bool:
         return self.name in PRESETS and PRESETS[self.name].constrained
 
-    def agent_config(self, cost_limit: float, **overrides):
+    def agent_config(self, **overrides):
         """The agent's hyperparameters: the method's fixed fields, then ``overrides``."""
         if self.name in PRESETS:
-            return PRESETS[self.name].sacd_config(cost_limit=cost_limit, **overrides)
+            return PRESETS[self.name].sacd_config(**overrides)
         if self.config_cls is DQNConfig:
             return DQNConfig(n_step=1, **overrides)
         return self.config_cls(**overrides)
@@ -334,8 +334,7 @@ class TrainConfig:
     def agent_config(self):
         """The agent's hyperparameters: the method's, the overrides, eta = the fixed limit (or a placeholder
         the trainer replaces before every update)."""
-        eta = self.cost_limit if self.cost_limit is not None else fuzzy.cost_limit(0.75, self.risk)
-        return self.method.agent_config(eta, **self.agent)
+        return self.method.agent_config(**self.agent)
 
     sacd_config = agent_config
 
@@ -501,8 +500,6 @@ class Trainer:
                                             risk_conditioned=config.risk_conditioned)
         self.buffer = self.agent.make_buffer(seed=config.seed + 1)
         self.rng = np.random.default_rng([config.seed, 7])  # warm-up actions
-        cap = self.buffer.capacity
-        self.eta_slots, self.eta_next, self.eta_filled = np.zeros(cap), 0, 0
         self.env_steps = self.episodes = 0
         self.wall_time = 0.0
         self.log: list[dict] = []
@@ -521,19 +518,10 @@ class Trainer:
         self.epoch = {"episodes": [], "updates": 0, "sums": dict.fromkeys(
             ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "entropy", "qc_mean"), 0.0)}
 
-    @property
-    def eta(self) -> float:
-        """The limit the multiplier is compared with: mean eta of the transitions in the buffer."""
-        if self.eta_filled == 0:
-            return self.ep["eta"]
-        return float(self.eta_slots[: self.eta_filled].mean())
-
-    def _push_eta(self, stored: int) -> None:
-        cap = len(self.eta_slots)
-        for _ in range(stored):
-            self.eta_slots[self.eta_next] = self.ep["eta"]
-            self.eta_next = (self.eta_next + 1) % cap
-            self.eta_filled = min(self.eta_filled + 1, cap)
+    def _buffer_eta(self) -> float:
+        """Mean cost limit of the stored transitions (the running episode's before any is stored)."""
+        n = len(self.buffer)
+        return float(self.buffer.etas[:n].mean()) if n else self.ep["eta"]
 
     # ---------------------------------------------------------------- step
     def step(self) -> None:
@@ -552,13 +540,11 @@ class Trainer:
         ep["return"] += float(reward)
         ep["cost"] += float(info["cost"])
         ep["interventions"] += int(bool(shield) and shield["situation"] is not None)
-        self._push_eta(self.buffer.add(obs, executed, float(reward), float(info["cost"]), next_obs,
-                                       terminated, truncated))
+        self.buffer.add(obs, executed, float(reward), float(info["cost"]), next_obs, terminated, truncated,
+                        eta=ep["eta"])
         self.env_steps += 1
         if (self.env_steps >= cfg.learning_starts and len(self.buffer) > 0
                 and self.env_steps % cfg.update_every == 0):
-            if getattr(cfg, "constrained", False):
-                cfg.cost_limit = self.eta
             for _ in range(cfg.gradient_steps):
                 stats = self.agent.update(self.buffer.sample(cfg.batch_size, self.agent.device))
                 self.epoch["updates"] += 1
@@ -585,7 +571,7 @@ class Trainer:
             "lambda": self.agent.lambda_, "alpha": self.agent.alpha,
             "q_loss": (per("q1_loss") + per("q2_loss")) / 2, "cost_loss": per("cost_loss"),
             "policy_loss": per("policy_loss"), "alpha_loss": per("alpha_loss"), "entropy": per("entropy"),
-            "interventions": _nanmean([e["interventions"] for e in eps]), "eta": self.eta,
+            "interventions": _nanmean([e["interventions"] for e in eps]), "eta": self._buffer_eta(),
             "wall_time": self.wall_time, "qc": per("qc_mean"), "updates": self.agent.updates,
         }
         if isinstance(self.agent, DuelingDQN):  # one Q network: its loss is q1_loss
@@ -693,8 +679,6 @@ class Trainer:
             "kind": ckpt.CHECKPOINT_KIND, "method": self.method.name, "shield": self.shield,
             "train_config": json.dumps(asdict(self.config)),
             "agent": self.agent.state_dict(), "policy": self.agent.policy_state(), "buffer": buf,
-            "eta": {"slots": torch.from_numpy(self.eta_slots[: self.eta_filled].copy()), "next": self.eta_next,
-                    "filled": self.eta_filled},
             "counters": {"env_steps": self.env_steps, "episodes": self.episodes, "wall_time": self.wall_time},
             "episode": json.dumps({k: v for k, v in self.ep.items()}),
             "obs": torch.from_numpy(np.asarray(self.obs, dtype=np.float32).copy()),
@@ -743,9 +727,6 @@ class Trainer:
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict({k: (np.array(v) if isinstance(v, str) else v.numpy())
                                      for k, v in state["buffer"].items()})
-        eta = state["eta"]
-        self.eta_filled, self.eta_next = int(eta["filled"]), int(eta["next"])
-        self.eta_slots[: self.eta_filled] = eta["slots"].numpy()
         c = state["counters"]
         self.env_steps, self.episodes, self.wall_time = int(c["env_steps"]), int(c["episodes"]), float(c["wall_time"])
         self.epoch = json.loads(state["epoch"])
