@@ -37,8 +37,10 @@ def as_index(action) -> int:
         raise ValueError(f"action {action!r} is not one of {list(ACTION_NAMES.values())}")
     try:
         idx = int(action)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(f"action {action!r} is not an index in 0..4 or an action name") from None
+    if idx != action:  # 1.5 is not truncated to 1 (numpy integers and 1.0 are indices)
+        raise ValueError(f"action {action!r} is not an integer index in 0..4")
     if idx not in ACTION_NAMES:
         raise ValueError(f"action {action!r} is not an index in 0..4")
     return idx

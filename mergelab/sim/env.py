@@ -189,27 +189,26 @@ class OnRampMergeEnv(AbstractEnv):
 
     # ------------------------------------------------------------------ config
     def configure(self, config: dict | None) -> None:
+        """Update the configuration; every key is checked first (:mod:`mergelab.sim.env_config`).
+
+        Raises
+        ------
+        ValueError
+            If ``config`` is not a dict, has unknown keys, or a value of the wrong type or out of
+            range (the message names the key, the value and what was expected); the configuration
+            is then left as it was.
+        """
+        from mergelab.sim.env_config import check_config
+
+        if config is not None and not isinstance(config, dict):
+            raise ValueError(f"config={config!r}; expected a dict of settings (e.g. {{'density': 'high'}}) or None")
         if config:
-            unknown = sorted(set(config) - set(self.default_config()))
+            unknown = sorted(str(k) for k in set(config) - set(self.default_config()))
             if unknown:
                 raise ValueError(f"unknown config key(s) {unknown}; allowed keys: {sorted(self.default_config())}")
+        check_config({**self.config, **(config or {})})
         super().configure(config)
         cfg = self.config
-        if isinstance(cfg["density"], str):
-            sample_density(cfg["density"], np.random.default_rng(0))  # validates the name
-        else:
-            validate_rho(cfg["density"])
-        for key, allowed in (("controller", ("mpc", "highway")), ("predictor", ("mpc", "simple"))):
-            if cfg[key] not in allowed:
-                raise ValueError(f"config {key}={cfg[key]!r}; expected one of {list(allowed)}")
-        for key, cls in (("reward", costs.RewardParams), ("cost", costs.CostParams)):
-            bad = sorted(set(cfg[key]) - set(cls.__dataclass_fields__))
-            if bad:
-                raise ValueError(f"unknown {key} parameter(s) {bad}; allowed: {sorted(cls.__dataclass_fields__)}")
-        if not 1 <= int(cfg["sigma"]) <= int(cfg["horizon"]):
-            raise ValueError(f"config sigma={cfg['sigma']} must be in 1..horizon={cfg['horizon']}")
-        if cfg["simulation_frequency"] % cfg["policy_frequency"]:
-            raise ValueError("simulation_frequency must be a multiple of policy_frequency")
         self.reward_params = costs.RewardParams(**cfg["reward"])
         self.cost_params = costs.CostParams(**cfg["cost"])
 

@@ -343,6 +343,11 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def __init__(self, env: gym.Env, predictor: str = "mpc", params: ShieldParams | None = None,
                  shield: ActionShield | None = None) -> None:
+        from mergelab.sim.env import OnRampMergeEnv
+
+        if not isinstance(getattr(env, "unwrapped", None), OnRampMergeEnv):
+            raise ValueError(f"env={env!r}; the shield needs the merge scenario (mergelab/OnRampMerge-v0), "
+                             "whose predictions and geometry it reads")
         gym.utils.RecordConstructorArgs.__init__(self, predictor=predictor, params=params, shield=shield)
         gym.Wrapper.__init__(self, env)
         self.shield = shield if shield is not None else ActionShield(predictor, params)
