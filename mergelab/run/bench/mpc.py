@@ -18,11 +18,14 @@ Goals (issue 4): warm solve <= 150 us median, decision latency <= 2 ms median.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mergelab.core import actions as A
-from mergelab.sim.mpc import MPC, MPCConfig
+
+if TYPE_CHECKING:  # highway-env and osqp are imported when a benchmark runs, not when `mergelab --help` lists it
+    from mergelab.sim.mpc import MPCConfig
 
 WARM_GOAL_US = 150.0
 DECISION_GOAL_US = 2000.0
@@ -50,6 +53,7 @@ def collect_problems(n: int, seed: int = 0, config: MPCConfig | None = None) -> 
     from highway_env.road.lane import StraightLane
     from highway_env.road.road import Road, RoadNetwork
 
+    from mergelab.sim.mpc import MPC
     from mergelab.sim.vehicles import EgoVehicle
 
     rng = np.random.default_rng(seed)
@@ -81,6 +85,8 @@ def collect_problems(n: int, seed: int = 0, config: MPCConfig | None = None) -> 
 
 def time_solvers(problems, config: MPCConfig | None = None) -> dict[str, list[float]]:
     """Seconds per solve: warm (one object), fresh (new object each), scipy (dense)."""
+    from mergelab.sim.mpc import MPC
+
     warm_mpc = MPC(config)
     times = {"warm": [], "fresh": [], "scipy": []}
     for x0, ref in problems[:5]:  # let caches and the first factorisation settle
@@ -175,6 +181,8 @@ def time_decisions(n: int, seed: int = 0) -> tuple[list[float], bool, int]:
 
 
 def run(args) -> int:
+    from mergelab.sim.mpc import MPCConfig
+
     if args.problems < 10:
         raise ValueError(f"--problems={args.problems}: expected at least 10")
     if args.decisions < 1:

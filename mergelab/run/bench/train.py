@@ -24,12 +24,13 @@ import numpy as np
 
 
 def register(subparsers) -> None:
-    from mergelab.agents import preset_names
+    from mergelab.run.deferred import DeferredChoices
 
     p = subparsers.add_parser(
         "train", help="training decisions/s vs environment-only decisions/s, time per gradient update",
         description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", choices=preset_names(), default="sacd-lag-tm", help="method (default sacd-lag-tm)")
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.agents", "preset_names"), default="sacd-lag-tm",
+                   metavar="METHOD", help="method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--decisions", type=int, default=150, help="decisions timed per rate per round (default 150)")
     p.add_argument("--rounds", type=int, default=2, help="alternating rounds; medians reported (default 2)")
     p.add_argument("--updates", type=int, default=50, help="gradient updates timed (default 50)")

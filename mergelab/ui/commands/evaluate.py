@@ -3,25 +3,33 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from mergelab.ui.commands import _checks as C
+
+from mergelab.run.deferred import DeferredChoices
+
+# mergelab.run.evaluate imports torch: its names are read only when a choice is checked or shown
+_EVALUATE = "mergelab.run.evaluate"
 
 
 def register(subparsers) -> None:
-    from mergelab.run.evaluate import AGENTS, DEFAULT_SEED_BASE, SHIELDS
-
     p = subparsers.add_parser(
         "evaluate", help="success, collision, cost, time, reward and interventions over fixed episodes",
         description="Run a policy over fixed evaluation episodes (seed_base + i), greedily by default, with "
         "the method's own shield (--shield auto), and print / write the metrics of SPEC §7.")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--policy", metavar="PATH", help="policy.pt or checkpoint.pt written by mergelab train")
-    who.add_argument("--agent", choices=AGENTS, help="a hand-written policy or the Lattice planner instead "
+    who.add_argument("--agent", choices=DeferredChoices(_EVALUATE, "AGENTS"), metavar="AGENT",
+                     help="%(choices)s: a hand-written policy or the Lattice planner instead "
                      "(lattice also reports its planning time per decision)")
     p.add_argument("--density", default="medium", help="low, medium, high or a float rho (default medium)")
     p.add_argument("--episodes", type=int, default=400, help="episodes (default 400)")
-    p.add_argument("--seed-base", type=int, default=DEFAULT_SEED_BASE,
-                   help=f"episode i uses seed SEED_BASE + i (default {DEFAULT_SEED_BASE})")
+    p.add_argument("--seed-base", type=int,
+                   help="episode i uses seed SEED_BASE + i (default 100000, the fixed evaluation seeds, "
+                   "disjoint from training seeds)")
     p.add_argument("--stochastic", action="store_true", help="sample from the policy instead of acting greedily")
-    p.add_argument("--shield", choices=SHIELDS, default="auto",
+    p.add_argument("--shield", choices=DeferredChoices(_EVALUATE, "SHIELDS"), default="auto", metavar="SHIELD",
                    help="auto: the method's own (none for --agent); none; mpc; simple")
     p.add_argument("--algo", metavar="METHOD", help="require the policy file to hold this method")
     p.add_argument("--risk", type=float, help="the user's risk preference in %% (required by a risk-conditioned "
@@ -30,15 +38,34 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from mergelab.run import checkpoint as ckpt
-    from mergelab.run.evaluate import evaluate, format_report
+def check(args: argparse.Namespace) -> None:
+    """Every argument, before anything runs (see :mod:`mergelab.ui.commands._checks`)."""
+    if args.policy is not None:
+        path = C.existing_file("--policy", args.policy) if not Path(args.policy).is_dir() else Path(args.policy)
+        if path.is_dir():
+            C.existing_file("--policy", path / "policy.pt")
+    args.density = C.density("--density", args.density)
+    C.integer("--episodes", args.episodes, 1, C.MAX_EPISODES)
+    C.optional(C.seed, "--seed-base", args.seed_base)
+    C.optional(C.risk, "--risk", args.risk)
+    if args.algo is not None and not args.algo.strip():
+        raise ValueError(f"--algo {args.algo!r}: expected a method name such as sacd-lag-tm")
+    if args.json is not None:
+        policy = args.policy and (Path(args.policy) / "policy.pt" if Path(args.policy).is_dir() else args.policy)
+        C.output_file("--json", args.json, inputs=[policy])
 
+
+def run(args: argparse.Namespace) -> int:
+    check(args)
+    from mergelab.run import checkpoint as ckpt
+    from mergelab.run.evaluate import DEFAULT_SEED_BASE, evaluate, format_report
+
+    seed_base = DEFAULT_SEED_BASE if args.seed_base is None else args.seed_base
     report = evaluate(policy=args.policy, agent=args.agent, density=args.density, episodes=args.episodes,
-                      seed_base=args.seed_base, stochastic=args.stochastic, shield=args.shield,
+                      seed_base=seed_base, stochastic=args.stochastic, shield=args.shield,
                       method=args.algo, progress=True, risk=args.risk)
     print(format_report(report))
     if args.json:
-        ckpt.atomic_write_json(args.json, report)
+        ckpt.atomic_write_json(C.make_parent(args.json), report)
         print(f"wrote {args.json}")
     return 0

@@ -5,11 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mergelab.run.deferred import DeferredChoices, deferred_epilog
+
+
+
+def _methods_epilog() -> str:
+    from mergelab.run.train import METHODS
+
+    return "methods: " + "; ".join(f"{m.name}: {m.description}" for m in METHODS.values())
 
 
 def register(subparsers) -> None:
-    from mergelab.run.train import METHODS
-
+    # the methods (and torch beneath them) are imported only when train's own help or --algo needs them
     p = subparsers.add_parser(
         "train", help="train one method of the comparison (SACD presets, Dueling DQN, PPO) in the merge scenario",
         description="Train one method and write config.json, log.csv (one row per epoch), "
@@ -19,8 +26,9 @@ def register(subparsers) -> None:
         "reward - cost and only log it. The SACD presets and dueling-dqn are deterministic on the CPU for a "
         "given seed and --threads and resume exactly; ppo is Stable-Baselines3's (installed with the test "
         "extra) and its resume continues from the saved model but is not bit-exact.",
-        epilog="methods: " + "; ".join(f"{m.name}: {m.description}" for m in METHODS.values()))
-    p.add_argument("--algo", choices=list(METHODS), help="method (default sacd-lag-tm)")
+        formatter_class=deferred_epilog(_methods_epilog))
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.run.train", "METHODS"), metavar="METHOD",
+                   help="method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--density", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
     p.add_argument("--steps", type=int, help="environment steps in total (default 100000)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
