@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mergelab.ui.commands import _checks as C
-
 from mergelab.run.deferred import DeferredChoices
+from mergelab.ui.commands import _checks as C
 
 # mergelab.run.evaluate imports torch: its names are read only when a choice is checked or shown
 _EVALUATE = "mergelab.run.evaluate"
@@ -40,10 +39,9 @@ def register(subparsers) -> None:
 
 def check(args: argparse.Namespace) -> None:
     """Every argument, before anything runs (see :mod:`mergelab.ui.commands._checks`)."""
-    if args.policy is not None:
-        path = C.existing_file("--policy", args.policy) if not Path(args.policy).is_dir() else Path(args.policy)
-        if path.is_dir():
-            C.existing_file("--policy", path / "policy.pt")
+    policy = None if args.policy is None else Path(args.policy)
+    if policy is not None:
+        policy = C.existing_file("--policy", policy / "policy.pt" if policy.is_dir() else policy)
     args.density = C.density("--density", args.density)
     C.integer("--episodes", args.episodes, 1, C.MAX_EPISODES)
     C.optional(C.seed, "--seed-base", args.seed_base)
@@ -51,7 +49,6 @@ def check(args: argparse.Namespace) -> None:
     if args.algo is not None and not args.algo.strip():
         raise ValueError(f"--algo {args.algo!r}: expected a method name such as sacd-lag-tm")
     if args.json is not None:
-        policy = args.policy and (Path(args.policy) / "policy.pt" if Path(args.policy).is_dir() else args.policy)
         C.output_file("--json", args.json, inputs=[policy])
 
 
