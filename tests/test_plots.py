@@ -35,7 +35,17 @@ def test_record_episode_frames_are_real_pictures():
     assert f.std() > 5  # not a black (SDL "dummy") frame
     assert summary["crashed"]
     html = plots.episode_html(frames[:4], captions=["a", "b"])
-    assert "<script" in html and "img" in html.lower()
+    # an inline GIF: plays offline, no JavaScript player and nothing fetched from the internet
+    assert html.startswith('<img src="data:image/gif;base64,') and "<script" not in html and "http" not in html
+    import base64
+    import io
+
+    with Image.open(io.BytesIO(base64.b64decode(html.split("base64,")[1].split('"')[0]))) as gif:
+        assert gif.n_frames == 4
+        gif.seek(1)
+        captioned = np.asarray(gif.convert("RGB"))
+    # the caption is written onto the frame: its corner differs from the plain frame's
+    assert np.abs(captioned[:12, :40].astype(int) - frames[1][:12, :40].astype(int)).max() > 30
 
 
 def test_record_episode_needs_rgb_array():

@@ -149,7 +149,11 @@ def record_episode(env, policy, seed: int | None = None, every_simulation_step: 
 
 
 def animate(frames, fps: int = 10, captions: list[str] | None = None, width: float = 10.0):
-    """A matplotlib animation of RGB frames (``.to_jshtml()`` shows it inline in a notebook)."""
+    """A matplotlib animation of RGB frames, for saving with a writer of one's own (``anim.save``).
+
+    To show an episode in a notebook use :func:`episode_html`: matplotlib's JavaScript player
+    (``to_jshtml``) loads its button icons from the internet and shows no controls offline.
+    """
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
@@ -174,9 +178,56 @@ def animate(frames, fps: int = 10, captions: list[str] | None = None, width: flo
     return anim
 
 
-def episode_html(frames, fps: int = 10, captions: list[str] | None = None) -> str:
-    """Inline HTML (JavaScript player) of an episode's frames, for ``IPython.display.HTML``."""
-    return animate(frames, fps, captions).to_jshtml(default_mode="once")
+def episode_html(frames, fps: int = 10, captions: list[str] | None = None, width: int | None = None) -> str:
+    """An episode as an animated GIF inside one ``<img>`` tag, for ``IPython.display.HTML``.
+
+    The GIF is embedded as a ``data:`` URL, so it plays in JupyterLab, in the rendered book and in
+    a saved notebook without JavaScript and without the internet.
+
+    Parameters
+    ----------
+    frames : sequence of (H, W, 3) uint8 arrays
+        The pictures, e.g. from :func:`record_episode`.
+    fps : int
+        Frames per second of the animation.
+    captions : list of str, optional
+        One caption per frame (the last one repeats when there are fewer), written onto the
+        frames' top-left corner (see :func:`frame_captions`).
+    width : int, optional
+        Shown width in pixels (default: the frames' own width, shrunk to fit the page).
+
+    Returns
+    -------
+    str
+        ``<img src="data:image/gif;base64,..." ...>``, looping forever.
+    """
+    import base64
+
+    pictures = caption_frames(frames, captions) if captions else frames
+    data = base64.b64encode(gif_bytes(pictures, fps)).decode("ascii")
+    size = f' width="{int(width)}"' if width else ""
+    return (f'<img src="data:image/gif;base64,{data}"{size} style="max-width:100%" '
+            f'alt="animation of the merge, {len(frames)} frames at {fps} frames per second">')
+
+
+def caption_frames(frames, captions: list[str]) -> list[np.ndarray]:
+    """Copies of ``frames`` with ``captions[i]`` (the last one repeating) written top left, white on a
+    dark box, with Pillow's own font (no system fonts needed)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    if not captions:
+        raise ValueError("caption_frames needs at least one caption")
+    out = []
+    for i, frame in enumerate(frames):
+        image = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+        font = ImageFont.load_default(size=max(10, image.height // 14))
+        draw = ImageDraw.Draw(image, "RGBA")
+        text = captions[min(i, len(captions) - 1)]
+        left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
+        draw.rectangle((left - 3, top - 2, right + 3, bottom + 2), fill=(0, 0, 0, 140))
+        draw.text((6, 4), text, font=font, fill=(255, 255, 255))
+        out.append(np.asarray(image))
+    return out
 
 
 def frame_captions(summary: dict, frames_per_decision: int = 6) -> list[str]:
