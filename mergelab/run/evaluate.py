@@ -128,8 +128,10 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     obj = ckpt.load(path, (ckpt.POLICY_KIND, ckpt.CHECKPOINT_KIND), method=method)
     try:
         network = rebuild_policy(obj["policy"])
-    except (KeyError, ValueError) as err:
+    except (KeyError, ValueError, TypeError, RuntimeError) as err:  # e.g. a state_dict that is not a dict
         raise ValueError(f"{path}: the policy inside cannot be rebuilt: {err}") from None
+    if not all(bool(torch.isfinite(t).all()) for t in network.state_dict().values()):
+        raise ValueError(f"{path}: the policy's weights are not all finite (NaN or inf)")
     meta = {k: v for k, v in obj.items() if k in ("method", "label", "shield", "obs_dim", "n_actions",
                                                    "hidden_sizes", "eta_rule", "density", "seed", "env_steps",
                                                    "episodes", "wall_time", "commit", "date", "risk_conditioned")}

@@ -22,9 +22,16 @@ def command_names() -> list[str]:
     return sorted(m.name for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_"))
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit code 2), naming the argument."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The parser; with ``only``, just that subcommand's module is imported (faster start-up)."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="mergelab",
         description="Human-aligned safe RL for highway on-ramp merging: "
         "environment, fuzzy cost limits, MPC, action shield, Lagrangian SACD.",
@@ -38,20 +45,39 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``mergelab ARGV``; returns the exit code.
+
+    Exit codes: 0 done; 2 bad input (argument, file or configuration), with one line on stderr
+    naming what was wrong; 130 interrupted (Ctrl-C), with one line. Parse errors and ``--help``
+    leave through ``SystemExit`` (codes 2 and 0), as argparse does.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     record_invocation(argv)
     first = argv[0] if argv else None
-    parser = build_parser(first if first in command_names() else None)
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+    name = f"mergelab {first}" if first in command_names() else "mergelab"
     try:
+        parser = build_parser(first if first in command_names() else None)
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         result = args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"mergelab {args.command}: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"\n{name}: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:  # bad input: FileNotFoundError, IsADirectoryError, ... are OSErrors
+        print(f"{name}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     return int(result or 0)
+
+
+def one_line(exc: BaseException) -> str:
+    """The exception's message on one line (OS errors with the path they name)."""
+    if isinstance(exc, OSError) and exc.strerror:
+        text = f"{exc.strerror}: {exc.filename!r}" if exc.filename is not None else exc.strerror
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":  # pragma: no cover
