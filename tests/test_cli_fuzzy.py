@@ -22,9 +22,12 @@ def test_plot_is_saved(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, text", [
-    (["--density", "0.4", "--risk", "45"], "density must be a number in [0.5, 1]; got 0.4"),
-    (["--density", "0.6", "--risk", "101"], "risk must be a number in [0, 100]"),
-    (["--density", "nan", "--risk", "45"], "got nan"),
+    (["--density", "0.4", "--risk", "45"], "--density 0.4: expected a finite number in [0.5, 1]"),
+    (["--density", "0.6", "--risk", "101"], "--risk 101.0: expected a finite number in [0, 100]"),
+    (["--density", "nan", "--risk", "45"], "--density nan: expected a finite number"),
+    (["--density", "0.6", "--risk", "45", "--resolution", "0"], "--resolution 0: expected an integer in 3..1000000"),
+    (["--density", "0.6", "--risk", "45", "--plot", "."], "--plot '.': expected a file path"),
+    (["--density", "0.6", "--risk", "45", "--plot", "out.txt"], "expected a file name ending in one of"),
 ])
 def test_bad_input_is_a_clean_error(argv, text, capsys):
     assert main(["fuzzy", *argv]) == 2

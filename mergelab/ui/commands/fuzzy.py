@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 
 from mergelab.core import fuzzy
+from mergelab.ui.commands import _checks as C
+
+MAX_RESOLUTION = 1_000_000
+PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg")
 
 
 def register(subparsers) -> None:
@@ -17,12 +21,27 @@ def register(subparsers) -> None:
     parser.add_argument("--density", type=float, required=True, help="traffic density in [0.5, 1]")
     parser.add_argument("--risk", type=float, required=True, help="risk preference in percent, [0, 100]")
     parser.add_argument("--resolution", type=int, default=fuzzy.RESOLUTION,
-                        help=f"grid points on the eta universe (default {fuzzy.RESOLUTION})")
-    parser.add_argument("--plot", metavar="PNG", help="save the aggregation picture to this file")
+                        help=f"grid points on the eta universe, 3..{MAX_RESOLUTION} (default {fuzzy.RESOLUTION})")
+    parser.add_argument("--plot", metavar="PNG", help="save the aggregation picture to this file "
+                        f"({', '.join('.' + f for f in PLOT_FORMATS)})")
     parser.set_defaults(func=run)
 
 
+def check(args: argparse.Namespace) -> None:
+    """Every argument, before anything is computed or written."""
+    C.number("--density", args.density, 0.5, 1.0)
+    C.risk("--risk", args.risk)
+    C.integer("--resolution", args.resolution, 3, MAX_RESOLUTION)
+    if args.plot is not None:
+        C.output_file("--plot", args.plot)
+        suffix = args.plot.rsplit(".", 1)[-1].lower() if "." in args.plot else ""
+        if suffix not in PLOT_FORMATS:
+            raise ValueError(f"--plot {args.plot!r}: expected a file name ending in one of "
+                             f"{['.' + f for f in PLOT_FORMATS]}")
+
+
 def run(args: argparse.Namespace) -> int:
+    check(args)
     system = fuzzy.default_cost_limit(args.resolution)
     m = system.memberships(args.density, args.risk)
     strengths = system.firing_strengths(args.density, args.risk)
@@ -37,8 +56,14 @@ def run(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
+        import io
+
+        from mergelab.run.checkpoint import atomic_write_bytes
         from mergelab.ui.plots.fuzzy import plot_aggregation
 
-        plot_aggregation(args.density, args.risk, system).savefig(args.plot, dpi=120)
+        buf = io.BytesIO()
+        plot_aggregation(args.density, args.risk, system).savefig(buf, format=args.plot.rsplit(".", 1)[-1].lower(),
+                                                                  dpi=120)
+        atomic_write_bytes(C.make_parent(args.plot), lambda f: f.write(buf.getvalue()))
         print(f"saved {args.plot}")
     return 0
