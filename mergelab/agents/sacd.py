@@ -65,6 +65,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from mergelab.agents.fused import fused_update
 from mergelab.agents.networks import CategoricalPolicy, QNetwork, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 
@@ -175,6 +176,12 @@ class SACDConfig:
     max_grad_norm: float | None = None
     """If set, clip each network's gradient to this L2 norm before its step *(ours; off)*."""
 
+    fused_update: bool = False
+    """True: :meth:`SACD.update` runs the fused form of the same update
+    (:mod:`mergelab.agents.fused`: the networks as two ensemble passes, one fused Adam step,
+    one target lerp), equal to the reference to rounding and faster on a CPU. False: the
+    readable reference, :meth:`SACD.losses` and one optimiser step per network."""
+
     device: str = "cpu"
     """Torch device of the networks."""
 
@@ -201,6 +208,8 @@ class SACDConfig:
         if isinstance(self.learning_starts, bool) or not isinstance(self.learning_starts, int) \
                 or self.learning_starts < 0:
             raise ValueError(f"learning_starts={self.learning_starts!r} must be an integer >= 0")
+        if not isinstance(self.fused_update, bool):
+            raise ValueError(f"fused_update={self.fused_update!r} must be True or False")
         if self.max_grad_norm is not None:
             _require("max_grad_norm", self.max_grad_norm, 1e-12, math.inf, "None or a number > 0")
 
@@ -290,7 +299,7 @@ class SACD:
         return self.lam.detach().item()
 
     # --------------------------------------------------------------- acting
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: np.ndarray, greedy: bool = False) -> int | np.ndarray:
         """Choose an action for one observation (returns ``int``) or a batch (returns int64 array).
 
@@ -379,6 +388,8 @@ class SACD:
         NonFiniteLossError
             If a loss is NaN or infinite; no parameter is changed then.
         """
+        if self.config.fused_update:
+            return fused_update(self, batch)
         out = self.losses(batch)
         loss_names = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
         for name in loss_names:

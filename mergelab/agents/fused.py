@@ -1,0 +1,179 @@
+"""The fused SACD update: the losses and steps of :meth:`SACD.update`, in fewer and larger kernels.
+
+:meth:`mergelab.agents.sacd.SACD.losses` is the readable form of the update, one network
+call per term. This module computes the same quantities with the work arranged for a CPU:
+
+* **two ensemble passes instead of eight network calls.** The policy and the critics read
+  the same input, so their first layers run as one matrix product (their weight matrices
+  stacked, ``(B, obs) x (obs, K*hidden)``) and one ReLU; the deeper layers, which differ per
+  network, follow on the split activations. One pass runs ``[pi, Q_1, Q_2, Q_c]`` on ``s``
+  with gradients, the other ``[pi, Q_1,targ, Q_2,targ, Q_c,targ]`` on ``s'`` without;
+* **one optimiser kernel.** Every Adam step (policy, critics, temperature, multiplier) runs
+  as torch's fused Adam over all parameters that share the same settings, reading and writing
+  the optimisers' own state, so checkpoints keep their format;
+* **one target update**, ``torch._foreach_lerp_`` over all target parameters;
+* **one read-out**: the statistics leave the tensors in one ``tolist``.
+
+The arithmetic is the same as the reference; the order of floating-point operations is not
+(a stacked matrix product, the fused Adam kernel), so results agree to rounding, not bit for
+bit (``tests/test_sacd_fused.py`` checks losses, gradients, parameters, temperature and
+multiplier after several updates).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.optim.adam import adam as functional_adam
+
+LOSS_NAMES = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
+
+
+def ensemble_forward(nets: list[nn.Module], x: torch.Tensor) -> list[torch.Tensor]:
+    """The outputs of several same-shaped MLPs (``.body``: Linear, ReLU, ..., Linear) on one input.
+
+    The first layers run as one matrix product over the stacked weights; each network's
+    later layers run on its own slice of the activations.
+    """
+    bodies = [net.body for net in nets]
+    first = [body[0] for body in bodies]
+    width = first[0].out_features
+    h = torch.addmm(torch.cat([lin.bias for lin in first]), x, torch.cat([lin.weight for lin in first]).t())
+    outs = []
+    for body, hk in zip(bodies, h.relu_().split(width, dim=1)):
+        layers = [m for m in body[1:] if isinstance(m, nn.Linear)]
+        for i, lin in enumerate(layers):
+            hk = nn.functional.linear(hk, lin.weight, lin.bias)
+            if i < len(layers) - 1:
+                hk = hk.relu_()
+        outs.append(hk)
+    return outs
+
+
+def fused_losses(agent, batch) -> dict[str, torch.Tensor]:
+    """The losses and statistics of :meth:`SACD.losses`, computed with two ensemble passes."""
+    cfg = agent.config
+    constrained = cfg.constrained
+    with torch.no_grad():
+        nxt = ensemble_forward([agent.policy, agent.q1_target, agent.q2_target]
+                               + ([agent.qc_target] if constrained else []), batch.next_obs)
+        logp_n = torch.log_softmax(nxt[0], dim=-1)
+        probs_n = logp_n.exp()
+        alpha_n = agent.log_alpha.exp()
+        v_next = (probs_n * (torch.min(nxt[1], nxt[2]) - alpha_n * logp_n)).sum(-1)
+        bootstrap = batch.discounts * (1.0 - batch.dones)
+        if constrained:
+            y = batch.rewards + bootstrap * v_next
+            y_c = batch.costs + bootstrap * (probs_n * nxt[3]).sum(-1)
+        else:
+            y = batch.rewards - batch.costs + bootstrap * v_next
+    cur = ensemble_forward([agent.policy, agent.q1, agent.q2] + ([agent.qc] if constrained else []), batch.obs)
+    logits, q1_all, q2_all = cur[:3]
+    a = batch.actions.long().unsqueeze(-1)
+    out = {"q1_loss": 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
+           "q2_loss": 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean()}
+    logp = torch.log_softmax(logits, dim=-1)
+    probs = logp.exp()
+    alpha = agent.log_alpha.exp()
+    inner = alpha.detach() * logp - torch.min(q1_all, q2_all).detach()
+    if constrained:
+        qc_all = cur[3]
+        out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
+        qc_det = qc_all.detach()
+        if cfg.lambda_cost_estimate == "policy":
+            qc_i = (probs.detach() * qc_det).sum(-1)
+        else:
+            qc_i = qc_det.gather(1, a).squeeze(1)
+        lam_i, out["lambda_loss"] = agent.multiplier_terms(batch, qc_i)
+        inner = inner + lam_i.unsqueeze(-1) * qc_det
+        out["qc_mean"] = qc_i.mean()
+    out["policy_loss"] = (probs * inner).sum(-1).mean()
+    neg_entropy = (probs.detach() * logp.detach()).sum(-1)
+    out["alpha_loss"] = -(alpha * (neg_entropy + agent.target_entropy)).mean()
+    out["entropy"] = -neg_entropy.mean()
+    return out
+
+
+def fused_adam_step(optimizers) -> None:
+    """One Adam step of every optimiser in ``optimizers`` (``torch.optim.Adam``), as few fused calls.
+
+    Parameter groups with the same settings go into one call of torch's fused Adam kernel; the
+    state (``step``, ``exp_avg``, ``exp_avg_sq``) is each optimiser's own, created as
+    ``torch.optim.Adam`` creates it, so ``state_dict`` / ``load_state_dict`` are unchanged.
+    """
+    calls: dict[tuple, list[list[torch.Tensor]]] = {}
+    for opt in optimizers:
+        for group in opt.param_groups:
+            if group["amsgrad"] or group.get("decoupled_weight_decay", False) or torch.is_tensor(group["lr"]):
+                raise ValueError("the fused update supports plain Adam groups "
+                                 "(no amsgrad, no decoupled weight decay, a float lr)")
+            key = (group["lr"], group["betas"], group["eps"], group["weight_decay"], group["maximize"])
+            lists = calls.setdefault(key, [[], [], [], [], []])
+            for p in group["params"]:
+                if p.grad is None:
+                    continue
+                state = opt.state[p]
+                if not state:
+                    state["step"] = torch.tensor(0.0, dtype=torch.float32)
+                    state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                    state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                for lst, t in zip(lists, (p, p.grad, state["exp_avg"], state["exp_avg_sq"], state["step"])):
+                    lst.append(t)
+    for (lr, (beta1, beta2), eps, wd, maximize), (ps, grads, m1, m2, steps) in calls.items():
+        if ps:
+            functional_adam(ps, grads, m1, m2, [], steps, fused=True, amsgrad=False, beta1=beta1,
+                            beta2=beta2, lr=lr, weight_decay=wd, eps=eps, maximize=maximize)
+
+
+def fused_update(agent, batch) -> dict[str, float]:
+    """:meth:`SACD.update` with :func:`fused_losses`, one fused Adam step and one target lerp.
+
+    Same contract as the reference: raises
+    :class:`~mergelab.agents.sacd.NonFiniteLossError` (and changes nothing) on a non-finite loss.
+    """
+    from mergelab.agents.sacd import NonFiniteLossError
+
+    cfg = agent.config
+    out = fused_losses(agent, batch)
+    names = [n for n in LOSS_NAMES if n in out]
+    losses = torch.stack([out[n].detach() for n in names])
+    if not bool(torch.isfinite(losses).all()):
+        bad = next(i for i, v in enumerate(losses.tolist()) if not math.isfinite(v))
+        raise NonFiniteLossError(names[bad], losses[bad].item(), agent.updates)
+    params = [p for opt in agent.optimizers.values() for g in opt.param_groups for p in g["params"]]
+    for p in params:
+        p.grad = None
+    # the losses share no gradient path (see SACD.update): one backward over their sum
+    sum(out[n] for n in names).backward()
+    if cfg.max_grad_norm is not None:
+        for net in (agent.policy, agent.q1, agent.q2, agent.qc):
+            if net is not None:
+                nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+    fused_adam_step(agent.optimizers.values())
+    with torch.no_grad():
+        if cfg.constrained:
+            agent.lam.clamp_(min=0.0)  # projection onto lambda >= 0
+        targets, online = _target_pairs(agent)
+        torch._foreach_lerp_(targets, online, cfg.tau)
+    agent.updates += 1
+    extra = torch.stack([out["entropy"].detach(), out["qc_mean"].detach() if "qc_mean" in out else torch.zeros(())])
+    values = torch.cat([losses, extra]).tolist()
+    stats = dict.fromkeys(LOSS_NAMES, 0.0)
+    stats.update(zip(names, values[:-2]))
+    stats.update(alpha=agent.alpha, entropy=values[-2], qc_mean=values[-1])
+    stats["lambda"] = agent.lambda_
+    return stats
+
+
+def _target_pairs(agent) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """The target parameters and the online parameters they follow (cached on the agent)."""
+    cached = getattr(agent, "_fused_target_pairs", None)
+    if cached is None:
+        pairs = [(agent.q1_target, agent.q1), (agent.q2_target, agent.q2)]
+        if agent.qc is not None:
+            pairs.append((agent.qc_target, agent.qc))
+        cached = ([p for t, _ in pairs for p in t.parameters()], [p.detach() for _, o in pairs for p in o.parameters()])
+        agent._fused_target_pairs = cached
+    return cached
