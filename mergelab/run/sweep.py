@@ -574,13 +574,29 @@ def eval_path(run: Run, density: str) -> Path:
 
 
 def cached_evaluation(run: Run, density: str, episodes: int, seed_base: int) -> dict | None:
-    """The cached evaluation report if it matches (episodes, seed base) and is newer than ``policy.pt``."""
+    """The cached evaluation report if it matches (seed base, at least ``episodes`` episodes) and is newer
+    than ``policy.pt``; a longer one is cut to its first ``episodes`` episodes (the same scenes, seeds
+    ``seed_base + i``, as a shorter evaluation would run), its metrics recomputed."""
+    from mergelab.run.evaluate import metrics
+
     path = eval_path(run, density)
     rep = _read_json(path)
-    if rep is None or rep.get("episodes") != episodes or rep.get("seed_base") != seed_base:
+    if not isinstance(rep, dict) or rep.get("seed_base") != seed_base or not isinstance(rep.get("episodes"), int):
+        return None
+    if rep["episodes"] < episodes or rep["episodes"] != len(rep.get("per_episode") or ()):
         return None
     if not run.agent and path.stat().st_mtime < (run.path / "policy.pt").stat().st_mtime:
         return None
+    if rep["episodes"] > episodes:
+        rows = rep["per_episode"][:episodes]
+        if [isinstance(r, dict) and r.get("seed") for r in rows] != list(range(seed_base, seed_base + episodes)):
+            return None
+        try:
+            summary = metrics(rows)
+        except (KeyError, TypeError, ValueError):  # rows of another layout
+            return None
+        rep = {**rep, "episodes": episodes, "per_episode": rows, "metrics": summary,
+               "first_episodes_of": {"path": str(path), "episodes": len(rep["per_episode"])}}
     return rep
 
 
@@ -634,6 +650,12 @@ def evaluate_runs(runs: list[Run], densities: Iterable[str] = paper.DENSITIES, e
                 reports[(run.method, run.seed, d)] = rep
             else:
                 tasks.append((run, d, int(episodes), int(seed_base)))
+    for run, d, *_ in tasks:  # before any evaluation: a cache is never replaced by a shorter evaluation
+        old = _read_json(eval_path(run, d))
+        longer = old.get("episodes") if isinstance(old, dict) else None
+        if isinstance(longer, int) and longer > episodes:
+            raise ValueError(f"{eval_path(run, d)} holds a {longer}-episode evaluation that {episodes} episode(s) "
+                             f"would replace; evaluate at least {longer} episodes (or move the file)")
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(tasks), unit="eval", desc="evaluate", disable=not progress or not tasks)

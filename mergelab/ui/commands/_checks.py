@@ -139,3 +139,38 @@ def make_parent(path) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     return p
+
+
+def sweep_dir(flag: str, path, log_columns: Sequence[str] | None = None) -> Path:
+    """A sweep directory whose files the commands can read: every ``*/eval_*.json`` that parses is a
+    JSON object (with a list of per-episode rows), and (unless ``log_columns`` is None) every
+    ``*/seed*/log.csv`` has an ``env_steps`` column of numbers and the ``log_columns``."""
+    import json
+    import math as _math
+
+    from mergelab.run.sweep import read_log
+
+    out = existing_dir(flag, path)
+    for f in sorted(out.glob("*/eval_*.json")) + sorted(out.glob("*/seed*/eval_*.json")):
+        try:
+            rep = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue  # unreadable: not a cached evaluation, ignored (and replaced by `mergelab table`)
+        rows = rep.get("per_episode") if isinstance(rep, dict) else None
+        if not isinstance(rows, list) or not all(isinstance(r, dict) and isinstance(r.get("cost"), (int, float))
+                                                 for r in rows):
+            raise ValueError(f"{f}: expected an evaluation report (a JSON object with per-episode rows, as "
+                             "mergelab evaluate --json writes); move or delete the file")
+    for f in sorted(out.glob("*/seed*/log.csv")) if log_columns is not None else []:
+        try:
+            log = read_log(f)
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{f}: unreadable training log ({err})") from None
+        if not log:
+            continue  # no rows yet
+        missing = [c for c in ("env_steps", *log_columns) if c not in log]
+        if missing:
+            raise ValueError(f"{f}: expected a training log with the columns {missing} (columns: {sorted(log)})")
+        if not all(_math.isfinite(v) for v in log["env_steps"]):
+            raise ValueError(f"{f}: the env_steps column holds values that are not numbers")
+    return out

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from mergelab.ui.commands import _checks as C
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -13,13 +15,26 @@ def register(subparsers) -> None:
         "per-episode evaluation costs (from the eval_<density>.json files that mergelab table writes). "
         "Writes DIR/training_curves.png and DIR/cost_histogram.png.")
     p.add_argument("dir", help="sweep directory (mergelab sweep --out)")
-    p.add_argument("--smooth", type=int, default=1, help="moving average over this many log rows (default 1)")
+    p.add_argument("--smooth", type=int, default=1,
+                   help="moving average over this many log rows, 1..100000 (default 1)")
     p.add_argument("--density", default="medium", help="density of the cost histogram (default medium)")
-    p.add_argument("--confidence", type=float, default=0.95, help="interval confidence (default 0.95)")
+    p.add_argument("--confidence", type=float, default=0.95, help="interval confidence in (0, 1) (default 0.95)")
     p.set_defaults(func=run)
 
 
+def check(args: argparse.Namespace) -> None:
+    """Every argument and the files it names, before anything is drawn or written."""
+    from mergelab.run.sweep import CURVE_COLUMNS
+
+    C.integer("--smooth", args.smooth, 1, 100_000)
+    C.density("--density", args.density)  # the text names the cached eval_<density>.json files
+    C.number("--confidence", args.confidence, 0.0, 1.0, open_lo=True, open_hi=True)
+    out = C.sweep_dir("DIR", args.dir, CURVE_COLUMNS)
+    C.output_files("DIR", [out / "training_curves.png", out / "cost_histogram.png"])
+
+
 def run(args: argparse.Namespace) -> int:
+    check(args)
     from mergelab.ui.plots import results as P
 
     paths = P.plot_sweep(args.dir, smooth=args.smooth, density=args.density, confidence=args.confidence)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from mergelab.ui.commands import _checks as C
 
 
 def register(subparsers) -> None:
@@ -13,7 +16,9 @@ def register(subparsers) -> None:
         "(mean ± sample std), set the paper's numbers beside them, print the table and write DIR/table.md, "
         "table.csv and table.json.")
     p.add_argument("dir", help="sweep directory (mergelab sweep --out)")
-    p.add_argument("--episodes", type=int, default=400, help="evaluation episodes per run and density (default 400)")
+    p.add_argument("--episodes", type=int, default=400,
+                   help=f"evaluation episodes per run and density, 1..{C.MAX_EPISODES} (default 400); a cached "
+                   "evaluation of more episodes is read (its first episodes), never replaced by a shorter one")
     p.add_argument("--densities", default="high,medium,low", help="comma-separated (default high,medium,low)")
     p.add_argument("--agents", default="", help="hand-written agents to evaluate once and add (e.g. lattice)")
     p.add_argument("--seed-base", type=int, help="first evaluation seed (default mergelab.run.evaluate's)")
@@ -22,15 +27,34 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    """Every argument and the files it names, before anything is evaluated or written; returns the
+    densities and the agents."""
+    from mergelab.run.evaluate import AGENTS
 
+    out = C.sweep_dir("DIR", args.dir)
+    C.integer("--episodes", args.episodes, 1, C.MAX_EPISODES)
+    densities = C.names("--densities", args.densities, [d for d in args.densities.split(",") if d.strip()])
+    for d in densities:
+        C.density("--densities", d)  # each names a cached eval_<density>.json: the text is kept
+    agents = C.names("--agents", args.agents, list(AGENTS)) if args.agents.strip() else []
+    C.optional(C.seed, "--seed-base", args.seed_base)
+    C.optional(C.integer, "--jobs", args.jobs, 1, C.MAX_JOBS)
+    C.output_files("DIR", [out / "table.md", out / "table.csv", out / "table.json"])
+    for name in agents:
+        if (out / name).exists() and not (out / name).is_dir():
+            raise ValueError(f"--agents {args.agents!r}: {out / name} is a file; the evaluations of {name} go in a "
+                             "directory of that name")
+    return densities, agents
+
+
+def run(args: argparse.Namespace) -> int:
+    densities, agents = check(args)
     from mergelab.run import sweep as S
 
-    densities = S.parse_list(args.densities, "densities")
     runs = S.discover_runs(args.dir)
     have = {r.method for r in runs if r.agent}
-    for name in S.parse_list(args.agents, "agents") if args.agents else []:
+    for name in agents:
         if name not in have:
             runs.append(S.Run(name, None, Path(args.dir) / name, name))
     if not runs:
