@@ -9,7 +9,8 @@ import pytest
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.core import actions as A
 from mergelab.agents.policies import random_policy
-from mergelab.sim.shield import ShieldWrapper, check_theorem1, wilson_interval
+from mergelab.run.theorem1 import check_theorem1, wilson_interval
+from mergelab.sim.shield import ShieldWrapper
 
 
 def make(**config):
@@ -88,3 +89,12 @@ def test_check_theorem1_rejects_bad_arguments():
         check_theorem1(make, random_policy, branch="fork")
     with pytest.raises(ValueError, match="never intervened"):
         check_theorem1(make, lambda seed: (lambda env: A.SLOWER), n_states=1, max_episodes=1)
+
+
+def test_check_theorem1_of_the_horizon_shield():
+    res = check_theorem1(make, random_policy, n_states=2, n_rollouts=2, gamma=0.95, seed=0, shield="horizon")
+    assert res.n_states == 2 and res.settings["shield"] == "horizon" and "options" in res.settings
+    for s in res.states:
+        assert isinstance(s.situation, str) and s.raw != s.safe
+    with pytest.raises(ValueError, match="shield='kalman'"):
+        check_theorem1(make, random_policy, shield="kalman")
