@@ -16,6 +16,11 @@ and the method's own shield is in the loop by default. The metrics:
 ``interventions_per_episode``  mean number of decisions the shield replaced
 =============================  ======================================================
 
+``interventions_by_situation`` counts the interventions of all episodes by the
+situation that fired (the paper's rules 1-3, or the horizon shield's named
+situations), and ``no_safe_action`` the decisions where the horizon shield found
+no safe action and executed the least unsafe one.
+
 Trained policies of every method (SACD presets, Dueling DQN, PPO) are read from
 the same ``policy.pt`` format; the Lattice planner (``--agent lattice``) is
 evaluated by the same loop, and its report adds ``planning_time_ms``: the wall
@@ -234,6 +239,8 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
         obs, info = env.reset(seed=int(seed_base) + i)
         ret = cost = 0.0
         steps = interventions = 0
+        by_situation: dict[str, int] = {}  # interventions per shield situation (its name or number, as text)
+        no_safe = 0  # decisions where the horizon shield found no safe action
         done = False
         while not done:
             obs, r, terminated, truncated, info = env.step(policy(obs, base))
@@ -241,14 +248,28 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
             cost += float(info["cost"])
             s = info.get("shield")
             interventions += int(bool(s) and s["situation"] is not None)
+            if s and s["situation"] is not None:
+                by_situation[str(s["situation"])] = by_situation.get(str(s["situation"]), 0) + 1
+            no_safe += int(bool(s) and bool(s.get("unavoidable", False)))
             steps += 1
             done = terminated or truncated
         rows.append({"seed": int(seed_base) + i, "return": ret, "cost": cost, "success": bool(info["success"]),
                      "crashed": bool(info["crashed"]), "merged": bool(info["merged"]), "time": float(info["time"]),
                      "steps": steps, "interventions": interventions, "rho": float(base.rho),
+                     "interventions_by_situation": by_situation, "no_safe_action": no_safe,
                      **({"eta": float(info["eta"])} if "eta" in info else {})})
     env.close()
     return rows
+
+
+def situation_totals(rows: list[dict]) -> dict[str, int]:
+    """Interventions of all episodes per shield situation (``"1"``, ``"2"``, ``"3"`` for the paper's rules,
+    ``"merge"``, ``"rear"``, ``"front"``, ``"obstacle"``, ``"unexpected"`` for the horizon shield), sorted."""
+    totals: dict[str, int] = {}
+    for r in rows:
+        for k, n in r.get("interventions_by_situation", {}).items():
+            totals[str(k)] = totals.get(str(k), 0) + int(n)
+    return dict(sorted(totals.items()))
 
 
 def metrics(rows: list[dict]) -> dict:
@@ -264,6 +285,8 @@ def metrics(rows: list[dict]) -> dict:
         "average_time": mean("time", succ) if succ else None,
         "average_reward": mean("return"),
         "interventions_per_episode": mean("interventions"),
+        "interventions_by_situation": situation_totals(rows),
+        "no_safe_action": int(sum(r.get("no_safe_action", 0) for r in rows)),
         "merge_rate": mean("merged"),
         "episodes": len(rows),
     }
