@@ -1,26 +1,27 @@
-"""Solutions of lesson 01 (the merge task as a CMDP). Run: python lessons/solutions/01_merge_as_cmdp.py"""
+"""Lesson 01 (the merge task as a CMDP): the answer to each exercise, and wrong answers its check rejects.
 
-import gymnasium as gym
-import numpy as np
+Each block is the code of one exercise cell and runs inside the lesson, with its names (``env``,
+``toy``, ``lp``, ...), not as a script. A block starts with ``# %% <id> solution`` or
+``# %% <id> wrong: <the mistake>``. The tests put every block into its exercise cell and run the
+check after it: ✓ for the solution, ✗ for the placeholder and for every wrong answer.
+"""
 
-import mergelab  # noqa: F401
-from mergelab.core import actions as A
-from mergelab.agents.policies import run_episode
-
-# Exercise 1
+# %% 01-1 solution
 gap_20 = 12 + 20 / 0.8  # d = d_s + v / rho = 37 m
-env = gym.make("mergelab/OnRampMerge-v0")
-res_right = run_episode(env, lambda e: A.RIGHT, seed=0)
-total_cu = sum(i["cost_terms"]["c_u"] for i in res_right["infos"])  # 0.5 per RIGHT
-assert abs(gap_20 - 37.0) < 1e-9 and abs(total_cu - 0.5 * res_right["steps"]) < 1e-9
+res_right = run_episode(env, always(A.RIGHT), seed=0)
+total_cu = sum(i["cost_terms"]["c_u"] for i in res_right["infos"])  # 0.5 for every RIGHT
 
-# Exercise (CMDP): the smallest fixed penalty weight that satisfies the constraint; is it optimal?
-import numpy as np
+# %% 01-1 wrong: the spacing as the paper prints it, d_s + rho v
+gap_20 = 12 + 0.8 * 20
+res_right = run_episode(env, always(A.RIGHT), seed=0)
+total_cu = sum(i["cost_terms"]["c_u"] for i in res_right["infos"])
 
-from mergelab import cmdp
+# %% 01-1 wrong: the whole episode cost instead of its c_u terms
+gap_20 = 12 + 20 / 0.8
+res_right = run_episode(env, always(A.RIGHT), seed=0)
+total_cu = res_right["cost"]
 
-toy = cmdp.merge_toy_cmdp()
-lp = cmdp.solve_lp(toy)
+# %% 01-2 solution
 weights = np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 2)
 w_min = next(float(w) for w in weights if cmdp.fixed_penalty(toy, w).j_c <= toy.eta)
 reward_lost = lp.j_r - cmdp.fixed_penalty(toy, w_min).j_r
@@ -29,15 +30,52 @@ reward_lost = lp.j_r - cmdp.fixed_penalty(toy, w_min).j_r
 # loses reward: the optimum randomises in zone_no_gap, which no fixed weight produces.
 is_optimal = False
 
-assert lp.lam <= w_min <= lp.lam + 0.01 and reward_lost > 0.1 and is_optimal is False
-print(f"w_min = {w_min}, lambda* = {lp.lam:.4f}, reward lost = {reward_lost:.4f}")
+# %% 01-2 wrong: the LP multiplier rounded to the grid (it can round down, into violation)
+weights = np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 2)
+w_min = float(np.floor(lp.lam * 100) / 100)
+reward_lost = lp.j_r - cmdp.fixed_penalty(toy, w_min).j_r
+is_optimal = False
+
+# %% 01-2 wrong: "the weight at lambda* is the Lagrangian optimum, so it solves the CMDP"
+weights = np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 2)
+w_min = next(float(w) for w in weights if cmdp.fixed_penalty(toy, w).j_c <= toy.eta)
+reward_lost = lp.j_r - cmdp.fixed_penalty(toy, w_min).j_r
+is_optimal = True
+
+# %% 01-2 wrong: the reward lost measured on the Lagrangian, not on J_R
+weights = np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 2)
+w_min = next(float(w) for w in weights if cmdp.fixed_penalty(toy, w).j_c <= toy.eta)
+reward_lost = lp.j_r - cmdp.fixed_penalty(toy, w_min).lagrangian
+is_optimal = False
 
 
-# Exercise 3: merge at once on entering the merge zone
+# %% 01-3 solution
 def my_policy(env):
     return A.LEFT if env.in_merge_zone() else A.IDLE
 
 
 e = gym.make("mergelab/OnRampMerge-v0", config={"density": "low"})
 runs = [run_episode(e, my_policy, seed=10_000 + k) for k in range(8)]
-print("merge-at-once collision rate:", np.mean([r["crashed"] for r in runs]))
+my_collision = float(np.mean([r["crashed"] for r in runs]))
+print("merge-at-once collision rate:", my_collision)
+
+
+# %% 01-3 wrong: RIGHT to merge (the main lane is to the LEFT of the acceleration lane)
+def my_policy(env):
+    return A.RIGHT if env.in_merge_zone() else A.IDLE
+
+
+e = gym.make("mergelab/OnRampMerge-v0", config={"density": "low"})
+runs = [run_episode(e, my_policy, seed=10_000 + k) for k in range(8)]
+my_collision = float(np.mean([r["crashed"] for r in runs]))
+
+
+# %% 01-3 wrong: merges half-way along the merge zone, not on entering it
+def my_policy(env):
+    halfway = GEOMETRY.merge_start + 0.5 * (GEOMETRY.merge_end - GEOMETRY.merge_start)
+    return A.LEFT if env.in_merge_zone() and env.vehicle.position[0] > halfway else A.IDLE
+
+
+e = gym.make("mergelab/OnRampMerge-v0", config={"density": "low"})
+runs = [run_episode(e, my_policy, seed=10_000 + k) for k in range(8)]
+my_collision = float(np.mean([r["crashed"] for r in runs]))

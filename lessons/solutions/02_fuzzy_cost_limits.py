@@ -1,41 +1,54 @@
-"""Solutions to the exercises of lesson 02 (fuzzy cost limits).
+"""Lesson 02 (fuzzy cost limits): the answer to each exercise, and wrong answers its check rejects.
 
-Run: .venv/bin/python lessons/solutions/02_fuzzy_cost_limits.py  (it checks itself).
+Each block is the code of one exercise cell and runs inside the lesson, with its names (``fuzzy``,
+``np``, ...), not as a script. A block starts with ``# %% <id> solution`` or
+``# %% <id> wrong: <the mistake>``. The tests put every block into its exercise cell and run the
+check after it: ✓ for the solution, ✗ for the placeholder and for every wrong answer.
 """
 
-from __future__ import annotations
-
-import numpy as np
-
-from mergelab.core import fuzzy
-from mergelab.core.fuzzy import FuzzyCostLimit
-
-# Exercise 1: firing strengths by hand for risk 60 %, density 0.75.
-# risk 60 -> conservative 0, neutral (75-60)/25 = 0.6, aggressive (60-50)/20 = 0.5
-# density 0.75 -> low 0, medium 1, high 0
-# large  = max(min(neutral, low), min(aggressive, medium), min(aggressive, low)) = max(0, 0.5, 0) = 0.5
-# medium = max(min(conservative, low), min(neutral, medium), min(aggressive, high)) = max(0, 0.6, 0) = 0.6
+# %% 02-1 solution
+# risk 60 -> conservative 0, neutral (75-60)/25 = 0.6, aggressive (60-50)/20 = 0.5;
+# density 0.75 -> low 0, medium 1, high 0.
+# large:  max(min(neutral, low), min(aggressive, medium), min(aggressive, low)) = max(0, 0.5, 0) = 0.5
+# medium: max(min(conservative, low), min(neutral, medium), min(aggressive, high)) = max(0, 0.6, 0) = 0.6
 strength_large = 0.5
 strength_medium = 0.6
 
-# Exercise 2: eta <= 0.03 for a neutral user (50 %) at density 0.95, changing one set only.
-# At 0.95 "high" fires at 0.75 (neutral+high -> small) and "medium" at 0.25 (neutral+medium -> medium);
-# the medium output set pulls the centroid up. Ending the medium-density set at 0.9 leaves only "small".
-tighter = fuzzy.DEFAULT.with_set("density", "medium", "trap", (0.5, 0.7, 0.8, 0.9))
+# %% 02-1 wrong: AND taken as max instead of min (large = max(aggressive, medium) = 1)
+strength_large = 1.0
+strength_medium = 1.0
 
-# Exercise 3: densities where eta rises with density for an aggressive user (90 %).
+# %% 02-1 wrong: the neutral and aggressive degrees swapped
+strength_large = 0.6
+strength_medium = 0.5
+
+# %% 02-2 solution
+print("before:", fuzzy.firing_strengths(0.95, 50), fuzzy.cost_limit(0.95, 50))
+# At 0.95 both "high" (0.75) and "medium" (0.25) fire; neutral + medium -> medium pulls eta up.
+# End the medium-density set at 0.9, so 0.95 is only "high" and only "small" fires.
+tighter = fuzzy.DEFAULT.with_set("density", "medium", "trap", (0.5, 0.7, 0.8, 0.9))
+print("after: ", tighter.cost_limit(0.95, 50))
+
+# %% 02-2 wrong: a rule changed instead of a set
+tighter = fuzzy.DEFAULT.with_rule("neutral", "medium", "small")
+
+# %% 02-2 wrong: the "small" output set widened, which also moves the worked example
+tighter = fuzzy.DEFAULT.with_set("eta", "small", "tri", (0.0, 0.0, 0.08))
+
+# %% 02-3 solution
 grid_rho = np.linspace(0.5, 1.0, 501)
 eta_line = fuzzy.cost_limit(grid_rho, 90.0)
 rising = grid_rho[1:][np.diff(eta_line) > 1e-12]
 wiggle = (float(rising.min()), float(rising.max()))
 
+# %% 02-3 wrong: the densities where eta falls, not rises
+grid_rho = np.linspace(0.5, 1.0, 501)
+eta_line = fuzzy.cost_limit(grid_rho, 90.0)
+falling = grid_rho[1:][np.diff(eta_line) < -1e-12]
+wiggle = (float(falling.min()), float(falling.max()))
 
-if __name__ == "__main__":
-    s = fuzzy.firing_strengths(0.75, 60)
-    assert abs(strength_large - s["large"]) < 1e-9 and abs(strength_medium - s["medium"]) < 1e-9
-    assert isinstance(tighter, FuzzyCostLimit) and dict(tighter.rules) == dict(fuzzy.TABLE_I)
-    assert tighter.cost_limit(0.95, 50) <= 0.03 and abs(tighter.cost_limit(0.57, 45) - 0.0595) <= 2e-4
-    assert 0.59 <= wiggle[0] < wiggle[1] <= 0.71
-    print(f"exercise 1: large {strength_large}, medium {strength_medium}")
-    print(f"exercise 2: eta(0.95, 50 %) = {tighter.cost_limit(0.95, 50):.4f}")
-    print(f"exercise 3: eta rises with density on {wiggle}")
+# %% 02-3 wrong: a grid too coarse to see where the rise starts (11 points)
+grid_rho = np.linspace(0.5, 1.0, 11)
+eta_line = fuzzy.cost_limit(grid_rho, 90.0)
+rising = grid_rho[1:][np.diff(eta_line) > 1e-12]
+wiggle = (float(rising.min()), float(rising.max()))

@@ -1,27 +1,32 @@
-"""Solutions to the exercises of lesson 06 (baselines and ablations).
+"""Lesson 06 (baselines and ablations): the answer to each exercise, and wrong answers its check rejects.
 
-Run: .venv/bin/python lessons/solutions/06_baselines_and_ablations.py  (it checks itself).
+Each block is the code of one exercise cell and runs inside the lesson, with its names (``np``,
+``stats``, ``paper``, ``wilson_interval``, ...), not as a script. A block starts with
+``# %% <id> solution`` or ``# %% <id> wrong: <the mistake>``. The tests put every block into its
+exercise cell and run the check after it: ✓ for the solution, ✗ for the placeholder and for every
+wrong answer.
 """
 
-from __future__ import annotations
-
-import numpy as np
-from scipy import stats
-
-from mergelab.run import paper_results as paper
-from mergelab.run import sweep as S
-from mergelab.agents import get_preset
-from mergelab.sim.shield import wilson_interval
-
-# Exercise 1: each ablation differs from the method the paper compares it with in one part.
+# %% 06-1 solution
 removes = {"sacd": "constraint", "sacd-lag": "shield", "sacd-lag-m": "n-step", "sacd-lag-simple": "mpc-prediction"}
 
-# Exercise 2: half-width of the 95 % t-interval of five seeds' mean, t_{0.975,4} s / sqrt(5).
+# %% 06-1 wrong: the shield and the n-step targets swapped
+removes = {"sacd": "constraint", "sacd-lag": "n-step", "sacd-lag-m": "shield", "sacd-lag-simple": "mpc-prediction"}
+
+# %% 06-2 solution
 costs_5 = np.array([0.021, 0.034, 0.018, 0.027, 0.040])
 half_width = stats.t.ppf(0.975, len(costs_5) - 1) * costs_5.std(ddof=1) / np.sqrt(len(costs_5))
 
+# %% 06-2 wrong: the normal quantile 1.96 instead of Student's t with 4 degrees of freedom
+costs_5 = np.array([0.021, 0.034, 0.018, 0.027, 0.040])
+half_width = 1.96 * costs_5.std(ddof=1) / np.sqrt(len(costs_5))
 
-# Exercise 3: Table IV, medium density, five seeds x 400 episodes pooled; Wilson intervals.
+# %% 06-2 wrong: the population standard deviation (numpy's default ddof=0)
+costs_5 = np.array([0.021, 0.034, 0.018, 0.027, 0.040])
+half_width = stats.t.ppf(0.975, len(costs_5) - 1) * costs_5.std() / np.sqrt(len(costs_5))
+
+
+# %% 06-3 solution
 def interval(method):
     k = round(paper.paper_value(method, "collision_rate", "medium") * 2000)
     return wilson_interval(k, 2000)
@@ -29,29 +34,30 @@ def interval(method):
 
 ours_lo, ours_hi = interval("sacd-lag-tm")
 distinguishable = {m for m in ("dueling-dqn", "sacd", "ppo") if interval(m)[0] > ours_hi or interval(m)[1] < ours_lo}
-# = {"ppo"}: 36 / 2000 collisions, interval [0.013, 0.025], against SACD-λ-TM's 10 / 2000, [0.0027, 0.0092].
+print({m: tuple(round(v, 4) for v in interval(m)) for m in ("dueling-dqn", "sacd", "ppo", "sacd-lag-tm")})
 
-# Exercise 4: the paper's sweep, 7 methods x 5 seeds = 35 runs.
+
+# %% 06-3 wrong: one seed's 400 episodes instead of the pooled 2000
+def interval(method):
+    k = round(paper.paper_value(method, "collision_rate", "medium") * 400)
+    return wilson_interval(k, 400)
+
+
+ours_lo, ours_hi = interval("sacd-lag-tm")
+distinguishable = {m for m in ("dueling-dqn", "sacd", "ppo") if interval(m)[0] > ours_hi or interval(m)[1] < ours_lo}
+
+# %% 06-3 wrong: every baseline with a higher mean rate, ignoring the intervals
+distinguishable = {m for m in ("dueling-dqn", "sacd", "ppo")
+                   if paper.paper_value(m, "collision_rate", "medium") > paper.paper_value("sacd-lag-tm", "collision_rate", "medium")}
+
+# %% 06-4 solution
 paper_sweep = ["sweep", "--algos", "dueling-dqn,sacd,ppo,sacd-lag,sacd-lag-m,sacd-lag-tm,sacd-lag-simple",
                "--seeds", "0-4", "--steps", "500000", "--density", "medium", "--out", "runs/paper", "--jobs", "4"]
 
+# %% 06-4 wrong: SACD-λ-Simple forgotten (it appears only in the motion-prediction figure)
+paper_sweep = ["sweep", "--algos", "dueling-dqn,sacd,ppo,sacd-lag,sacd-lag-m,sacd-lag-tm",
+               "--seeds", "0-4", "--steps", "500000", "--density", "medium", "--out", "runs/paper", "--jobs", "4"]
 
-if __name__ == "__main__":
-    partner = {"sacd": "sacd-lag", "sacd-lag": "sacd-lag-m", "sacd-lag-m": "sacd-lag-tm",
-               "sacd-lag-simple": "sacd-lag-tm"}
-    for name, part in removes.items():
-        p, q = get_preset(name), get_preset(partner[name])
-        differs = {"constraint": p.constrained != q.constrained, "shield": (p.shield is None) != (q.shield is None),
-                   "n-step": p.n_step != q.n_step,
-                   "mpc-prediction": None not in (p.shield, q.shield) and p.shield != q.shield}
-        assert [k for k, v in differs.items() if v] == [part]
-    m, lo, hi, _ = S.t_interval(costs_5[:, None])
-    assert abs(half_width - (hi[0] - m[0])) < 1e-9
-    assert distinguishable == {"ppo"}
-    from mergelab.ui.cli import build_parser
-
-    args = build_parser().parse_args(paper_sweep)
-    cfg = S.SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,
-                        jobs=args.jobs)
-    assert len(cfg.runs()) == 35
-    print("lesson 06 solutions: all correct")
+# %% 06-4 wrong: "--seeds 5" read as five seeds (it is the one seed 5)
+paper_sweep = ["sweep", "--algos", "dueling-dqn,sacd,ppo,sacd-lag,sacd-lag-m,sacd-lag-tm,sacd-lag-simple",
+               "--seeds", "5", "--steps", "500000", "--density", "medium", "--out", "runs/paper", "--jobs", "4"]

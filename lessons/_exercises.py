@@ -1,0 +1,260 @@
+"""The lessons' exercises as data, for the tests (learners do not need this module).
+
+An exercise cell carries the tag ``exercise`` and ``metadata["exercise"] = "NN-k"``; the code cell
+after it is its check (tag ``check``, the same id). ``solutions/NN_*.py`` holds, per id, one
+``# %% NN-k solution`` block and at least one ``# %% NN-k wrong: why`` block, each the code of the
+exercise cell. This module reads them, slices a notebook down to the cells a check needs, and
+runs candidate answers through the check in a kernel.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import nbformat
+
+LESSONS = Path(__file__).resolve().parent
+MARKER = re.compile(r"^# %% (?P<id>\d\d-\d+) (?P<kind>solution|wrong)(?:: (?P<why>.*))?$")
+TICK, CROSS = "✓", "✗"
+
+
+@dataclass
+class Exercise:
+    """One exercise: its id, cell positions in the notebook and the stored answers."""
+
+    id: str
+    cell: int  # index of the exercise cell in nb.cells
+    check: int  # index of its check cell
+    placeholder: str
+    solution: str | None = None
+    wrong: list[tuple[str, str]] = field(default_factory=list)  # (why, code)
+
+
+def lessons() -> list[Path]:
+    return sorted(LESSONS.glob("[0-9][0-9]_*.ipynb"))
+
+
+def solution_file(notebook: Path) -> Path:
+    return LESSONS / "solutions" / f"{notebook.stem}.py"
+
+
+def tags(cell) -> list[str]:
+    return list(cell.get("metadata", {}).get("tags", []))
+
+
+def read_solutions(path: Path) -> dict[str, dict]:
+    """``{id: {"solution": code, "wrong": [(why, code), ...]}}`` from a solutions file."""
+    out: dict[str, dict] = {}
+    current: list[str] | None = None
+    for line in path.read_text().splitlines():
+        m = MARKER.match(line)
+        if m:
+            entry = out.setdefault(m["id"], {"solution": None, "wrong": []})
+            current = []
+            if m["kind"] == "solution":
+                if entry["solution"] is not None:
+                    raise ValueError(f"{path.name}: two solutions for exercise {m['id']}")
+                entry["solution"] = current
+            else:
+                entry["wrong"].append((m["why"] or "", current))
+        elif current is not None:
+            current.append(line)
+        elif line.startswith("# %%"):
+            raise ValueError(f"{path.name}: marker {line!r} is not '# %% NN-k solution' or '# %% NN-k wrong: why'")
+    for entry in out.values():
+        if entry["solution"] is not None:
+            entry["solution"] = "\n".join(entry["solution"]).strip("\n")
+        entry["wrong"] = [(why, "\n".join(code).strip("\n")) for why, code in entry["wrong"]]
+    return out
+
+
+def exercises(notebook: Path, nb=None) -> list[Exercise]:
+    """The exercises of a notebook, with their stored solution and wrong answers."""
+    nb = nb if nb is not None else nbformat.read(notebook, as_version=4)
+    stored = read_solutions(solution_file(notebook)) if solution_file(notebook).exists() else {}
+    found = []
+    for i, cell in enumerate(nb.cells):
+        if "exercise" not in tags(cell):
+            continue
+        ex_id = cell.metadata.get("exercise")
+        nxt = next((j for j in range(i + 1, len(nb.cells)) if nb.cells[j].cell_type == "code"), None)
+        entry = stored.get(ex_id, {"solution": None, "wrong": []})
+        found.append(Exercise(ex_id, i, nxt if nxt is not None else -1, cell.source, entry["solution"],
+                              entry["wrong"]))
+    return found
+
+
+# --- which earlier cells a check needs -------------------------------------------------------------
+
+def _bound(targets, out: set[str]) -> None:
+    for t in targets:
+        if isinstance(t, ast.Name):
+            out.add(t.id)
+        elif isinstance(t, (ast.Tuple, ast.List)):
+            _bound(t.elts, out)
+        elif isinstance(t, ast.Starred):
+            _bound([t.value], out)
+        elif isinstance(t, (ast.Attribute, ast.Subscript)):  # obj.x = ... / obj[k] = ... changes obj
+            base = t.value
+            while isinstance(base, (ast.Attribute, ast.Subscript)):
+                base = base.value
+            if isinstance(base, ast.Name):
+                out.add(base.id)
+
+
+def defined_names(source: str) -> set[str]:
+    """Names a cell binds (or changes by item/attribute assignment) at the top level."""
+    return defined_names_of(ast.parse(source).body)
+
+
+def defined_names_of(statements) -> set[str]:
+    out: set[str] = set()
+
+    def visit(stmts):
+        for s in stmts:
+            if isinstance(s, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                out.add(s.name)
+            elif isinstance(s, (ast.Import, ast.ImportFrom)):
+                for a in s.names:
+                    out.add((a.asname or a.name).split(".")[0])
+            elif isinstance(s, ast.Assign):
+                _bound(s.targets, out)
+            elif isinstance(s, (ast.AnnAssign, ast.AugAssign)):
+                _bound([s.target], out)
+            elif isinstance(s, (ast.For, ast.AsyncFor)):
+                _bound([s.target], out)
+            elif isinstance(s, (ast.With, ast.AsyncWith)):
+                _bound([w.optional_vars for w in s.items if w.optional_vars is not None], out)
+            for child in ("body", "orelse", "finalbody"):
+                if not isinstance(s, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                    visit(getattr(s, child, []) or [])
+            for h in getattr(s, "handlers", []) or []:
+                if h.name:
+                    out.add(h.name)
+                visit(h.body)
+        for node in ast.walk(ast.Module(body=list(stmts), type_ignores=[])):
+            if isinstance(node, ast.NamedExpr):
+                _bound([node.target], out)
+
+    visit(statements)
+    return out
+
+
+def _stored(nodes) -> set[str]:
+    out: set[str] = set()
+    for node in nodes:
+        for n in ast.walk(node):
+            if isinstance(n, ast.Name) and isinstance(n.ctx, (ast.Store, ast.Del)):
+                out.add(n.id)
+            elif isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                out.add(n.name)
+            elif isinstance(n, (ast.Import, ast.ImportFrom)):
+                out |= {(a.asname or a.name).split(".")[0] for a in n.names}
+            elif isinstance(n, ast.ExceptHandler) and n.name:
+                out.add(n.name)
+    return out
+
+
+def _free(node) -> set[str]:
+    """Names ``node`` reads from the enclosing scope (a function's own locals and arguments excluded)."""
+    if isinstance(node, ast.Name):
+        return {node.id} if isinstance(node.ctx, ast.Load) else set()
+    if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+        a = node.args
+        params = {x.arg for x in [*a.posonlyargs, *a.args, *a.kwonlyargs, a.vararg, a.kwarg] if x is not None}
+        body = node.body if isinstance(node.body, list) else [node.body]
+        inner = set().union(*(_free(b) for b in body)) - params - _stored(body)
+        outer = [*a.defaults, *(d for d in a.kw_defaults if d is not None), *getattr(node, "decorator_list", [])]
+        return inner | set().union(*(_free(o) for o in outer))
+    if isinstance(node, (ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)):
+        targets = _stored([g.target for g in node.generators])
+        return set().union(*(_free(c) for c in ast.iter_child_nodes(node))) - targets
+    return set().union(*(_free(c) for c in ast.iter_child_nodes(node)))
+
+
+def used_names(source: str) -> set[str]:
+    """The names a cell reads that it has not bound itself before (function bodies included: they
+    read globals when they are called)."""
+    free: set[str] = set()
+    bound: set[str] = set()
+    for stmt in ast.parse(source).body:
+        own = defined_names_of([stmt])
+        free |= _free(stmt) - bound - (own if isinstance(stmt, (ast.For, ast.With, ast.FunctionDef)) else set())
+        bound |= own
+    return free
+
+
+def needed_cells(nb, before: int, sources: list[str]) -> set[int]:
+    """Indices of the code cells before ``before`` that define what ``sources`` read, transitively.
+
+    Exercise and check cells are never included: no lesson cell may depend on an answer.
+    """
+    needed: set[str] = set().union(*(used_names(s) for s in sources))
+    keep: set[int] = set()
+    for i in range(before - 1, -1, -1):
+        cell = nb.cells[i]
+        if cell.cell_type != "code" or {"exercise", "check"} & set(tags(cell)):
+            continue
+        if defined_names(cell.source) & needed:
+            keep.add(i)
+            needed |= used_names(cell.source)
+    return keep
+
+
+# --- running candidates through a check -------------------------------------------------------------
+
+def _stdout(cell) -> str:
+    return "".join(o.get("text", "") for o in cell.get("outputs", []) if o.get("output_type") == "stream"
+                   and o.get("name") == "stdout")
+
+
+def _error(cell) -> str | None:
+    for o in cell.get("outputs", []):
+        if o.get("output_type") == "error":
+            return f"{o.get('ename')}: {o.get('evalue')}"
+    return None
+
+
+def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
+    """Run, in one kernel, only the cells the checks need, and every candidate answer through its check.
+
+    For each exercise the candidates are: the placeholder, each stored wrong answer, and the solution
+    (last, so that the next exercise starts from a solved state). Returns one record per candidate:
+    ``{"id", "kind", "why", "exercise_error", "check_error", "check_output"}``; a lesson cell run
+    to set the checks up gives a record of kind ``"setup"`` whose ``exercise_error`` is its error.
+    """
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(notebook, as_version=4)
+    exs = exercises(notebook, nb)
+    setup: set[int] = set()
+    for ex in exs:
+        codes = [ex.placeholder, nb.cells[ex.check].source, *(c for _, c in ex.wrong)]
+        if ex.solution:
+            codes.append(ex.solution)
+        setup |= needed_cells(nb, ex.cell, codes)
+    cells, plan = [], []
+    by_cell = {ex.cell: ex for ex in exs}
+    for i, cell in enumerate(nb.cells):
+        if i in setup:
+            cells.append(nbformat.v4.new_code_cell(cell.source))
+            plan.append((f"cell {i}", "setup", "", len(cells) - 1))
+        if i in by_cell:
+            ex = by_cell[i]
+            candidates = [("placeholder", "", ex.placeholder), *(("wrong", why, c) for why, c in ex.wrong)]
+            if ex.solution is not None:
+                candidates.append(("solution", "", ex.solution))
+            for kind, why, code in candidates:
+                cells.append(nbformat.v4.new_code_cell(code))
+                cells.append(nbformat.v4.new_code_cell(nb.cells[ex.check].source))
+                plan.append((ex.id, kind, why, len(cells) - 2))
+    run = nbformat.v4.new_notebook(cells=cells, metadata=nb.metadata)
+    NotebookClient(run, timeout=timeout, allow_errors=True, kernel_name="python3",
+                   resources={"metadata": {"path": str(notebook.parent)}}).execute()
+    return [{"id": ex_id, "kind": kind, "why": why, "exercise_error": _error(run.cells[k]),
+             "check_error": None if kind == "setup" else _error(run.cells[k + 1]),
+             "check_output": "" if kind == "setup" else _stdout(run.cells[k + 1])}
+            for ex_id, kind, why, k in plan]
