@@ -83,3 +83,27 @@ def test_every_subcommand_has_help(capsys):
         with pytest.raises(SystemExit):
             main([name, "--help"])
         assert "usage" in capsys.readouterr().out
+
+
+def test_animation_html_is_an_offline_gif():
+    import base64
+    import io
+
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+
+    fig, ax = plt.subplots()
+    line, = ax.plot([0, 1], [0, 0])
+
+    def update(k):
+        line.set_ydata([0, k])
+        return (line,)
+
+    anim = animation.FuncAnimation(fig, update, frames=3, interval=250)
+    html = plots.animation_html(anim)
+    plt.close(fig)
+    assert html.startswith('<img src="data:image/gif;base64,') and "http" not in html and "<script" not in html
+    with Image.open(io.BytesIO(base64.b64decode(html.split("base64,")[1].split('"')[0]))) as gif:
+        assert gif.n_frames == 3
+    with pytest.raises(ValueError, match="fps"):
+        plots.animation_html(anim, fps=0)

@@ -210,6 +210,30 @@ def episode_html(frames, fps: int = 10, captions: list[str] | None = None, width
             f'alt="animation of the merge, {len(frames)} frames at {fps} frames per second">')
 
 
+def animation_html(anim, fps: float | None = None) -> str:
+    """Any matplotlib ``FuncAnimation`` as an inline animated GIF (``<img src="data:image/gif;base64,...">``).
+
+    Use it instead of ``anim.to_jshtml()``, whose player loads its button icons from the internet
+    and shows no controls offline. The frames are drawn with matplotlib's Pillow writer (no
+    external program). ``fps`` defaults to the animation's own interval.
+    """
+    import base64
+    from matplotlib.animation import PillowWriter
+
+    if fps is None:
+        fps = 1000.0 / float(getattr(anim, "_interval", 200))
+    if not (isinstance(fps, (int, float)) and np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps={fps!r}; expected a finite number > 0")
+    fd, tmp = tempfile.mkstemp(suffix=".gif")
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=PillowWriter(fps=fps))
+        data = base64.b64encode(Path(tmp).read_bytes()).decode("ascii")
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    return f'<img src="data:image/gif;base64,{data}" style="max-width:100%" alt="animation">'
+
+
 def caption_frames(frames, captions: list[str]) -> list[np.ndarray]:
     """Copies of ``frames`` with ``captions[i]`` (the last one repeating) written top left, white on a
     dark box, with Pillow's own font (no system fonts needed)."""

@@ -206,7 +206,11 @@ def shield_frames(env: ShieldWrapper, policy, seed: int, n_frames: int = 12, xli
 
 
 def shield_animation(env: ShieldWrapper, policy, seed: int, n_frames: int = 12, interval_ms: int = 500):
-    """A ``matplotlib.animation.FuncAnimation`` of :func:`shield_frames` (show it with ``.to_jshtml()``)."""
+    """A ``matplotlib.animation.FuncAnimation`` of :func:`shield_frames`.
+
+    Show it with ``HTML(mergelab.ui.plots.road.animation_html(anim))``, an inline GIF that plays
+    offline (``anim.to_jshtml()`` loads its player's icons from the internet).
+    """
     from matplotlib import animation
 
     frames, decisions = shield_frames(env, policy, seed, n_frames)

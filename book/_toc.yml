@@ -1,0 +1,17 @@
+# Table of contents of the mergelab book; paths are relative to the repository root.
+format: jb-book
+root: book/intro
+parts:
+  - caption: Lessons
+    chapters:
+      - file: lessons/01_merge_as_cmdp
+      - file: lessons/02_fuzzy_cost_limits
+      - file: lessons/03_bicycle_mpc
+      - file: lessons/04_action_shield
+      - file: lessons/05_lagrangian_sacd
+      - file: lessons/06_baselines_and_ablations
+      - file: lessons/07_human_aligned_merging
+  - caption: Reference
+    chapters:
+      - file: docs/modelling
+      - file: data/README
