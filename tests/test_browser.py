@@ -7,7 +7,8 @@ its path.
 
 They need Chromium (Debian's ``chromium`` package, at ``/usr/bin/chromium`` or named by
 ``MERGELAB_CHROMIUM``) and Playwright for Python (``pip install playwright``; no browser download:
-Playwright drives the system Chromium). Without either they are skipped, with the reason.
+Playwright drives the system Chromium). Without either they are skipped, with the reason (they
+fail instead when MERGELAB_REQUIRE_BROWSER=1, as in ``.ci/run``).
 Run them alone with ``pytest -m browser tests/test_browser.py``.
 """
 
@@ -41,13 +42,20 @@ CELL_TIMEOUT_MS = 300_000
 """How long the set-up and widget cells may take to run (a cold kernel imports torch and highway-env)."""
 
 
+def _missing(reason: str):
+    """Skip, or fail where the run says the browser must be there (``.ci/run`` sets MERGELAB_REQUIRE_BROWSER=1)."""
+    if os.environ.get("MERGELAB_REQUIRE_BROWSER") == "1":
+        pytest.fail(f"{reason}, and MERGELAB_REQUIRE_BROWSER=1")
+    pytest.skip(reason)
+
+
 def _playwright():
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        pytest.skip("Playwright for Python is not installed (pip install playwright)")
+        _missing("Playwright for Python is not installed (pip install playwright)")
     if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
-        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium, or set MERGELAB_CHROMIUM)")
+        _missing(f"no Chromium at {CHROMIUM} (apt-get install chromium, or set MERGELAB_CHROMIUM)")
     return sync_playwright
 
 
@@ -211,7 +219,7 @@ def _new_page(browser):
     return page
 
 
-def test_fuzzy_panel_risk_slider_changes_eta(lab, browser):
+def test_fuzzy_panel_risk_slider_changes_eta(browser, lab):
     lesson = "02_fuzzy_cost_limits.ipynb"
     nb = lab["root"] / "lessons" / lesson
     widget_cell = _cell_index(nb, "FuzzyPanel(")
@@ -237,7 +245,7 @@ def test_fuzzy_panel_risk_slider_changes_eta(lab, browser):
         assert eta_after > eta_before, f"a riskier user should be given a larger cost limit: {before!r} -> {after!r}"
 
 
-def test_shield_explorer_step_slider_changes_the_state(lab, browser):
+def test_shield_explorer_step_slider_changes_the_state(browser, lab):
     lesson = "04_action_shield.ipynb"
     nb = lab["root"] / "lessons" / lesson
     widget_cell = _cell_index(nb, "ShieldExplorer(")
