@@ -48,7 +48,7 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def check(label: str, test: Callable[[], str | None]) -> bool:
+def check(label: str, test: Callable[[], str | None]) -> None:
     """Run ``test`` and print one line: ``✓ label: ...`` if it passes, ``✗ label: hint`` if not.
 
     Parameters
@@ -59,10 +59,7 @@ def check(label: str, test: Callable[[], str | None]) -> bool:
         A function without arguments; it raises ``AssertionError(hint)`` on a wrong answer and
         may return a short note to print after the ``✓``.
 
-    Returns
-    -------
-    bool
-        Whether the answer passed.
+    Returns nothing, so that a check cell shows only its line.
     """
     try:
         note = test()
@@ -76,5 +73,3 @@ def check(label: str, test: Callable[[], str | None]) -> bool:
         print(f"✗ {label}: your answer raised {type(err).__name__}: {_one_line(err)}")
     else:
         print(f"✓ {label}: {_one_line(note) if note else 'correct'}")
-        return True
-    return False
