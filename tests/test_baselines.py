@@ -17,7 +17,8 @@ import torch
 
 from mergelab.run import checkpoint as ckpt
 from mergelab.ui.cli import main
-from mergelab.run.train import LOG_COLUMNS, METHODS, TrainConfig, Trainer, resume_trainer
+from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
+from mergelab.run.train import LOG_COLUMNS, METHODS, TrainConfig, resume_trainer
 
 STEPS, EPOCH, EPISODES = 120, 60, 2
 OFF_POLICY = ["hidden_sizes=16,16", "batch_size=16", "learning_starts=60", "update_every=4", "buffer_size=2000"]
@@ -72,7 +73,7 @@ def test_each_baseline_trains_and_evaluates_through_the_cli(algo, runs, tmp_path
     assert math.isfinite(rows[-1]["q_loss"]) and rows[-1]["updates"] > 0
     if algo == "ppo":  # SB3's policy-gradient loss and entropy (log 5 at the start) made it into the log
         assert math.isfinite(rows[-1]["policy_loss"]) and 0 < rows[-1]["entropy"] <= math.log(5) + 1e-6
-        assert (out / "sb3_model.zip").is_file()
+        assert not (out / "sb3_model.zip").exists()  # nothing SB3 would unpickle is written
     check_evaluation(out, algo, None, tmp_path, capsys)
 
 
@@ -106,12 +107,10 @@ def check_evaluation(out, algo: str, shield, tmp_path, capsys):
         assert m["interventions_per_episode"] == 0
 
 
-def test_ppo_policy_file_reproduces_the_sb3_actor(runs):
-    from stable_baselines3 import PPO
-
+def test_ppo_policy_file_reproduces_the_sb3_actor_restored_from_the_tensor_checkpoint(runs):
     from mergelab.run.evaluate import load_policy_file
 
-    model = PPO.load(runs / "ppo" / "sb3_model.zip", device="cpu")
+    model = resume_trainer(runs / "ppo").model  # SB3's PPO rebuilt from tensors, never unpickled
     loaded = load_policy_file(runs / "ppo" / "policy.pt", method="ppo")
     obs = torch.randn(64, 45, generator=torch.Generator().manual_seed(0)) * 3
     with torch.no_grad():
@@ -126,7 +125,7 @@ def test_ppo_trains_on_reward_minus_cost_and_logs_the_reward():
     import gymnasium as gym
 
     import mergelab  # noqa: F401
-    from mergelab.run.baselines_ppo import RewardMinusCost, SeededEpisodes
+    from mergelab.run.ppo import RewardMinusCost, SeededEpisodes
     from mergelab.run.train import episode_seed
 
     bare, wrapped = gym.make("mergelab/OnRampMerge-v0"), SeededEpisodes(RewardMinusCost(
@@ -175,16 +174,16 @@ def test_ppo_with_the_shield_the_authors_left_out(tmp_path):
 
 def test_shield_option_only_for_the_constraint_free_baselines():
     cfg = TrainConfig(algo="ppo", agent={"shield": "mpc", "n_steps": 32})
-    assert cfg.shield_predictor == "mpc" and cfg.agent == {"n_steps": 32}
-    assert TrainConfig(algo="dueling-dqn", shield="simple").shield_predictor == "simple"
-    assert TrainConfig(algo="sacd-lag-tm").shield_predictor == "mpc"
+    assert cfg.shield_name == "mpc" and cfg.agent == {"n_steps": 32}
+    assert TrainConfig(algo="dueling-dqn", shield="simple").shield_name == "simple"
+    assert TrainConfig(algo="sacd-lag-tm").shield_name == "mpc"
     with pytest.raises(ValueError, match="method 'sacd-lag-tm' fixes its shield"):
         TrainConfig(algo="sacd-lag-tm", agent={"shield": "simple"})
     with pytest.raises(ValueError, match=r"shield='bogus'; expected one of"):
         TrainConfig(algo="ppo", shield="bogus")
-    with pytest.raises(ValueError, match=r"unknown or preset-controlled PPO option\(s\) \['learning_starts'\]"):
+    with pytest.raises(ValueError, match=r"unknown or method-controlled PPO option\(s\) \['learning_starts'\]"):
         TrainConfig(algo="ppo", agent={"learning_starts": 10})
-    with pytest.raises(ValueError, match=r"preset-controlled Dueling DQN option\(s\) \['n_step'\]"):
+    with pytest.raises(ValueError, match=r"method-controlled Dueling DQN option\(s\) \['n_step'\]"):
         TrainConfig(algo="dueling-dqn", agent={"n_step": 3})
     with pytest.raises(ValueError, match="n_steps=1 must be >= 2"):
         TrainConfig(algo="ppo", agent={"n_steps": 1})
@@ -196,13 +195,11 @@ def test_a_checkpoint_from_another_method_is_refused(runs, tmp_path, capsys):
     assert "holds method 'dueling-dqn'; expected 'sacd-lag-tm'" in capsys.readouterr().err
     assert main(["evaluate", "--policy", str(ppo), "--algo", "dueling-dqn", "--episodes", "1"]) == 2
     assert "holds method 'ppo'; expected 'dueling-dqn'" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="holds method 'dueling-dqn'; this trainer runs 'sacd'"):
-        Trainer(TrainConfig(algo="sacd", sacd={"hidden_sizes": (16, 16)}))._load_state(ckpt.load(dqn))
-    from mergelab.run.baselines_ppo import PPOTrainer
+    from mergelab.run.ppo import PPOTrainer
 
-    with pytest.raises(ValueError, match="holds method 'dueling-dqn'; expected 'ppo'"):
+    with pytest.raises(ValueError, match=r"dueling-dqn/checkpoint.pt lacks \['ppo'\]"):
         PPOTrainer.resume(dqn)
-    with pytest.raises(ValueError, match="trained by make_trainer"):
+    with pytest.raises(ValueError, match="trained by the 'ppo' trainer"):
         Trainer(TrainConfig(algo="ppo"))
     assert type(resume_trainer(ppo)).__name__ == "PPOTrainer"  # resuming dispatches on the stored method
     assert main(["evaluate", "--policy", str(dqn), "--stochastic", "--episodes", "1"]) == 2
@@ -226,7 +223,7 @@ def test_lattice_evaluates_through_the_cli_with_its_planning_time(tmp_path, caps
 def test_a_non_finite_ppo_loss_stops_training_and_keeps_the_last_checkpoint(tmp_path, monkeypatch):
     from stable_baselines3 import PPO
 
-    from mergelab.run.baselines_ppo import PPOTrainer
+    from mergelab.run.ppo import PPOTrainer
     from mergelab.run.train import TrainingDiverged
 
     real = PPO.train
@@ -241,3 +238,50 @@ def test_a_non_finite_ppo_loss_stops_training_and_keeps_the_last_checkpoint(tmp_
     with pytest.raises(TrainingDiverged, match="env step 32: PPO value_loss is nan"):
         PPOTrainer(cfg, tmp_path).run()
     assert ckpt.load(tmp_path / "checkpoint.pt", method="ppo")["counters"]["env_steps"] == 32
+
+
+def test_a_ppo_checkpoint_carrying_a_pickled_payload_runs_no_code(runs, tmp_path, capsys):
+    """A crafted checkpoint (SB3's model zip with a cloudpickle payload in lr_schedule, stored as a uint8
+    tensor as SB3-based trainers do) passes torch's weights-only check; resuming must not unpickle it."""
+    import base64
+    import io
+    import shutil
+    import zipfile
+
+    import cloudpickle
+    from stable_baselines3 import PPO
+
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    out = tmp_path / "ppo"
+    shutil.copytree(runs / "ppo", out)
+    model = resume_trainer(out).model
+    buf = io.BytesIO()
+    model.save(buf)
+    src, crafted = zipfile.ZipFile(io.BytesIO(buf.getvalue())), io.BytesIO()
+    with zipfile.ZipFile(crafted, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "data":
+                doc = json.loads(data)
+                doc["lr_schedule"] = {":type:": "<class 'function'>",
+                                      ":serialized:": base64.b64encode(cloudpickle.dumps(Payload())).decode()}
+                data = json.dumps(doc).encode()
+            dst.writestr(item, data)
+    try:  # the payload is real: SB3's own loader runs it
+        PPO.load(io.BytesIO(crafted.getvalue()))
+    except Exception:  # noqa: BLE001  (whatever SB3 makes of the file afterwards)
+        pass
+    assert marker.exists()
+    marker.unlink()
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    blob = torch.frombuffer(bytearray(crafted.getvalue()), dtype=torch.uint8).clone()
+    for variant in ({**state, "sb3_zip": blob}, {k: v for k, v in {**state, "sb3_zip": blob}.items() if k != "ppo"}):
+        torch.save(variant, out / "checkpoint.pt")
+        code = main(["train", "--resume", str(out), "--steps", str(state["counters"]["env_steps"] + 32), "--quiet"])
+        assert code in (0, 2) and not marker.exists(), capsys.readouterr().err
+    assert "lacks ['ppo']" in capsys.readouterr().err  # the old layout is refused, the payload never read

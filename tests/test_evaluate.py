@@ -14,7 +14,8 @@ import mergelab  # noqa: F401
 from mergelab.run import checkpoint as ckpt
 from mergelab.ui.cli import main
 from mergelab.run.evaluate import METRICS, evaluate, load_policy_file, load_policy_fn, metrics
-from mergelab.run.train import TrainConfig, Trainer
+from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
+from mergelab.run.train import TrainConfig
 
 EPISODES = 4
 
@@ -24,7 +25,7 @@ def trained(tmp_path_factory):
     """A tiny SACD-λ-M run (shield with the MPC predictor): 150 steps, a few updates."""
     out = tmp_path_factory.mktemp("eval") / "run"
     cfg = TrainConfig(algo="sacd-lag-m", steps=150, seed=1, epoch_steps=50, checkpoint_every=1000,
-                      sacd={"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 100,
+                      agent={"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 100,
                             "update_every": 5})
     Trainer(cfg, out).run()
     return out
@@ -87,12 +88,15 @@ def test_idle_agent_never_succeeds():
 
 def test_metrics_by_hand():
     rows = [{"return": 10.0, "cost": 0.0, "success": True, "crashed": False, "merged": True, "time": 10.0,
-             "interventions": 2},
+             "time_to_merge": 5.5, "interventions": 2},
             {"return": -2.0, "cost": 1.2, "success": False, "crashed": True, "merged": False, "time": 5.0,
-             "interventions": 1}]
+             "time_to_merge": None, "interventions": 1}]
     m = metrics(rows)
-    assert m == {"success_rate": 50.0, "collision_rate": 0.5, "average_cost": 0.6, "average_time": 10.0,
-                 "average_reward": 4.0, "interventions_per_episode": 1.5, "merge_rate": 0.5, "episodes": 2}
+    want = {
+        "success_rate": 50.0, "collision_rate": 0.5, "average_cost": 0.6, "average_time": 10.0,
+        "average_time_to_merge": 5.5, "average_reward": 4.0, "interventions_per_episode": 1.5,
+        "merge_rate": 0.5, "episodes": 2}
+    assert {k: m[k] for k in want} == want
 
 
 def test_load_policy_fn_acts_on_the_unwrapped_env(trained):

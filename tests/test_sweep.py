@@ -36,7 +36,7 @@ def _rows(path):
 def swept(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     # an interrupted run: 100 of the 200 steps, a checkpoint, no sweep marker
-    train(TrainConfig(algo="sacd", seed=1, steps=100, epoch_steps=100, sacd=SMALL), out / "sacd" / "seed1")
+    train(TrainConfig(algo="sacd", seed=1, steps=100, epoch_steps=100, agent=SMALL), out / "sacd" / "seed1")
     first = S.run_sweep(S.SweepConfig(algos=ALGOS + [BOGUS], seeds="0-1", steps=STEPS, out=out, extra=EXTRA),
                         progress=True)
     first_status = json.loads(first.path.read_text())
@@ -58,7 +58,7 @@ def test_sweep_completes_every_run_in_its_own_directory(swept):
         assert [int(r["env_steps"]) for r in rows] == [100, 200]
         cfg = json.loads((d / "config.json").read_text())
         assert cfg["method"] == name.split("/")[0] and cfg["train"]["seed"] == int(name[-1])
-        assert cfg["train"]["threads"] == 1 and cfg["sacd"]["hidden_sizes"] == [16, 16]
+        assert cfg["train"]["threads"] == 1 and cfg["agent"]["hidden_sizes"] == [16, 16]
         assert json.loads((d / S.MARKER).read_text())["env_steps"] == STEPS
 
 

@@ -13,7 +13,8 @@ from mergelab.run import checkpoint as ckpt
 from mergelab.core import fuzzy
 from mergelab.agents import NonFiniteLossError, SACD
 from mergelab.ui.cli import main
-from mergelab.run.train import LOG_COLUMNS, TrainConfig, Trainer, TrainingDiverged, episode_seed, parse_overrides
+from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
+from mergelab.run.train import LOG_COLUMNS, TrainConfig, TrainingDiverged, episode_seed, parse_overrides
 
 # tiny budgets: small networks, small batches, an update every 4th step
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 32, "learning_starts": 300, "update_every": 4,
@@ -24,7 +25,7 @@ ALGO, SEED, EPOCH = "sacd-lag-tm", 3, 250
 
 def small_config(**kw) -> TrainConfig:
     base = dict(algo=ALGO, density="medium", steps=2000, seed=SEED, epoch_steps=EPOCH, checkpoint_every=1000,
-                sacd=SMALL)
+                agent=SMALL)
     return TrainConfig(**{**base, **kw})
 
 
@@ -83,7 +84,7 @@ def test_smoke_run_writes_log_checkpoint_policy_and_config(runs):
     assert wall == sorted(wall) and wall[0] > 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["method"] == ALGO and cfg["shield"] == "mpc" and cfg["train"]["seed"] == SEED
-    assert cfg["sacd"]["n_step"] == 3 and cfg["sacd"]["hidden_sizes"] == [16, 16]
+    assert cfg["agent"]["n_step"] == 3 and cfg["agent"]["hidden_sizes"] == [16, 16]
     assert cfg["eta_rule"]["rule"] == "fuzzy" and cfg["eta_rule"]["risk"] == 50.0
     assert {"commit", "date", "cores", "torch_threads"} <= set(cfg)
     state = ckpt.load(out / "checkpoint.pt", ckpt.CHECKPOINT_KIND, method=ALGO)
@@ -136,13 +137,13 @@ def test_eta_is_the_fuzzy_limit_of_each_episode_rho(runs):
     assert tr.log[-1]["eta"] == pytest.approx(slots.mean(), rel=1e-6)
     rho = tr.env.unwrapped.rho
     assert tr.ep["eta"] == pytest.approx(fuzzy.cost_limit(rho, 50.0))
-    fixed = small_config(cost_limit=0.03)
-    assert fixed.eta_for(0.55) == fixed.eta_for(0.95) == 0.03 and fixed.eta_rule() == {"rule": "fixed", "eta": 0.03}
+    fixed = small_config(cost_limit=0.03).cost_limit_rule()
+    assert fixed.eta(0.55) == fixed.eta(0.95) == 0.03 and fixed.describe() == {"rule": "fixed", "eta": 0.03}
 
 
 def test_non_finite_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
     cfg = TrainConfig(algo="sacd-lag", steps=400, seed=0, epoch_steps=100, checkpoint_every=100,
-                      sacd={**SMALL, "learning_starts": 100, "update_every": 1})
+                      agent={**SMALL, "learning_starts": 100, "update_every": 1})
     real = SACD.update
 
     def flaky(self, batch):
@@ -166,7 +167,7 @@ def test_checkpoint_errors_name_the_path_and_the_expectation(runs, tmp_path):
     cut.write_bytes((out / "checkpoint.pt").read_bytes()[:5000])
     with pytest.raises(ValueError, match="cut.pt is not a readable mergelab file"):
         ckpt.load(cut)
-    with pytest.raises(ValueError, match="policy.pt has kind='mergelab.policy-file/1'; expected 'mergelab.run.checkpoint/1'"):
+    with pytest.raises(ValueError, match="policy.pt has kind='mergelab.policy-file/1'; expected 'mergelab.checkpoint/1'"):
         ckpt.load(out / "policy.pt", ckpt.CHECKPOINT_KIND)
     with pytest.raises(ValueError, match="holds method 'sacd-lag-tm'; expected 'sacd'"):
         ckpt.load(out / "checkpoint.pt", method="sacd")
@@ -180,11 +181,14 @@ def test_checkpoint_errors_name_the_path_and_the_expectation(runs, tmp_path):
 @pytest.mark.parametrize("argv, text", [
     (["--density", "dense"], "density='dense'; expected one of"),
     (["--density", "1.3"], "outside [0.5, 1]"),
-    (["--risk", "120"], "risk must be a number in [0, 100]"),
+    (["--risk", "120"], "risk=120.0; expected a number in [0, 100]"),
+    (["--risk", "nan"], "risk=nan; expected a number in [0, 100]"),
+    (["--steps", str(10**30)], "expected an integer >= 1 and <= 1000000000"),
+    (["--config", "hidden_sizes=-1"], "hidden_sizes="),
     (["--steps", "0"], "steps=0; expected an integer >= 1"),
     (["--cost-limit", "-1"], "cost_limit=-1.0; expected a finite number >= 0"),
-    (["--config", "n_step=1"], "unknown or preset-controlled SACD option(s) ['n_step']"),
-    (["--config", "bogus=3"], "unknown or preset-controlled SACD option(s) ['bogus']"),
+    (["--config", "n_step=1"], "unknown or method-controlled SACD-λ-TM option(s) ['n_step']"),
+    (["--config", "bogus=3"], "unknown or method-controlled SACD-λ-TM option(s) ['bogus']"),
     (["--config", "batch_size"], "expected key=value"),
     (["--config", "batch_size=0"], "batch_size=0 must be an integer >= 1"),
     (["--config", "env.bogus=1"], "unknown config key(s) ['bogus']"),
@@ -204,7 +208,7 @@ def test_bad_algo_and_resume_misuse(runs, tmp_path, capsys):
     assert main(["train", "--resume", str(runs["part"]), "--algo", "sacd"]) == 2
     assert "do not give ['algo']" in capsys.readouterr().err
     assert main(["train", "--out", str(runs["part"]), "--steps", "10"]) == 2
-    assert "checkpoint.pt exists; use --resume" in capsys.readouterr().err
+    assert "already holds checkpoint.pt" in capsys.readouterr().err
     assert main(["train", "--resume", str(tmp_path / "none")]) == 2
     assert "no such file" in capsys.readouterr().err
     assert main(["train", "--resume", str(runs["part"]), "--steps", "100"]) == 2

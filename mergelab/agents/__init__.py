@@ -1,29 +1,30 @@
-"""Decision makers that learn (SPEC §6): they see only numpy observations, integer
-actions and gymnasium spaces, never the simulator.
+"""Layer 3, the decision makers. The learners see only numpy observations, integer actions and
+gymnasium spaces, never the simulator; the planners read the road through the environment's accessors.
 
-* :mod:`~mergelab.agents.replay`: n-step replay buffer with float costs;
+* :mod:`~mergelab.agents.replay`: n-step replay buffer with float costs and per-transition cost limits;
 * :mod:`~mergelab.agents.networks`: MLP, Q network, categorical policy;
-* :mod:`~mergelab.agents.sacd`: (Lagrangian) SAC-Discrete;
-* :mod:`~mergelab.agents.presets`: the paper's methods as named presets.
+* :mod:`~mergelab.agents.sacd`: (Lagrangian) SAC-Discrete; :mod:`~mergelab.agents.risk`: its
+  risk-conditioned variant;
+* :mod:`~mergelab.agents.presets`: the paper's SACD variants as named presets;
+* :mod:`~mergelab.agents.dqn`, :mod:`~mergelab.agents.ppo`: the baselines' networks;
+* :mod:`~mergelab.agents.lattice`, :mod:`~mergelab.agents.policies`: planners and hand-written drivers.
+
+The names below are imported on first use, so that ``import mergelab.agents.presets`` stays light.
 """
 
-from mergelab.agents.networks import CategoricalPolicy, QNetwork, mlp
-from mergelab.agents.presets import PRESETS, Preset, get_preset, preset_names
-from mergelab.agents.replay import Batch, NStepReplayBuffer
-from mergelab.agents.sacd import SACD, NonFiniteLossError, SACDConfig, load_policy
+from importlib import import_module as _import_module
 
-__all__ = [
-    "Batch",
-    "CategoricalPolicy",
-    "NStepReplayBuffer",
-    "NonFiniteLossError",
-    "PRESETS",
-    "Preset",
-    "QNetwork",
-    "SACD",
-    "SACDConfig",
-    "get_preset",
-    "load_policy",
-    "mlp",
-    "preset_names",
-]
+_WHERE = {
+    "CategoricalPolicy": "networks", "QNetwork": "networks", "mlp": "networks",
+    "PRESETS": "presets", "Preset": "presets", "get_preset": "presets", "preset_names": "presets",
+    "Batch": "replay", "NStepReplayBuffer": "replay",
+    "SACD": "sacd", "NonFiniteLossError": "sacd", "SACDConfig": "sacd", "load_policy": "sacd",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(_import_module(f"mergelab.agents.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'mergelab.agents' has no attribute {name!r}")

@@ -22,8 +22,10 @@ only the predictor differs between the two.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from mergelab.agents.sacd import SACDConfig
+if TYPE_CHECKING:  # imported when a config is made, so that naming the presets does not load torch
+    from mergelab.agents.sacd import SACDConfig
 
 SHIELDS = (None, "mpc", "simple")
 
@@ -59,7 +61,7 @@ class Preset:
         if self.shield not in SHIELDS:
             raise ValueError(f"shield={self.shield!r}; expected one of {SHIELDS}")
 
-    def sacd_config(self, **overrides) -> SACDConfig:
+    def sacd_config(self, **overrides) -> "SACDConfig":
         """An :class:`SACDConfig` for this method; ``overrides`` set other fields (e.g. ``batch_size``).
 
         Raises
@@ -72,6 +74,8 @@ class Preset:
                 raise ValueError(
                     f"{key}={overrides[key]!r} contradicts preset {self.name!r} ({key}={getattr(self, key)!r})"
                 )
+        from mergelab.agents.sacd import SACDConfig
+
         overrides = {k: v for k, v in overrides.items() if k not in ("constrained", "n_step")}
         return SACDConfig(constrained=self.constrained, n_step=self.n_step, **overrides)
 

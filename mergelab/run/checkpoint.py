@@ -31,7 +31,7 @@ import torch
 
 from mergelab.run.provenance import invocation, record_invocation  # noqa: F401  (re-exported)
 
-CHECKPOINT_KIND = "mergelab.run.checkpoint/1"
+CHECKPOINT_KIND = "mergelab.checkpoint/1"
 POLICY_KIND = "mergelab.policy-file/1"
 KINDS = (CHECKPOINT_KIND, POLICY_KIND)
 

@@ -12,6 +12,9 @@ and the method's own shield is in the loop by default. The metrics:
 ``average_cost``               mean undiscounted episode cost ``sum_t c_t``
 ``average_time``               mean duration [s] of the *successful* episodes
                                (start to goal); ``None`` if there were none
+``average_time_to_merge``      mean time [s] from the start to the first decision
+                               that ends on the main lane, successful episodes (the
+                               paper's definition of its time column)
 ``average_reward``             mean undiscounted episode return ``sum_t r_t``
 ``interventions_per_episode``  mean number of decisions the shield replaced
 =============================  ======================================================
@@ -42,11 +45,13 @@ import numpy as np
 import torch
 
 from mergelab.run import checkpoint as ckpt
-from mergelab.core import fuzzy
+from mergelab.core.eta import CostLimitRule, check_risk
+from mergelab.run.methods import AGENTS, get_method, make_agent_policy
+from mergelab.sim.conditioning import with_eta
+from mergelab.sim.factory import SHIELDS as SHIELD_NAMES
+from mergelab.sim.factory import make_env
 
-AGENTS = ("gap", "idle", "random", "lattice")
-"""Hand-written policies evaluable with ``--agent``."""
-SHIELDS = ("auto", "none", "mpc", "simple")
+SHIELDS = ("auto", "none", *SHIELD_NAMES)
 METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
            "interventions_per_episode")
 DEFAULT_SEED_BASE = 100_000
@@ -144,8 +149,6 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     if "conditioning" in obj["policy"]:
         meta["conditioning"] = obj["policy"]["conditioning"]
     if obj["kind"] == ckpt.CHECKPOINT_KIND:
-        from mergelab.run.train import get_method
-
         meta["shield"] = obj["shield"] if "shield" in obj else get_method(obj["method"]).shield
     return LoadedPolicy(network, meta, path, int(obj["policy"]["obs_dim"]))
 
@@ -159,7 +162,7 @@ def conditioning_for(loaded: LoadedPolicy, risk: float | None) -> dict | None:
         If a risk-conditioned policy is given no ``risk``, or ``risk`` is outside [0, 100].
     """
     if risk is not None:
-        fuzzy.cost_limit(0.75, risk)  # validates risk
+        check_risk(risk)
     if not loaded.meta.get("risk_conditioned"):
         return None
     if risk is None:
@@ -183,30 +186,11 @@ def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
     def policy(env) -> int:
         obs = env.observation_type.observe()
         if cond is not None:
-            eta = float(fuzzy.cost_limit(env.rho, cond["risk"]))
-            obs = np.append(obs, np.float32(eta / cond["eta_scale"])).astype(np.float32)
+            obs = with_eta(obs, CostLimitRule(risk=cond["risk"]).eta(env.rho), cond["eta_scale"])
         return loaded.act(obs, greedy=greedy, generator=gen)
 
     policy.__name__ = f"trained_{loaded.method}"
     return policy
-
-
-def hand_written(name: str, seed: int = 0) -> Callable:
-    """A hand-written policy ``policy(unwrapped_env) -> action`` by name (:data:`AGENTS`)."""
-    from mergelab.core import actions as A
-    from mergelab.agents.policies import GapMergePolicy, always, random_policy
-
-    if name == "lattice":
-        from mergelab.agents.lattice import lattice_policy
-
-        return lattice_policy()
-    if name == "gap":
-        return GapMergePolicy()
-    if name == "idle":
-        return always(A.IDLE)
-    if name == "random":
-        return random_policy(seed)
-    raise ValueError(f"agent={name!r}; expected one of {list(AGENTS)}")
 
 
 def resolve_shield(shield: str, default: str | None) -> str | None:
@@ -228,8 +212,6 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
     """
     from tqdm.auto import tqdm
 
-    from mergelab.run.train import make_env
-
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
     env = make_env(density, env_config, shield, conditioning)
@@ -241,9 +223,11 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
         steps = interventions = 0
         by_situation: dict[str, int] = {}  # interventions per shield situation (its name or number, as text)
         no_safe = 0  # decisions where the horizon shield found no safe action
-        done = False
+        done, merge_time = False, None
         while not done:
             obs, r, terminated, truncated, info = env.step(policy(obs, base))
+            if merge_time is None and info["merged"]:
+                merge_time = float(info["time"])  # the first decision that ends on the main lane
             ret += float(r)
             cost += float(info["cost"])
             s = info.get("shield")
@@ -255,7 +239,7 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
             done = terminated or truncated
         rows.append({"seed": int(seed_base) + i, "return": ret, "cost": cost, "success": bool(info["success"]),
                      "crashed": bool(info["crashed"]), "merged": bool(info["merged"]), "time": float(info["time"]),
-                     "steps": steps, "interventions": interventions, "rho": float(base.rho),
+                     "time_to_merge": merge_time, "steps": steps, "interventions": interventions, "rho": float(base.rho),
                      "interventions_by_situation": by_situation, "no_safe_action": no_safe,
                      **({"eta": float(info["eta"])} if "eta" in info else {})})
     env.close()
@@ -283,6 +267,7 @@ def metrics(rows: list[dict]) -> dict:
         "collision_rate": mean("crashed"),
         "average_cost": mean("cost"),
         "average_time": mean("time", succ) if succ else None,
+        "average_time_to_merge": mean("time_to_merge", succ) if succ else None,
         "average_reward": mean("return"),
         "interventions_per_episode": mean("interventions"),
         "interventions_by_situation": situation_totals(rows),
@@ -341,7 +326,7 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         used_shield = resolve_shield(shield, loaded.shield)
         who = {"policy": str(policy), "method": loaded.method, "policy_meta": loaded.meta}
     else:
-        hw = hand_written(agent, seed=int(seed_base))
+        hw = make_agent_policy(agent, seed=int(seed_base))
         fn = lambda obs, env: hw(env)  # noqa: E731
         used_shield = resolve_shield(shield, None)
         who = {"agent": agent, "method": agent}

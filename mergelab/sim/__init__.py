@@ -1,6 +1,6 @@
 """Layer 2, the simulation: the merge scenario on highway-env, its MPC on OSQP and the action shield (no torch).
 
-* :mod:`~mergelab.sim.env`: ``OnRampMergeEnv`` and :func:`~mergelab.sim.env.make_env`;
+* :mod:`~mergelab.sim.env`: ``OnRampMergeEnv``; :mod:`~mergelab.sim.factory`: :func:`~mergelab.sim.factory.make_env`, the one way to build it with its wrappers;
 * :mod:`~mergelab.sim.traffic`, :mod:`~mergelab.sim.vehicles`: the main line and the MPC-driven ego;
 * :mod:`~mergelab.sim.mpc`, :mod:`~mergelab.sim.predictors`: prediction and control;
 * :mod:`~mergelab.sim.shield`: the paper's action shield as a gymnasium wrapper;

@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mergelab.core import fuzzy
+from mergelab.core.eta import CostLimitRule, check_risk
 
 
 class EtaObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -35,7 +35,7 @@ class EtaObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
                                                  eta_scale=eta_scale)
         gym.ObservationWrapper.__init__(self, env)
         if risk is not None:
-            fuzzy.cost_limit(0.75, risk)  # validates risk (ValueError naming it)
+            check_risk(risk)
         lo, hi = risk_range
         if not 0.0 <= lo <= hi <= 100.0:
             raise ValueError(f"risk_range={risk_range!r} must lie in [0, 100] with low <= high")
@@ -58,7 +58,7 @@ class EtaObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
             self.eta, self.episode_risk = float(self.fixed_eta), None
         else:
             self.episode_risk = float(self.risk if self.risk is not None else self._rng.uniform(*self.risk_range))
-            self.eta = float(fuzzy.cost_limit(rho, self.episode_risk))
+            self.eta = CostLimitRule(risk=self.episode_risk).eta(rho)
         info = dict(info, eta=self.eta, risk=self.episode_risk)
         return self.observation(obs), info
 
@@ -67,4 +67,9 @@ class EtaObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         return self.observation(obs), reward, terminated, truncated, dict(info, eta=self.eta, risk=self.episode_risk)
 
     def observation(self, observation):
-        return np.append(observation, np.float32(self.eta / self.eta_scale)).astype(np.float32)
+        return with_eta(observation, self.eta, self.eta_scale)
+
+
+def with_eta(observation, eta: float, eta_scale: float = 0.1) -> np.ndarray:
+    """The observation a risk-conditioned policy sees: ``observation`` with ``eta / eta_scale`` appended."""
+    return np.append(observation, np.float32(eta / eta_scale)).astype(np.float32)

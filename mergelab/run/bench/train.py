@@ -5,7 +5,7 @@ Three rates, alternating in rounds so that machine load affects them alike
 
 * **env** — decisions per second of the bare environment with random actions;
 * **env + shield** — the same through the method's shield (when it has one);
-* **training** — decisions per second of :class:`mergelab.run.train.Trainer` after
+* **training** — decisions per second of :class:`mergelab.run.offpolicy.OffPolicyTrainer` after
   learning starts: environment, shield, ``agent.act`` and the gradient updates
   of every step (one per step by default);
 * **update** — median wall time of one ``SACD.update`` on a sampled batch.
@@ -45,7 +45,10 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
             batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
     """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
     from mergelab.run.bench.env import decisions_per_second
-    from mergelab.run.train import TrainConfig, Trainer, deterministic_torch, make_env
+    from mergelab.run.config import TrainConfig
+    from mergelab.run.harness import deterministic_torch
+    from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
+    from mergelab.sim.factory import make_env
 
     for name, v in (("decisions", decisions), ("rounds", rounds), ("updates", updates)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -55,7 +58,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
                                "learning_starts": batch_size})
     trainer = Trainer(config, out=None)
     bare = make_env(config.density)
-    shielded = make_env(config.density, shield=trainer.preset.shield) if trainer.preset.shield else None
+    shielded = make_env(config.density, shield=trainer.method.shield) if trainer.method.shield else None
     trainer.run(until=batch_size)  # warm-up: random actions fill the buffer, no updates timed
     rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": []}
     for r in range(rounds):
@@ -77,7 +80,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
     return {"env": med["env"], "env+shield": med["env+shield"], "training": med["training"],
             "overhead_ratio": med["env"] / med["training"], "update_s": float(np.median(times)),
             "update_p95_s": float(np.percentile(times, 95)), "hours_per_100k": 1e5 / med["training"] / 3600,
-            "algo": algo, "shield": trainer.preset.shield, "hidden": tuple(hidden), "batch_size": batch_size,
+            "algo": algo, "shield": trainer.method.shield, "hidden": tuple(hidden), "batch_size": batch_size,
             "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
             / agent.config.update_every, "rounds": rates}
 

@@ -1,16 +1,16 @@
-"""``mergelab train``: train one method of SPEC §6 (see :mod:`mergelab.run.train`)."""
+"""``mergelab train``: train one method of the comparison (see :mod:`mergelab.run.train`)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from mergelab.run.deferred import DeferredChoices, deferred_epilog
 
 
-
 def _methods_epilog() -> str:
-    from mergelab.run.train import METHODS
+    from mergelab.run.methods import METHODS
 
     return "methods: " + "; ".join(f"{m.name}: {m.description}" for m in METHODS.values())
 
@@ -18,7 +18,7 @@ def _methods_epilog() -> str:
 def register(subparsers) -> None:
     # the methods (and torch beneath them) are imported only when train's own help or --algo needs them
     p = subparsers.add_parser(
-        "train", help="train one method of the comparison (SACD presets, Dueling DQN, PPO) in the merge scenario",
+        "train", allow_abbrev=False, help="train one method of the comparison (SACD presets, Dueling DQN, PPO) in the merge scenario",
         description="Train one method and write config.json, log.csv (one row per epoch), "
         "checkpoint.pt (everything, to resume) and policy.pt (the policy alone) to --out. "
         "eta is --cost-limit, or the fuzzy module's cost_limit(rho, --risk) of each episode's density "
@@ -27,7 +27,7 @@ def register(subparsers) -> None:
         "given seed and --threads and resume exactly; ppo is Stable-Baselines3's (installed with the test "
         "extra) and its resume continues from the saved model but is not bit-exact.",
         formatter_class=deferred_epilog(_methods_epilog))
-    p.add_argument("--algo", choices=DeferredChoices("mergelab.run.train", "METHODS"), metavar="METHOD",
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.run.methods", "METHODS"), metavar="METHOD",
                    help="method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--density", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
     p.add_argument("--steps", type=int, help="environment steps in total (default 100000)")
@@ -44,6 +44,13 @@ def register(subparsers) -> None:
                    help="the method's hyperparameters (SACDConfig, DQNConfig or PPOConfig fields: "
                    "hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield=mpc|simple|none "
                    "for dueling-dqn and ppo, or env.KEY=VALUE environment overrides")
+    p.add_argument("--shield", choices=DeferredChoices("mergelab.run.config", "SHIELD_CHOICES"), metavar="SHIELD",
+                   help="the method's own shield (auto, default) or, for dueling-dqn and ppo, none or a shield")
+    p.add_argument("--eval-every", type=int, metavar="N",
+                   help="greedy evaluation every N environment steps into eval_log.csv (default: never)")
+    p.add_argument("--eval-episodes", type=int, metavar="K", help="episodes per evaluation (default 20)")
+    p.add_argument("--force", action="store_true",
+                   help="start afresh in an --out that already holds a run's files, overwriting them")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--risk-conditioned", action="store_true",
                    help="one policy for every user: eta (from a risk drawn per episode in [0, 100] %%) is part "
@@ -51,34 +58,43 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def config_from_args(args: argparse.Namespace):
+    """The :class:`~mergelab.run.config.TrainConfig` of a fresh run's arguments (validated)."""
+    from mergelab.run.config import TrainConfig, parse_overrides
+
+    agent, env = parse_overrides(args.config)
+    given = {"algo": args.algo, "density": args.density, "steps": args.steps, "seed": args.seed,
+             "cost_limit": args.cost_limit, "risk": args.risk, "epoch_steps": args.epoch_steps,
+             "checkpoint_every": args.checkpoint_every, "threads": args.threads, "shield": args.shield,
+             "eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
+    return TrainConfig(**{k: v for k, v in given.items() if v is not None}, agent=agent, env=env,
+                       risk_conditioned=args.risk_conditioned)
+
+
+RESUME_KEEPS = ("algo", "density", "seed", "cost_limit", "risk", "epoch_steps", "threads", "shield",
+                "eval_every", "eval_episodes")
+"""Options a resumed run takes from its checkpoint (giving them is an error)."""
+
+
 def run(args: argparse.Namespace) -> int:
     from mergelab.run import train as T
 
     if args.resume:
-        fixed = {"algo": args.algo, "density": args.density, "seed": args.seed, "cost_limit": args.cost_limit,
-                 "risk": args.risk, "epoch_steps": args.epoch_steps, "threads": args.threads,
-                 "risk_conditioned": args.risk_conditioned or None}
-        given = sorted(k for k, v in fixed.items() if v is not None) + (["config"] if args.config else [])
+        given = sorted(k for k in RESUME_KEEPS if getattr(args, k) is not None)
+        given += (["config"] if args.config else []) + (["risk-conditioned"] if args.risk_conditioned else [])
+        given += ["force"] if args.force else []
         if given:
             raise ValueError(f"--resume continues the stored run; do not give {given} (only --steps, "
                              "--checkpoint-every, --quiet)")
-        if args.out and args.out != args.resume:
+        if args.out and Path(args.out).resolve() != Path(args.resume).resolve():
             raise ValueError(f"--out {args.out!r} differs from --resume {args.resume!r}; a run continues in place")
         trainer = T.resume_trainer(args.resume, steps=args.steps, checkpoint_every=args.checkpoint_every)
         out = args.resume
     else:
         if not args.out:
             raise ValueError("--out DIR is required (or --resume DIR)")
-        agent, env = T.parse_overrides(args.config)
-        cfg = {k: v for k, v in {"algo": args.algo, "density": args.density, "steps": args.steps,
-                                  "seed": args.seed, "cost_limit": args.cost_limit, "risk": args.risk,
-                                  "epoch_steps": args.epoch_steps, "checkpoint_every": args.checkpoint_every,
-                                  "threads": args.threads}.items() if v is not None}
-        config = T.TrainConfig(**cfg, agent=agent, env=env, risk_conditioned=args.risk_conditioned)
-        from pathlib import Path
-
-        if (Path(args.out) / "checkpoint.pt").exists():
-            raise ValueError(f"{Path(args.out) / 'checkpoint.pt'} exists; use --resume {args.out} or another --out")
+        config = config_from_args(args)
+        T.check_fresh_out(args.out, force=args.force)
         trainer = T.make_trainer(config, args.out)
         out = args.out
     try:
@@ -86,6 +102,9 @@ def run(args: argparse.Namespace) -> int:
     except T.TrainingDiverged as err:
         print(f"mergelab train: {err}", file=sys.stderr)
         return 1
+    except T.TrainingInterrupted as err:
+        print(f"mergelab train: {err}", file=sys.stderr)
+        return 130
     last = result.log[-1] if result.log else {}
     print(f"{trainer.method.label}: {result.env_steps} env steps, {result.episodes} episodes, "
           f"{result.wall_time:.1f} s; wrote {out}/log.csv, checkpoint.pt, policy.pt"

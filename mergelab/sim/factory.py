@@ -1,0 +1,79 @@
+"""The one way to build the merge environment a method trains or is evaluated in.
+
+:func:`make_env` stacks, around ``mergelab/OnRampMerge-v0``, the action shield
+(when one is asked for) and the cost-limit observation of a risk-conditioned
+policy (when one is asked for); :func:`parse_density` reads a traffic density
+from a preset name, a number or the text of one.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from mergelab.sim.env import DENSITY_PRESETS, validate_rho
+
+ENV_ID = "mergelab/OnRampMerge-v0"
+SHIELDS = ("mpc", "simple", "horizon")
+"""Shields :func:`make_env` can put in the loop: the paper's rules with the MPC or the constant-velocity
+predictor, or the horizon shield (whole predicted horizon, vehicle footprints)."""
+
+
+def parse_density(value) -> str | float:
+    """A density preset name (``"low"``, ``"medium"``, ``"high"``) or a rho in [0.5, 1].
+
+    Accepts the text of a number (``"0.75"``) as that number.
+
+    Raises
+    ------
+    ValueError
+        Naming the value and what was expected.
+    """
+    if isinstance(value, str):
+        if value in DENSITY_PRESETS:
+            return value
+        try:
+            value = float(value)
+        except ValueError:
+            raise ValueError(f"density={value!r}; expected one of {sorted(DENSITY_PRESETS)} "
+                             "or a number in [0.5, 1]") from None
+    if isinstance(value, bool):
+        raise ValueError(f"density={value!r}; expected one of {sorted(DENSITY_PRESETS)} or a number in [0.5, 1]")
+    return validate_rho(value)
+
+
+def make_env(density="medium", env_overrides: dict | None = None, shield: str | None = None,
+             conditioning: dict | None = None, **make_kwargs) -> gym.Env:
+    """The merge environment at ``density``, with ``env_overrides`` of its config.
+
+    Parameters
+    ----------
+    density : preset name or rho (:func:`parse_density`).
+    env_overrides : further keys of the environment's config (e.g. ``{"controller": "highway"}``).
+    shield : None, or one of :data:`SHIELDS`.
+    conditioning : None, or the keyword arguments of
+        :class:`~mergelab.sim.conditioning.EtaObservation` (a risk-conditioned policy's input).
+    make_kwargs : passed to ``gymnasium.make`` (e.g. ``render_mode="rgb_array"``).
+
+    Raises
+    ------
+    ValueError
+        For an unknown density or shield.
+    """
+    import mergelab  # noqa: F401  (registers the environment)
+
+    if shield is not None and shield not in SHIELDS:
+        raise ValueError(f"shield={shield!r}; expected None or one of {list(SHIELDS)}")
+    env = gym.make(ENV_ID, config={"density": parse_density(density), **(env_overrides or {})}, **make_kwargs)
+    if shield == "horizon":
+        from mergelab.sim.horizon import HorizonShieldWrapper
+
+        env = HorizonShieldWrapper(env)
+    elif shield is not None:
+        from mergelab.sim.shield import ShieldWrapper
+
+        env = ShieldWrapper(env, predictor=shield)
+    if conditioning is not None:
+        from mergelab.sim.conditioning import EtaObservation
+
+        env = EtaObservation(env, **conditioning)
+    return env

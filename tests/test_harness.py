@@ -1,0 +1,134 @@
+"""The shared training harness: evaluation during training, cumulative collisions, Ctrl-C, stale files,
+refusing to overwrite a run, and refusing incomplete or crafted checkpoints."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+
+import pytest
+import torch
+
+from mergelab.run import checkpoint as ckpt
+from mergelab.run.harness import EVAL_COLUMNS, EVAL_SEED_BASE
+from mergelab.run.offpolicy import OffPolicyTrainer
+from mergelab.run.train import TrainConfig, TrainingInterrupted, resume, train
+from mergelab.ui.cli import main
+
+SMALL = {"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 50}
+
+
+def config(**kw) -> TrainConfig:
+    base = dict(algo="sacd-lag-tm", steps=300, seed=3, epoch_steps=100, checkpoint_every=100, agent=SMALL,
+                eval_every=150, eval_episodes=2)
+    return TrainConfig(**{**base, **kw})
+
+
+def rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_eval_log_rows_on_fixed_seeds_and_resume_gives_the_same_rows(tmp_path):
+    whole = train(config(), tmp_path / "whole")
+    ev = rows(tmp_path / "whole" / "eval_log.csv")
+    assert tuple(ev[0]) == EVAL_COLUMNS and [int(r["env_steps"]) for r in ev] == [150, 300]
+    assert all(0 <= float(r["success_rate"]) <= 100 and int(r["episodes"]) == 2 for r in ev)
+    assert whole.eval_log[-1]["env_steps"] == 300 and "average_time_to_merge" in whole.eval_log[-1]
+    # evaluation must not disturb training: the same run without it writes the same training log
+    plain = train(config(eval_every=0), tmp_path / "plain")
+    drop = lambda log: [{k: v for k, v in r.items() if k != "wall_time"} for r in log]  # noqa: E731
+    assert drop(plain.log) == drop(whole.log)
+    # interrupted after the first checkpoint, then resumed: same training and evaluation rows
+    train(config(steps=200), tmp_path / "part")
+    assert [int(r["env_steps"]) for r in rows(tmp_path / "part" / "eval_log.csv")] == [150]
+    resumed = resume(tmp_path / "part", steps=300)
+    assert drop(resumed.log) == drop(whole.log)
+    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    assert [strip(r) for r in rows(tmp_path / "part" / "eval_log.csv")] == [strip(r) for r in ev]
+    cfg = json.loads((tmp_path / "whole" / "config.json").read_text())
+    assert cfg["eval_seeds"] == f"{EVAL_SEED_BASE} + i" and cfg["eval_wall_time"] > 0
+
+
+def test_crashes_total_counts_every_collision_since_step_zero(tmp_path):
+    result = train(config(eval_every=0, algo="sacd-lag"), tmp_path / "r")  # no shield: it crashes often
+    log = result.log
+    totals = [r["crashes_total"] for r in log]
+    assert totals == sorted(totals) and totals[-1] > 0
+    prev_eps = 0
+    for r, before in zip(log, [0, *totals]):
+        n_eps = r["episodes"] - prev_eps
+        prev_eps = r["episodes"]
+        if n_eps:
+            assert r["crashes_total"] - before == round(r["crash"] * n_eps)
+
+
+def test_ctrl_c_writes_a_checkpoint_names_the_resume_command_and_exits_130(tmp_path, monkeypatch, capsys):
+    real = OffPolicyTrainer.step
+
+    def step(self):
+        real(self)
+        if self.env_steps == 120:
+            os.kill(os.getpid(), signal.SIGINT)  # what a user's Ctrl-C delivers
+
+    monkeypatch.setattr(OffPolicyTrainer, "step", step)
+    out = tmp_path / "run"
+    code = main(["train", "--algo", "sacd-lag", "--steps", "300", "--epoch-steps", "100", "--out", str(out),
+                 "--config", "hidden_sizes=16,16", "batch_size=16", "learning_starts=50", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 130 and f"mergelab train --resume {out}" in err and "Traceback" not in err
+    state = ckpt.load(out / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
+    assert state["counters"]["env_steps"] == 120  # nothing since the last step is lost
+    monkeypatch.setattr(OffPolicyTrainer, "step", real)
+    assert resume(out).env_steps == 300
+
+
+def test_interrupt_without_output_directory_raises(monkeypatch):
+    trainer = OffPolicyTrainer(config(eval_every=0, steps=50))
+    trainer._stop_requested = True  # as if Ctrl-C came during the first step
+    with pytest.raises(TrainingInterrupted, match="nothing saved"):
+        trainer.run()
+
+
+def test_stale_temp_files_are_removed_when_a_run_starts(tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    stale = out / ".checkpoint.pt.abc123.tmp"
+    stale.write_bytes(b"half a checkpoint")
+    train(config(steps=100, eval_every=0), out, force=True)
+    assert not stale.exists() and (out / "checkpoint.pt").is_file()
+
+
+def test_a_fresh_run_refuses_a_directory_with_a_run_unless_forced(tmp_path, capsys):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "policy.pt").write_bytes(b"a committed policy")  # a run directory without checkpoint.pt
+    args = ["train", "--algo", "sacd", "--steps", "10", "--out", str(out), "--config", "hidden_sizes=8,8"]
+    assert main(args) == 2
+    assert "already holds policy.pt" in capsys.readouterr().err and (out / "policy.pt").read_bytes() == \
+        b"a committed policy"
+    (tmp_path / "file").write_text("x")
+    assert main([*args[:-4], "--out", str(tmp_path / "file"), "--quiet"]) == 2
+    assert "is a file" in capsys.readouterr().err
+    assert main([*args, "learning_starts=5", "--force", "--quiet"]) == 0
+    assert (out / "policy.pt").read_bytes() != b"a committed policy"
+
+
+@pytest.mark.parametrize("damage, text", [
+    (lambda s: s.pop("counters"), "lacks ['counters']"),
+    (lambda s: s.update(train_config=json.dumps({**json.loads(s["train_config"]), "bogus": 1})),
+     "unknown training configuration key(s) ['bogus']"),
+    (lambda s: s.update(counters={"env_steps": 100}), "counters or logs are incomplete"),
+    (lambda s: s.update(agent=7), "agent, buffer or RNG state is malformed"),
+])
+def test_incomplete_or_tampered_checkpoints_are_refused_with_one_line(damage, text, tmp_path, capsys):
+    out = tmp_path / "r"
+    train(config(steps=100, eval_every=0, algo="sacd"), out)
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    damage(state)
+    torch.save(state, out / "checkpoint.pt")
+    assert main(["train", "--resume", str(out), "--steps", "200"]) == 2
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
