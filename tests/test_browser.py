@@ -195,6 +195,16 @@ def _wait_for_text_change(locator, before: str, timeout_s: float = 120.0) -> str
     return text
 
 
+def _wait_for_new_picture(locator, before: str | None, timeout_s: float = 120.0) -> str | None:
+    """The ``src`` of the picture once it differs from ``before`` (the redraw has arrived)."""
+    deadline = time.monotonic() + timeout_s
+    src = locator.get_attribute("src")
+    while src == before and time.monotonic() < deadline:
+        time.sleep(0.25)
+        src = locator.get_attribute("src")
+    return src
+
+
 def _screenshot(page, name: str) -> Path:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     path = ARTIFACTS / name
@@ -231,11 +241,15 @@ def test_fuzzy_panel_risk_slider_changes_eta(browser, lab):
         before = readout.inner_text()
         eta_before = float(re.search(r"eta = ([0-9.]+)", before).group(1))
         assert abs(eta_before - 0.0595) < 5e-4, before  # the paper's worked example: density 0.57, risk 45 %
+        figure = cell.locator(".jp-OutputArea img").first  # the clipped sets, their union and the centroid
+        figure.wait_for(state="visible", timeout=120_000)
+        src_before = figure.get_attribute("src")
         cell.scroll_into_view_if_needed()
         _screenshot(page, "fuzzy_panel_before.png")
 
         _drag_slider(page, cell, "risk", 0.9)
         after = _wait_for_text_change(readout, before)
+        src_after = _wait_for_new_picture(figure, src_before)
         eta_after = float(re.search(r"eta = ([0-9.]+)", after).group(1))
         risk_shown = cell.locator(".widget-slider", has=page.locator("label", has_text="risk")).locator(
             ".widget-readout").first.inner_text()
@@ -243,6 +257,7 @@ def test_fuzzy_panel_risk_slider_changes_eta(browser, lab):
         assert after != before, "moving the risk slider did not change the panel's readout"
         assert float(risk_shown) > 60, f"the risk slider shows {risk_shown} after being dragged to 90 % of its track"
         assert eta_after > eta_before, f"a riskier user should be given a larger cost limit: {before!r} -> {after!r}"
+        assert src_after != src_before, "the aggregation picture was not redrawn"
 
 
 def test_shield_explorer_step_slider_changes_the_state(browser, lab):
@@ -263,8 +278,9 @@ def test_shield_explorer_step_slider_changes_the_state(browser, lab):
 
         _drag_slider(page, cell, "step", 0.05)
         after = _wait_for_text_change(readout, before)
+        src_after = _wait_for_new_picture(figure, src_before)
         _screenshot(page, "shield_explorer_after.png")
         t_before = float(re.search(r"t = ([0-9.]+) s", before).group(1))
         t_after = float(re.search(r"t = ([0-9.]+) s", after).group(1))
         assert t_after < t_before, f"dragging the step slider back should show an earlier state: {before!r} -> {after!r}"
-        assert figure.get_attribute("src") != src_before, "the picture of the state was not redrawn"
+        assert src_after != src_before, "the picture of the state was not redrawn"
