@@ -27,3 +27,16 @@ def test_training_is_bit_identical_to_the_golden_run(case, tmp_path):
         assert not diff, f"{case}: log row {k} differs from the golden run (got, golden): {diff}"
     assert len(got["log"]) == len(want["log"])
     assert got["policy_sha256"] == want["policy_sha256"], f"{case}: final weights differ from the golden run"
+
+
+EVALUATIONS = ("data/results/sacd-lag-tm/seed0/eval_medium.json", "data/risk/risk-conditioned/eval_r90_high.json",
+               "data/results/gap/eval_low.json")
+
+
+@pytest.mark.parametrize("name", EVALUATIONS)
+def test_committed_evaluations_reproduce_episode_by_episode(name):
+    """The committed results stay valid: their first episodes replay exactly with today's code."""
+    import evaluations
+
+    old, new = evaluations.reevaluate(evaluations.ROOT / name, episodes=3)
+    assert evaluations.differences(old, new) == []
