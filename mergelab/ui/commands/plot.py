@@ -19,6 +19,9 @@ def register(subparsers) -> None:
                    help="moving average over this many log rows, 1..100000 (default 1)")
     p.add_argument("--density", default="medium", help="density of the cost histogram (default medium)")
     p.add_argument("--confidence", type=float, default=0.95, help="interval confidence in (0, 1) (default 0.95)")
+    p.add_argument("--collisions", action="store_true",
+                   help="also draw cumulative training collisions against environment steps, one line per run "
+                   "(every DIR/<group>/seed<k>/log.csv), as DIR/training_collisions.png")
     p.set_defaults(func=run)
 
 
@@ -30,7 +33,8 @@ def check(args: argparse.Namespace) -> None:
     C.density("--density", args.density)  # the text names the cached eval_<density>.json files
     C.number("--confidence", args.confidence, 0.0, 1.0, open_lo=True, open_hi=True)
     out = C.sweep_dir("DIR", args.dir, CURVE_COLUMNS)
-    C.output_files("DIR", [out / "training_curves.png", out / "cost_histogram.png"])
+    C.output_files("DIR", [out / "training_curves.png", out / "cost_histogram.png"]
+                   + ([out / "training_collisions.png"] if getattr(args, "collisions", False) else []))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
     from mergelab.ui.plots import results as P
 
     paths = P.plot_sweep(args.dir, smooth=args.smooth, density=args.density, confidence=args.confidence)
+    if getattr(args, "collisions", False):
+        paths["training_collisions"] = P.plot_training_collisions(args.dir)
     for kind, path in paths.items():
         print(f"wrote {path}" if path else f"no {kind}: {P.MISSING[kind]}")
     return 0

@@ -17,6 +17,13 @@ Face layer: matplotlib over the tested aggregation functions of
   0.5, the success threshold the paper quotes ("more than 40 % of the cost of
   Dueling DQN and SACD is higher than 0.5").
 
+* **Cumulative training collisions** (safety *during* training, the paper's
+  second claim): collisions since step 0 against environment steps, one line per
+  run (seeds of a method share a colour). From the log's ``crashes_total`` column
+  when it has one; an older log has only ``crash``, the fraction of the epoch's
+  episodes that ended in a collision, and ``episodes``, the episodes so far, so the
+  count of an epoch is ``crash x (episodes - previous episodes)``.
+
 PNG files are written atomically (rendered to memory, then moved into place).
 """
 
@@ -37,7 +44,8 @@ BOUNDS = {"crash": (0.0, 1.0), "success": (0.0, 1.0), "cost": (0.0, np.inf)}
 COST_THRESHOLD = 0.5
 """Episode cost above which an episode is not a success (SPEC §1)."""
 MISSING = {"training_curves": "no log.csv in any run directory",
-           "cost_histogram": "no evaluation JSON beside the runs; run `mergelab table DIR` first"}
+           "cost_histogram": "no evaluation JSON beside the runs; run `mergelab table DIR` first",
+           "training_collisions": "no log.csv with crashes_total, or crash and episodes, under <group>/seed<k>/"}
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
@@ -166,4 +174,114 @@ def plot_sweep(out: str | os.PathLike, smooth: int = 1, density: str = "medium",
     return paths
 
 
-__all__ = ["COST_THRESHOLD", "plot_cost_histogram", "plot_sweep", "plot_training_curves", "save_figure"]
+def cumulative_collisions(log: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``(env_steps, collisions since step 0)`` of one training log (:func:`mergelab.run.sweep.read_log`).
+
+    Uses ``crashes_total`` when the log has it (every row finite); otherwise accumulates
+    ``crash x (episodes - previous episodes)``, an epoch without episodes (``crash`` NaN)
+    counting 0.
+
+    Raises
+    ------
+    ValueError
+        If the log has neither ``crashes_total`` nor both ``crash`` and ``episodes``.
+    """
+    steps = np.asarray(log.get("env_steps", []), dtype=float)
+    total = log.get("crashes_total")
+    if total is not None and len(total) and np.all(np.isfinite(total)):
+        return steps, np.asarray(total, dtype=float)
+    if "crash" not in log or "episodes" not in log:
+        raise ValueError(f"log columns {sorted(log)}: expected crashes_total, or crash and episodes")
+    episodes = np.nan_to_num(np.asarray(log["episodes"], dtype=float))
+    ended = np.diff(np.concatenate([[0.0], episodes]))
+    per_epoch = np.round(np.nan_to_num(np.asarray(log["crash"], dtype=float)) * ended)
+    return steps, np.cumsum(per_epoch)
+
+
+def training_logs(out: str | os.PathLike) -> list[tuple[str, int, Path]]:
+    """Every ``<group>/seed<k>/log.csv`` under ``out``: ``(label, seed, path)`` sorted by group and seed.
+
+    The label is the run's ``config.json`` label when it has one, else the group's folder name
+    (a method, or a shield in ``data/shield/<shield>/seed<k>/``).
+    """
+    import json
+    import re
+
+    found = []
+    for log in Path(out).glob("*/seed*/log.csv"):
+        m = re.fullmatch(r"seed(\d+)", log.parent.name)
+        if not m:
+            continue
+        label = log.parent.parent.name
+        try:
+            label = str(json.loads((log.parent / "config.json").read_text()).get("label") or label)
+        except (OSError, ValueError, AttributeError):
+            pass
+        found.append((log.parent.parent.name, label, int(m.group(1)), log))
+    return [(label, seed, path) for _, label, seed, path in sorted(found, key=lambda t: (t[0], t[2]))]
+
+
+def plot_cumulative_collisions(runs: list[tuple[str, int, dict]], ax=None):
+    """Cumulative training collisions against environment steps, one line per ``(label, seed, log)``.
+
+    Runs of one label share a colour; the legend names each label once with its seeds' final counts.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 3.8))
+    fig = ax.figure
+    colours: dict[str, str] = {}
+    finals: dict[str, list[int]] = {}
+    for label, _seed, log in runs:
+        steps, total = cumulative_collisions(log)
+        colour = colours.setdefault(label, f"C{len(colours) % 10}")
+        ax.plot(steps, total, color=colour, lw=1.4, alpha=0.85)
+        finals.setdefault(label, []).append(int(total[-1]) if len(total) else 0)
+    for label, colour in colours.items():
+        ax.plot([], [], color=colour, label=f"{label}: {', '.join(map(str, finals[label]))}")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("collisions since step 0")
+    ax.set_title("cumulative training collisions (one line per run; final counts)")
+    ax.grid(alpha=0.3)
+    if colours:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_training_collisions(out: str | os.PathLike) -> Path | None:
+    """:func:`plot_cumulative_collisions` of every run under ``out``, saved as ``training_collisions.png``.
+
+    Logs with neither ``crashes_total`` nor ``crash`` and ``episodes`` are left out; None when no log
+    can be drawn (see :data:`MISSING`).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``out`` is not a directory.
+    """
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    if not out.is_dir():
+        raise FileNotFoundError(f"directory {out} does not exist")
+    runs = []
+    for label, seed, path in training_logs(out):
+        log = S.read_log(path)
+        if log and ("crashes_total" in log or {"crash", "episodes"} <= set(log)):
+            runs.append((label, seed, log))
+    if not runs:
+        return None
+    fig = plot_cumulative_collisions(runs)
+    path = save_figure(fig, out / "training_collisions.png")
+    plt.close(fig)
+    return path
+
+
+__all__ = ["COST_THRESHOLD", "cumulative_collisions", "plot_cost_histogram", "plot_cumulative_collisions",
+           "plot_sweep", "plot_training_collisions", "plot_training_curves", "save_figure", "training_logs"]
