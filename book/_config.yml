@@ -49,7 +49,11 @@ latex:
   use_jupyterbook_latex: false
 
 sphinx:
+  # MathJax served from the site itself (a copy shipped in the pip package), so that the equations
+  # render without the internet too
+  extra_extensions: [sphinx-mathjax-offline]
   config:
+    mathjax_path: mathjax/tex-chtml.js
     # nothing from the internet at build time: no inventories, no remote images
     intersphinx_mapping: {}
     # `## Scenario` is addressable as modelling.md#scenario, for links between pages
