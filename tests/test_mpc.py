@@ -249,10 +249,11 @@ def test_solver_errors_and_bad_states_never_reach_the_environment():
     mpc = MPC()
     ego = make_ego(two_lane_road(), mpc=mpc)
 
-    def broken(*args, **kwargs):
-        raise RuntimeError("solver exploded")
+    class Broken:  # stands in for OSQP's workspace: every call raises
+        def __getattr__(self, name):
+            raise RuntimeError("solver exploded")
 
-    mpc._solver.solve = broken
+    mpc._osqp = Broken()
     a, delta = mpc.execute(ego)
     assert mpc.fallback_count == 1 and "solver exploded" in mpc.last_status
     assert abs(a) <= mpc.config.a_max and abs(delta) <= mpc.config.delta_max

@@ -52,6 +52,10 @@ from mergelab.core import dynamics as D
 G = 9.81
 """Gravitational acceleration [m/s^2]."""
 
+_OSQP_SOLVED = osqp.SolverStatus.OSQP_SOLVED
+_REUSE_MEMORY = 8
+"""Solutions kept for ``MPCConfig.reuse_solutions`` (a decision poses at most a handful of QPs)."""
+
 
 @dataclass
 class MPCConfig:
@@ -84,6 +88,13 @@ class MPCConfig:
         Lane-holding fallback: it aims at the lane centre this many seconds ahead [s].
     fallback_heading_time : float
         Lane-holding fallback: time constant of its heading correction [s].
+    reuse_solutions : bool
+        When a QP comes again with the same initial state and reference (bit for bit), return
+        the solution found the first time instead of solving it again. A decision's
+        :meth:`MPC.predict` (by the shield, then for the cost term ``c_r``) and the first
+        :meth:`MPC.execute` of that decision pose the same QP from the same state; a second
+        solve, warm-started at the first answer, would move it only within the solver's
+        tolerance. The memory holds the last few solutions and is cleared with the warm start.
     """
 
     horizon: int = 10
@@ -108,6 +119,7 @@ class MPCConfig:
     fallback_brake: float = 0.5 * G
     fallback_lookahead: float = 1.0
     fallback_heading_time: float = 0.5
+    reuse_solutions: bool = False
 
     def __post_init__(self) -> None:
         if int(self.horizon) != self.horizon or self.horizon < 1:
@@ -129,6 +141,8 @@ class MPCConfig:
             raise ValueError(f"fallback_brake={self.fallback_brake!r}: expected a value in [0, a_max={self.a_max}]")
         if self.delta_max >= math.pi / 2:
             raise ValueError(f"delta_max={self.delta_max!r}: expected a steering bound below pi/2")
+        if not isinstance(self.reuse_solutions, (bool, np.bool_)):
+            raise ValueError(f"reuse_solutions={self.reuse_solutions!r}: expected True or False")
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise ValueError(f"max_iter={self.max_iter!r}: expected an integer >= 1")
 
@@ -220,16 +234,17 @@ def next_lane_index(network, lane_index, tolerance: float = 1.0):
 
 
 def reference_states(lane, position, v_r: float, horizon: int, dt: float,
-                     next_lane=None) -> np.ndarray:
+                     next_lane=None, s0: float | None = None) -> np.ndarray:
     """Reference ``X_r(1..N)`` on a lane's centre line: ``s_r(k) = s_r(k-1) + v_r dt``.
 
     ``s_r(0)`` is the orthogonal projection of ``position`` on the lane; the
     reference speed is ``v_r`` and the reference heading the lane's heading.
     Where ``s_r`` passes the end of the lane it continues on ``next_lane`` when
     one is given (e.g. the ramp's straight part into its sine part), otherwise
-    straight along the end heading.
+    straight along the end heading. ``s0``, when given, is that projection (already computed).
     """
-    s0, _ = lane.local_coordinates(np.asarray(position, dtype=float))
+    if s0 is None:
+        s0, _ = lane.local_coordinates(np.asarray(position, dtype=float))
     s = s0 + v_r * dt * np.arange(1, horizon + 1)
     pos, heading = lane_centre(lane, s)
     if next_lane is not None and s[-1] > lane.length:
@@ -262,7 +277,7 @@ class MPC:
     fallback_count : int
         How many calls of :meth:`predict` / :meth:`execute` returned the fallback.
     solve_count : int
-        How many QPs were solved (attempted).
+        How many QPs were solved (attempted); a reused solution is not counted.
     last_status : str
         Status of the latest solve ("solved", OSQP's status, or "error: ...").
     last_solution : MPCSolution | None
@@ -278,6 +293,7 @@ class MPC:
         self.last_status = "not run"
         self.last_solution: MPCSolution | None = None
         self._vehicle = None  # weak reference to the vehicle of the latest call
+        self._solutions: dict[bytes, MPCSolution] = {}  # reuse_solutions: QP inputs -> solution
         self._build()
 
     def __getstate__(self) -> dict:
@@ -305,6 +321,7 @@ class MPC:
         """
         self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
         self._solver.update_settings(rho=self.config.rho)
+        self._solutions.clear()
 
     def _follow(self, vehicle) -> None:
         if self._vehicle is None or self._vehicle() is not vehicle:
@@ -368,7 +385,66 @@ class MPC:
                            polishing=cfg.polish, warm_starting=True,
                            check_termination=cfg.check_termination, rho=cfg.rho,
                            adaptive_rho_interval=cfg.adaptive_rho_interval)
+        # The C workspace itself: solve() updates and solves through it directly (the Python
+        # wrapper's bookkeeping for derivatives costs more than the update of the vectors).
+        self._osqp = self._solver._solver
+        self._l, self._u = l.copy(), u.copy()  # bounds, rewritten in place by solve()
+        self._n_eq = n_eq
+        self._fast_layout(tag)
         self.reset()  # the very first episode starts from the same solver state as any later one
+
+    def _fast_layout(self, tag) -> None:
+        """Index arrays of :meth:`_solve_data`: where each varying value lands in the CSC data."""
+        N, nx, nu = self.config.horizon, D.NX, D.NU
+        n_a, n_b = N * len(self._a_src), N * len(self._b_src)
+        where = np.empty(len(self._coo), dtype=int)  # position in the CSC data of each COO entry
+        where[self._csc_order] = np.arange(len(self._csc_order))
+        a_pos = where[self._n_fixed:self._n_fixed + n_a].reshape(N, -1)
+        b_pos = where[self._n_fixed + n_a:self._n_fixed + n_a + n_b].reshape(N, -1)
+        src = {(w, i, j): n for n, (w, i, j) in enumerate(D.JACOBIAN_ENTRIES)}
+        # the entries that vary with the nominal trajectory (zero steering): A's c, -v s, s, v c and
+        # B's -v s beta', v c beta', v beta' / l_r; the rest of the data is constant
+        a_var = [("A", 0, 2), ("A", 0, 3), ("A", 1, 2), ("A", 1, 3)]
+        b_var = [("B", 0, 1), ("B", 1, 1), ("B", 3, 1)]
+        a_col = {int(s_): k for k, s_ in enumerate(self._a_src)}
+        b_col = {int(s_): k for k, s_ in enumerate(self._b_src)}
+        self._pos_a = a_pos[:, [a_col[src[e]] for e in a_var]].ravel()
+        self._pos_b = b_pos[:, [b_col[src[e]] for e in b_var]].ravel()
+        self._nominal = np.empty((N + 1, nx))
+        self._wa, self._wb = np.empty((N, 4)), np.empty((N, 3))
+        self._data = self._constraint_data(D.jacobian_entries(np.zeros((N, nx)))).copy()
+
+    def _solve_data(self, x0: np.ndarray, ref_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals ``d_k`` ``(N, 4)`` and the constraint matrix's CSC data, as :meth:`_linearise`
+        and :meth:`_constraint_data` compute them (same operations, same bits), with the constant
+        entries written once and only the varying ones recomputed, into preallocated arrays."""
+        cfg = self.config
+        dt, l_r = cfg.dt, cfg.l_r
+        db = l_r / (cfg.l_f + l_r)  # d beta / d delta at zero steering
+        nominal, wa, wb = self._nominal, self._wa, self._wb
+        nominal[0] = x0
+        nominal[1:] = ref_states
+        v, phi = nominal[:-1, 2], nominal[:-1, 3] + 0.0
+        c, nvs, s, vc = wa[:, 0], wa[:, 1], wa[:, 2], wa[:, 3]
+        np.cos(phi, out=c)
+        np.sin(phi, out=s)
+        np.multiply(v, c, out=vc)
+        np.multiply(v, s, out=nvs)
+        np.negative(nvs, out=nvs)  # -v sin(phi)
+        np.multiply(nvs, db, out=wb[:, 0])
+        np.multiply(vc, db, out=wb[:, 1])
+        np.multiply(v, db, out=wb[:, 2])
+        wb[:, 2] /= l_r
+        dk = nominal[:-1] - nominal[1:]
+        dk[:, 0] += dt * vc
+        dk[:, 1] -= dt * nvs
+        a = dt * wa
+        a += 0.0
+        data = self._data
+        data[self._pos_a] = np.negative(a, out=a).ravel()
+        wb *= -dt
+        data[self._pos_b] = wb.ravel()
+        return dk, data
 
     def _constraint_data(self, entries: np.ndarray) -> np.ndarray:
         """CSC data of the constraint matrix from the Jacobian entries ``(N, 9)``.
@@ -454,17 +530,26 @@ class MPC:
         """
         x0, ref_states = self._check(x0, ref_states)
         N = self.config.horizon
+        if self.config.reuse_solutions:
+            key = x0.tobytes() + ref_states.tobytes()
+            known = self._solutions.get(key)
+            if known is not None:
+                self.last_status, self.last_solution = known.status, known
+                return known
         self.solve_count += 1
         try:
-            entries, dk = self._linearise(x0, ref_states)
-            l, u = self._bounds(dk)
-            self._solver.update(l=l, u=u, Ax=self._constraint_data(entries))
-            res = self._solver.solve(raise_error=False)
-            solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
-            status = res.info.status
-            z = np.asarray(res.x, dtype=float) if res.x is not None else np.full(self.n_var, np.nan)
-            iters = int(res.info.iter)
-            obj = float(res.info.obj_val)
+            dk, data = self._solve_data(x0, ref_states)
+            l, u, ws = self._l, self._u, self._osqp
+            l[D.NX:self._n_eq] = u[D.NX:self._n_eq] = dk.ravel()  # e_0 = 0, then the residuals
+            ws.update_data_vec(q=None, l=l, u=u)
+            ws.update_data_mat(P_x=None, P_i=None, A_x=data, A_i=None)
+            ws.solve()
+            info, x = ws.info, ws.solution.x
+            solved = info.status_val == _OSQP_SOLVED
+            status = info.status
+            z = np.asarray(x, dtype=float) if x is not None else np.full(self.n_var, np.nan)
+            iters = int(info.iter)
+            obj = float(info.obj_val)
         except Exception as exc:  # noqa: BLE001 - a failed solve must never reach the environment
             solved, status, z, iters, obj = False, f"error: {exc}", np.full(self.n_var, np.nan), 0, np.nan
         if solved and not np.all(np.isfinite(z)):
@@ -475,6 +560,10 @@ class MPC:
                           solved=solved, status=status, objective=obj if solved else float("nan"),
                           iterations=iters)
         self.last_solution = sol
+        if solved and self.config.reuse_solutions:
+            if len(self._solutions) >= _REUSE_MEMORY:
+                del self._solutions[next(iter(self._solutions))]  # the oldest
+            self._solutions[key] = sol
         return sol
 
     def qp(self, x0, ref_states) -> dict:
@@ -572,7 +661,7 @@ class MPC:
         if s0 + max(v_r, 0.0) * cfg.dt * cfg.horizon > lane.length:
             nxt_index = next_lane_index(network, lane_index)
             nxt = network.get_lane(nxt_index) if nxt_index is not None else None
-        ref = reference_states(lane, vehicle.position, v_r, cfg.horizon, cfg.dt, next_lane=nxt)
+        ref = reference_states(lane, vehicle.position, v_r, cfg.horizon, cfg.dt, next_lane=nxt, s0=s0)
         return self.solve(_state(vehicle), ref)
 
     def predict(self, vehicle, action) -> np.ndarray:

@@ -14,13 +14,19 @@ that dominates the cost of a decision. Here:
 * Collisions: a numpy broad phase keeps only pairs that can touch, with the
   same sphere test highway-env's ``_is_colliding`` starts with, so the result
   is unchanged; the exact polygon test is highway-env's.
+* While the vehicles decide (``Road.act``; nobody moves then) the main line's
+  occupants are sorted by x once, and each vehicle finds the ones in front of
+  and behind it by bisection: the same vehicles as masks over all entities
+  (ties in x go to the earlier entity, as ``argmin`` / ``argmax`` do).
 * :class:`MainLaneIDMVehicle` is highway-env's ``IDMVehicle`` that never
   changes lane and finds its lane index from its x position while it is well
   inside the main lane (the lane the network search would return). While it is
   there its IDM acceleration and lane-keeping steering are computed with
   scalar math instead of small numpy arrays: the same formulas as
   highway-env's ``IDMVehicle.act`` on a straight lane of heading 0 (a test
-  checks both give the same command).
+  checks both give the same command). It tests the end of a main-line lane
+  from its x alone (the lane runs along x), and its ``step`` is highway-env's
+  ``Vehicle.step``, the same scalar operations without the small arrays.
 """
 
 from __future__ import annotations
@@ -42,6 +48,7 @@ class MergeRoad(Road):
         self.main_breaks = list(main_breaks)  # x where edge k ends and edge k+1 starts
         self.main_half_width = main_width / 2.0
         self._acting = None  # positions cached while vehicles decide (they do not move then)
+        self._main_sorted = None  # (x, entity) of the main line's occupants, sorted, while they decide
 
     # ----------------------------------------------------------- lane lookup
     def main_lane_index(self, x: float):
@@ -60,30 +67,40 @@ class MergeRoad(Road):
         return entities, np.array([e.position for e in entities], dtype=float).reshape(-1, 2)
 
     def act(self) -> None:
-        self._acting = None
+        self._acting = self._main_sorted = None
         self._acting = self._positions()
         try:
             super().act()
         finally:
-            self._acting = None
+            self._acting = self._main_sorted = None
+
+    def _main_line_sorted(self) -> tuple[list[float], list]:
+        """The entities on the main line (within highway-env's 1 m on-lane margin), sorted by
+        x and then by their order on the road; cached while the vehicles decide."""
+        if self._main_sorted is not None:
+            return self._main_sorted
+        entities, pos = self._positions()
+        on = np.flatnonzero(np.abs(pos[:, 1]) <= self.main_half_width + 1.0)
+        order = on[np.lexsort((on, pos[on, 0]))]
+        table = (pos[order, 0].tolist(), [entities[i] for i in order])
+        if self._acting is not None:
+            self._main_sorted = table
+        return table
 
     def neighbour_vehicles(self, vehicle, lane_index=None):
         lane_index = lane_index or vehicle.lane_index
         if not self.is_main(lane_index):
             return super().neighbour_vehicles(vehicle, lane_index)
-        entities, pos = self._positions()
-        if not len(entities):
-            return None, None
-        s = vehicle.position[0]
-        on = np.abs(pos[:, 1]) <= self.main_half_width + 1.0  # highway-env's on_lane margin of 1 m
-        for i, e in enumerate(entities):
-            if e is vehicle:
-                on[i] = False
-        x = pos[:, 0]
-        front_mask = on & (x >= s)
-        rear_mask = on & (x < s)
-        v_front = entities[int(np.flatnonzero(front_mask)[np.argmin(x[front_mask])])] if front_mask.any() else None
-        v_rear = entities[int(np.flatnonzero(rear_mask)[np.argmax(x[rear_mask])])] if rear_mask.any() else None
+        xs, ents = self._main_line_sorted()
+        s = float(vehicle.position[0])
+        i = bisect.bisect_left(xs, s)  # xs[:i] < s <= xs[i:]
+        v_front = None
+        for j in range(i, len(ents)):  # the nearest at or ahead of s that is not the vehicle itself
+            if ents[j] is not vehicle:
+                v_front = ents[j]
+                break
+        # the nearest behind; among equal x the earliest entity, as argmax would pick
+        v_rear = ents[bisect.bisect_left(xs, xs[i - 1])] if i > 0 else None
         return v_front, v_rear
 
     # ----------------------------------------------------------- collisions
@@ -121,7 +138,14 @@ class MainLaneIDMVehicle(IDMVehicle):
     def act(self, action=None) -> None:
         if self.crashed:
             return
-        self.follow_road()
+        road = self.road
+        if isinstance(road, MergeRoad) and road.is_main(self.target_lane_index):
+            # ControlledVehicle.follow_road's test lane.after_end(position), on a lane along x
+            lane = road.network.get_lane(self.target_lane_index)
+            if float(self.position[0] - lane.start[0]) > lane.length - lane.VEHICLE_LENGTH / 2:
+                self.follow_road()
+        else:
+            self.follow_road()
         if not self._on_main_line():
             return super().act(action)
         x, y = float(self.position[0]), float(self.position[1])
@@ -150,6 +174,23 @@ class MainLaneIDMVehicle(IDMVehicle):
             acc -= self.COMFORT_ACC_MAX * (d_star / _not_zero(d)) ** 2
         acc = min(max(acc, -self.ACC_MAX), self.ACC_MAX)
         self.action = {"steering": steering, "acceleration": acc}
+
+    def step(self, dt: float) -> None:
+        """highway-env's ``IDMVehicle.step`` (timer, then ``Vehicle.step``), operation for operation."""
+        self.timer += dt
+        self.clip_actions()
+        beta = np.arctan(1 / 2 * np.tan(self.action["steering"]))
+        heading, speed = self.heading, self.speed
+        position = self.position
+        position[0] += speed * np.cos(heading + beta) * dt
+        position[1] += speed * np.sin(heading + beta) * dt
+        if self.impact is not None:
+            self.position += self.impact
+            self.crashed = True
+            self.impact = None
+        self.heading += speed * np.sin(beta) / (self.LENGTH / 2) * dt
+        self.speed += self.action["acceleration"] * dt
+        self.on_state_update()
 
     def on_state_update(self) -> None:
         road = self.road

@@ -84,25 +84,29 @@ def collect_problems(n: int, seed: int = 0, config: MPCConfig | None = None) -> 
 
 
 def time_solvers(problems, config: MPCConfig | None = None) -> dict[str, list[float]]:
-    """Seconds per solve: warm (one object), fresh (new object each), scipy (dense)."""
+    """Seconds per solve: warm (one object), fresh (new object each), scipy (dense).
+
+    The three solve each problem in turn before the next problem, so that a change in
+    machine load affects them alike (the warm object still meets the problems in sequence).
+    """
     from mergelab.sim.mpc import MPC
 
-    warm_mpc = MPC(config)
+    warm_mpc, dense = MPC(config), MPC(config)
     times = {"warm": [], "fresh": [], "scipy": []}
     for x0, ref in problems[:5]:  # let caches and the first factorisation settle
         warm_mpc.solve(x0, ref)
+        dense.solve_dense(x0, ref)
     for x0, ref in problems:
-        t = time.perf_counter()
+        t0 = time.perf_counter()
         warm_mpc.solve(x0, ref)
-        times["warm"].append(time.perf_counter() - t)
-    for x0, ref in problems:
-        t = time.perf_counter()
+        t1 = time.perf_counter()
         MPC(config).solve(x0, ref)
-        times["fresh"].append(time.perf_counter() - t)
-    for x0, ref in problems:
-        t = time.perf_counter()
-        warm_mpc.solve_dense(x0, ref)
-        times["scipy"].append(time.perf_counter() - t)
+        t2 = time.perf_counter()
+        dense.solve_dense(x0, ref)
+        t3 = time.perf_counter()
+        times["warm"].append(t1 - t0)
+        times["fresh"].append(t2 - t1)
+        times["scipy"].append(t3 - t2)
     return times
 
 
