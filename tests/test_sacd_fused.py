@@ -139,3 +139,16 @@ def test_non_finite_loss_changes_nothing():
     assert fast.updates == 0
     for k, v in params(fast).items():
         assert torch.equal(v, before[k]), k
+
+
+def test_update_passes_count_the_flop_of_every_linear_layer():
+    from mergelab.run.bench._update_cost import update_passes
+
+    ref, _ = pair()
+    linears = [m for m in ref.q1.modules() if isinstance(m, torch.nn.Linear)]
+    fwd = sum(2 * 64 * m.in_features * m.out_features for m in linears)
+    bwd = fwd + sum(2 * 64 * m.in_features * m.out_features for m in linears[1:])  # no input grad at layer 1
+    passes = dict(update_passes(OBS_DIM, N_ACTIONS, (32, 32), 64, constrained=True))
+    assert sum(passes.values()) == 4 * (2 * fwd + bwd)
+    unconstrained = dict(update_passes(OBS_DIM, N_ACTIONS, (32, 32), 64, constrained=False))
+    assert sum(unconstrained.values()) == 3 * (2 * fwd + bwd)

@@ -7,13 +7,18 @@ Three rates, alternating in rounds so that machine load affects them alike
 * **env + shield** — the same through the method's shield (when it has one);
 * **training** — decisions per second of :class:`mergelab.run.offpolicy.OffPolicyTrainer` after
   learning starts: environment, shield, ``agent.act`` and the gradient updates
-  of every step (one per step by default);
-* **update** — median wall time of one ``SACD.update`` on a sampled batch.
+  of every step (one per step by default); for SACD once with the fused update
+  and once with the reference update, in the same rounds;
+* **update** — median wall time of one ``SACD.update`` on a sampled batch, the
+  fused and the reference form alternating on the same batches.
 
 The overhead ratio is env / training: how many times slower a training step
 is than a bare environment step. The projected time of 100 k training steps is
-``100000 / training rate``. The defaults use the SPEC's networks (2 x 256) and
-batch (256) and finish in well under a minute.
+``100000 / training rate``. For SACD the update is also set against its
+**compute bound** (:mod:`mergelab.run.bench._update_cost`): the FLOP of the passes
+the algorithm needs, at the throughput of a 256 x 256 x 256 matrix product
+measured between the updates. The defaults use the SPEC's networks (2 x 256)
+and batch (256) and finish in well under a minute.
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
             batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
     """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
     from mergelab.run.bench.env import decisions_per_second
+    from mergelab.run.bench._update_cost import compute_bound, time_updates
     from mergelab.run.config import TrainConfig
     from mergelab.run.harness import deterministic_torch
     from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
@@ -54,32 +60,51 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name}={v!r}; expected an integer >= 1")
     config = TrainConfig(algo=algo, steps=10**9, seed=seed, threads=threads,
-                         sacd={"hidden_sizes": tuple(hidden), "batch_size": batch_size,
+                         agent={"hidden_sizes": tuple(hidden), "batch_size": batch_size,
                                "learning_starts": batch_size})
     trainer = Trainer(config, out=None)
     bare = make_env(config.density)
     shielded = make_env(config.density, shield=trainer.method.shield) if trainer.method.shield else None
     trainer.run(until=batch_size)  # warm-up: random actions fill the buffer, no updates timed
-    rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": []}
+    agent, buffer = trainer.agent, trainer.buffer
+    sacd = hasattr(agent.config, "fused_update")
+    default_fused = sacd and agent.config.fused_update
+    forms = (True, False) if sacd else (None,)  # SACD: fused, then the reference update
+    rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": [], "training_reference": []}
     for r in range(rounds):
         rates["env"].append(decisions_per_second(bare, decisions, seed + 1000 * r))
         if shielded is not None:
             rates["env+shield"].append(decisions_per_second(shielded, decisions, seed + 1000 * r))
-        t0 = time.perf_counter()
-        trainer.run(until=trainer.env_steps + decisions)
-        rates["training"].append(decisions / (time.perf_counter() - t0))
-    agent, buffer = trainer.agent, trainer.buffer
-    times = []
-    with deterministic_torch(threads):
-        for _ in range(updates):
-            batch = buffer.sample(batch_size)
+        for fused in forms:
+            if sacd:
+                agent.config.fused_update = fused
             t0 = time.perf_counter()
-            agent.update(batch)
-            times.append(time.perf_counter() - t0)
+            trainer.run(until=trainer.env_steps + decisions)
+            rates["training" if fused in (True, None) else "training_reference"].append(
+                decisions / (time.perf_counter() - t0))
+    if sacd:
+        agent.config.fused_update = default_fused
+    with deterministic_torch(threads):
+        if sacd:
+            timing = time_updates(agent, buffer, batch_size, updates)
+            bound = compute_bound(agent, batch_size, timing)
+            update_s, update_p95 = timing["fused"], timing["fused_p95"]
+        else:
+            times = []
+            for _ in range(updates):
+                batch = buffer.sample(batch_size)
+                t0 = time.perf_counter()
+                agent.update(batch)
+                times.append(time.perf_counter() - t0)
+            timing, bound = None, None
+            update_s, update_p95 = float(np.median(times)), float(np.percentile(times, 95))
     med = {k: float(np.median(v)) if v else None for k, v in rates.items()}
     return {"env": med["env"], "env+shield": med["env+shield"], "training": med["training"],
-            "overhead_ratio": med["env"] / med["training"], "update_s": float(np.median(times)),
-            "update_p95_s": float(np.percentile(times, 95)), "hours_per_100k": 1e5 / med["training"] / 3600,
+            "overhead_ratio": med["env"] / med["training"], "update_s": update_s,
+            "update_p95_s": update_p95, "hours_per_100k": 1e5 / med["training"] / 3600,
+            "training_reference": med["training_reference"],
+            "overhead_ratio_reference": med["env"] / med["training_reference"] if sacd else None,
+            "update_timing": timing, "compute_bound": bound, "default_fused": default_fused,
             "algo": algo, "shield": trainer.method.shield, "hidden": tuple(hidden), "batch_size": batch_size,
             "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
             / agent.config.update_every, "rounds": rates}
@@ -97,8 +122,32 @@ def run(args) -> int:
     print(f"environment only:        {res['env']:8.1f} decisions/s")
     if res["env+shield"] is not None:
         print(f"environment + shield:    {res['env+shield']:8.1f} decisions/s")
-    print(f"training (all of it):    {res['training']:8.1f} decisions/s")
-    print(f"overhead ratio env/train:{res['overhead_ratio']:8.2f}x")
-    print(f"gradient update:         {res['update_s'] * 1e3:8.2f} ms median ({res['update_p95_s'] * 1e3:.2f} ms p95)")
-    print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at this rate")
+    bound = res["compute_bound"]
+    if bound is None:
+        print(f"training (all of it):    {res['training']:8.1f} decisions/s")
+        print(f"overhead ratio env/train:{res['overhead_ratio']:8.2f}x")
+        print(f"gradient update:         {res['update_s'] * 1e3:8.2f} ms median "
+              f"({res['update_p95_s'] * 1e3:.2f} ms p95)")
+        print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at this rate")
+        return 0
+    timing = res["update_timing"]
+    print(f"training, fused update:  {res['training']:8.1f} decisions/s   overhead ratio env/train "
+          f"{res['overhead_ratio']:5.2f}x")
+    print(f"training, reference:     {res['training_reference']:8.1f} decisions/s   overhead ratio env/train "
+          f"{res['overhead_ratio_reference']:5.2f}x")
+    print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at the fused rate")
+    print(f"passes of one update (batch {res['batch_size']}, layers from the observation through "
+          f"{res['hidden']} to the actions):")
+    for name, flop in bound["passes"]:
+        print(f"  {name:44s} {flop / 1e9:7.3f} GFLOP")
+    print(f"  {'total':44s} {bound['flop'] / 1e9:7.3f} GFLOP")
+    print(f"matrix products (256x256x256, {res['threads']} thread(s)): {bound['matmul_flops'] / 1e9:6.1f} GFLOP/s "
+          f"-> compute bound {bound['bound_s'] * 1e3:.2f} ms")
+    for name in ("fused", "reference"):
+        print(f"gradient update, {name:9s} {timing[name] * 1e3:8.2f} ms median "
+              f"({timing[name + '_p95'] * 1e3:.2f} ms p95)  {bound[name + '_ratio']:5.2f}x the bound")
+    print(f"update vs compute bound: {bound['fused_ratio']:.2f}x  (reference {bound['reference_ratio']:.2f}x);  "
+          f"overhead ratio env/train: {res['overhead_ratio']:.2f}x  (reference {res['overhead_ratio_reference']:.2f}x)")
+    if not res["default_fused"]:
+        print("  (training uses the reference update by default: SACDConfig.fused_update=False)")
     return 0

@@ -1,0 +1,89 @@
+"""What one SACD update must compute, and how close the update comes to it (``mergelab bench train``).
+
+The **passes** the algorithm needs on a batch of ``B`` transitions, for ``K`` networks of the
+same shape (the policy, the twin critics and, constrained, the cost critic; ``K = 4``):
+
+* forward on the next states ``s'``: the policy and the ``K - 1`` target critics (the soft
+  value ``V(s')`` and the cost value ``V_c(s')``);
+* forward on the states ``s``: the policy and the ``K - 1`` critics;
+* backward through those ``K`` networks: every layer's weight gradient, and every layer's
+  input gradient but the first layer's (nothing upstream of the observation learns).
+
+Their FLOP count follows from the layer shapes (a ``(B, m) x (m, n)`` product is ``2 B m n``
+FLOP). The **compute bound** is that count at the matrix-product throughput of the machine,
+measured in the same run with a square ``256 x 256 x 256`` product on the same threads:
+the time the update would take if its every product ran as fast as a large square one and
+nothing else (activations, softmaxes, Adam, the target update, Python) cost anything.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+import torch
+
+
+def update_passes(obs_dim: int, n_actions: int, hidden: tuple[int, ...], batch: int,
+                  constrained: bool = True) -> list[tuple[str, float]]:
+    """``[(pass, FLOP)]`` of one SACD update (see the module docstring)."""
+    dims = [obs_dim, *hidden, n_actions]
+    layers = list(zip(dims[:-1], dims[1:]))
+    forward = 2.0 * batch * sum(m * n for m, n in layers)
+    backward = forward + 2.0 * batch * sum(m * n for m, n in layers[1:])
+    k = 4 if constrained else 3
+    critics = "Q1, Q2, Qc" if constrained else "Q1, Q2"
+    return [(f"forward on s': pi, target {critics}", k * forward),
+            (f"forward on s: pi, {critics}", k * forward),
+            (f"backward on s: pi, {critics}", k * backward)]
+
+
+def matmul_seconds(n: int = 256, repeats: int = 10) -> float:
+    """Seconds per ``n x n x n`` float32 matrix product (the mean of ``repeats``, after one)."""
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    torch.mm(a, b)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        torch.mm(a, b)
+    return (time.perf_counter() - t0) / repeats
+
+
+def time_updates(agent, buffer, batch_size: int, updates: int) -> dict:
+    """Median seconds of the reference and the fused update, and of a ``256^3`` product.
+
+    The three alternate on the same batches (the fused one on a copy of ``agent``), so that
+    machine load affects them alike; the agent itself ends as it started but for its
+    ``updates`` reference updates.
+    """
+    was = agent.config.fused_update
+    fused = copy.deepcopy(agent)
+    fused.config.fused_update = True
+    agent.config.fused_update = False
+    times: dict[str, list[float]] = {"reference": [], "fused": [], "matmul": []}
+    try:
+        for i in range(updates + 3):  # the first three settle allocations and caches
+            batch = buffer.sample(batch_size)
+            for name, ag in (("reference", agent), ("fused", fused)):
+                t0 = time.perf_counter()
+                ag.update(batch)
+                if i >= 3:
+                    times[name].append(time.perf_counter() - t0)
+            if i >= 3:
+                times["matmul"].append(matmul_seconds())
+    finally:
+        agent.config.fused_update = was
+    return {k: float(np.median(v)) for k, v in times.items()} | {
+        "reference_p95": float(np.percentile(times["reference"], 95)),
+        "fused_p95": float(np.percentile(times["fused"], 95))}
+
+
+def compute_bound(agent, batch_size: int, timing: dict) -> dict:
+    """The passes, their FLOP, the matrix-product throughput and each update's ratio to the bound."""
+    hidden = tuple(agent.config.hidden_sizes)
+    passes = update_passes(agent.obs_dim, agent.n_actions, hidden, batch_size, agent.config.constrained)
+    flop = sum(f for _, f in passes)
+    rate = 2.0 * 256**3 / timing["matmul"]
+    bound = flop / rate
+    return {"passes": passes, "flop": flop, "matmul_flops": rate, "bound_s": bound,
+            "reference_ratio": timing["reference"] / bound, "fused_ratio": timing["fused"] / bound}
