@@ -1,6 +1,6 @@
 """``mergelab bench mpc``: how fast the MPC solves, against its baselines measured in the same run.
 
-Four figures, each as median and p95 over the same set of problems:
+Five figures, each as median and p95 over the same set of problems:
 
 * **warm** — :meth:`mergelab.sim.mpc.MPC.solve` on one MPC object (OSQP set up
   once, ``update`` + warm start), over a closed-loop sequence of problems;
@@ -10,7 +10,11 @@ Four figures, each as median and p95 over the same set of problems:
 * **decision** — the end-to-end latency of one decision in the environment:
   ``predict`` of the decision, the shield check when :mod:`mergelab.sim.shield`
   exists (``ActionShield("mpc").check``, which runs the predict itself), and the five ``execute`` calls of the decision's simulation steps
-  (simulation time excluded).
+  (simulation time excluded);
+* **shield** — one decision of the paper's shield (``ActionShield("mpc").decide``)
+  beside one of the horizon shield (:class:`mergelab.sim.horizon.HorizonShield`,
+  which predicts the agent's action and, when that is unsafe, every replacement),
+  on the same states and actions.
 
 Goals (issue 4): warm solve <= 150 us median, decision latency <= 2 ms median.
 """
@@ -184,6 +188,41 @@ def time_decisions(n: int, seed: int = 0) -> tuple[list[float], bool, int]:
     return times, use_shield, fallbacks
 
 
+def time_shield_decisions(n: int, seed: int = 0) -> dict:
+    """Seconds per shield decision of the paper's shield (MPC predictor) and of the horizon shield.
+
+    Random decisions drive the environment (unshielded, so both shields see the same states); at each
+    state both shields decide on the same random action, in alternating order (neither always finds
+    the solver warm from the other). Returns ``{"paper": [...], "horizon": [...], "extra": k}``, ``k``
+    the horizon decisions that predicted more than the agent's action (it was unsafe).
+    """
+    import gymnasium as gym
+
+    import mergelab.sim.registration  # noqa: F401 - registers the environment
+    from mergelab.sim.horizon import HorizonShield
+    from mergelab.sim.shield import ActionShield
+
+    env = gym.make("mergelab/OnRampMerge-v0", config={"controller": "mpc", "predictor": "mpc"})
+    rng = np.random.default_rng(seed)
+    shields = {"paper": ActionShield("mpc"), "horizon": HorizonShield()}
+    out: dict = {"paper": [], "horizon": [], "extra": 0}
+    env.reset(seed=seed)
+    for i in range(n):
+        action = int(rng.integers(A.N_ACTIONS))
+        u = env.unwrapped
+        for name in (("paper", "horizon") if i % 2 == 0 else ("horizon", "paper")):
+            t = time.perf_counter()
+            decision = shields[name].decide(u, action)
+            out[name].append(time.perf_counter() - t)
+            if name == "horizon":
+                out["extra"] += int(len(decision.assessments) > 1)
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset(seed=int(rng.integers(1 << 31)))
+    env.close()
+    return out
+
+
 def run(args) -> int:
     from mergelab.sim.mpc import MPCConfig
 
@@ -207,4 +246,10 @@ def run(args) -> int:
     print(f"  median {d[0]:.1f}  p95 {d[1]:.1f}   goal <= {DECISION_GOAL_US:.0f} median: "
           f"{'met' if d[0] <= DECISION_GOAL_US else 'MISSED'}; paper's bound 50000 (x{50000 / d[0]:.0f})")
     print(f"  MPC fallbacks during the run: {fallbacks}")
+    sh = time_shield_decisions(args.decisions, args.seed)
+    paper, horizon = _stats(sh["paper"]), _stats(sh["horizon"])
+    print(f"Shield decision latency (decide, same {len(sh['paper'])} states and actions), microseconds:")
+    print(f"  {'paper (rules, MPC predictor)':28s} {paper[0]:9.1f} {paper[1]:9.1f}")
+    print(f"  {'horizon (whole horizon)':28s} {horizon[0]:9.1f} {horizon[1]:9.1f}   x{horizon[0] / paper[0]:.1f} of the "
+          f"paper's median; {sh['extra']} decisions unsafe (more actions predicted)")
     return 0
