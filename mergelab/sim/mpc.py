@@ -53,6 +53,7 @@ G = 9.81
 """Gravitational acceleration [m/s^2]."""
 
 _OSQP_SOLVED = osqp.SolverStatus.OSQP_SOLVED
+_TWO_PI = 2 * np.pi
 _REUSE_MEMORY = 8
 """Solutions kept for ``MPCConfig.reuse_solutions`` (a decision poses at most a handful of QPs)."""
 
@@ -503,8 +504,10 @@ class MPC:
         if ref_states.shape != (N, D.NX):
             raise ValueError(f"ref_states has shape {ref_states.shape}, expected ({N}, {D.NX})")
         # The heading of x0 is taken within pi of the reference's (no jump at +-pi).
+        # (wrap_angle's arithmetic on Python floats: the same remainder as numpy's, bit for bit)
         x0 = x0.copy()
-        x0[3] = ref_states[0, 3] + wrap_angle(x0[3] - ref_states[0, 3])
+        phi_r = ref_states[0, 3]
+        x0[3] = phi_r + ((float(x0[3] - phi_r) + math.pi) % _TWO_PI - math.pi)
         return x0, ref_states
 
     def solve(self, x0, ref_states) -> MPCSolution:
@@ -552,7 +555,7 @@ class MPC:
             obj = float(info.obj_val)
         except Exception as exc:  # noqa: BLE001 - a failed solve must never reach the environment
             solved, status, z, iters, obj = False, f"error: {exc}", np.full(self.n_var, np.nan), 0, np.nan
-        if solved and not np.all(np.isfinite(z)):
+        if solved and not np.isfinite(z).all():
             solved, status = False, "non-finite solution"
         self.last_status = status
         sol = MPCSolution(states=ref_states + z[D.NX:self.n_x].reshape(N, D.NX),
