@@ -1,7 +1,7 @@
 """Tests for mergelab.run.sweep and the sweep / table / plot commands, with tiny budgets.
 
-One module-scoped sweep (2 methods x 2 seeds, 200 steps, small networks, plus a
-method that cannot start) is shared by the tests below: it completes, one of its
+One module-scoped sweep (2 methods x 2 seeds, 200 steps, small networks, one run
+with a corrupt checkpoint) is shared by the tests below: it completes, one of its
 runs is resumed from an interrupted checkpoint, the failing runs are reported
 while the others finish, a second sweep skips everything, and `table` and `plot`
 produce their files from it. The Ray backend is tested on a local Ray instance.
@@ -23,8 +23,10 @@ from mergelab.run.train import TrainConfig, train
 STEPS = 200
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 50}
 EXTRA = ["--epoch-steps", "100", "--config", "hidden_sizes=16,16", "batch_size=16", "learning_starts=50"]
+TRAIN = {"epoch_steps": 100, "agent": SMALL}
 ALGOS = ["sacd", "sacd-lag"]
 BOGUS = "no-such-method"
+BROKEN = "sacd-lag/seed1"
 
 
 def _rows(path):
@@ -37,9 +39,15 @@ def swept(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     # an interrupted run: 100 of the 200 steps, a checkpoint, no sweep marker
     train(TrainConfig(algo="sacd", seed=1, steps=100, epoch_steps=100, agent=SMALL), out / "sacd" / "seed1")
-    first = S.run_sweep(S.SweepConfig(algos=ALGOS + [BOGUS], seeds="0-1", steps=STEPS, out=out, extra=EXTRA),
-                        progress=True)
+    # a run that dies: its checkpoint is corrupt (the sweep resumes it, the worker refuses it)
+    broken = out / BROKEN
+    broken.mkdir(parents=True)
+    (broken / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    (broken / "config.json").write_text(json.dumps({"method": "sacd-lag", "train": {"seed": 1, "density": "medium"}}))
+    first = S.run_sweep(S.SweepConfig(algos=ALGOS, seeds="0-1", steps=STEPS, out=out, train=TRAIN), progress=True)
     first_status = json.loads(first.path.read_text())
+    for name in ("checkpoint.pt", "config.json"):  # cleared away: the second sweep starts it afresh
+        (broken / name).unlink()
     stamps = {n: {f: os.stat(os.path.join(r["dir"], f)).st_mtime_ns for f in ("policy.pt", S.MARKER, "log.csv")}
               for n, r in first.records.items() if r["status"] == "finished"}
     rc = cli.main(["sweep", "--algos", ",".join(ALGOS), "--seeds", "0-1", "--steps", str(STEPS), "--out", str(out),
@@ -50,7 +58,7 @@ def swept(tmp_path_factory):
 
 def test_sweep_completes_every_run_in_its_own_directory(swept):
     first = swept["first"]
-    assert sorted(first.finished) == sorted(f"{a}/seed{k}" for a in ALGOS for k in (0, 1))
+    assert sorted(first.finished) == sorted(f"{a}/seed{k}" for a in ALGOS for k in (0, 1) if f"{a}/seed{k}" != BROKEN)
     for name in first.finished:
         d = swept["out"] / name
         assert (d / "policy.pt").exists() and (d / "checkpoint.pt").exists()
@@ -64,27 +72,27 @@ def test_sweep_completes_every_run_in_its_own_directory(swept):
 
 def test_interrupted_run_is_resumed_not_restarted(swept):
     rec = swept["first"].records["sacd/seed1"]
-    assert rec["action"] == "resumed" and "--resume" in rec["command"]
-    assert all(r["action"] == "fresh" for n, r in swept["first"].records.items() if n != "sacd/seed1")
+    assert rec["action"] == "resumed" and json.loads(rec["command"][-1])["resume"] is True
+    assert rec["command"][1:4] == ["-P", "-m", "mergelab.run.worker"]  # the working directory is not importable
+    assert all(r["action"] == "fresh" for n, r in swept["first"].records.items() if n not in ("sacd/seed1", BROKEN))
     segments = json.loads((swept["out"] / "sacd" / "seed1" / "config.json").read_text())["segments"]
     assert [s["from_step"] for s in segments] == [0, 100]
 
 
 def test_a_run_that_dies_is_reported_and_the_others_finish(swept):
     first = swept["first"]
-    assert sorted(first.failed) == [f"{BOGUS}/seed0", f"{BOGUS}/seed1"]
+    assert first.failed == [BROKEN]
     status = swept["first_status"]
-    bad = status["runs"][f"{BOGUS}/seed0"]
+    bad = status["runs"][BROKEN]
     assert bad["status"] == "failed" and bad["returncode"] == 2
-    assert BOGUS in bad["stderr_tail"] and "invalid choice" in bad["stderr_tail"]
-    assert (swept["out"] / BOGUS / "seed0" / "train.err").read_text().strip()
-    assert status["summary"]["finished"] == 4 and status["summary"]["failed"] == 2
+    assert "not a readable mergelab file" in bad["stderr_tail"] and "Traceback" not in bad["stderr_tail"]
+    assert status["summary"]["finished"] == 3 and status["summary"]["failed"] == 1
 
 
 def test_second_sweep_skips_finished_runs(swept):
     assert swept["rc"] == 0
     runs = swept["second"]["runs"]
-    assert sorted(runs) == sorted(swept["stamps"])
+    assert sorted(runs) == sorted([*swept["stamps"], BROKEN]) and runs[BROKEN]["action"] == "fresh"
     for name, stamp in swept["stamps"].items():
         assert runs[name]["status"] == "finished" and runs[name]["action"] == "skipped"
         assert runs[name]["launches"] == 1  # launched once, by the first sweep
@@ -131,16 +139,14 @@ def test_ray_backend_runs_the_same_function(tmp_path):
     except Exception as err:  # pragma: no cover - depends on the machine
         pytest.skip(f"a local Ray instance could not start: {err}")
     try:
-        result = S.run_sweep(S.SweepConfig(algos=["sacd", BOGUS], seeds=[0], steps=100, out=tmp_path,
-                                           backend="ray", extra=["--epoch-steps", "50", *EXTRA[2:]]),
-                             progress=False)
+        result = S.run_sweep(S.SweepConfig(algos=["sacd"], seeds=[0], steps=100, out=tmp_path, backend="ray",
+                                           train={"epoch_steps": 50, "agent": SMALL}), progress=False)
     finally:
         ray.shutdown()
-    assert result.finished == ["sacd/seed0"] and result.failed == [f"{BOGUS}/seed0"]
+    assert result.finished == ["sacd/seed0"] and result.failed == []
     rec = result.records["sacd/seed0"]
     assert rec["returncode"] == 0 and rec["command"][0] == sys.executable
     assert [int(r["env_steps"]) for r in _rows(tmp_path / "sacd" / "seed0" / "log.csv")] == [50, 100]
-    assert result.records[f"{BOGUS}/seed0"]["returncode"] == 2
     assert json.loads(result.path.read_text())["backend"] == "ray"
 
 
@@ -168,8 +174,9 @@ def test_parse_seeds():
     ({"address": "ray://x:10001"}, "address"),
     ({"algos": "sacd,sacd"}, "repeats"),
     ({"seeds": [0, -1]}, "seeds"),
-    ({"extra": ["--seed", "3"]}, "set by the sweep"),
-    ({"extra": ["--out=x"]}, "set by the sweep"),
+    ({"train": {"seed": 3}}, "set by the sweep"),
+    ({"method_train": {"sacd": {"steps": 9}}}, "set by the sweep"),
+    ({"density": "dense"}, "density='dense'"),
 ])
 def test_sweep_config_rejects_bad_input(tmp_path, kwargs, match):
     base = {"algos": ["sacd"], "seeds": [0], "steps": 10, "out": tmp_path}
@@ -178,14 +185,14 @@ def test_sweep_config_rejects_bad_input(tmp_path, kwargs, match):
 
 
 def test_run_state_and_commands(tmp_path):
-    spec = S.SweepConfig(algos=["sacd"], seeds=[3], steps=50, out=tmp_path, extra=["--risk", "20"]).runs()[0]
+    spec = S.SweepConfig(algos=["sacd"], seeds=[3], steps=50, out=tmp_path, train={"risk": 20}).runs()[0]
     assert spec.out == str(tmp_path.resolve() / "sacd" / "seed3")
     assert S.run_state(spec.out, 50) == "new"
     cmd = S.train_command(spec, resume=False)
-    assert cmd[1:4] == ["-m", "mergelab.ui.cli", "train"] and cmd[-2:] == ["--risk", "20"]
-    assert cmd[cmd.index("--threads") + 1] == "1" and cmd[cmd.index("--seed") + 1] == "3"
-    resume = S.train_command(spec, resume=True)
-    assert "--resume" in resume and "--risk" not in resume and "--config" not in resume
+    doc = json.loads(cmd[-1])
+    assert cmd[1:4] == ["-P", "-m", "mergelab.run.worker"] and doc["resume"] is False
+    assert doc["config"] == {"algo": "sacd", "seed": 3, "steps": 50, "density": "medium", "threads": 1, "risk": 20}
+    assert json.loads(S.train_command(spec, resume=True)[-1])["resume"] is True
     d = tmp_path / "sacd" / "seed3"
     d.mkdir(parents=True)
     (d / "checkpoint.pt").write_bytes(b"x")
@@ -213,24 +220,39 @@ def test_cli_refuses_unknown_method_before_starting_anything(tmp_path, capsys):
     assert rc == 2
     assert BOGUS in capsys.readouterr().err
     assert not (tmp_path / "sacd").exists()
+    # bad train options, abbreviations and the sweep's own options are refused before any run starts
+    for extra, text in ((["--", "--ou", "elsewhere"], "unrecognised"), (["--", "--out", "x"], "set by the sweep"),
+                        (["--", "--risk", "150"], "risk=150.0"), (["--", "--config", "bogus=1"], "bogus")):
+        rc = cli.main(["sweep", "--algos", "sacd", "--seeds", "0", "--steps", "10", "--out", str(tmp_path), *extra])
+        err = capsys.readouterr().err
+        assert rc == 2 and text in err and "Traceback" not in err, (extra, err)
+    assert not (tmp_path / "sacd").exists()
 
 
 def test_per_method_arguments_and_merged_config(tmp_path):
     cfg = S.SweepConfig(algos=["sacd", "ppo"], seeds=[0], steps=10, out=tmp_path,
-                        extra=["--epoch-steps", "5", "--config", "hidden_sizes=16,16", "batch_size=16"],
-                        method_extra={"sacd": ["--config", "learning_starts=50", "batch_size=32"],
-                                      "ppo": ["--config", "n_steps=64"]})
+                        train={"epoch_steps": 5, "agent": {"hidden_sizes": (16, 16), "batch_size": 16}},
+                        method_train={"sacd": {"agent": {"learning_starts": 50, "batch_size": 32}},
+                                      "ppo": {"agent": {"n_steps": 64}}})
     sacd, ppo = cfg.runs()
-    assert sacd.extra == ("--epoch-steps", "5", "--config", "hidden_sizes=16,16", "batch_size=32", "learning_starts=50")
-    assert ppo.extra == ("--epoch-steps", "5", "--config", "hidden_sizes=16,16", "batch_size=16", "n_steps=64")
+    assert sacd.train == {"epoch_steps": 5, "agent": {"hidden_sizes": (16, 16), "batch_size": 32, "learning_starts": 50}}
+    assert ppo.train == {"epoch_steps": 5, "agent": {"hidden_sizes": (16, 16), "batch_size": 16, "n_steps": 64}}
     with pytest.raises(ValueError, match="not among algos"):
-        S.SweepConfig(algos=["sacd"], seeds=[0], steps=10, out=tmp_path, method_extra={"ppo": []})
-    with pytest.raises(ValueError, match="set by the sweep"):
-        S.SweepConfig(algos=["sacd"], seeds=[0], steps=10, out=tmp_path, method_extra={"sacd": ["--steps", "9"]})
+        S.SweepConfig(algos=["sacd"], seeds=[0], steps=10, out=tmp_path, method_train={"ppo": {}})
     args = cli.build_parser().parse_args(["sweep", "--algos", "sacd,ppo", "--steps", "10", "--out", str(tmp_path),
                                           "--for", "ppo", "--config n_steps=64", "--for", "ppo", "--risk 20",
                                           "--", "--epoch-steps", "5"])
-    from mergelab.ui.commands.sweep import method_extra
+    from mergelab.ui.commands.sweep import method_fields, train_fields
 
-    assert method_extra(args.method_extra) == {"ppo": ["--config", "n_steps=64", "--risk", "20"]}
-    assert args.extra == ["--epoch-steps", "5"]
+    assert method_fields(args.method_extra) == {"ppo": {"agent": {"n_steps": 64}, "risk": 20.0}}
+    assert train_fields(args.extra, "--") == {"epoch_steps": 5}
+
+
+def test_sweep_children_do_not_import_modules_from_the_working_directory(tmp_path, monkeypatch):
+    """A module planted where the sweep is started (here tqdm.py, which training imports) is never run."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tqdm.py").write_text("open('HIJACKED', 'w').close()\nraise SystemExit('hijacked')\n")
+    result = S.run_sweep(S.SweepConfig(algos=["sacd"], seeds=[0], steps=20, out=tmp_path / "s",
+                                       train={"epoch_steps": 10, "agent": {**SMALL, "learning_starts": 5}}),
+                         progress=False)
+    assert result.finished == ["sacd/seed0"] and not (tmp_path / "HIJACKED").exists()

@@ -1,19 +1,24 @@
 """Seed sweeps, their evaluation and the paper's table layout (paper §VI; SPEC §6–8).
 
-A sweep trains every (method, seed) of a grid as its own ``mergelab train``
-process with one torch thread, in ``OUT/<method>/seed<k>/``:
+A sweep trains every (method, seed) of a grid as its own process with one
+torch thread, in ``OUT/<method>/seed<k>/``:
 
-* **Processes, not threads.** Each run is ``python -m mergelab.ui.cli train ...
-  --threads 1 --quiet``, so a run that crashes, diverges or is killed takes
-  nothing else with it, and each run is exactly the run a user would start by
-  hand (same files, same determinism). Its stdout and stderr go to
-  ``train.out`` and ``train.err`` beside its files.
+* **Processes, not threads.** Each run is ``python -P -m mergelab.run.worker SPEC``
+  (:mod:`mergelab.run.worker`), which builds the run's
+  :class:`~mergelab.run.config.TrainConfig` from the spec and calls
+  :func:`mergelab.run.train.train` (or ``resume``), so a run that crashes,
+  diverges or is killed takes nothing else with it, and each run is exactly the
+  run ``mergelab train`` would make (same files, same determinism). ``-P`` keeps
+  the working directory off the import path. Its stdout and stderr go to
+  ``train.out`` and ``train.err`` beside its files. Every run's configuration is
+  validated before the first process starts.
 * **Concurrency.** The local backend keeps ``jobs`` processes running
   (default ``os.cpu_count()``: one torch thread per core) with the standard
   library only (:mod:`subprocess`, :mod:`concurrent.futures`). The Ray backend
   submits the same run function, :func:`execute_run`, as Ray tasks of one CPU
-  each to a cluster (``address``) or to a local Ray instance; every node must
-  have mergelab installed and see ``OUT`` at the same path (a shared file system).
+  each to a cluster (``address``) or to a local Ray instance, which listens on the
+  loopback address only; every node must have mergelab installed and see ``OUT``
+  at the same path (a shared file system).
 * **Failures.** A run that exits non-zero is recorded with its exit code and the
   last lines of its stderr; the others continue. ``OUT/sweep.json`` holds every
   run's status and is rewritten atomically whenever a run ends.
@@ -64,8 +69,8 @@ MARKER = "done.json"
 """Written in a run directory after ``mergelab train`` exited cleanly there."""
 STDERR_LINES = 20
 """Lines of a failed run's stderr kept in ``sweep.json``."""
-OWN_OPTIONS = ("--algo", "--seed", "--steps", "--density", "--out", "--resume")
-"""``mergelab train`` options the sweep sets itself; extra arguments may not repeat them."""
+OWN_FIELDS = ("algo", "seed", "steps", "density", "threads")
+"""TrainConfig fields the sweep sets itself; ``train`` overrides may not name them."""
 METHOD_ORDER = ("dueling-dqn", "sacd", "ppo", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple",
                 "lattice")
 """Row order of tables and legends (the paper's); other methods follow alphabetically."""
@@ -120,28 +125,6 @@ def method_sort_key(method: str) -> tuple:
     return (METHOD_ORDER.index(method), "") if method in METHOD_ORDER else (len(METHOD_ORDER), method)
 
 
-def merge_config_options(args: list[str]) -> list[str]:
-    """Gather every ``--config KEY=VALUE ...`` of ``args`` into one, at the end.
-
-    ``mergelab train --config`` takes a list and a second ``--config`` would replace the first, so
-    the sweep's common and per-method overrides are merged (a later value for the same key wins).
-    """
-    rest, config, i = [], {}, 0
-    while i < len(args):
-        if args[i] == "--config" or args[i].startswith("--config="):
-            items = [args[i].split("=", 1)[1]] if "=" in args[i] else []
-            i += 1
-            while i < len(args) and not args[i].startswith("--"):
-                items.append(args[i])
-                i += 1
-            for item in items:
-                config[item.partition("=")[0]] = item
-        else:
-            rest.append(args[i])
-            i += 1
-    return rest + (["--config", *config.values()] if config else [])
-
-
 # ---------------------------------------------------------------- one run
 @dataclass(frozen=True)
 class RunSpec:
@@ -149,11 +132,14 @@ class RunSpec:
 
     Attributes
     ----------
-    algo, seed, steps, density : the ``mergelab train`` arguments.
+    algo, seed, steps, density : the run's method, seed, budget and training density.
     out : str
         The run directory (absolute), ``<sweep out>/<algo>/seed<seed>``.
-    extra : tuple of str
-        Further ``mergelab train`` arguments for a fresh run (e.g. ``--config batch_size=64``).
+    train : dict
+        Further :class:`~mergelab.run.config.TrainConfig` fields of a fresh run (e.g. ``{"agent":
+        {"batch_size": 64}}``).
+    command : str
+        The sweep's command, recorded in the run's files.
     """
 
     algo: str
@@ -161,7 +147,13 @@ class RunSpec:
     steps: int
     density: str
     out: str
-    extra: tuple[str, ...] = ()
+    train: dict = field(default_factory=dict)
+    command: str = ""
+
+    def config(self) -> dict:
+        """The run's TrainConfig fields (plain data)."""
+        return {**self.train, "algo": self.algo, "seed": self.seed, "steps": self.steps, "density": self.density,
+                "threads": 1}
 
     @property
     def name(self) -> str:
@@ -178,12 +170,10 @@ def run_state(run_dir: str | os.PathLike, steps: int) -> str:
 
 
 def train_command(spec: RunSpec, resume: bool, python: str | None = None) -> list[str]:
-    """The ``mergelab train`` command line of ``spec`` (fresh, or ``--resume`` of its directory)."""
-    base = [python or sys.executable, "-m", "mergelab.ui.cli", "train"]
-    if resume:  # a resumed run keeps its stored configuration; only the budget may change
-        return base + ["--resume", spec.out, "--steps", str(spec.steps), "--quiet"]
-    return base + ["--algo", spec.algo, "--seed", str(spec.seed), "--steps", str(spec.steps), "--density",
-                   str(spec.density), "--out", spec.out, "--threads", "1", "--quiet", *spec.extra]
+    """The command that trains ``spec`` in its own process (fresh, or resuming its directory: a resumed
+    run keeps its stored configuration, only the budget may change)."""
+    doc = {"config": spec.config(), "out": spec.out, "resume": bool(resume), "command": spec.command}
+    return [python or sys.executable, "-P", "-m", "mergelab.run.worker", json.dumps(doc, sort_keys=True)]
 
 
 def execute_run(spec: dict) -> dict:
@@ -201,7 +191,7 @@ def execute_run(spec: dict) -> dict:
         ``action`` (``"skipped"``, ``"fresh"`` or ``"resumed"``), ``returncode``, ``stderr_tail``,
         ``wall_time_s``, ``host``, ``command``, ``ended``.
     """
-    s = RunSpec(**{**spec, "extra": tuple(spec.get("extra", ()))})
+    s = RunSpec(**spec)
     d = Path(s.out)
     record = {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": str(d), "returncode": None,
               "stderr_tail": "", "wall_time_s": 0.0, "host": socket.gethostname(), "command": None}
@@ -218,7 +208,9 @@ def execute_run(spec: dict) -> dict:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     t0 = time.perf_counter()
     with open(d / "train.out", "w", encoding="utf-8") as out, open(d / "train.err", "w+", encoding="utf-8") as err:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env)
+        # a session of its own: a Ctrl-C at the terminal reaches the sweep, which stops its runs in order
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
+                                start_new_session=True)
         with _RUNNING_LOCK:
             _RUNNING.add(proc)
         try:
@@ -233,6 +225,8 @@ def execute_run(spec: dict) -> dict:
                   action="resumed" if state == "resume" else "fresh", ended=_now())
     if rc == 0 and not (d / "policy.pt").exists():
         rc, record["stderr_tail"] = None, tail + f"\nexit code 0 but no {d / 'policy.pt'} was written"
+    if rc == 130:
+        return {**record, "status": "interrupted"}
     if rc != 0:
         return {**record, "status": "failed"}
     atomic_write_json(d / MARKER, {"algo": s.algo, "seed": s.seed, "env_steps": _last_env_steps(d) or s.steps,
@@ -297,11 +291,14 @@ class SweepConfig:
     address : str, optional
         Ray cluster address (``ray://host:10001`` or ``host:6379``); default: the Ray instance this
         process already started, else a new local one.
-    extra : list of str
-        Extra ``mergelab train`` arguments for fresh runs (not the ones in :data:`OWN_OPTIONS`).
-    method_extra : dict, optional
-        Further arguments for one method only, after ``extra`` (methods take different ``--config``
-        keys: e.g. ``{"ppo": ["--config", "n_steps=256"]}``).
+    train : dict
+        :class:`~mergelab.run.config.TrainConfig` fields for every fresh run (not those in
+        :data:`OWN_FIELDS`), e.g. ``{"epoch_steps": 500, "agent": {"batch_size": 64}}``.
+    method_train : dict, optional
+        Further fields for one method only, merged over ``train`` (``agent`` and ``env`` key by key;
+        methods take different agent options: e.g. ``{"ppo": {"agent": {"n_steps": 256}}}``).
+    command : str
+        The command that started the sweep (recorded in every run's files).
     """
 
     algos: list[str]
@@ -312,8 +309,9 @@ class SweepConfig:
     jobs: int | None = None
     backend: str = "local"
     address: str | None = None
-    extra: list[str] = field(default_factory=list)
-    method_extra: dict[str, list[str]] = field(default_factory=dict)
+    train: dict = field(default_factory=dict)
+    method_train: dict[str, dict] = field(default_factory=dict)
+    command: str = ""
 
     def __post_init__(self) -> None:
         self.algos = parse_list(self.algos) if isinstance(self.algos, str) else list(self.algos)
@@ -332,24 +330,53 @@ class SweepConfig:
             raise ValueError(f"backend={self.backend!r}; expected one of {list(BACKENDS)}")
         if self.address is not None and self.backend != "ray":
             raise ValueError(f"address={self.address!r} is for the Ray backend; give backend='ray' too")
-        self.extra = list(self.extra)
-        self.method_extra = {str(k): list(v) for k, v in dict(self.method_extra or {}).items()}
-        stray = sorted(set(self.method_extra) - set(self.algos))
+        self.train = dict(self.train)
+        self.method_train = {str(k): dict(v) for k, v in dict(self.method_train or {}).items()}
+        stray = sorted(set(self.method_train) - set(self.algos))
         if stray:
-            raise ValueError(f"method_extra names {stray}, which are not among algos={self.algos}")
-        for args in [self.extra, *self.method_extra.values()]:
-            own = [a for a in args if a.split("=")[0] in OWN_OPTIONS]
+            raise ValueError(f"method_train names {stray}, which are not among algos={self.algos}")
+        for fields_ in [self.train, *self.method_train.values()]:
+            own = sorted(set(fields_) & set(OWN_FIELDS))
             if own:
-                raise ValueError(f"extra train arguments {own} are set by the sweep itself "
-                                 f"({', '.join(OWN_OPTIONS)})")
+                raise ValueError(f"train options {own} are set by the sweep itself ({', '.join(OWN_FIELDS)})")
         self.out = Path(self.out).resolve()
-        self.density = str(self.density)
+        if self.out.exists() and not self.out.is_dir():
+            raise ValueError(f"out={str(self.out)!r} is a file; expected a sweep directory")
+        from mergelab.sim.factory import parse_density
+
+        self.density = str(parse_density(self.density))
+
+    def fields_for(self, algo: str) -> dict:
+        """The TrainConfig fields of a fresh run of ``algo``: the common ones, then the method's own."""
+        own = self.method_train.get(algo, {})
+        merged = {**self.train, **own}
+        for key in ("agent", "env"):
+            if key in self.train or key in own:
+                merged[key] = {**self.train.get(key, {}), **own.get(key, {})}
+        return merged
 
     def runs(self) -> list[RunSpec]:
         """Every (method, seed), method-major."""
-        return [RunSpec(a, k, int(self.steps), self.density, str(self.out / a / f"seed{k}"),
-                        tuple(merge_config_options(self.extra + self.method_extra.get(a, []))))
+        return [RunSpec(a, k, int(self.steps), self.density, str(self.out / a / f"seed{k}"), self.fields_for(a),
+                        self.command)
                 for a in self.algos for k in self.seeds]
+
+    def validate(self) -> None:
+        """Build every run's TrainConfig once (no file is written), so a bad option stops the sweep before
+        the first process starts.
+
+        Raises
+        ------
+        ValueError
+            Naming the run and what is wrong with its configuration.
+        """
+        from mergelab.run.config import TrainConfig
+
+        for s in self.runs():
+            try:
+                TrainConfig(**s.config())
+            except (ValueError, TypeError) as err:
+                raise ValueError(f"run {s.name}: {err}") from None
 
 
 @dataclass
@@ -368,7 +395,7 @@ class SweepResult:
         return [n for n, r in self.records.items() if r["status"] == "finished"]
 
 
-def run_sweep(config: SweepConfig, progress: bool = True, known_algos: Iterable[str] | None = None) -> SweepResult:
+def run_sweep(config: SweepConfig, progress: bool = True) -> SweepResult:
     """Run (or resume) the sweep ``config``; returns when every run has finished or failed.
 
     Parameters
@@ -376,19 +403,18 @@ def run_sweep(config: SweepConfig, progress: bool = True, known_algos: Iterable[
     config : SweepConfig
     progress : bool
         A progress bar over runs on stderr.
-    known_algos : iterable of str, optional
-        If given, every method must be one of these (``mergelab sweep`` passes the train command's choices).
 
     Raises
     ------
     ValueError
-        For an unknown method, or the Ray backend without Ray installed.
+        For an unknown method, a run whose configuration is refused, or the Ray backend without Ray.
     """
-    if known_algos is not None:
-        known = list(known_algos)
-        bad = [a for a in config.algos if a not in known]
-        if bad:
-            raise ValueError(f"unknown method(s) {bad}; expected names from {known}")
+    from mergelab.run.methods import METHODS
+
+    bad = [a for a in config.algos if a not in METHODS]
+    if bad:
+        raise ValueError(f"unknown method(s) {bad}; expected names from {list(METHODS)}")
+    config.validate()
     config.out.mkdir(parents=True, exist_ok=True)
     status_path = config.out / STATUS_FILE
     previous = (_read_json(status_path) or {}).get("runs", {})
@@ -481,7 +507,7 @@ def _run_local(todo: list[RunSpec], config: SweepConfig, started: Callable, done
         pool.shutdown(wait=False, cancel_futures=True)
         with _RUNNING_LOCK:
             procs = list(_RUNNING)
-        for p in procs:  # their last checkpoints stay; the next sweep resumes them
+        for p in procs:  # SIGTERM: each run writes a checkpoint at its current step; the next sweep resumes them
             p.terminate()
         for p in procs:
             p.wait()
@@ -498,7 +524,8 @@ def _run_ray(todo: list[RunSpec], config: SweepConfig, started: Callable, done: 
                          "(or pip install 'ray>=2.9'); the local backend needs nothing extra") from None
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=config.address, include_dashboard=False, log_to_driver=False)
+        local = {"_node_ip_address": "127.0.0.1"} if config.address is None else {}  # a local instance: loopback only
+        ray.init(address=config.address, include_dashboard=False, log_to_driver=False, **local)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
         limit = config.jobs or len(todo)

@@ -9,8 +9,8 @@ import sys
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="train methods x seeds, one process per run, locally or on a Ray cluster",
-        description="Run `mergelab train --threads 1` for every (method, seed) in OUT/<method>/seed<k>/, "
+        "sweep", allow_abbrev=False, help="train methods x seeds, one process per run, locally or on a Ray cluster",
+        description="Train every (method, seed), one process and one torch thread each, in OUT/<method>/seed<k>/, "
         "JOBS at once (default: the machine's core count). A run that fails is reported (exit code, last "
         "stderr lines, OUT/sweep.json) and the others go on. Running the same command again resumes: "
         "finished runs are skipped, runs with a checkpoint continue with --resume. Arguments after `--` "
@@ -35,35 +35,65 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def train_algos() -> list[str] | None:
-    """The ``--algo`` choices of ``mergelab train`` (whatever methods it knows), or None if unreadable."""
+OWN_OPTIONS = ("algo", "seed", "steps", "density", "out", "resume", "threads", "force")
+"""``mergelab train`` options the sweep sets itself (they may not follow ``--`` or ``--for``)."""
+
+
+def train_fields(argv: list[str], where: str) -> dict:
+    """The TrainConfig fields that ``mergelab train`` arguments ``argv`` set, parsed by train's own parser.
+
+    Raises
+    ------
+    ValueError
+        If an argument is unknown, abbreviated, or one the sweep sets itself.
+    """
+    from mergelab.run.config import parse_overrides
     from mergelab.ui.commands import train
 
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers()
-    train.register(sub)
-    action = sub.choices["train"]._option_string_actions.get("--algo")  # argparse keeps options here
-    return list(action.choices) if action is not None and action.choices else None
+    parser = argparse.ArgumentParser(prog=f"mergelab sweep {where}", allow_abbrev=False, exit_on_error=False)
+    subparsers = parser.add_subparsers(dest="command")
+    train.register(subparsers)
+    sub = subparsers.choices["train"]
+    sub.exit_on_error = False
+    try:
+        args, unknown = sub.parse_known_args(argv)
+    except argparse.ArgumentError as err:
+        raise ValueError(f"{where}: {err}") from None
+    if unknown:
+        raise ValueError(f"{where}: unrecognised mergelab train argument(s) {unknown}")
+    own = [f"--{k.replace('_', '-')}" for k in OWN_OPTIONS if getattr(args, k, None) not in (None, False)]
+    if own:
+        raise ValueError(f"{where}: {own} are set by the sweep itself (--algos, --seeds, --steps, --density, --out)")
+    fields = {k: getattr(args, k) for k in ("cost_limit", "risk", "epoch_steps", "checkpoint_every", "shield",
+                                            "eval_every", "eval_episodes") if getattr(args, k) is not None}
+    if args.risk_conditioned:
+        fields["risk_conditioned"] = True
+    agent, env = parse_overrides(args.config)
+    fields.update({k: v for k, v in (("agent", agent), ("env", env)) if v})
+    return fields
 
 
-def method_extra(pairs: list[list[str]]) -> dict[str, list[str]]:
-    """``[["ppo", "--config n_steps=256"]]`` -> ``{"ppo": ["--config", "n_steps=256"]}`` (repeats add up)."""
+def method_fields(pairs: list[list[str]]) -> dict[str, dict]:
+    """``[["ppo", "--config n_steps=256"]]`` -> ``{"ppo": {"agent": {"n_steps": 256}}}`` (repeats add up)."""
     out: dict[str, list[str]] = {}
     for method, text in pairs:
         out.setdefault(method, []).extend(shlex.split(text))
-    return out
+    return {m: train_fields(argv, f"--for {m}") for m, argv in out.items()}
 
 
 def run(args: argparse.Namespace) -> int:
     from mergelab.run.sweep import SweepConfig, run_sweep
 
+    from mergelab.run.provenance import invocation
+
     config = SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,
-                         jobs=args.jobs, backend=args.backend, address=args.address, extra=args.extra,
-                         method_extra=method_extra(args.method_extra))
+                         jobs=args.jobs, backend=args.backend, address=args.address,
+                         train=train_fields(args.extra, "--"), method_train=method_fields(args.method_extra),
+                         command=invocation())
     try:
-        result = run_sweep(config, progress=not args.no_progress, known_algos=train_algos())
+        result = run_sweep(config, progress=not args.no_progress)
     except KeyboardInterrupt:
-        print(f"\nsweep interrupted; running runs were stopped at their last checkpoint. Run the same command "
+        print(f"\nsweep interrupted; each running run wrote a checkpoint where it stopped. Run the same command "
               f"again to resume (status in {config.out / 'sweep.json'})", file=sys.stderr)
         return 130
     n, failed = len(result.records), result.failed
