@@ -152,3 +152,34 @@ def test_update_passes_count_the_flop_of_every_linear_layer():
     assert sum(passes.values()) == 4 * (2 * fwd + bwd)
     unconstrained = dict(update_passes(OBS_DIM, N_ACTIONS, (32, 32), 64, constrained=False))
     assert sum(unconstrained.values()) == 3 * (2 * fwd + bwd)
+
+
+def test_committed_policy_loads_and_acts_as_its_weights_say():
+    """data/results/sacd-lag-tm/seed0/policy.pt: same keys, and greedy actions equal to a forward pass
+    written out in numpy from the stored weights; the fused agent's policy acts the same."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from mergelab.agents.sacd import load_policy
+
+    path = Path(__file__).resolve().parents[1] / "data" / "results" / "sacd-lag-tm" / "seed0" / "policy.pt"
+    saved = torch.load(path, weights_only=True)["policy"]
+    assert list(saved["state_dict"]) == ["body.0.weight", "body.0.bias", "body.2.weight", "body.2.bias",
+                                         "body.4.weight", "body.4.bias"]
+    policy = load_policy(saved)
+    w = {k: v.numpy().astype(np.float64) for k, v in saved["state_dict"].items()}
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(200, saved["obs_dim"])).astype(np.float32)
+    h = np.maximum(obs @ w["body.0.weight"].T + w["body.0.bias"], 0)
+    h = np.maximum(h @ w["body.2.weight"].T + w["body.2.bias"], 0)
+    logits = h @ w["body.4.weight"].T + w["body.4.bias"]
+    top2 = np.sort(logits, axis=1)[:, -2:]
+    clear = top2[:, 1] - top2[:, 0] > 1e-4  # rows whose argmax float32 rounding cannot flip
+    greedy = policy.greedy(torch.as_tensor(obs)).numpy()
+    assert clear.sum() > 150
+    assert np.array_equal(greedy[clear], logits.argmax(axis=1)[clear])
+    agent = SACD(saved["obs_dim"], saved["n_actions"], SACDConfig(hidden_sizes=tuple(saved["hidden_sizes"]),
+                                                                  fused_update=True))
+    agent.policy.load_state_dict(saved["state_dict"])
+    assert np.array_equal(agent.act(obs, greedy=True), greedy)
+    assert agent.policy_state()["state_dict"].keys() == saved["state_dict"].keys()

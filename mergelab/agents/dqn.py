@@ -151,7 +151,7 @@ class DuelingDQN:
     alpha = 0.0
     lambda_ = 0.0
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: np.ndarray, greedy: bool = False) -> int:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
         if x.shape != (self.obs_dim,):

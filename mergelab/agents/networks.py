@@ -75,12 +75,12 @@ class CategoricalPolicy(nn.Module):
         log_probs = torch.log_softmax(logits, dim=-1)
         return logits, log_probs.exp(), log_probs
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def greedy(self, obs: torch.Tensor) -> torch.Tensor:
         """The most probable action per row, ``(B,)`` int64."""
         return self(obs).argmax(dim=-1)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """One action per row drawn from ``pi(.|s)``, ``(B,)`` int64."""
         probs = torch.softmax(self(obs), dim=-1)

@@ -118,9 +118,8 @@ class MergeRoad(Road):
         dist = np.hypot(*(pos[:n_v, None, :] - pos[None, :, :]).transpose(2, 0, 1))
         reach = (diag[:n_v, None] + diag[None, :]) / 2 + speed[:, None] * dt
         close = dist <= reach
-        for i in range(n_v):
-            for j in np.flatnonzero(close[i, i + 1 :]) + i + 1:
-                vehicles[i].handle_collisions(entities[j], dt)
+        for i, j in zip(*np.nonzero(np.triu(close, 1))):  # pairs i < j, in the order of the loops i, j
+            vehicles[i].handle_collisions(entities[j], dt)
 
 
 class MainLaneIDMVehicle(IDMVehicle):
