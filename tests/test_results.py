@@ -1,5 +1,5 @@
 """Tests for the paper's numbers (mergelab.run.paper_results), the table and curve aggregation of
-mergelab.run.sweep and the pictures of mergelab.ui.plots.results, on small synthetic run directories."""
+mergelab.run.results, mergelab.run.curves and the pictures of mergelab.ui.plots.results, on small synthetic run directories."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from scipy import stats
 
 from mergelab.run import paper_results as P
 from mergelab.ui.plots import results as PR
-from mergelab.run import sweep as S
-
+from mergelab.run import curves as C
+from mergelab.run import results as R
 PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper" / "paper.tex"
 TEX_NAMES = {"Dueling DQN": "dueling-dqn", "SACD": "sacd", "PPO": "ppo", "Lattice": "lattice",
              "SACD-$\\lambda$": "sacd-lag", "SACD-$\\lambda$-M": "sacd-lag-m",
@@ -73,24 +73,24 @@ def test_t_interval_is_scipys_and_ignores_missing_seeds():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(5, 4))
     x[0, 3] = np.nan
-    mean, lo, hi, n = S.t_interval(x)
+    mean, lo, hi, n = C.t_interval(x)
     assert list(n) == [5, 5, 5, 4]
     for j in range(4):
         col = x[:, j][~np.isnan(x[:, j])]
         a, b = stats.t.interval(0.95, len(col) - 1, loc=col.mean(), scale=stats.sem(col))
         assert (lo[j], mean[j], hi[j]) == pytest.approx((a, col.mean(), b))
-    m1, l1, h1, n1 = S.t_interval(np.array([[1.0, np.nan], [np.nan, np.nan]]))
+    m1, l1, h1, n1 = C.t_interval(np.array([[1.0, np.nan], [np.nan, np.nan]]))
     assert m1[0] == 1.0 and np.isnan(l1[0]) and np.isnan(h1[0]) and list(n1) == [1, 0]
     with pytest.raises(ValueError, match="confidence"):
-        S.t_interval(x, confidence=95)
+        C.t_interval(x, confidence=95)
 
 
 def test_moving_average():
     y = np.array([1.0, np.nan, 3.0, 5.0])
-    assert np.allclose(S.moving_average(y, 2), [1.0, 1.0, 3.0, 4.0])
-    assert np.array_equal(S.moving_average(y, 1), y, equal_nan=True)
+    assert np.allclose(C.moving_average(y, 2), [1.0, 1.0, 3.0, 4.0])
+    assert np.array_equal(C.moving_average(y, 1), y, equal_nan=True)
     with pytest.raises(ValueError, match="window=0"):
-        S.moving_average(y, 0)
+        C.moving_average(y, 0)
 
 
 # ---------------------------------------------------------------- synthetic sweep directory
@@ -133,27 +133,27 @@ def sweep_dir(tmp_path):
 
 
 def test_discover_runs_in_table_order_with_agents(sweep_dir):
-    runs = S.discover_runs(sweep_dir)
+    runs = R.discover_runs(sweep_dir)
     assert [(r.method, r.seed) for r in runs] == [("sacd", 0), ("sacd-lag-tm", 0), ("sacd-lag-tm", 1), ("gap", None)]
     assert runs[1].label == "SACD-λ-TM" and runs[-1].agent
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        S.discover_runs(sweep_dir / "missing")
+        R.discover_runs(sweep_dir / "missing")
 
 
 def test_cached_evaluation_is_invalidated_by_a_newer_policy(sweep_dir):
-    run = S.discover_runs(sweep_dir)[0]
-    assert S.cached_evaluation(run, "medium", 2, 100_000) is not None
-    assert S.cached_evaluation(run, "medium", 3, 100_000) is None  # other episode count
-    assert S.cached_evaluation(run, "medium", 2, 7) is None  # other scenes
-    later = os.stat(S.eval_path(run, "medium")).st_mtime + 10
+    run = R.discover_runs(sweep_dir)[0]
+    assert R.cached_evaluation(run, "medium", 2, 100_000) is not None
+    assert R.cached_evaluation(run, "medium", 3, 100_000) is None  # other episode count
+    assert R.cached_evaluation(run, "medium", 2, 7) is None  # other scenes
+    later = os.stat(R.eval_path(run, "medium")).st_mtime + 10
     os.utime(run.path / "policy.pt", (later, later))
-    assert S.cached_evaluation(run, "medium", 2, 100_000) is None
+    assert R.cached_evaluation(run, "medium", 2, 100_000) is None
 
 
 def test_results_table_means_stds_and_paper_numbers(sweep_dir):
-    runs = S.discover_runs(sweep_dir)
-    reports = S.load_evaluations(runs)
-    table = S.results_table(runs, reports)
+    runs = R.discover_runs(sweep_dir)
+    reports = R.load_evaluations(runs)
+    table = R.results_table(runs, reports)
     tm = next(m for m in table["methods"] if m["method"] == "sacd-lag-tm")
     sr = tm["cells"]["success_rate"]["high"]
     assert sr["mean"] == 75.0 and sr["std"] == pytest.approx(np.std([100.0, 50.0], ddof=1)) and sr["n"] == 2
@@ -167,36 +167,36 @@ def test_results_table_means_stds_and_paper_numbers(sweep_dir):
     assert gap["paper_table"] is None and gap["cells"]["success_rate"]["medium"]["mean"] == 100.0
     assert gap["cells"]["success_rate"]["high"]["n"] == 0
 
-    md = S.table_markdown(table)
+    md = R.table_markdown(table)
     assert "| SACD-λ-TM | ours (2 seeds) | 75.0 ± 35.4 |" in md
     assert "| SACD-λ-TM | paper, Table IV | 99.0 | 99.5 | 99.3 | 0.003 |" in md
     assert md.index("| SACD |") < md.index("| SACD-λ-TM |") < md.index("| gap |")
-    rows = list(csv.DictReader(io.StringIO(S.table_csv(table))))
+    rows = list(csv.DictReader(io.StringIO(R.table_csv(table))))
     ours = next(r for r in rows if r["method"] == "sacd-lag-tm" and r["source"] == "ours")
     assert float(ours["success_rate_high"]) == 75.0 and ours["seeds"] == "0 1"
     assert next(r for r in rows if r["method"] == "sacd" and r["source"] != "ours")["average_time_low"] == "10.82"
-    paths = S.write_table(sweep_dir, table)
+    paths = R.write_table(sweep_dir, table)
     assert json.loads(paths["json"].read_text())["methods"][0]["method"] == "sacd"
 
 
 def test_training_curves_over_seeds(sweep_dir):
-    runs = S.discover_runs(sweep_dir)
-    curves = S.training_curves(runs)
+    runs = R.discover_runs(sweep_dir)
+    curves = C.training_curves(runs)
     assert list(curves) == ["sacd", "sacd-lag-tm"]  # agents have no training
     tm = curves["sacd-lag-tm"]
     assert list(tm["env_steps"]) == [10, 20, 30] and tm["seeds"] == [0, 1]
     assert np.allclose(tm["return"]["mean"], [2.0, 2.0, 3.0])  # seed 1: nan at 20, no row at 30
     assert list(tm["return"]["n"]) == [2, 1, 1]
     assert tm["return"]["upper"][0] > 2.0 > tm["return"]["lower"][0] and np.isnan(tm["return"]["lower"][1])
-    smooth = S.training_curves(runs, smooth=2)["sacd-lag-tm"]["return"]["mean"]
+    smooth = C.training_curves(runs, smooth=2)["sacd-lag-tm"]["return"]["mean"]
     assert np.allclose(smooth, [2.0, 2.25, 2.5])  # seed 0: 1, 1.5, 2.5; seed 1: 3, 3
     with pytest.raises(ValueError, match="column='q_loss'"):
-        S.training_curves(runs, columns=["q_loss"])
+        C.training_curves(runs, columns=["q_loss"])
 
 
 def test_episode_costs_pool_seeds(sweep_dir):
-    runs = S.discover_runs(sweep_dir)
-    costs = S.episode_costs(runs, S.load_evaluations(runs), "medium")
+    runs = R.discover_runs(sweep_dir)
+    costs = R.episode_costs(runs, R.load_evaluations(runs), "medium")
     assert list(costs) == ["sacd", "sacd-lag-tm", "gap"]
     assert sorted(costs["sacd-lag-tm"]) == [0.0, 0.0, 0.2, 1.0]
 
@@ -218,8 +218,8 @@ def test_plot_sweep_writes_both_figures(sweep_dir):
 def test_plot_functions_draw_what_they_are_given(sweep_dir):
     import matplotlib.pyplot as plt
 
-    runs = S.discover_runs(sweep_dir)
-    fig = PR.plot_training_curves(S.training_curves(runs))
+    runs = R.discover_runs(sweep_dir)
+    fig = PR.plot_training_curves(C.training_curves(runs))
     assert len(fig.axes) == 3 and [ax.get_title() for ax in fig.axes] == ["average reward", "average cost",
                                                                            "crash ratio"]
     assert len(fig.axes[0].lines) == 2

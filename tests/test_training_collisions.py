@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mergelab.run import sweep as S
+from mergelab.run import curves as C
 from mergelab.ui.plots import results as PR
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -30,7 +30,7 @@ OLD = [  # crash: the fraction of the epoch's episodes that collided; episodes: 
 
 def test_cumulative_collisions_from_an_old_log(tmp_path):
     _log(tmp_path / "log.csv", OLD)
-    steps, total = PR.cumulative_collisions(S.read_log(tmp_path / "log.csv"))
+    steps, total = PR.cumulative_collisions(C.read_log(tmp_path / "log.csv"))
     assert list(steps) == [1000, 2000, 3000, 4000]
     assert list(total) == [2, 4, 4, 5]
 
@@ -38,13 +38,13 @@ def test_cumulative_collisions_from_an_old_log(tmp_path):
 def test_crashes_total_is_used_when_present(tmp_path):
     rows = [{**r, "crashes_total": t} for r, t in zip(OLD, [3, 3, 7, 8])]  # not what crash would give
     _log(tmp_path / "log.csv", rows)
-    assert list(PR.cumulative_collisions(S.read_log(tmp_path / "log.csv"))[1]) == [3, 3, 7, 8]
+    assert list(PR.cumulative_collisions(C.read_log(tmp_path / "log.csv"))[1]) == [3, 3, 7, 8]
     with pytest.raises(ValueError, match="expected crashes_total, or crash and episodes"):
         PR.cumulative_collisions({"env_steps": np.array([1.0]), "crash": np.array([0.0])})
 
 
 def test_the_committed_run_accumulates_to_whole_collisions():
-    log = S.read_log(DATA / "results" / "sacd-lag-tm" / "seed0" / "log.csv")
+    log = C.read_log(DATA / "results" / "sacd-lag-tm" / "seed0" / "log.csv")
     _, total = PR.cumulative_collisions(log)
     assert np.all(np.diff(total) >= 0) and total[-1] > 0
     exact = np.nan_to_num(log["crash"]) * np.diff(np.concatenate([[0], log["episodes"]]))
@@ -67,7 +67,7 @@ def test_plot_command_draws_one_line_per_run(tmp_path, capsys):
     out = capsys.readouterr().out
     assert f"wrote {tmp_path / 'training_collisions.png'}" in out
     assert (tmp_path / "training_collisions.png").read_bytes()[:4] == b"\x89PNG"
-    runs = [(label, seed, S.read_log(p)) for label, seed, p in PR.training_logs(tmp_path) if label != "other"]
+    runs = [(label, seed, C.read_log(p)) for label, seed, p in PR.training_logs(tmp_path) if label != "other"]
     fig = PR.plot_cumulative_collisions(runs)
     ax = fig.axes[0]
     assert len([ln for ln in ax.lines if len(ln.get_xdata())]) == 3  # one line per run; 'other' has no episodes

@@ -148,7 +148,7 @@ def sweep_dir(flag: str, path, log_columns: Sequence[str] | None = None) -> Path
     import json
     import math as _math
 
-    from mergelab.run.sweep import read_log
+    from mergelab.run.curves import read_log
 
     out = existing_dir(flag, path)
     for f in sorted(out.glob("*/eval_*.json")) + sorted(out.glob("*/seed*/eval_*.json")):

@@ -27,7 +27,7 @@ def register(subparsers) -> None:
 
 def check(args: argparse.Namespace) -> None:
     """Every argument and the files it names, before anything is drawn or written."""
-    from mergelab.run.sweep import CURVE_COLUMNS
+    from mergelab.run.curves import CURVE_COLUMNS
 
     C.integer("--smooth", args.smooth, 1, 100_000)
     C.density("--density", args.density)  # the text names the cached eval_<density>.json files

@@ -1,4 +1,4 @@
-"""``mergelab table``: the paper's results table from a sweep directory (see :mod:`mergelab.run.sweep`)."""
+"""``mergelab table``: the paper's results table from a sweep directory (see :mod:`mergelab.run.results`)."""
 
 from __future__ import annotations
 
@@ -50,19 +50,18 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     densities, agents = check(args)
-    from mergelab.run import sweep as S
-
-    runs = S.discover_runs(args.dir)
+    from mergelab.run import results as R
+    runs = R.discover_runs(args.dir)
     have = {r.method for r in runs if r.agent}
     for name in agents:
         if name not in have:
-            runs.append(S.Run(name, None, Path(args.dir) / name, name))
+            runs.append(R.Run(name, None, Path(args.dir) / name, name))
     if not runs:
         raise ValueError(f"no runs (<method>/seed<k>/policy.pt) under {args.dir}; run mergelab sweep first")
-    reports = S.evaluate_runs(runs, densities, episodes=args.episodes, seed_base=args.seed_base, jobs=args.jobs,
+    reports = R.evaluate_runs(runs, densities, episodes=args.episodes, seed_base=args.seed_base, jobs=args.jobs,
                               reuse=not args.fresh)
-    table = S.results_table(runs, reports, densities)
-    paths = S.write_table(args.dir, table)
-    print(S.table_markdown(table))
+    table = R.results_table(runs, reports, densities)
+    paths = R.write_table(args.dir, table)
+    print(R.table_markdown(table))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['json']}")
     return 0

@@ -1,8 +1,8 @@
 """Pictures of a sweep: the paper's training-curve and cost-histogram figures (paper §VI).
 
 Face layer: matplotlib over the tested aggregation functions of
-:mod:`mergelab.run.sweep` (:func:`~mergelab.run.sweep.training_curves`,
-:func:`~mergelab.run.sweep.episode_costs`).
+:mod:`mergelab.run.results` and :mod:`mergelab.run.curves` (:func:`~mergelab.run.curves.training_curves`,
+:func:`~mergelab.run.results.episode_costs`).
 
 * **Training curves** (the paper's "Training process" figure): average reward,
   average cost and crash ratio of the episodes of each log row, against
@@ -35,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mergelab.run import sweep as S
+from mergelab.run import curves as C
+
+from mergelab.run import results as R
 from mergelab.run.checkpoint import atomic_write_bytes
 
 CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "crash ratio"}
@@ -55,12 +57,12 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
     return atomic_write_bytes(path, lambda f: f.write(buf.getvalue()))
 
 
-def plot_training_curves(curves: dict, columns=S.CURVE_COLUMNS, axes=None, confidence: float = 0.95):
+def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confidence: float = 0.95):
     """One panel per column: each method's mean over seeds and its confidence band, against env steps.
 
     Parameters
     ----------
-    curves : from :func:`mergelab.run.sweep.training_curves`.
+    curves : from :func:`mergelab.run.curves.training_curves`.
     columns : the log columns to draw (default reward, cost, crash ratio).
     axes : optional sequence of matplotlib axes, one per column.
 
@@ -103,7 +105,7 @@ def plot_cost_histogram(costs: dict, labels: dict | None = None, bins=None, ax=N
 
     Parameters
     ----------
-    costs : ``method -> array of episode costs`` (:func:`mergelab.run.sweep.episode_costs`).
+    costs : ``method -> array of episode costs`` (:func:`mergelab.run.results.episode_costs`).
     labels : ``method -> name`` for the legend (default the method names).
     bins : histogram bin edges (default 0 to the largest cost in steps of 0.1).
 
@@ -156,16 +158,16 @@ def plot_sweep(out: str | os.PathLike, smooth: int = 1, density: str = "medium",
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    runs = S.discover_runs(out)
+    runs = R.discover_runs(out)
     if not runs:
         raise ValueError(f"no runs (<method>/seed<k>/policy.pt) under {out}; run mergelab sweep first")
     paths: dict[str, Path | None] = {"training_curves": None, "cost_histogram": None}
-    curves = S.training_curves(runs, smooth=smooth, confidence=confidence)
+    curves = C.training_curves(runs, smooth=smooth, confidence=confidence)
     if curves:
         fig = plot_training_curves(curves, confidence=confidence)
         paths["training_curves"] = save_figure(fig, out / "training_curves.png")
         plt.close(fig)
-    costs = S.episode_costs(runs, S.load_evaluations(runs, [density]), density)
+    costs = R.episode_costs(runs, R.load_evaluations(runs, [density]), density)
     if costs:
         labels = {r.method: r.label for r in runs}
         fig = plot_cost_histogram(costs, labels, density_name=density)
@@ -175,7 +177,7 @@ def plot_sweep(out: str | os.PathLike, smooth: int = 1, density: str = "medium",
 
 
 def cumulative_collisions(log: dict) -> tuple[np.ndarray, np.ndarray]:
-    """``(env_steps, collisions since step 0)`` of one training log (:func:`mergelab.run.sweep.read_log`).
+    """``(env_steps, collisions since step 0)`` of one training log (:func:`mergelab.run.curves.read_log`).
 
     Uses ``crashes_total`` when the log has it (every row finite); otherwise accumulates
     ``crash x (episodes - previous episodes)``, an epoch without episodes (``crash`` NaN)
@@ -272,7 +274,7 @@ def plot_training_collisions(out: str | os.PathLike) -> Path | None:
         raise FileNotFoundError(f"directory {out} does not exist")
     runs = []
     for label, seed, path in training_logs(out):
-        log = S.read_log(path)
+        log = C.read_log(path)
         if log and ("crashes_total" in log or {"crash", "episodes"} <= set(log)):
             runs.append((label, seed, log))
     if not runs:
