@@ -187,20 +187,50 @@ def used_names(source: str) -> set[str]:
     return free
 
 
-def needed_cells(nb, before: int, sources: list[str]) -> set[int]:
-    """Indices of the code cells before ``before`` that define what ``sources`` read, transitively.
+def _statements(source: str) -> list[tuple[str, set[str], set[str], bool]]:
+    """``(code, defined, used, side_effect)`` for each top-level statement of a cell."""
+    out = []
+    for stmt in ast.parse(source).body:
+        code = ast.get_source_segment(source, stmt)
+        defined = defined_names_of([stmt])
+        plain = isinstance(stmt, (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
+        out.append((code, defined, used_names(code), not defined and not plain))
+    return out
 
-    Exercise and check cells are never included: no lesson cell may depend on an answer.
+
+def needed_statements(nb, before: int, sources: list[str]) -> dict[int, set[int]]:
+    """``{cell index: statement indices}`` of the code before cell ``before`` that ``sources`` need.
+
+    A statement is needed when it defines a name that is read later (transitively); once a cell has
+    a needed statement, its statements that define nothing (calls for their effect, such as
+    ``torch.set_num_threads(1)``) run too. Imports nobody reads are left out: they are most of the
+    time a check would otherwise spend. Exercise and check cells are never included: no lesson
+    cell may depend on an answer.
     """
     needed: set[str] = set().union(*(used_names(s) for s in sources))
-    keep: set[int] = set()
+    keep: dict[int, set[int]] = {}
     for i in range(before - 1, -1, -1):
         cell = nb.cells[i]
         if cell.cell_type != "code" or {"exercise", "check"} & set(tags(cell)):
             continue
-        if defined_names(cell.source) & needed:
-            keep.add(i)
-            needed |= used_names(cell.source)
+        stmts = _statements(cell.source)
+        chosen: set[int] = set()
+        wanted = set(needed)
+        changed = True
+        while changed:
+            changed = False
+            for j in range(len(stmts) - 1, -1, -1):
+                _, defined, used, side_effect = stmts[j]
+                if j not in chosen and (defined & wanted or (chosen and side_effect)):
+                    chosen.add(j)
+                    wanted |= used
+                    changed = True
+        if chosen:
+            keep[i] = chosen
+            bound: set[str] = set()
+            for j in sorted(chosen):  # what the chosen statements read before the cell itself binds it
+                needed |= stmts[j][2] - bound
+                bound |= stmts[j][1]
     return keep
 
 
@@ -219,7 +249,7 @@ def _error(cell) -> str | None:
 
 
 def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
-    """Run, in one kernel, only the cells the checks need, and every candidate answer through its check.
+    """Run, in one kernel, only the lesson code the checks need, and every candidate answer through its check.
 
     For each exercise the candidates are: the placeholder, each stored wrong answer, and the solution
     (last, so that the next exercise starts from a solved state). Returns one record per candidate:
@@ -230,17 +260,19 @@ def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
 
     nb = nbformat.read(notebook, as_version=4)
     exs = exercises(notebook, nb)
-    setup: set[int] = set()
+    setup: dict[int, set[int]] = {}
     for ex in exs:
         codes = [ex.placeholder, nb.cells[ex.check].source, *(c for _, c in ex.wrong)]
         if ex.solution:
             codes.append(ex.solution)
-        setup |= needed_cells(nb, ex.cell, codes)
+        for i, chosen in needed_statements(nb, ex.cell, codes).items():
+            setup.setdefault(i, set()).update(chosen)
     cells, plan = [], []
     by_cell = {ex.cell: ex for ex in exs}
     for i, cell in enumerate(nb.cells):
         if i in setup:
-            cells.append(nbformat.v4.new_code_cell(cell.source))
+            stmts = _statements(cell.source)
+            cells.append(nbformat.v4.new_code_cell("\n".join(stmts[j][0] for j in sorted(setup[i]))))
             plan.append((f"cell {i}", "setup", "", len(cells) - 1))
         if i in by_cell:
             ex = by_cell[i]
