@@ -86,6 +86,10 @@ class HorizonOptions:
     terminal_braking : bool
         Check the braking room at the last predicted state (step 3 of the module
         docstring). ``False`` checks contacts within the horizon only.
+    braking_step : int or None
+        The predicted step whose state must leave the braking room (None: the last, ``N``).
+        ``5`` (the end of this decision) checks as late as possible; paired with the MPC's
+        own SLOWER braking (``brake=3.9``, ``reaction_time=0.8``, measured) it intervenes later.
     dt : float
         Step [s] of the other vehicles' constant-velocity prediction; the ego's
         predictor uses the same (the simulation step).
