@@ -3,7 +3,7 @@
 A sweep trains every (method, seed) of a grid as its own process with one
 torch thread, in ``OUT/<method>/seed<k>/``:
 
-* **Processes, not threads.** Each run is ``python -P -m mergelab.run.worker SPEC``
+* **Processes, not threads.** Each run is ``python -P -m mergelab.run.worker RUN``
   (:mod:`mergelab.run.worker`), which builds the run's
   :class:`~mergelab.run.config.TrainConfig` from the spec and calls
   :func:`mergelab.run.train.train` (or ``resume``), so a run that crashes,

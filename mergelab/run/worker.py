@@ -1,7 +1,7 @@
 """One run of a sweep in its own process: ``python -P -m mergelab.run.worker SPEC_JSON``.
 
 The sweep (:mod:`mergelab.run.sweep`) starts each (method, seed) here rather than
-through the command line: ``SPEC_JSON`` is ``{"config": {...}, "out": DIR, "resume": bool}``,
+through the command line: ``RUN_JSON`` is ``{"config": {...}, "out": DIR, "resume": bool}``,
 where ``config`` holds :class:`~mergelab.run.config.TrainConfig` fields already validated by
 the sweep. ``-P`` keeps the working directory off ``sys.path``, so a module lying in the
 directory a sweep is started from is never imported in its place.
