@@ -1,4 +1,4 @@
-"""One run of a sweep in its own process: ``python -P -m mergelab.run.worker SPEC_JSON``.
+"""One run of a sweep in its own process: ``python -P -m mergelab.run.worker RUN_JSON``.
 
 The sweep (:mod:`mergelab.run.sweep`) starts each (method, seed) here rather than
 through the command line: ``RUN_JSON`` is ``{"config": {...}, "out": DIR, "resume": bool}``,
