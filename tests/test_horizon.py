@@ -203,3 +203,12 @@ def test_wrap_shield_names():
     assert isinstance(paper, ShieldWrapper) and paper.shield.predictor_name == "simple"
     with pytest.raises(ValueError, match="shield='kalman'"):
         wrap_shield(make(), "kalman")
+
+
+def test_stable_baselines3_trains_through_the_wrapper():
+    sb3 = pytest.importorskip("stable_baselines3")
+    env = HorizonShieldWrapper(make(), predictor="simple")
+    model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+    assert model.num_timesteps >= 128
+    assert env.episode_counts["decisions"] > 0
