@@ -56,7 +56,7 @@ def _mapping(key: str, value, allowed) -> dict:
         _fail(key, value, f"a dict with keys among {sorted(allowed)}")
     unknown = sorted(str(k) for k in set(value) - set(allowed))
     if unknown:
-        raise ValueError(f"config {key} has unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        raise ValueError(f"config {key} has unknown key(s) {unknown}; expected keys among {sorted(allowed)}")
     return value
 
 
