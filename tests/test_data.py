@@ -39,7 +39,11 @@ def test_per_level_policies_load_and_evaluate(name):
         report = json.loads((path.parent / f"eval_{density}.json").read_text())
         assert report["episodes"] == 400 and report["method"] == "sacd-lag-tm"
     rep = evaluate(policy=path, density="medium", episodes=3)
-    assert rep["shield"] == "mpc" and 0 <= rep["metrics"]["success_rate"] <= 100
+    assert rep["shield"] == "mpc"
+    # the same scenes (seeds 100000..100002) as the committed evaluation's first three: the same outcomes
+    committed = json.loads((path.parent / "eval_medium.json").read_text())["per_episode"][:3]
+    keys = ("seed", "success", "crashed", "merged", "cost", "return", "time", "steps")
+    assert [{k: r[k] for k in keys} for r in rep["per_episode"]] == [{k: r[k] for k in keys} for r in committed]
 
 
 def test_risk_conditioned_policy_evaluates_and_uses_the_risk():

@@ -23,7 +23,8 @@ def test_panel_step_gives_the_same_trajectory_as_stepping_the_env():
         direct.append((obs, info))
         if te or tr:
             break
-    assert len(direct) == len([i for i in infos if i]) or len(direct) <= len(actions)
+    assert len(panel.session.actions) == len(direct)  # the panel stops deciding where the episode ends
+    assert all(info == infos[len(direct) - 1] for info in infos[len(direct):])  # later presses: the last info
     for (obs, info), pinfo in zip(direct, infos):
         assert info["time"] == pinfo["time"] and info["cost"] == pinfo["cost"]
     np.testing.assert_array_equal(panel.session.obs, direct[len(panel.session.actions) - 1][0])
