@@ -101,7 +101,10 @@ def check_evaluation(out, algo: str, shield, tmp_path, capsys):
     report = json.loads(js.read_text())
     assert (report["method"], report["shield"], report["episodes"]) == (algo, shield or "none", EPISODES)
     m = report["metrics"]
-    assert 0 <= m["success_rate"] <= 100 and 0 <= m["collision_rate"] <= 1 and m["average_cost"] >= 0
+    rows = report["per_episode"]  # the metrics are those of the episodes reported
+    assert m["success_rate"] == pytest.approx(100 * np.mean([r["success"] for r in rows]))
+    assert m["collision_rate"] == pytest.approx(np.mean([r["crashed"] for r in rows]))
+    assert m["average_cost"] == pytest.approx(np.mean([r["cost"] for r in rows])) and m["average_cost"] >= 0
     assert [r["seed"] for r in report["per_episode"]] == [100_000, 100_001]
     if shield is None:
         assert m["interventions_per_episode"] == 0
