@@ -94,14 +94,22 @@ class MergeRoad(Road):
         xs, ents = self._main_line_sorted()
         s = float(vehicle.position[0])
         i = bisect.bisect_left(xs, s)  # xs[:i] < s <= xs[i:]
-        v_front = None
-        for j in range(i, len(ents)):  # the nearest at or ahead of s that is not the vehicle itself
-            if ents[j] is not vehicle:
-                v_front = ents[j]
-                break
         # the nearest behind; among equal x the earliest entity, as argmax would pick
         v_rear = ents[bisect.bisect_left(xs, xs[i - 1])] if i > 0 else None
-        return v_front, v_rear
+        return self._front_from(vehicle, ents, i), v_rear
+
+    def front_on_main_line(self, vehicle, s: float):
+        """The main-line neighbour in front of ``vehicle`` at x = ``s`` (its own x); see
+        :meth:`neighbour_vehicles`."""
+        xs, ents = self._main_line_sorted()
+        return self._front_from(vehicle, ents, bisect.bisect_left(xs, s))
+
+    @staticmethod
+    def _front_from(vehicle, ents: list, i: int):
+        for j in range(i, len(ents)):  # the nearest at or ahead of s that is not the vehicle itself
+            if ents[j] is not vehicle:
+                return ents[j]
+        return None
 
     # ----------------------------------------------------------- collisions
     def step(self, dt: float) -> None:
@@ -138,17 +146,20 @@ class MainLaneIDMVehicle(IDMVehicle):
         if self.crashed:
             return
         road = self.road
-        if isinstance(road, MergeRoad) and road.is_main(self.target_lane_index):
+        merge_road = isinstance(road, MergeRoad)
+        if merge_road and road.is_main(self.target_lane_index):
             # ControlledVehicle.follow_road's test lane.after_end(position), on a lane along x
             lane = road.network.get_lane(self.target_lane_index)
             if float(self.position[0] - lane.start[0]) > lane.length - lane.VEHICLE_LENGTH / 2:
                 self.follow_road()
         else:
             self.follow_road()
-        if not self._on_main_line():
-            return super().act(action)
         x, y = float(self.position[0]), float(self.position[1])
         v, phi = float(self.speed), float(self.heading)
+        # _on_main_line(), from the floats above
+        if not (merge_road and abs(y) < 0.8 * road.main_half_width and abs(phi) < 0.3
+                and road.is_main(self.target_lane_index)):
+            return super().act(action)
         # lane keeping: ControlledVehicle.steering_control on a straight lane of heading 0
         lateral_speed_command = -self.KP_LATERAL * y
         heading_command = math.asin(min(max(lateral_speed_command / _not_zero(v), -1.0), 1.0))
@@ -158,7 +169,8 @@ class MainLaneIDMVehicle(IDMVehicle):
         steering = math.atan(2 * math.tan(slip))
         steering = min(max(steering, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE)
         # longitudinal: IDMVehicle.acceleration
-        front, _ = self.road.neighbour_vehicles(self, self.lane_index)
+        front = road.front_on_main_line(self, x) if road.is_main(self.lane_index) \
+            else road.neighbour_vehicles(self, self.lane_index)[0]
         target = float(self.target_speed)
         if self.lane is not None and self.lane.speed_limit is not None:
             target = min(max(target, 0.0), self.lane.speed_limit)
