@@ -135,15 +135,17 @@ def test_table_and_plot_from_the_sweep(swept, capsys):
 def test_ray_backend_runs_the_same_function(tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'mergelab[ray]')")
     try:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        S.start_local_ray(num_cpus=2)
     except Exception as err:  # pragma: no cover - depends on the machine
         pytest.skip(f"a local Ray instance could not start: {err}")
     try:
         result = S.run_sweep(S.SweepConfig(algos=["sacd"], seeds=[0], steps=100, out=tmp_path, backend="ray",
                                            train={"epoch_steps": 50, "agent": SMALL}), progress=False)
+        listening = {n["NodeManagerAddress"] for n in ray.nodes()}
     finally:
         ray.shutdown()
     assert result.finished == ["sacd/seed0"] and result.failed == []
+    assert listening == {"127.0.0.1"}  # the local instance's nodes listen on the loopback address only
     rec = result.records["sacd/seed0"]
     assert rec["returncode"] == 0 and rec["command"][0] == sys.executable
     assert [int(r["env_steps"]) for r in _rows(tmp_path / "sacd" / "seed0" / "log.csv")] == [50, 100]

@@ -491,6 +491,33 @@ def _run_local(todo: list[RunSpec], config: SweepConfig, started: Callable, done
     pool.shutdown(wait=True)
 
 
+def start_local_ray(**kwargs) -> None:
+    """Start a local Ray instance whose servers listen on the loopback address only.
+
+    ``ray.init`` turns a loopback node address into the machine's external one (so that other nodes
+    could join); a local sweep needs no other node, so that one translation is switched off while the
+    instance starts, and the address it came up on is checked.
+
+    Raises
+    ------
+    RuntimeError
+        If Ray came up on another address anyway (the instance is shut down first).
+    """
+    import ray
+    import ray._private.services as services
+
+    translate = services.resolve_ip_for_localhost
+    services.resolve_ip_for_localhost = lambda host: host
+    try:
+        ray.init(include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1", **kwargs)
+    finally:
+        services.resolve_ip_for_localhost = translate
+    addresses = {n["NodeManagerAddress"] for n in ray.nodes()}
+    if addresses != {"127.0.0.1"}:
+        ray.shutdown()
+        raise RuntimeError(f"the local Ray instance came up on {sorted(addresses)}, not 127.0.0.1 only")
+
+
 def _run_ray(todo: list[RunSpec], config: SweepConfig, started: Callable, done: Callable) -> None:
     """The same run function as Ray tasks of one CPU each; at most ``jobs`` in flight if given."""
     try:
@@ -500,8 +527,10 @@ def _run_ray(todo: list[RunSpec], config: SweepConfig, started: Callable, done: 
                          "(or pip install 'ray>=2.9'); the local backend needs nothing extra") from None
     started_here = not ray.is_initialized()
     if started_here:
-        local = {"_node_ip_address": "127.0.0.1"} if config.address is None else {}  # a local instance: loopback only
-        ray.init(address=config.address, include_dashboard=False, log_to_driver=False, **local)
+        if config.address is None:
+            start_local_ray()
+        else:
+            ray.init(address=config.address, include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
         limit = config.jobs or len(todo)
