@@ -40,12 +40,12 @@ POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
 
 @dataclass
 class DQNConfig:
-    """Hyperparameters of Dueling DQN (shared values from SPEC §6 where they exist)."""
+    """Hyperparameters of Dueling DQN (shared values from docs/modelling.md#methods where they exist)."""
 
     hidden_sizes: tuple[int, ...] = DEFAULT_HIDDEN
     """Hidden layers of the shared trunk (2 x 256 ReLU, like every network in the paper)."""
     lr: float = 1e-4
-    """Adam learning rate (SPEC §6's value for every network)."""
+    """Adam learning rate (docs/modelling.md#methods's value for every network)."""
     gamma: float = 0.99
     """Discount factor."""
     n_step: int = 1

@@ -1,6 +1,6 @@
 """A Frenet-frame lattice planner in the manner of Werling et al. (2010), tracked by the MPC.
 
-The paper's non-learning baseline (SPEC §6). Every decision (2 Hz) it plans in
+The paper's non-learning baseline (docs/modelling.md#methods). Every decision (2 Hz) it plans in
 the Frenet frame of the main line, which is straight along x: ``s = x``,
 ``d = y`` (the main lane is ``d = 0``, the acceleration lane ``d = 5``):
 
@@ -37,7 +37,7 @@ the Frenet frame of the main line, which is straight along x: ``s = x``,
    front of a closing follower is the worst choice there.
 
 Two deliberate departures from a textbook Werling planner, because the tracker
-is the MPC of SPEC §4 and not a trajectory follower:
+is the MPC of docs/modelling.md#mpc and not a trajectory follower:
 
 * the MPC changes lane in about 1 s (faster than any quintic within the
   lateral bound), so for the collision test a merging ego **claims the target
@@ -105,7 +105,7 @@ class LatticeConfig:
     decision_period : float
         Time between decisions [s] (the environment's 2 Hz).
     a_max : float
-        Bound on ``|s''|`` [m/s^2] (SPEC §4: 0.5 g, the MPC's bound).
+        Bound on ``|s''|`` [m/s^2] (docs/modelling.md#mpc: 0.5 g, the MPC's bound).
     a_lat_max : float
         Bound on ``|d''|`` during a planned lane change [m/s^2] (0.5 g).
     kappa_max : float

@@ -42,7 +42,7 @@ class PPOConfig:
     learning_rate: float = 3e-4
     """Adam learning rate."""
     gamma: float = 0.99
-    """Discount factor (SPEC §6's gamma; SB3's default too)."""
+    """Discount factor (docs/modelling.md#methods's gamma; SB3's default too)."""
     gae_lambda: float = 0.95
     """GAE lambda."""
     clip_range: float = 0.2

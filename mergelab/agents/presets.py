@@ -1,4 +1,4 @@
-"""The methods of the paper's comparison and ablation as named presets of one SACD (SPEC §6).
+"""The methods of the paper's comparison and ablation as named presets of one SACD (docs/modelling.md#methods).
 
 Every SACD variant is the same code with three switches: the constraint (cost
 critic + Lagrange multiplier, or learning from reward - cost), the shield and its
@@ -32,7 +32,7 @@ SHIELDS = (None, "mpc", "simple")
 
 @dataclass(frozen=True)
 class Preset:
-    """One method of SPEC §6.
+    """One method of docs/modelling.md#methods.
 
     Attributes
     ----------

@@ -91,7 +91,7 @@ class NStepReplayBuffer:
     Parameters
     ----------
     capacity : int
-        Number of stored transitions before the oldest is overwritten (SPEC §6: 1e5).
+        Number of stored transitions before the oldest is overwritten (docs/modelling.md#sacd: 1e5).
     obs_dim : int
         Length of the flat float observation.
     n : int

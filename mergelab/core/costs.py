@@ -1,4 +1,4 @@
-"""Reward and cost terms of the merge CMDP as pure functions (paper §III-B, SPEC §1).
+"""Reward and cost terms of the merge CMDP as pure functions (paper §III-B, docs/modelling.md#reward-and-cost).
 
 Numbers only: no highway-env, no torch. The environment gathers the inputs
 (positions, speeds, predicted states) and calls these; the lessons, the shield
@@ -68,7 +68,7 @@ def lane_occupied(rel_x: np.ndarray, rel_vx: np.ndarray, p: CostParams = CostPar
 
 def predicted_collision(ego_x_sigma: float, ego_y_sigma: float, x0: np.ndarray, xN: np.ndarray,
                         y0: np.ndarray, d_y: float = CostParams.d_y) -> bool:
-    """The geometric test of the shield's situation 1 (paper Alg. 3, SPEC §5).
+    """The geometric test of the shield's situation 1 (paper Alg. 3, docs/modelling.md#shield).
 
     True when for some vehicle ``i``: ``x_i(0) <= x_e^sigma <= x_i(N)`` (the ego's
     predicted position lies in the stretch the vehicle sweeps over the horizon) and

@@ -1,4 +1,4 @@
-"""The kinematic bicycle model, its Jacobians and its discretisation (paper §IV-A, SPEC §4).
+"""The kinematic bicycle model, its Jacobians and its discretisation (paper §IV-A, docs/modelling.md#mpc).
 
 State ``X = [x, y, v, phi]`` (position, speed, heading), control
 ``U = [a, delta]`` (acceleration, front-wheel steering angle). With the slip

@@ -1,4 +1,4 @@
-"""Human-aligned cost limits: Mamdani fuzzy inference (paper §III-C, Table I; SPEC §3).
+"""Human-aligned cost limits: Mamdani fuzzy inference (paper §III-C, Table I; docs/modelling.md#fuzzy-cost-limit).
 
 The CMDP cost limit ``eta`` is computed from the user's risk preference (in
 percent) and the traffic density by the four steps of Mamdani inference:
@@ -56,7 +56,7 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- #
-# 2. The paper's system (SPEC §3)
+# 2. The paper's system (docs/modelling.md#fuzzy-cost-limit)
 # --------------------------------------------------------------------------- #
 RISK = LinguisticVariable(
     "risk",
@@ -342,7 +342,7 @@ def _is_scalar(x) -> bool:
 
 
 def default_cost_limit(resolution: int = RESOLUTION) -> FuzzyCostLimit:
-    """The paper's system (SPEC §3 sets, Table I rules) on a ``resolution``-point output grid."""
+    """The paper's system (the sets of docs/modelling.md#fuzzy-cost-limit, Table I rules) on a ``resolution``-point output grid."""
     return FuzzyCostLimit(resolution=resolution)
 
 

@@ -1,4 +1,4 @@
-"""Evaluating a driving policy over fixed episodes (paper §VI, Tables II–V; SPEC §7).
+"""Evaluating a driving policy over fixed episodes (paper §VI, Tables II–V; docs/modelling.md#evaluation).
 
 Every policy, trained or hand-written, is run by the same code: episode ``i``
 is reset with seed ``seed_base + i`` (the same scenes for every policy), the
@@ -257,7 +257,7 @@ def situation_totals(rows: list[dict]) -> dict[str, int]:
 
 
 def metrics(rows: list[dict]) -> dict:
-    """SPEC §7 metrics from :func:`run_episodes` rows (see the module docstring)."""
+    """docs/modelling.md#evaluation metrics from :func:`run_episodes` rows (see the module docstring)."""
     if not rows:
         raise ValueError("no episodes to summarise")
     succ = [r for r in rows if r["success"]]

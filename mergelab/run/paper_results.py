@@ -1,4 +1,4 @@
-"""The paper's result tables as data, to set beside ours (paper §VI; SPEC §7).
+"""The paper's result tables as data, to set beside ours (paper §VI; docs/modelling.md#evaluation).
 
 Transcribed from ``paper/paper.tex``: the comparison with the constraint-free RL
 methods (``table:rl``), with the Lattice planner (``table:lattice and ours``) and
@@ -9,7 +9,7 @@ mean over seeds; the numbers say it is a mean (0.003 x 400 = 1.2 collisions,
 94.3 % x 400 = 377.2 successes, and the text's "average number of collisions
 ... 1.2, 2, and 2"). It gives no spread.
 
-Numbering. SPEC §7 and the issue call these "Tables II–V". Counted in the order
+Numbering. mergelab's docs call these "Tables II–V" (docs/modelling.md#evaluation). Counted in the order
 the LaTeX source places its captions (fuzzy rules, glossary, hyperparameters,
 then these three), they are Tables IV, V and VI; :data:`PAPER_TABLES` keeps both
 the LaTeX label and that number, so a reader can find the table either way.
@@ -18,7 +18,7 @@ Values are exactly as printed, including the paper's own inconsistencies: SACD
 and SACD-λ-TM appear in two or three tables with the same numbers; the Lattice
 table has no average cost (``None``); SACD-λ-Simple appears only in a training
 curve figure, never in a table, so it has no row here. "Average time" is the
-time of successful episodes, start to goal (SPEC §7; the paper's prose says
+time of successful episodes, start to goal (docs/modelling.md#evaluation; the paper's prose says
 "time to merge").
 """
 

@@ -132,7 +132,7 @@ def _evaluate_task(task: tuple) -> tuple:
 def evaluate_runs(runs: list[Run], densities: Iterable[str] = paper.DENSITIES, episodes: int = 400,
                   seed_base: int | None = None, jobs: int | None = None, progress: bool = True,
                   reuse: bool = True) -> dict[tuple[str, int | None, str], dict]:
-    """Evaluate every run at every density (SPEC §7), reusing cached reports.
+    """Evaluate every run at every density (docs/modelling.md#evaluation), reusing cached reports.
 
     Parameters
     ----------

@@ -71,7 +71,7 @@ def others_constant_velocity(vehicles, horizon: int = 10, dt: float = 0.1) -> di
     """Constant-velocity predictions of other vehicles.
 
     Returns ``{"x0", "y0", "vx", "xN"}`` arrays over the vehicles, with
-    ``xN = x0 + N vx dt`` (SPEC §5).
+    ``xN = x0 + N vx dt`` (docs/modelling.md#shield).
     """
     if not vehicles:
         empty = np.zeros(0)

@@ -1,4 +1,4 @@
-"""The action shielding module (paper §V-B, Algorithm 3 and Theorem 1; SPEC §5).
+"""The action shielding module (paper §V-B, Algorithm 3 and Theorem 1; docs/modelling.md#shield).
 
 Before a decision is executed it is pre-executed by a predictor (the MPC's
 ``predict``, or a constant-velocity ``simple`` one) and checked against the other
@@ -21,7 +21,7 @@ combine (priorities), :class:`ActionShield` (rules + predictor + an environment)
 IDLE), so on one action at most one rule can fire. A replacement is checked
 again by the same rules, in the order 1, 2, 3, until none fires; the reported
 ``situation`` is the first rule of that chain (the one that rejected the
-agent's action) and ``chain`` lists them all. With the SPEC's rules no
+agent's action) and ``chain`` lists them all. With mergelab's reading of the rules no
 replacement is ever replaced (SLOWER is no rule's trigger, and IDLE from
 situation 2 comes with ``merged``, which situation 3 excludes). With the
 paper's literal situation 3 (``situation3_unmerged_only=False``: its set Omega_3
@@ -55,7 +55,7 @@ PREDICTORS = ("mpc", "simple")
 
 @dataclass(frozen=True)
 class ShieldParams:
-    """Parameters of the shield (SPEC §5 defaults).
+    """Parameters of the shield (docs/modelling.md#shield defaults).
 
     Attributes
     ----------
@@ -75,7 +75,7 @@ class ShieldParams:
     lane_half_width : float
         A vehicle with ``|y - target_lane_y| <= lane_half_width`` is in the target lane [m].
     situation3_unmerged_only : bool
-        SPEC: situation 3 applies only while the ego is not merged. ``False`` is the
+        mergelab's reading (docs/modelling.md#shield): situation 3 applies only while the ego is not merged. ``False`` is the
         paper's literal set Omega_3 (no such condition).
     """
 
@@ -232,7 +232,7 @@ class ActionShield:
     ----------
     predictor : "mpc" or "simple"
         ``mpc``: the MPC's ``predict``. The MPC object is the ego's own controller
-        when the environment drives the ego with an MPC (SPEC §4: one object for
+        when the environment drives the ego with an MPC (docs/modelling.md#mpc: one object for
         both), else the environment's MPC predictor when it has one, else one the
         shield builds from the environment's ``config["mpc"]``.
         ``simple``: :class:`mergelab.sim.predictors.SimplePredictor` (constant velocity

@@ -6,7 +6,7 @@ The paper (§III, eqs. (cmdp) and (max-min problem)) poses the merge decision as
     J_R(pi) = E_pi[sum_t gamma^t r(s_t, a_t)],   J_C(pi) = E_pi[sum_t gamma^t c(s_t, a_t)],
 
 and solves it through the Lagrangian ``max_pi min_{lambda >= 0} J_R - lambda (J_C - eta)``
-(SPEC §2). On a small tabular CMDP all of this can be computed exactly, which is
+(docs/modelling.md#cmdp). On a small tabular CMDP all of this can be computed exactly, which is
 what this package does, top to bottom (``model``, ``examples``, ``solvers``):
 
 1. :class:`TabularCMDP` — the data ``(P, r, c, mu0, gamma, eta)``, validated;

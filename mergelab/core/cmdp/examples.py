@@ -16,7 +16,7 @@ MERGE_ACTIONS = ("wait", "merge")
 
 @dataclass(frozen=True)
 class MergeToyConfig:
-    """Numbers of :func:`merge_toy_cmdp`; rewards and costs are SPEC §1's.
+    """Numbers of :func:`merge_toy_cmdp`; rewards and costs are docs/modelling.md#reward-and-cost's.
 
     Attributes
     ----------
@@ -31,12 +31,12 @@ class MergeToyConfig:
     p_crash_end : float
         Crash probability of a last-moment merge at the end of the lane.
     r_s, r_g : float
-        Merge bonus (paid on a successful merge) and goal reward, SPEC §1: 5 and 10.
+        Merge bonus (paid on a successful merge) and goal reward, docs/modelling.md#reward-and-cost: 5 and 10.
     r_v_wait : float
-        Speed-mismatch reward of waiting in the merge zone (SPEC's ``r_v`` = -0.5).
+        Speed-mismatch reward of waiting in the merge zone (the paper's ``r_v`` = -0.5).
     c_a, c_occupied, c_fail, c_u : float
         Collision cost 1.0, "hard to merge" 0.1, "failing to merge" 0.2,
-        "unexpected decision" 0.5 (SPEC §1).
+        "unexpected decision" 0.5 (docs/modelling.md#reward-and-cost).
     gamma : float
         Discount factor.
     eta : float
@@ -68,7 +68,7 @@ def merge_toy_cmdp(config: MergeToyConfig | None = None) -> TabularCMDP:
     ``wait`` costs speed reward and may run into ``lane_end``, where only a risky
     last-moment merge avoids the obstacle. ``merged`` pays the goal reward and
     ends in ``goal``; ``crashed`` and ``goal`` are absorbing with zero reward and
-    cost. Rewards and costs use SPEC §1's terms as expected values per step.
+    cost. Rewards and costs use docs/modelling.md#reward-and-cost's terms as expected values per step.
 
     With the defaults the reward-optimal policy forces merges (``J_C`` above the
     limit), and the constrained optimum randomises in ``zone_no_gap``.

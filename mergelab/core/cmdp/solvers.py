@@ -233,7 +233,7 @@ def primal_dual(cmdp: TabularCMDP, lr_lambda: float, iters: int, lambda0: float 
     iters : int
         Number of iterations ``K >= 1``.
     lambda0 : float
-        Initial multiplier (SPEC §6: 1.0).
+        Initial multiplier (docs/modelling.md#sacd: 1.0).
     temperature : float
         0 for a greedy best response, ``tau > 0`` for a softmax one.
     cost_noise : float

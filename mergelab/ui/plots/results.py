@@ -44,7 +44,7 @@ CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "cr
 BOUNDS = {"crash": (0.0, 1.0), "success": (0.0, 1.0), "cost": (0.0, np.inf)}
 """Where a column's values can lie; the drawn band is clipped to them (a t-interval from few seeds is not)."""
 COST_THRESHOLD = 0.5
-"""Episode cost above which an episode is not a success (SPEC §1)."""
+"""Episode cost above which an episode is not a success (docs/modelling.md#scenario)."""
 MISSING = {"training_curves": "no log.csv in any run directory",
            "cost_histogram": "no evaluation JSON beside the runs; run `mergelab table DIR` first",
            "training_collisions": "no log.csv with crashes_total, or crash and episodes, under <group>/seed<k>/"}
