@@ -45,7 +45,8 @@ import torch
 
 from mergelab.agents.ppo import policy_state_from_sb3
 from mergelab.run.config import TrainConfig
-from mergelab.run.harness import Harness, TrainingDiverged, episode_seed, nanmean, require_keys
+from mergelab.run.harness import Harness, TrainingDiverged, episode_seed, require_keys
+from mergelab.run.logs import nanmean
 
 
 def _require_sb3():
