@@ -49,31 +49,33 @@ def matmul_seconds(n: int = 256, repeats: int = 10) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
-def time_updates(agent, buffer, batch_size: int, updates: int) -> dict:
+def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -> dict:
     """Median seconds of the reference and the fused update, and of a ``256^3`` product.
 
-    The three alternate on the same batches (the fused one on a copy of ``agent``), so that
-    machine load affects them alike; the agent itself ends as it started but for its
-    ``updates`` reference updates.
+    The reference update (``agent``) and the fused one (a copy of it) take turns on the same
+    batches, which of them goes first alternating; after every ``block`` pairs a run of matrix
+    products is timed. Machine load so affects the three alike; ``agent`` ends as it started
+    but for its reference updates.
     """
     was = agent.config.fused_update
     fused = copy.deepcopy(agent)
     fused.config.fused_update = True
     agent.config.fused_update = False
     times: dict[str, list[float]] = {"reference": [], "fused": [], "matmul": []}
+    pair = (("reference", agent), ("fused", fused))
     try:
-        for i in range(updates + 3):  # the first three settle allocations and caches
+        for i in range(-block, updates):  # the first block settles allocations and caches
             batch = buffer.sample(batch_size)
-            for name, ag in (("reference", agent), ("fused", fused)):
+            for name, ag in pair if i % 2 else pair[::-1]:
                 t0 = time.perf_counter()
                 ag.update(batch)
-                if i >= 3:
+                if i >= 0:
                     times[name].append(time.perf_counter() - t0)
-            if i >= 3:
-                times["matmul"].append(matmul_seconds())
+            if i >= 0 and (i + 1) % block == 0:
+                times["matmul"].append(matmul_seconds(repeats=20))
     finally:
         agent.config.fused_update = was
-    return {k: float(np.median(v)) for k, v in times.items()} | {
+    return {k: float(np.median(v)) for k, v in times.items() if v} | {
         "reference_p95": float(np.percentile(times["reference"], 95)),
         "fused_p95": float(np.percentile(times["fused"], 95))}
 
