@@ -24,11 +24,8 @@ def test_build_parser_imports_no_heavy_module():
     assert out.stdout.strip() == "", f"build_parser() imported {out.stdout.strip()}"
 
 
-@pytest.mark.parametrize("argv, loaded", [
-    (["train", "--help"], "mergelab.run.train"),
-    (["evaluate", "--help"], "mergelab.run.evaluate"),
-])
-def test_subcommand_help_lists_the_deferred_choices(argv, loaded, capsys):
+@pytest.mark.parametrize("argv", [["train", "--help"], ["evaluate", "--help"]])
+def test_subcommand_help_lists_the_deferred_choices(argv, capsys):
     """A subcommand's own help still names its methods / agents (read when that help is shown)."""
     from mergelab.ui import cli
 
@@ -36,9 +33,8 @@ def test_subcommand_help_lists_the_deferred_choices(argv, loaded, capsys):
         cli.main(argv)
     assert exit_.value.code == 0
     text = "".join(capsys.readouterr().out.split())  # argparse wraps lines, also at hyphens
-    assert loaded in sys.modules
     if argv[0] == "train":
-        from mergelab.run.train import METHODS
+        from mergelab.run.methods import METHODS
 
         assert all(f"{name}:" in text for name in METHODS) and "methods:" in text
     else:
