@@ -393,21 +393,8 @@ def run_sweep(config: SweepConfig, progress: bool = True) -> SweepResult:
     config.validate()
     config.out.mkdir(parents=True, exist_ok=True)
     status_path = config.out / STATUS_FILE
-    previous = (read_json(status_path) or {}).get("runs", {})
     specs = config.runs()
-    records: dict[str, dict] = {}
-    for s in specs:
-        old = previous.get(s.name, {})
-        records[s.name] = {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": s.out, "status": "pending",
-                           "launches": int(old.get("launches", 0))}
-    todo = []
-    for s in specs:
-        if run_state(s.out, s.steps) == "finished":
-            old = previous.get(s.name, {})
-            records[s.name].update({k: v for k, v in old.items() if k not in ("status", "action", "launches")})
-            records[s.name].update(status="finished", action="skipped")
-        else:
-            todo.append(s)
+    records, todo = _plan(specs, (read_json(status_path) or {}).get("runs", {}))
     lock = threading.Lock()
     doc = {"config": {**asdict(config), "out": str(config.out)}, "started": _now(), "commit": git_commit(),
            "cores": os.cpu_count(), "backend": config.backend}
@@ -453,6 +440,22 @@ def run_sweep(config: SweepConfig, progress: bool = True) -> SweepResult:
     finally:
         bar.close()
     return SweepResult(records, status_path)
+
+
+def _plan(specs: list[RunSpec], previous: dict) -> tuple[dict[str, dict], list[RunSpec]]:
+    """Every run's record (finished ones keep what the last sweep recorded) and the runs still to do."""
+    records: dict[str, dict] = {}
+    todo = []
+    for s in specs:
+        old = previous.get(s.name, {})
+        records[s.name] = {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": s.out, "status": "pending",
+                           "launches": int(old.get("launches", 0))}
+        if run_state(s.out, s.steps) == "finished":
+            records[s.name].update({k: v for k, v in old.items() if k not in ("status", "action", "launches")})
+            records[s.name].update(status="finished", action="skipped")
+        else:
+            todo.append(s)
+    return records, todo
 
 
 def _indent(text: str) -> str:
