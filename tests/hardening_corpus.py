@@ -205,9 +205,11 @@ def _alarm(signum, frame):
 
 
 def cli_main():
-    try:
+    import mergelab
+
+    if (Path(mergelab.__file__).parent / "ui" / "cli.py").exists():
         from mergelab.ui.cli import main
-    except ImportError:  # the flat layout of older trees
+    else:  # the flat layout of older trees (an editable install could resolve mergelab.ui elsewhere)
         from mergelab.cli import main
     return main
 
