@@ -2,7 +2,7 @@
 # the internet while building). From the repository root:
 #
 #   MERGELAB_FAST=1 jupyter-book build . --config book/_config.yml --toc book/_toc.yml \
-#       --path-output book --warningiserror --nitpick --keep-going
+#       --path-output book --all --warningiserror --nitpick --keep-going
 #
 # or simply `bash book/build`. The site lands in book/_build/html/.
 title: "mergelab: human-aligned safe RL for on-ramp merging"
