@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from mergelab.agents import SACD, SACDConfig
-from mergelab.agents.fused import ensemble_forward, fused_losses
+from mergelab.agents.fused import fused_losses
 from mergelab.agents.replay import Batch
 from mergelab.agents.risk import RiskConditionedSACD
 
@@ -59,14 +59,6 @@ def assert_close(a: dict, b: dict, what: str) -> None:
             assert a[k] is None and b[k] is None, f"{what} {k}: one is None"
             continue
         torch.testing.assert_close(b[k], a[k], **TOL, msg=lambda m, k=k: f"{what} {k}: {m}")
-
-
-def test_ensemble_forward_equals_the_networks_one_by_one():
-    ref, _ = pair()
-    x = torch.randn(40, OBS_DIM)
-    nets = [ref.policy, ref.q1, ref.q2, ref.qc]
-    for net, out in zip(nets, ensemble_forward(nets, x)):
-        torch.testing.assert_close(out, net(x), rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("cfg", [{}, {"constrained": False}, {"lambda_cost_estimate": "batch"},

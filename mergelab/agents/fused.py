@@ -1,23 +1,27 @@
-"""The fused SACD update: the losses and steps of :meth:`SACD.update`, in fewer and larger kernels.
+"""The fused SACD update: the losses and steps of :meth:`SACD.update`, with less overhead per step.
 
-:meth:`mergelab.agents.sacd.SACD.losses` is the readable form of the update, one network
-call per term. This module computes the same quantities with the work arranged for a CPU:
+:meth:`mergelab.agents.sacd.SACD.losses` is the readable form of the update. This module
+computes the same losses from the same network calls (the eight passes the algorithm needs:
+``[pi, Q_1,targ, Q_2,targ, Q_c,targ]`` on ``s'`` without gradients, ``[pi, Q_1, Q_2, Q_c]`` on
+``s`` with them) and fuses what costs time around them on a CPU:
 
-* **two ensemble passes instead of eight network calls.** The policy and the critics read
-  the same input, so their first layers run as one matrix product (their weight matrices
-  stacked, ``(B, obs) x (obs, K*hidden)``) and one ReLU; the deeper layers, which differ per
-  network, follow on the split activations. One pass runs ``[pi, Q_1, Q_2, Q_c]`` on ``s``
-  with gradients, the other ``[pi, Q_1,targ, Q_2,targ, Q_c,targ]`` on ``s'`` without;
 * **one optimiser kernel.** Every Adam step (policy, critics, temperature, multiplier) runs
   as torch's fused Adam over all parameters that share the same settings, reading and writing
-  the optimisers' own state, so checkpoints keep their format;
+  the optimisers' own state, so checkpoints keep their format (six optimisers stepping one
+  parameter at a time cost several times more);
 * **one target update**, ``torch._foreach_lerp_`` over all target parameters;
-* **one read-out**: the statistics leave the tensors in one ``tolist``.
+* **one check and one read-out**: the losses are tested for finiteness together, and the
+  statistics leave the tensors in one ``tolist``.
 
-The arithmetic is the same as the reference; the order of floating-point operations is not
-(a stacked matrix product, the fused Adam kernel), so results agree to rounding, not bit for
-bit (``tests/test_sacd_fused.py`` checks losses, gradients, parameters, temperature and
-multiplier after several updates).
+Running the networks as one batched ensemble does not pay on a CPU at these sizes: stacked
+weights with ``baddbmm``, ``torch.func.vmap`` over stacked parameters and a first layer shared
+as one wide product all measured no faster than the separate ``(256 x 256)`` products, which
+already run near the machine's matrix-product throughput.
+
+The losses are computed with the reference's operations; the fused Adam kernel orders its
+floating-point operations differently, so results agree to rounding, not bit for bit
+(``tests/test_sacd_fused.py`` checks losses, gradients, parameters, optimiser state,
+temperature and multiplier after several updates).
 """
 
 from __future__ import annotations
@@ -31,34 +35,13 @@ from torch.optim.adam import adam as functional_adam
 LOSS_NAMES = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
 
 
-def ensemble_forward(nets: list[nn.Module], x: torch.Tensor) -> list[torch.Tensor]:
-    """The outputs of several same-shaped MLPs (``.body``: Linear, ReLU, ..., Linear) on one input.
-
-    The first layers run as one matrix product over the stacked weights; each network's
-    later layers run on its own slice of the activations.
-    """
-    bodies = [net.body for net in nets]
-    first = [body[0] for body in bodies]
-    width = first[0].out_features
-    h = torch.addmm(torch.cat([lin.bias for lin in first]), x, torch.cat([lin.weight for lin in first]).t())
-    outs = []
-    for body, hk in zip(bodies, h.relu_().split(width, dim=1)):
-        layers = [m for m in body[1:] if isinstance(m, nn.Linear)]
-        for i, lin in enumerate(layers):
-            hk = nn.functional.linear(hk, lin.weight, lin.bias)
-            if i < len(layers) - 1:
-                hk = hk.relu_()
-        outs.append(hk)
-    return outs
-
-
 def fused_losses(agent, batch) -> dict[str, torch.Tensor]:
-    """The losses and statistics of :meth:`SACD.losses`, computed with two ensemble passes."""
+    """The losses and statistics of :meth:`SACD.losses` (the same operations)."""
     cfg = agent.config
     constrained = cfg.constrained
     with torch.no_grad():
-        nxt = ensemble_forward([agent.policy, agent.q1_target, agent.q2_target]
-                               + ([agent.qc_target] if constrained else []), batch.next_obs)
+        nxt = [net(batch.next_obs) for net in [agent.policy, agent.q1_target, agent.q2_target]
+               + ([agent.qc_target] if constrained else [])]
         logp_n = torch.log_softmax(nxt[0], dim=-1)
         probs_n = logp_n.exp()
         alpha_n = agent.log_alpha.exp()
@@ -69,7 +52,7 @@ def fused_losses(agent, batch) -> dict[str, torch.Tensor]:
             y_c = batch.costs + bootstrap * (probs_n * nxt[3]).sum(-1)
         else:
             y = batch.rewards - batch.costs + bootstrap * v_next
-    cur = ensemble_forward([agent.policy, agent.q1, agent.q2] + ([agent.qc] if constrained else []), batch.obs)
+    cur = [net(batch.obs) for net in [agent.policy, agent.q1, agent.q2] + ([agent.qc] if constrained else [])]
     logits, q1_all, q2_all = cur[:3]
     a = batch.actions.long().unsqueeze(-1)
     out = {"q1_loss": 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean(),

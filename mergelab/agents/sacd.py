@@ -178,9 +178,9 @@ class SACDConfig:
 
     fused_update: bool = False
     """True: :meth:`SACD.update` runs the fused form of the same update
-    (:mod:`mergelab.agents.fused`: the networks as two ensemble passes, one fused Adam step,
-    one target lerp), equal to the reference to rounding and faster on a CPU. False: the
-    readable reference, :meth:`SACD.losses` and one optimiser step per network."""
+    (:mod:`mergelab.agents.fused`: one fused Adam step over every optimiser, one target lerp,
+    one read-out of the statistics), equal to the reference to rounding and faster on a CPU.
+    False: the readable reference, :meth:`SACD.losses` and one optimiser step per network."""
 
     device: str = "cpu"
     """Torch device of the networks."""

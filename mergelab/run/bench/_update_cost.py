@@ -14,6 +14,10 @@ FLOP). The **compute bound** is that count at the matrix-product throughput of t
 measured in the same run with a square ``256 x 256 x 256`` product on the same threads:
 the time the update would take if its every product ran as fast as a large square one and
 nothing else (activations, softmaxes, Adam, the target update, Python) cost anything.
+
+The ratios use the CPU time of the measuring thread (``time.thread_time``) for the update and
+for the products alike, so that other processes sharing the cores do not count; the wall
+times are reported beside them.
 """
 
 from __future__ import annotations
@@ -39,18 +43,19 @@ def update_passes(obs_dim: int, n_actions: int, hidden: tuple[int, ...], batch: 
             (f"backward on s: pi, {critics}", k * backward)]
 
 
-def matmul_seconds(n: int = 256, repeats: int = 10) -> float:
+def matmul_seconds(n: int = 256, repeats: int = 10, clock=time.thread_time) -> float:
     """Seconds per ``n x n x n`` float32 matrix product (the mean of ``repeats``, after one)."""
     a, b = torch.randn(n, n), torch.randn(n, n)
     torch.mm(a, b)
-    t0 = time.perf_counter()
+    t0 = clock()
     for _ in range(repeats):
         torch.mm(a, b)
-    return (time.perf_counter() - t0) / repeats
+    return (clock() - t0) / repeats
 
 
 def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -> dict:
-    """Median seconds of the reference and the fused update, and of a ``256^3`` product.
+    """Median seconds of the reference and the fused update (thread CPU time, and wall time as
+    ``*_wall``), and of a ``256^3`` product (thread CPU time).
 
     The reference update (``agent``) and the fused one (a copy of it) take turns on the same
     batches, which of them goes first alternating; after every ``block`` pairs a run of matrix
@@ -61,23 +66,24 @@ def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -
     fused = copy.deepcopy(agent)
     fused.config.fused_update = True
     agent.config.fused_update = False
-    times: dict[str, list[float]] = {"reference": [], "fused": [], "matmul": []}
+    times: dict[str, list[float]] = {k: [] for k in ("reference", "fused", "reference_wall", "fused_wall",
+                                                     "matmul")}
     pair = (("reference", agent), ("fused", fused))
     try:
         for i in range(-block, updates):  # the first block settles allocations and caches
             batch = buffer.sample(batch_size)
             for name, ag in pair if i % 2 else pair[::-1]:
-                t0 = time.perf_counter()
+                w0, c0 = time.perf_counter(), time.thread_time()
                 ag.update(batch)
                 if i >= 0:
-                    times[name].append(time.perf_counter() - t0)
+                    times[name].append(time.thread_time() - c0)
+                    times[name + "_wall"].append(time.perf_counter() - w0)
             if i >= 0 and (i + 1) % block == 0:
                 times["matmul"].append(matmul_seconds(repeats=20))
     finally:
         agent.config.fused_update = was
     return {k: float(np.median(v)) for k, v in times.items() if v} | {
-        "reference_p95": float(np.percentile(times["reference"], 95)),
-        "fused_p95": float(np.percentile(times["fused"], 95))}
+        f"{k}_p95": float(np.percentile(times[k], 95)) for k in ("reference_wall", "fused_wall")}
 
 
 def compute_bound(agent, batch_size: int, timing: dict) -> dict:

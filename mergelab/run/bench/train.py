@@ -88,7 +88,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
         if sacd:
             timing = time_updates(agent, buffer, batch_size, updates)
             bound = compute_bound(agent, batch_size, timing)
-            update_s, update_p95 = timing["fused"], timing["fused_p95"]
+            update_s, update_p95 = timing["fused_wall"], timing["fused_wall_p95"]
         else:
             times = []
             for _ in range(updates):
@@ -144,8 +144,8 @@ def run(args) -> int:
     print(f"matrix products (256x256x256, {res['threads']} thread(s)): {bound['matmul_flops'] / 1e9:6.1f} GFLOP/s "
           f"-> compute bound {bound['bound_s'] * 1e3:.2f} ms")
     for name in ("fused", "reference"):
-        print(f"gradient update, {name:9s} {timing[name] * 1e3:8.2f} ms median "
-              f"({timing[name + '_p95'] * 1e3:.2f} ms p95)  {bound[name + '_ratio']:5.2f}x the bound")
+        print(f"gradient update, {name:9s} {timing[name] * 1e3:7.2f} ms CPU, {timing[name + '_wall'] * 1e3:7.2f} ms "
+              f"wall median ({timing[name + '_wall_p95'] * 1e3:.2f} ms p95)   {bound[name + '_ratio']:5.2f}x the bound")
     print(f"update vs compute bound: {bound['fused_ratio']:.2f}x  (reference {bound['reference_ratio']:.2f}x);  "
           f"overhead ratio env/train: {res['overhead_ratio']:.2f}x  (reference {res['overhead_ratio_reference']:.2f}x)")
     if not res["default_fused"]:
