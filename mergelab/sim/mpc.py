@@ -295,6 +295,7 @@ class MPC:
         self.last_solution: MPCSolution | None = None
         self._vehicle = None  # weak reference to the vehicle of the latest call
         self._solutions: dict[bytes, MPCSolution] = {}  # reuse_solutions: QP inputs -> solution
+        self._next_lanes = weakref.WeakKeyDictionary()  # road network -> {lane index: next lane index}
         self._build()
 
     def __getstate__(self) -> dict:
@@ -662,10 +663,19 @@ class MPC:
         nxt = None
         s0, _ = lane.local_coordinates(vehicle.position)
         if s0 + max(v_r, 0.0) * cfg.dt * cfg.horizon > lane.length:
-            nxt_index = next_lane_index(network, lane_index)
+            nxt_index = self._next_lane_index(network, lane_index)
             nxt = network.get_lane(nxt_index) if nxt_index is not None else None
         ref = reference_states(lane, vehicle.position, v_r, cfg.horizon, cfg.dt, next_lane=nxt, s0=s0)
         return self.solve(_state(vehicle), ref)
+
+    def _next_lane_index(self, network, lane_index):
+        """:func:`next_lane_index`, remembered per road network (a network does not change)."""
+        known = self._next_lanes.get(network)
+        if known is None:
+            known = self._next_lanes[network] = {}
+        if lane_index not in known:
+            known[lane_index] = next_lane_index(network, lane_index)
+        return known[lane_index]
 
     def predict(self, vehicle, action) -> np.ndarray:
         """Predicted states ``(N, 4)`` at ``dt .. N dt`` if ``vehicle`` took the decision ``action``.
@@ -722,9 +732,10 @@ class MPC:
         """
         try:
             sol = self.plan(vehicle, vehicle.target_lane_index, float(vehicle.target_speed))
-            if sol.solved:
-                a, delta = self.clip(sol.controls[0])
-                return float(a), float(delta)
+            if sol.solved:  # clip to the bounds (OSQP meets them only to its tolerance)
+                cfg = self.config
+                a, delta = float(sol.controls[0, 0]), float(sol.controls[0, 1])
+                return min(max(a, -cfg.a_max), cfg.a_max), min(max(delta, -cfg.delta_max), cfg.delta_max)
         except Exception as exc:  # noqa: BLE001
             self.last_status = f"error: {exc}"
         self.fallback_count += 1

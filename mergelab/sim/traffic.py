@@ -126,8 +126,10 @@ class MergeRoad(Road):
         dist = np.hypot(*(pos[:n_v, None, :] - pos[None, :, :]).transpose(2, 0, 1))
         reach = (diag[:n_v, None] + diag[None, :]) / 2 + speed[:, None] * dt
         close = dist <= reach
-        for i, j in zip(*np.nonzero(np.triu(close, 1))):  # pairs i < j, in the order of the loops i, j
-            vehicles[i].handle_collisions(entities[j], dt)
+        rows, cols = np.nonzero(close)  # row by row, as the loops over i, then j > i, visit them
+        for i, j in zip(rows.tolist(), cols.tolist()):
+            if j > i:
+                vehicles[i].handle_collisions(entities[j], dt)
 
 
 class MainLaneIDMVehicle(IDMVehicle):
