@@ -202,7 +202,7 @@ OPTIONS = {
 }
 REQUIRED = {"evaluate": ["--agent"], "fuzzy": ["--density", "--risk"], "plot": [""], "table": [""],
             "train": ["--out"], "sweep": ["--algos", "--steps", "--out"]}
-LEAD = {"sweep": "sweep --out '' is accepted as the working directory (sweep.json written there)"}
+LEAD: dict[str, str] = {}
 """Subcommands whose checks are known to be incomplete: command -> reason (marked xfail)."""
 
 

@@ -315,6 +315,8 @@ class SweepConfig:
             own = sorted(set(fields_) & set(OWN_FIELDS))
             if own:
                 raise ValueError(f"train options {own} are set by the sweep itself ({', '.join(OWN_FIELDS)})")
+        if not str(self.out).strip():
+            raise ValueError(f"out={str(self.out)!r}; expected a sweep directory")
         self.out = Path(self.out).resolve()
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"out={str(self.out)!r} is a file; expected a sweep directory")
