@@ -15,9 +15,10 @@ measured in the same run with a square ``256 x 256 x 256`` product on the same t
 the time the update would take if its every product ran as fast as a large square one and
 nothing else (activations, softmaxes, Adam, the target update, Python) cost anything.
 
-The ratios use the CPU time of the measuring thread (``time.thread_time``) for the update and
-for the products alike, so that other processes sharing the cores do not count; the wall
-times are reported beside them.
+With one torch thread the ratios use the CPU time of that thread (``time.thread_time``) for the
+update and for the products alike, so that other processes sharing the cores do not count;
+with more threads (whose work that clock would miss) they use wall time. The wall times are
+reported beside them.
 """
 
 from __future__ import annotations
@@ -54,8 +55,8 @@ def matmul_seconds(n: int = 256, repeats: int = 10, clock=time.thread_time) -> f
 
 
 def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -> dict:
-    """Median seconds of the reference and the fused update (thread CPU time, and wall time as
-    ``*_wall``), and of a ``256^3`` product (thread CPU time).
+    """Median seconds of the reference and the fused update (thread CPU time with one torch thread,
+    else wall time; wall time also as ``*_wall``), and of a ``256^3`` product (the same clock).
 
     The reference update (``agent``) and the fused one (a copy of it) take turns on the same
     batches, which of them goes first alternating; after every ``block`` pairs a run of matrix
@@ -69,17 +70,18 @@ def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -
     times: dict[str, list[float]] = {k: [] for k in ("reference", "fused", "reference_wall", "fused_wall",
                                                      "matmul")}
     pair = (("reference", agent), ("fused", fused))
+    clock = time.thread_time if torch.get_num_threads() == 1 else time.perf_counter
     try:
         for i in range(-block, updates):  # the first block settles allocations and caches
             batch = buffer.sample(batch_size)
             for name, ag in pair if i % 2 else pair[::-1]:
-                w0, c0 = time.perf_counter(), time.thread_time()
+                w0, c0 = time.perf_counter(), clock()
                 ag.update(batch)
                 if i >= 0:
-                    times[name].append(time.thread_time() - c0)
+                    times[name].append(clock() - c0)
                     times[name + "_wall"].append(time.perf_counter() - w0)
             if i >= 0 and (i + 1) % block == 0:
-                times["matmul"].append(matmul_seconds(repeats=20))
+                times["matmul"].append(matmul_seconds(repeats=20, clock=clock))
     finally:
         agent.config.fused_update = was
     return {k: float(np.median(v)) for k, v in times.items() if v} | {

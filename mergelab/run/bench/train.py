@@ -144,8 +144,9 @@ def run(args) -> int:
     print(f"matrix products (256x256x256, {res['threads']} thread(s)): {bound['matmul_flops'] / 1e9:6.1f} GFLOP/s "
           f"-> compute bound {bound['bound_s'] * 1e3:.2f} ms")
     for name in ("fused", "reference"):
-        print(f"gradient update, {name:9s} {timing[name] * 1e3:7.2f} ms CPU, {timing[name + '_wall'] * 1e3:7.2f} ms "
-              f"wall median ({timing[name + '_wall_p95'] * 1e3:.2f} ms p95)   {bound[name + '_ratio']:5.2f}x the bound")
+        cpu = f"{timing[name] * 1e3:7.2f} ms CPU, " if res["threads"] == 1 else ""
+        print(f"gradient update, {name:9s} {cpu}{timing[name + '_wall'] * 1e3:7.2f} ms wall median "
+              f"({timing[name + '_wall_p95'] * 1e3:.2f} ms p95)   {bound[name + '_ratio']:5.2f}x the bound")
     print(f"update vs compute bound: {bound['fused_ratio']:.2f}x  (reference {bound['reference_ratio']:.2f}x);  "
           f"overhead ratio env/train: {res['overhead_ratio']:.2f}x  (reference {res['overhead_ratio_reference']:.2f}x)")
     if not res["default_fused"]:
