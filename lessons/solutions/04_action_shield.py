@@ -53,3 +53,22 @@ p_hat = k / n
 centre = (p_hat + z**2 / (2 * n)) / (1 + z**2 / n)
 half = z * np.sqrt(p_hat * (1 - p_hat) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
 my_ci = (centre - half, centre + half)
+
+# %% 04-4 solution
+# Under the MPC the ego is at y = 2.14 m after 5 steps and at 1.54 m after 6 (diag.path_y), the car
+# beside it at y = 0: sigma = 8 reads y = 0.45 m, within d_y = 2 m. A wider d_y does it as well
+# (ShieldParams(d_y=3.0): 2.14 <= 3). With d_y = 2 m, sigma = 6 is the first step inside the band.
+my_params = ShieldParams(sigma=8)
+smallest_sigma = 6
+
+# %% 04-4 wrong: d_y widened by too little (|y_e^sigma - y_car| = 2.14 m is still more than 2.1 m)
+my_params = ShieldParams(d_y=2.1)
+smallest_sigma = 6
+
+# %% 04-4 wrong: a sigma at which the rule fires, but not the smallest
+my_params = ShieldParams(d_y=3.0)
+smallest_sigma = 8
+
+# %% 04-4 wrong: d_x changed instead (it belongs to situation 3, not to situation 1)
+my_params = ShieldParams(d_x=10.0)
+smallest_sigma = 6
