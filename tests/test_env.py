@@ -7,7 +7,8 @@ from gymnasium.utils.env_checker import check_env
 
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.core import actions as A
-from mergelab.sim.env import GEOMETRY, OnRampMergeEnv, sample_density
+from mergelab.sim.density import sample_density
+from mergelab.sim.env import GEOMETRY, OnRampMergeEnv
 from mergelab.agents.policies import GapMergePolicy, always, random_policy, run_episode
 
 

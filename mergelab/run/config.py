@@ -14,7 +14,8 @@ import numpy as np
 
 from mergelab.core.eta import CostLimitRule
 from mergelab.run.methods import METHODS, Method, get_method
-from mergelab.sim.factory import SHIELDS, parse_density
+from mergelab.sim.density import parse_density
+from mergelab.sim.factory import SHIELDS
 
 MAX_STEPS = 10**9
 """Largest training budget accepted (a billion decisions: years on one core)."""
@@ -42,7 +43,7 @@ class TrainConfig:
     algo : str
         Method (:func:`~mergelab.run.methods.method_names`), default the paper's ``sacd-lag-tm``.
     density : str or float
-        ``"low"``, ``"medium"``, ``"high"`` (see :func:`~mergelab.sim.factory.parse_density`) or a rho.
+        ``"low"``, ``"medium"``, ``"high"`` (see :func:`~mergelab.sim.density.parse_density`) or a rho.
     steps : int
         Environment steps (decisions) to train for, in total.
     seed : int

@@ -49,6 +49,7 @@ from mergelab.core.eta import CostLimitRule, check_risk
 from mergelab.run.methods import AGENTS, get_method, make_agent_policy
 from mergelab.sim.conditioning import with_eta
 from mergelab.sim.factory import SHIELDS as SHIELD_NAMES
+from mergelab.sim.density import parse_density
 from mergelab.sim.factory import make_env
 
 SHIELDS = ("auto", "none", *SHIELD_NAMES)
@@ -302,19 +303,10 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
     ValueError, FileNotFoundError
         Bad arguments, or a missing / truncated / wrong-kind / wrong-method file.
     """
-    from mergelab.sim.env import DENSITY_PRESETS, validate_rho
-
     if (policy is None) == (agent is None):
         raise ValueError("give exactly one of policy (a trained policy file) and agent "
                          f"(one of {list(AGENTS)}); got policy={policy!r}, agent={agent!r}")
-    if isinstance(density, str) and density not in DENSITY_PRESETS:
-        try:
-            density = float(density)
-        except ValueError:
-            raise ValueError(f"density={density!r}; expected one of {sorted(DENSITY_PRESETS)} or a number "
-                             "in [0.5, 1]") from None
-    if not isinstance(density, str):
-        density = validate_rho(density)
+    density = parse_density(density)
     if isinstance(seed_base, bool) or not isinstance(seed_base, (int, np.integer)) or seed_base < 0:
         raise ValueError(f"seed_base={seed_base!r}; expected an integer >= 0")
     conditioning = None

@@ -320,7 +320,7 @@ class SweepConfig:
         self.out = Path(self.out).resolve()
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"out={str(self.out)!r} is a file; expected a sweep directory")
-        from mergelab.sim.factory import parse_density
+        from mergelab.sim.density import parse_density
 
         self.density = str(parse_density(self.density))
 

@@ -28,6 +28,7 @@ from highway_env.vehicle.objects import Obstacle
 
 from mergelab.core import actions as A
 from mergelab.core import costs
+from mergelab.sim.density import sample_density
 from mergelab.sim.traffic import MergeRoad
 from mergelab.sim.predictors import SimplePredictor, others_constant_velocity, sigma_row
 from mergelab.sim.vehicles import EgoVehicle
@@ -67,39 +68,6 @@ GEOMETRY = Geometry()
 MAIN_EDGES = (("a", "b"), ("b", "c"), ("c", "d"))
 ACCEL_LANE = ("b", "c", 1)
 RAMP_EDGES = (("j", "k"), ("k", "b"))
-
-DENSITY_PRESETS = {
-    # (low, high, closed-low, closed-high): low U[0.5, 0.7), medium U[0.5, 1.0], high U(0.8, 1.0]
-    "low": (0.5, 0.7),
-    "medium": (0.5, 1.0),
-    "high": (0.8, 1.0),
-}
-RHO_RANGE = (0.5, 1.0)
-
-
-def sample_density(density, rng: np.random.Generator) -> float:
-    """Draw rho for an episode from a preset name, or return a fixed float (validated)."""
-    if isinstance(density, str):
-        if density not in DENSITY_PRESETS:
-            raise ValueError(f"density {density!r} is not a preset; expected one of "
-                             f"{sorted(DENSITY_PRESETS)} or a float in [0.5, 1]")
-        lo, hi = DENSITY_PRESETS[density]
-        if density == "high":  # U(0.8, 1.0]: reflect the half-open draw
-            return float(hi - rng.uniform(0.0, hi - lo))
-        return float(rng.uniform(lo, hi))
-    return validate_rho(density)
-
-
-def validate_rho(density) -> float:
-    try:
-        rho = float(density)
-    except (TypeError, ValueError):
-        raise ValueError(f"density {density!r} is neither a preset {sorted(DENSITY_PRESETS)} "
-                         "nor a number in [0.5, 1]") from None
-    if not (RHO_RANGE[0] <= rho <= RHO_RANGE[1]):  # also rejects NaN
-        raise ValueError(f"density {density!r} is outside [0.5, 1]")
-    return rho
-
 
 class MergeObservation(ObservationType):
     """The paper's per-vehicle features ``(p, x, y, vx, vy)``, computed in numpy.

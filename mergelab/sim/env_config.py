@@ -16,6 +16,8 @@ from numbers import Integral, Real
 
 import numpy as np
 
+from mergelab.sim.density import DENSITY_PRESETS, validate_rho
+
 MAX_VEHICLES = 100
 """Most IDM vehicles on the main lane (the scenario has 11)."""
 MAX_FREQUENCY = 1000
@@ -76,8 +78,6 @@ def check_config(cfg: dict) -> None:
 
 
 def _check_scene(cfg: dict) -> None:
-    from mergelab.sim.env import DENSITY_PRESETS, validate_rho
-
     density = cfg["density"]
     if isinstance(density, str):
         if density not in DENSITY_PRESETS:

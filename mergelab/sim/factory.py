@@ -2,43 +2,19 @@
 
 :func:`make_env` stacks, around ``mergelab/OnRampMerge-v0``, the action shield
 (when one is asked for) and the cost-limit observation of a risk-conditioned
-policy (when one is asked for); :func:`parse_density` reads a traffic density
-from a preset name, a number or the text of one.
+policy (when one is asked for); densities are read by :func:`~mergelab.sim.density.parse_density`.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-from mergelab.sim.env import DENSITY_PRESETS, validate_rho
+from mergelab.sim.density import parse_density
 
 ENV_ID = "mergelab/OnRampMerge-v0"
 SHIELDS = ("mpc", "simple", "horizon")
 """Shields :func:`make_env` can put in the loop: the paper's rules with the MPC or the constant-velocity
 predictor, or the horizon shield (whole predicted horizon, vehicle footprints)."""
-
-
-def parse_density(value) -> str | float:
-    """A density preset name (``"low"``, ``"medium"``, ``"high"``) or a rho in [0.5, 1].
-
-    Accepts the text of a number (``"0.75"``) as that number.
-
-    Raises
-    ------
-    ValueError
-        Naming the value and what was expected.
-    """
-    if isinstance(value, str):
-        if value in DENSITY_PRESETS:
-            return value
-        try:
-            value = float(value)
-        except ValueError:
-            raise ValueError(f"density={value!r}; expected one of {sorted(DENSITY_PRESETS)} "
-                             "or a number in [0.5, 1]") from None
-    if isinstance(value, bool):
-        raise ValueError(f"density={value!r}; expected one of {sorted(DENSITY_PRESETS)} or a number in [0.5, 1]")
-    return validate_rho(value)
 
 
 def make_env(density="medium", env_overrides: dict | None = None, shield: str | None = None,

@@ -64,17 +64,12 @@ def risk(flag: str, value) -> float:
 
 def density(flag: str, text) -> str | float:
     """A density preset name, or a number rho in [0.5, 1] (returned as a float)."""
-    from mergelab.sim.env import DENSITY_PRESETS, RHO_RANGE  # no highway-env start-up: env is imported lazily
+    from mergelab.sim.density import parse_density  # numpy only: no simulator start-up
 
-    if isinstance(text, str) and text in DENSITY_PRESETS:
-        return text
     try:
-        rho = float(text)
-    except (TypeError, ValueError):
+        return parse_density(text)
+    except ValueError:
         raise _bad(flag, text, DENSITY_HELP) from None
-    if not RHO_RANGE[0] <= rho <= RHO_RANGE[1]:  # NaN fails too
-        raise _bad(flag, text, DENSITY_HELP)
-    return rho
 
 
 def names(flag: str, text: str, allowed: Sequence[str]) -> list[str]:
