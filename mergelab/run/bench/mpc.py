@@ -16,7 +16,7 @@ Five figures, each as median and p95 over the same set of problems:
   which predicts the agent's action and, when that is unsafe, every replacement),
   on the same states and actions.
 
-Goals (issue 4): warm solve <= 150 us median, decision latency <= 2 ms median.
+Targets: warm solve <= 150 us median, decision latency <= 2 ms median.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""``mergelab evaluate``: SPEC §7 metrics of a trained or hand-written policy (see :mod:`mergelab.run.evaluate`)."""
+"""``mergelab evaluate``: the evaluation metrics of a trained or hand-written policy (see :mod:`mergelab.run.evaluate`)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "evaluate", help="success, collision, cost, time, reward and interventions over fixed episodes",
         description="Run a policy over fixed evaluation episodes (seed_base + i), greedily by default, with "
-        "the method's own shield (--shield auto), and print / write the metrics of SPEC §7.")
+        "the method's own shield (--shield auto), and print / write the metrics (success, collision, cost, time to merge and to goal, shield interventions per situation; docs/modelling.md#evaluation).")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--policy", metavar="PATH", help="policy.pt or checkpoint.pt written by mergelab train")
     who.add_argument("--agent", choices=DeferredChoices(_EVALUATE, "AGENTS"), metavar="AGENT",

@@ -41,7 +41,7 @@ def make_policy(name: str, seed: int, risk: float | None = None):
     if name == "gap":
         return GapMergePolicy()
     if os.path.exists(name):
-        from mergelab.run.evaluate import load_policy_fn  # trained policies (SACD issue)
+        from mergelab.run.evaluate import load_policy_fn
 
         return load_policy_fn(name, risk=risk)
     raise ValueError(f"--policy {name!r} is neither one of {list(POLICIES)} nor an existing checkpoint path")
