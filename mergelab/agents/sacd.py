@@ -186,6 +186,8 @@ class SACDConfig:
     """Torch device of the networks."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.hidden_sizes, (str, bytes)) or not hasattr(self.hidden_sizes, "__iter__"):
+            raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive integers")
         self.hidden_sizes = tuple(self.hidden_sizes)
         if not self.hidden_sizes or any(isinstance(h, bool) or not isinstance(h, int) or h < 1
                                         for h in self.hidden_sizes):
