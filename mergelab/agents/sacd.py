@@ -176,8 +176,8 @@ class SACDConfig:
     max_grad_norm: float | None = None
     """If set, clip each network's gradient to this L2 norm before its step *(ours; off)*."""
 
-    fused_update: bool = False
-    """True: :meth:`SACD.update` runs the fused form of the same update
+    fused_update: bool = True
+    """True (default): :meth:`SACD.update` runs the fused form of the same update
     (:mod:`mergelab.agents.fused`: one fused Adam step over every optimiser, one target lerp,
     one read-out of the statistics), equal to the reference to rounding and faster on a CPU.
     False: the readable reference, :meth:`SACD.losses` and one optimiser step per network."""
