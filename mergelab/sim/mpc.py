@@ -82,7 +82,10 @@ class MPCConfig:
         Axle distances of the bicycle model [m] (highway-env: 2.5, 2.5).
     eps_abs, eps_rel, max_iter, polish, check_termination, rho, adaptive_rho_interval : OSQP settings.
         ``eps`` of 1e-4 keeps the objective within 1e-3 (relative) of an exact
-        solution (tested), ``max_iter`` bounds the worst case.
+        solution (tested), ``max_iter`` bounds the worst case. The initial step size ``rho``
+        of 0.3 is near the one OSQP adapts to on these QPs: over a closed-loop drive it takes
+        fewer iterations and re-factorisations than 0.1, and its controls lie closer to the
+        exact solution's.
     fallback_brake : float
         Deceleration of the fallback control [m/s^2] (within ``a_max``).
     fallback_lookahead : float
@@ -115,12 +118,12 @@ class MPCConfig:
     max_iter: int = 4000
     polish: bool = False
     check_termination: int = 5
-    rho: float = 0.1
+    rho: float = 0.3
     adaptive_rho_interval: int = 25
     fallback_brake: float = 0.5 * G
     fallback_lookahead: float = 1.0
     fallback_heading_time: float = 0.5
-    reuse_solutions: bool = False
+    reuse_solutions: bool = True
 
     def __post_init__(self) -> None:
         if int(self.horizon) != self.horizon or self.horizon < 1:
