@@ -62,5 +62,5 @@ def run(args) -> int:
     res = measure(args.decisions, args.rounds, args.seed, config)
     print(f"OnRampMerge-v0 ({res['controller']} ego, 12 vehicles): {res['ours']:8.1f} decisions/s")
     print(f"merge-v0 (highway-env, 5 vehicles):        {res['merge-v0']:8.1f} decisions/s")
-    print(f"ratio ours / merge-v0:                     {res['ratio']:8.2f}x  (goal >= 1.5x)")
+    print(f"ratio ours / merge-v0:                     {res['ratio']:8.2f}x  (goal >= 2.5x)")
     return 0

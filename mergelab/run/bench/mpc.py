@@ -16,7 +16,8 @@ Five figures, each as median and p95 over the same set of problems:
   which predicts the agent's action and, when that is unsafe, every replacement),
   on the same states and actions.
 
-Targets: warm solve <= 150 us median, decision latency <= 2 ms median.
+Targets: warm solve <= 150 us median and at least 3x faster than the dense scipy solve of the
+same QP; decision latency <= 1 ms median.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ if TYPE_CHECKING:  # highway-env and osqp are imported when a benchmark runs, no
     from mergelab.sim.mpc import MPCConfig
 
 WARM_GOAL_US = 150.0
-DECISION_GOAL_US = 2000.0
+DECISION_GOAL_US = 1000.0
+SCIPY_RATIO_GOAL = 3.0
 
 
 def register(subparsers) -> None:
@@ -238,7 +240,8 @@ def run(args) -> int:
     print(f"  {'warm (OSQP update+warm)':28s} {warm[0]:9.1f} {warm[1]:9.1f}   goal <= {WARM_GOAL_US:.0f} median: "
           f"{'met' if warm[0] <= WARM_GOAL_US else 'MISSED'}")
     print(f"  {'fresh (OSQP setup+solve)':28s} {fresh[0]:9.1f} {fresh[1]:9.1f}   x{fresh[0] / warm[0]:.1f} of warm")
-    print(f"  {'scipy (dense lsq_linear)':28s} {scipy_[0]:9.1f} {scipy_[1]:9.1f}   x{scipy_[0] / warm[0]:.1f} of warm")
+    print(f"  {'scipy (dense lsq_linear)':28s} {scipy_[0]:9.1f} {scipy_[1]:9.1f}   x{scipy_[0] / warm[0]:.2f} of warm, "
+          f"goal >= x{SCIPY_RATIO_GOAL:.0f}: {'met' if scipy_[0] / warm[0] >= SCIPY_RATIO_GOAL else 'MISSED'}")
     dec, with_shield, fallbacks = time_decisions(args.decisions, args.seed)
     d = _stats(dec)
     what = "shield check (MPC predict) + 5 execute" if with_shield else "predict + 5 execute (no shield)"
