@@ -26,8 +26,6 @@ temperature and multiplier after several updates).
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 from torch.optim.adam import adam as functional_adam
@@ -114,17 +112,15 @@ def fused_update(agent, batch) -> dict[str, float]:
     """:meth:`SACD.update` with :func:`fused_losses`, one fused Adam step and one target lerp.
 
     Same contract as the reference: raises
-    :class:`~mergelab.agents.sacd.NonFiniteLossError` (and changes nothing) on a non-finite loss.
+    :class:`~mergelab.agents.sacd.NonFiniteLossError` (through ``agent.check_finite``, before
+    anything changes) on a non-finite loss.
     """
-    from mergelab.agents.sacd import NonFiniteLossError
-
     cfg = agent.config
     out = fused_losses(agent, batch)
     names = [n for n in LOSS_NAMES if n in out]
     losses = torch.stack([out[n].detach() for n in names])
     if not bool(torch.isfinite(losses).all()):
-        bad = next(i for i, v in enumerate(losses.tolist()) if not math.isfinite(v))
-        raise NonFiniteLossError(names[bad], losses[bad].item(), agent.updates)
+        agent.check_finite(dict(zip(names, losses.tolist())))  # raises NonFiniteLossError
     params = [p for opt in agent.optimizers.values() for g in opt.param_groups for p in g["params"]]
     for p in params:
         p.grad = None

@@ -367,6 +367,12 @@ class SACD:
         out["entropy"] = -neg_entropy.mean()
         return out
 
+    def check_finite(self, losses: dict[str, float]) -> None:
+        """Raise :class:`NonFiniteLossError` for the first loss (in order) that is NaN or infinite."""
+        for name, value in losses.items():
+            if not math.isfinite(value):
+                raise NonFiniteLossError(name, value, self.updates)
+
     def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The multiplier each sample is charged with (``(B,)``, detached) and the multiplier loss
         ``J_lambda = -lambda mean_i (Q_c(s_i) - eta_i)``; ``qc_i`` is each sample's cost estimate and
@@ -394,9 +400,7 @@ class SACD:
             return fused_update(self, batch)
         out = self.losses(batch)
         loss_names = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
-        for name in loss_names:
-            if name in out and not torch.isfinite(out[name]):
-                raise NonFiniteLossError(name, out[name].detach().item(), self.updates)
+        self.check_finite({name: out[name].detach().item() for name in loss_names if name in out})
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         # the losses share no gradient path (targets, Q values in the policy loss, pi in the

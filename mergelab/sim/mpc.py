@@ -38,232 +38,26 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass, field
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from highway_env.road.lane import SineLane, StraightLane
 from scipy.optimize import lsq_linear
 
 from mergelab.core import actions as A
 from mergelab.core import dynamics as D
-
-G = 9.81
-"""Gravitational acceleration [m/s^2]."""
+from mergelab.sim.mpc_config import G, MPCConfig, MPCSolution  # noqa: F401 - the MPC's public names
+from mergelab.sim.reference import (  # noqa: F401
+    lane_centre,
+    next_lane_index,
+    reference_states,
+    wrap_angle,
+)
 
 _OSQP_SOLVED = osqp.SolverStatus.OSQP_SOLVED
 _TWO_PI = 2 * np.pi
 _REUSE_MEMORY = 8
 """Solutions kept for ``MPCConfig.reuse_solutions`` (a decision poses at most a handful of QPs)."""
-
-
-@dataclass
-class MPCConfig:
-    """Parameters of the MPC (defaults from SPEC §4 where it fixes them).
-
-    Attributes
-    ----------
-    horizon : int
-        Prediction horizon ``N`` [steps] (SPEC: 10).
-    dt : float
-        Step of the discrete model [s] (SPEC: 0.1, the simulation step).
-    q_x, q_y, q_v, q_phi : float
-        Diagonal of the state weight ``Q`` (position along x, y [1/m^2], speed
-        [s^2/m^2], heading [1/rad^2]). Not fixed by the paper; chosen so that a
-        5 m lane change settles in about 2 s without overshoot.
-    p_a, p_delta : float
-        Diagonal of the control weight ``P`` (acceleration, steering).
-    a_max : float
-        Bound ``|a| <= a_max`` [m/s^2] (SPEC: 0.5 g).
-    delta_max : float
-        Bound ``|delta| <= delta_max`` [rad] (SPEC: pi/8).
-    l_f, l_r : float
-        Axle distances of the bicycle model [m] (highway-env: 2.5, 2.5).
-    eps_abs, eps_rel, max_iter, polish, check_termination, rho, adaptive_rho_interval : OSQP settings.
-        ``eps`` of 1e-4 keeps the objective within 1e-3 (relative) of an exact
-        solution (tested), ``max_iter`` bounds the worst case. The initial step size ``rho``
-        of 0.3 is near the one OSQP adapts to on these QPs: over a closed-loop drive it takes
-        fewer iterations and re-factorisations than 0.1, and its controls lie closer to the
-        exact solution's.
-    fallback_brake : float
-        Deceleration of the fallback control [m/s^2] (within ``a_max``).
-    fallback_lookahead : float
-        Lane-holding fallback: it aims at the lane centre this many seconds ahead [s].
-    fallback_heading_time : float
-        Lane-holding fallback: time constant of its heading correction [s].
-    reuse_solutions : bool
-        When a QP comes again with the same initial state and reference (bit for bit), return
-        the solution found the first time instead of solving it again. A decision's
-        :meth:`MPC.predict` (by the shield, then for the cost term ``c_r``) and the first
-        :meth:`MPC.execute` of that decision pose the same QP from the same state; a second
-        solve, warm-started at the first answer, would move it only within the solver's
-        tolerance. The memory holds the last few solutions and is cleared with the warm start.
-    """
-
-    horizon: int = 10
-    dt: float = 0.1
-    q_x: float = 1.0
-    q_y: float = 1.0
-    q_v: float = 1.0
-    q_phi: float = 10.0
-    p_a: float = 1.0
-    p_delta: float = 100.0
-    a_max: float = 0.5 * G
-    delta_max: float = math.pi / 8
-    l_f: float = D.L_F
-    l_r: float = D.L_R
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
-    max_iter: int = 4000
-    polish: bool = False
-    check_termination: int = 5
-    rho: float = 0.3
-    adaptive_rho_interval: int = 25
-    fallback_brake: float = 0.5 * G
-    fallback_lookahead: float = 1.0
-    fallback_heading_time: float = 0.5
-    reuse_solutions: bool = True
-
-    def __post_init__(self) -> None:
-        if int(self.horizon) != self.horizon or self.horizon < 1:
-            raise ValueError(f"horizon={self.horizon!r}: expected an integer >= 1")
-        self.horizon = int(self.horizon)
-        for name in ("dt", "a_max", "delta_max", "l_f", "l_r", "eps_abs", "eps_rel", "rho",
-                     "fallback_lookahead", "fallback_heading_time"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
-                raise ValueError(f"{name}={value!r}: expected a finite number > 0")
-        for name in ("q_x", "q_y", "q_v", "q_phi", "p_a", "p_delta"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value >= 0 and math.isfinite(value)):
-                raise ValueError(f"{name}={value!r}: expected a finite weight >= 0")
-        if self.p_a <= 0 or self.p_delta <= 0:
-            raise ValueError(f"p_a={self.p_a!r}, p_delta={self.p_delta!r}: control weights must be > 0 "
-                             "(they keep the QP strictly convex)")
-        if not 0 <= self.fallback_brake <= self.a_max:
-            raise ValueError(f"fallback_brake={self.fallback_brake!r}: expected a value in [0, a_max={self.a_max}]")
-        if self.delta_max >= math.pi / 2:
-            raise ValueError(f"delta_max={self.delta_max!r}: expected a steering bound below pi/2")
-        if not isinstance(self.reuse_solutions, (bool, np.bool_)):
-            raise ValueError(f"reuse_solutions={self.reuse_solutions!r}: expected True or False")
-        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
-            raise ValueError(f"max_iter={self.max_iter!r}: expected an integer >= 1")
-
-    @property
-    def Q(self) -> np.ndarray:
-        """State weight ``diag(q_x, q_y, q_v, q_phi)``."""
-        return np.diag([self.q_x, self.q_y, self.q_v, self.q_phi])
-
-    @property
-    def P(self) -> np.ndarray:
-        """Control weight ``diag(p_a, p_delta)``."""
-        return np.diag([self.p_a, self.p_delta])
-
-    @property
-    def u_max(self) -> np.ndarray:
-        """Control bounds ``[a_max, delta_max]``."""
-        return np.array([self.a_max, self.delta_max])
-
-
-@dataclass
-class MPCSolution:
-    """Result of one QP solve.
-
-    Attributes
-    ----------
-    states : (N, 4) predicted states at ``dt .. N dt`` (the linear model's).
-    controls : (N, 2) controls ``U_0 .. U_{N-1}``.
-    solved : whether OSQP reported "solved".
-    status : OSQP's status string (or ``"error: ..."``).
-    objective : the QP objective (with its constant term), ``nan`` when not solved.
-    iterations : OSQP iterations.
-    """
-
-    states: np.ndarray
-    controls: np.ndarray
-    solved: bool
-    status: str
-    objective: float = float("nan")
-    iterations: int = 0
-    fallback: bool = field(default=False)
-
-
-# --- reference path from highway-env's lane geometry ---------------------------------
-
-def lane_centre(lane, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Positions ``(len(s), 2)`` and headings ``(len(s),)`` of a lane's centre line at ``s``.
-
-    Vectorised for highway-env's ``StraightLane`` and ``SineLane`` (the lanes of
-    this road); other lane types are evaluated point by point. Beyond the end of
-    the lane the centre line continues straight along the end heading (a sine
-    lane would otherwise curve back; the next lane of this road is straight).
-    """
-    s = np.asarray(s, dtype=float)
-    s_in = np.minimum(s, lane.length)
-    beyond = s - s_in
-    if isinstance(lane, StraightLane):  # SineLane subclasses StraightLane
-        lat = np.zeros_like(s_in)
-        heading = np.full_like(s_in, lane.heading)
-        if isinstance(lane, SineLane):
-            arg = lane.pulsation * s_in + lane.phase
-            lat = lane.amplitude * np.sin(arg)
-            heading = heading + np.arctan(lane.amplitude * lane.pulsation * np.cos(arg))
-        pos = lane.start + s_in[:, None] * lane.direction + lat[:, None] * lane.direction_lateral
-    else:
-        pos = np.array([lane.position(si, 0.0) for si in s_in])
-        heading = np.array([lane.heading_at(si) for si in s_in])
-    h_end = heading[-1] if len(heading) else 0.0
-    pos = pos + beyond[:, None] * np.array([np.cos(h_end), np.sin(h_end)])
-    return pos, heading
-
-
-def next_lane_index(network, lane_index, tolerance: float = 1.0):
-    """The lane that continues ``lane_index`` without a jump, or ``None``.
-
-    Deterministic (unlike highway-env's ``next_lane``, which may draw at random):
-    among the lanes leaving the end node, the one starting within ``tolerance``
-    metres of this lane's end, when the end node has a single next node.
-    """
-    _from, _to, _ = lane_index
-    following = network.graph.get(_to, {})
-    if len(following) != 1:
-        return None
-    lane = network.get_lane(lane_index)
-    end = lane.position(lane.length, 0.0)
-    (nxt, lanes), = following.items()
-    gaps = [np.linalg.norm(cand.position(0.0, 0.0) - end) for cand in lanes]
-    best = int(np.argmin(gaps))
-    return (_to, nxt, best) if gaps[best] <= tolerance else None
-
-
-def reference_states(lane, position, v_r: float, horizon: int, dt: float,
-                     next_lane=None, s0: float | None = None) -> np.ndarray:
-    """Reference ``X_r(1..N)`` on a lane's centre line: ``s_r(k) = s_r(k-1) + v_r dt``.
-
-    ``s_r(0)`` is the orthogonal projection of ``position`` on the lane; the
-    reference speed is ``v_r`` and the reference heading the lane's heading.
-    Where ``s_r`` passes the end of the lane it continues on ``next_lane`` when
-    one is given (e.g. the ramp's straight part into its sine part), otherwise
-    straight along the end heading. ``s0``, when given, is that projection (already computed).
-    """
-    if s0 is None:
-        s0, _ = lane.local_coordinates(np.asarray(position, dtype=float))
-    s = s0 + v_r * dt * np.arange(1, horizon + 1)
-    pos, heading = lane_centre(lane, s)
-    if next_lane is not None and s[-1] > lane.length:
-        past = s > lane.length
-        pos[past], heading[past] = lane_centre(next_lane, s[past] - lane.length)
-    ref = np.empty((horizon, D.NX))
-    ref[:, :2] = pos
-    ref[:, 2] = v_r
-    ref[:, 3] = heading
-    return ref
-
-
-def wrap_angle(angle):
-    """Angle wrapped to (-pi, pi]."""
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
 # --- the controller -------------------------------------------------------------------
@@ -400,7 +194,7 @@ class MPC:
 
     def _fast_layout(self, tag) -> None:
         """Index arrays of :meth:`_solve_data`: where each varying value lands in the CSC data."""
-        N, nx, nu = self.config.horizon, D.NX, D.NU
+        N, nx = self.config.horizon, D.NX
         n_a, n_b = N * len(self._a_src), N * len(self._b_src)
         where = np.empty(len(self._coo), dtype=int)  # position in the CSC data of each COO entry
         where[self._csc_order] = np.arange(len(self._csc_order))

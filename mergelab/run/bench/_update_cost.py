@@ -24,6 +24,7 @@ reported beside them.
 from __future__ import annotations
 
 import copy
+import itertools
 import time
 
 import numpy as np
@@ -34,7 +35,7 @@ def update_passes(obs_dim: int, n_actions: int, hidden: tuple[int, ...], batch: 
                   constrained: bool = True) -> list[tuple[str, float]]:
     """``[(pass, FLOP)]`` of one SACD update (see the module docstring)."""
     dims = [obs_dim, *hidden, n_actions]
-    layers = list(zip(dims[:-1], dims[1:]))
+    layers = list(itertools.pairwise(dims))
     forward = 2.0 * batch * sum(m * n for m, n in layers)
     backward = forward + 2.0 * batch * sum(m * n for m, n in layers[1:])
     k = 4 if constrained else 3

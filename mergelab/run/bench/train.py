@@ -49,8 +49,8 @@ def register(subparsers) -> None:
 def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,
             batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
     """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
-    from mergelab.run.bench.env import decisions_per_second
     from mergelab.run.bench._update_cost import compute_bound, time_updates
+    from mergelab.run.bench.env import decisions_per_second
     from mergelab.run.config import TrainConfig
     from mergelab.run.harness import deterministic_torch
     from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
