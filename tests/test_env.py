@@ -205,3 +205,12 @@ def test_truncated_at_30_seconds():
     res = run_episode(env, crawl, seed=0)
     assert res["truncated"] and not res["terminated"]
     assert res["time"] == pytest.approx(30.0) and res["steps"] == 60
+
+
+def test_mpc_switches_take_booleans_only():
+    import gymnasium as gym
+
+    gym.make("mergelab/OnRampMerge-v0", config={"mpc": {"reuse_solutions": False, "polish": True}}).close()
+    for key in ("reuse_solutions", "polish"):
+        with pytest.raises(ValueError, match=f"mpc.{key}=3; expected True or False"):
+            gym.make("mergelab/OnRampMerge-v0", config={"mpc": {key: 3}})

@@ -135,7 +135,9 @@ def test_table_and_plot_from_the_sweep(swept, capsys):
 def test_ray_backend_runs_the_same_function(tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'mergelab[ray]')")
     try:
-        S.start_local_ray(num_cpus=2)
+        from mergelab.run.ray_backend import start_local_ray
+
+        start_local_ray(num_cpus=2)
     except Exception as err:  # pragma: no cover - depends on the machine
         pytest.skip(f"a local Ray instance could not start: {err}")
     try:

@@ -473,9 +473,7 @@ def _run_local(todo: list[RunSpec], config: SweepConfig, started: Callable, done
         try:
             return execute_run(asdict(s))
         except Exception as err:  # the run function itself broke (disk full, ...): record, go on
-            return {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": s.out, "status": "failed",
-                    "action": "fresh", "returncode": None, "stderr_tail": f"{type(err).__name__}: {err}",
-                    "ended": _now()}
+            return _failed_record(s, err)
 
     pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="sweep")
     try:
@@ -496,72 +494,17 @@ def _run_local(todo: list[RunSpec], config: SweepConfig, started: Callable, done
     pool.shutdown(wait=True)
 
 
-def start_local_ray(**kwargs) -> None:
-    """Start a local Ray instance whose servers listen on the loopback address only.
-
-    ``ray.init`` turns a loopback node address into the machine's external one (so that other nodes
-    could join); a local sweep needs no other node, so that one translation is switched off while the
-    instance starts, and the address it came up on is checked.
-
-    Raises
-    ------
-    RuntimeError
-        If Ray came up on another address anyway (the instance is shut down first).
-    """
-    import ray
-    import ray._private.services as services
-
-    translate = services.resolve_ip_for_localhost
-    services.resolve_ip_for_localhost = lambda host: host
-    try:
-        ray.init(include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1", **kwargs)
-    finally:
-        services.resolve_ip_for_localhost = translate
-    addresses = {n["NodeManagerAddress"] for n in ray.nodes()}
-    if addresses != {"127.0.0.1"}:
-        ray.shutdown()
-        raise RuntimeError(f"the local Ray instance came up on {sorted(addresses)}, not 127.0.0.1 only")
-
-
 def _run_ray(todo: list[RunSpec], config: SweepConfig, started: Callable, done: Callable) -> None:
-    """The same run function as Ray tasks of one CPU each; at most ``jobs`` in flight if given."""
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("backend='ray' needs Ray, which is not installed: pip install 'mergelab[ray]' "
-                         "(or pip install 'ray>=2.9'); the local backend needs nothing extra") from None
-    started_here = not ray.is_initialized()
-    if started_here:
-        if config.address is None:
-            start_local_ray()
-        else:
-            ray.init(address=config.address, include_dashboard=False, log_to_driver=False)
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
-        limit = config.jobs or len(todo)
-        queue, flight = list(todo), {}
-        while queue or flight:
-            while queue and len(flight) < limit:
-                s = queue.pop(0)
-                started(s)
-                flight[remote.remote(asdict(s))] = s
-            ready, _ = ray.wait(list(flight), num_returns=1, timeout=1.0)
-            for ref in ready:
-                s = flight.pop(ref)
-                try:
-                    rec = ray.get(ref)
-                except Exception as err:  # the task or its worker died
-                    rec = {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": s.out, "status": "failed",
-                           "action": "fresh", "returncode": None, "stderr_tail": f"{type(err).__name__}: {err}"[-2000:],
-                           "ended": _now()}
-                done(rec)
-    except KeyboardInterrupt:
-        for ref in list(flight):
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started_here:
-            ray.shutdown()
+    """The same run function as Ray tasks of one CPU each (:mod:`mergelab.run.ray_backend`)."""
+    from mergelab.run.ray_backend import run_ray
+
+    run_ray(todo, config.address, config.jobs, started, done, execute_run, _failed_record)
+
+
+def _failed_record(s: RunSpec, err: Exception) -> dict:
+    """The record of a run whose run function itself broke (disk full, a dead Ray worker, ...)."""
+    return {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": s.out, "status": "failed", "action": "fresh",
+            "returncode": None, "stderr_tail": f"{type(err).__name__}: {err}"[-2000:], "ended": _now()}
 
 
 __all__ = ["BACKENDS", "MARKER", "RunSpec", "STATUS_FILE", "SweepConfig", "SweepResult", "execute_run",

@@ -147,9 +147,9 @@ def _check_models(cfg: dict) -> None:
                 _number(f"reward.{name}", value, -1e6, 1e6)
     mpc = _mapping("mpc", cfg["mpc"], MPCConfig.__dataclass_fields__)
     for name, value in mpc.items():
-        if name == "polish":
+        if MPCConfig.__dataclass_fields__[name].type in (bool, "bool"):  # switches: polish, reuse_solutions
             if not isinstance(value, (bool, np.bool_)):
-                _fail("mpc.polish", value, "True or False")
+                _fail(f"mpc.{name}", value, "True or False")
         elif name in ("horizon", "max_iter", "check_termination", "adaptive_rho_interval"):
             _integer(f"mpc.{name}", value, 0 if name in ("check_termination", "adaptive_rho_interval") else 1,
                      10**6)
