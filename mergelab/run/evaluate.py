@@ -240,7 +240,7 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
             done = terminated or truncated
         rows.append({"seed": int(seed_base) + i, "return": ret, "cost": cost, "success": bool(info["success"]),
                      "crashed": bool(info["crashed"]), "merged": bool(info["merged"]), "time": float(info["time"]),
-                     "time_to_merge": merge_time, "steps": steps, "interventions": interventions, "rho": float(base.rho),
+                     "time_to_merge": merge_time, "steps": steps, "interventions": interventions, "rho": float(info["rho"]),
                      "interventions_by_situation": by_situation, "no_safe_action": no_safe,
                      **({"eta": float(info["eta"])} if "eta" in info else {})})
     env.close()

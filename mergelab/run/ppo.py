@@ -60,13 +60,12 @@ def _require_sb3():
 
 class RewardMinusCost(gym.Wrapper):
     """Reward ``r - c`` with ``c = info["cost"]``; ``info["reward"]`` keeps the environment's ``r``
-    and ``info["rho"]`` the episode's density (a vectorised env has reset by the time the info is read)."""
+    (``info["rho"]``, the episode's density, comes from the environment)."""
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         info = dict(info)
         info["reward"] = float(reward)
-        info["rho"] = float(self.env.unwrapped.rho)
         return obs, float(reward) - float(info["cost"]), terminated, truncated, info
 
 

@@ -53,7 +53,7 @@ class EtaObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         if seed is not None:
             self._rng = np.random.default_rng([int(seed), 0x5EED])
         obs, info = self.env.reset(seed=seed, options=options)
-        rho = self.env.unwrapped.rho
+        rho = float(info["rho"])
         if self.fixed_eta is not None:
             self.eta, self.episode_risk = float(self.fixed_eta), None
         else:
