@@ -30,6 +30,8 @@ import torch
 from torch import nn
 from torch.optim.adam import adam as functional_adam
 
+from mergelab.agents.losses import actor_losses
+
 LOSS_NAMES = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
 
 
@@ -57,24 +59,8 @@ def fused_losses(agent, batch) -> dict[str, torch.Tensor]:
            "q2_loss": 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean()}
     logp = torch.log_softmax(logits, dim=-1)
     probs = logp.exp()
-    alpha = agent.log_alpha.exp()
-    inner = alpha.detach() * logp - torch.min(q1_all, q2_all).detach()
-    if constrained:
-        qc_all = cur[3]
-        out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
-        qc_det = qc_all.detach()
-        if cfg.lambda_cost_estimate == "policy":
-            qc_i = (probs.detach() * qc_det).sum(-1)
-        else:
-            qc_i = qc_det.gather(1, a).squeeze(1)
-        lam_i, out["lambda_loss"] = agent.multiplier_terms(batch, qc_i)
-        inner = inner + lam_i.unsqueeze(-1) * qc_det
-        out["qc_mean"] = qc_i.mean()
-    out["policy_loss"] = (probs * inner).sum(-1).mean()
-    neg_entropy = (probs.detach() * logp.detach()).sum(-1)
-    out["alpha_loss"] = -(alpha * (neg_entropy + agent.target_entropy)).mean()
-    out["entropy"] = -neg_entropy.mean()
-    return out
+    return actor_losses(agent, batch, out, a, probs, logp, q1_all, q2_all, cur[3] if constrained else None,
+                        y_c if constrained else None)
 
 
 def fused_adam_step(optimizers) -> None:

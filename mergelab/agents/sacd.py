@@ -66,6 +66,7 @@ import torch
 from torch import nn
 
 from mergelab.agents.fused import fused_update
+from mergelab.agents.losses import actor_losses
 from mergelab.agents.networks import CategoricalPolicy, QNetwork, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 
@@ -347,25 +348,8 @@ class SACD:
             "q2_loss": 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
         }
         _, probs, logp = self.policy.distribution(batch.obs)
-        alpha = self.log_alpha.exp()
-        q_min = torch.min(q1_all, q2_all).detach()
-        inner = alpha.detach() * logp - q_min
-        if cfg.constrained:
-            qc_all = self.qc(batch.obs)
-            out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
-            qc_det = qc_all.detach()
-            if cfg.lambda_cost_estimate == "policy":
-                qc_i = (probs.detach() * qc_det).sum(-1)
-            else:
-                qc_i = qc_det.gather(1, a).squeeze(1)
-            lam_i, out["lambda_loss"] = self.multiplier_terms(batch, qc_i)
-            inner = inner + lam_i.unsqueeze(-1) * qc_det
-            out["qc_mean"] = qc_i.mean()
-        out["policy_loss"] = (probs * inner).sum(-1).mean()
-        neg_entropy = (probs.detach() * logp.detach()).sum(-1)
-        out["alpha_loss"] = -(alpha * (neg_entropy + self.target_entropy)).mean()
-        out["entropy"] = -neg_entropy.mean()
-        return out
+        qc_all = self.qc(batch.obs) if cfg.constrained else None
+        return actor_losses(self, batch, out, a, probs, logp, q1_all, q2_all, qc_all, y_c)
 
     def check_finite(self, losses: dict[str, float]) -> None:
         """Raise :class:`NonFiniteLossError` for the first loss (in order) that is NaN or infinite."""
