@@ -175,13 +175,16 @@ def test_ppo_with_the_shield_the_authors_left_out(tmp_path):
     assert evaluate(policy=out, episodes=1)["shield"] == "mpc"  # its own shield by default
 
 
-def test_shield_option_only_for_the_constraint_free_baselines():
+def test_shield_options_any_for_the_baselines_a_swap_for_shielded_sacd():
     cfg = TrainConfig(algo="ppo", agent={"shield": "mpc", "n_steps": 32})
     assert cfg.shield_name == "mpc" and cfg.agent == {"n_steps": 32}
     assert TrainConfig(algo="dueling-dqn", shield="simple").shield_name == "simple"
     assert TrainConfig(algo="sacd-lag-tm").shield_name == "mpc"
+    assert TrainConfig(algo="sacd-lag-tm", shield="horizon").shield_name == "horizon"  # the same method, another shield
     with pytest.raises(ValueError, match="method 'sacd-lag-tm' fixes its shield"):
-        TrainConfig(algo="sacd-lag-tm", agent={"shield": "simple"})
+        TrainConfig(algo="sacd-lag-tm", shield="none")  # without a shield it is SACD-λ
+    with pytest.raises(ValueError, match="method 'sacd-lag' fixes its shield"):
+        TrainConfig(algo="sacd-lag", shield="horizon")  # with one it would be another preset
     with pytest.raises(ValueError, match=r"shield='bogus'; expected one of"):
         TrainConfig(algo="ppo", shield="bogus")
     with pytest.raises(ValueError, match=r"unknown or method-controlled PPO option\(s\) \['learning_starts'\]"):

@@ -65,7 +65,8 @@ class TrainConfig:
     env : dict
         Overrides of the environment's config (e.g. ``{"controller": "highway"}``).
     shield : str
-        ``"auto"`` (the method's own), or for the constraint-free baselines ``"none"`` or a shield name.
+        ``"auto"`` (the method's own); a shielded SACD method may swap its shield for another one (e.g.
+        SACD-λ-TM with the horizon shield); the constraint-free baselines take ``"none"`` or any shield.
     risk_conditioned : bool
         One policy for every user: eta is part of the input, risk drawn per episode (constrained SACD only).
     eval_every : int
@@ -136,10 +137,12 @@ class TrainConfig:
             self.shield = given
         if self.shield not in SHIELD_CHOICES:
             raise ValueError(f"shield={self.shield!r}; expected one of {list(SHIELD_CHOICES)}")
-        if self.shield != "auto" and not method.shield_optional:
+        swap = method.shield is not None and self.shield in SHIELDS  # a shielded method with another shield
+        if self.shield != "auto" and not method.shield_optional and not swap:
             raise ValueError(f"shield={self.shield!r}: method {self.algo!r} fixes its shield "
-                             f"({method.shield or 'none'}); only "
-                             f"{[m for m, v in METHODS.items() if v.shield_optional]} take a shield option")
+                             f"({method.shield or 'none'}); a shielded SACD method may swap it for another "
+                             f"({', '.join(SHIELDS)}), and only {[m for m, v in METHODS.items() if v.shield_optional]} "
+                             "take any shield option")
 
     def _check_agent(self, method: Method) -> None:
         known = {f.name for f in fields(method.config_cls)} - set(method.controlled)
