@@ -7,7 +7,7 @@ Both heads map a flat observation to one number per discrete action:
 * :class:`CategoricalPolicy`: logits over the ``|A|`` actions, from which
   ``pi(.|s)`` and ``log pi(.|s)`` follow by a (log-)softmax.
 
-SPEC §6: two hidden layers of 256 units with ReLU, the defaults here.
+docs/modelling.md#sacd: two hidden layers of 256 units with ReLU, the defaults here.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Lagrangian SAC-Discrete (paper §V-A, Algorithm 2; SPEC §6).
+"""Lagrangian SAC-Discrete (paper §V-A, Algorithm 2; docs/modelling.md#sacd).
 
 One :meth:`SACD.update` on a batch of n-step transitions
 ``(s, a, R, C, s', discount = gamma**m, done)`` computes, with ``alpha`` the
@@ -95,7 +95,7 @@ class NonFiniteLossError(FloatingPointError):
 
 @dataclass
 class SACDConfig:
-    """Hyperparameters of (Lagrangian) SAC-Discrete; defaults from SPEC §6 and the paper's Table.
+    """Hyperparameters of (Lagrangian) SAC-Discrete; defaults from docs/modelling.md#sacd and the paper's Table.
 
     Fields the paper leaves open are marked *(ours)*.
     """
@@ -234,7 +234,7 @@ class SACD:
     n_actions : int
         Number of discrete actions ``|A|``.
     config : SACDConfig, optional
-        Hyperparameters (defaults of SPEC §6).
+        Hyperparameters (defaults of docs/modelling.md#sacd).
     seed : int
         Seeds the network initialisation and the action sampler (the global torch
         RNG is left untouched).

@@ -1,4 +1,4 @@
-"""The on-ramp merge scenario as a constrained MDP on highway-env (paper §III, SPEC §1).
+"""The on-ramp merge scenario as a constrained MDP on highway-env (paper §III, docs/modelling.md#scenario).
 
 ``OnRampMergeEnv`` subclasses highway-env's ``AbstractEnv`` and is registered
 with gymnasium as ``mergelab/OnRampMerge-v0``. The road: one main lane (y = 0)
@@ -248,7 +248,7 @@ class OnRampMergeEnv(AbstractEnv):
                 x -= gap
             vehicle = other_cls(road, main.position(x, 0.0), heading=0.0, speed=float(v))
             vehicle.target_speed = float(v)
-            vehicle.enable_lane_change = False  # SPEC: no lane changes
+            vehicle.enable_lane_change = False  # the paper's traffic keeps its lane
             road.vehicles.append(vehicle)
 
     def _make_mpc(self):

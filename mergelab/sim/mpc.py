@@ -1,4 +1,4 @@
-"""Linear time-varying MPC of the kinematic bicycle model on OSQP (paper §IV, Alg. 1; SPEC §4).
+"""Linear time-varying MPC of the kinematic bicycle model on OSQP (paper §IV, Alg. 1; docs/modelling.md#mpc).
 
 The same :class:`MPC` object is used twice, as in the paper:
 

@@ -1,4 +1,4 @@
-"""Parameters and results of the MPC of :mod:`mergelab.sim.mpc` (paper §IV; SPEC §4)."""
+"""Parameters and results of the MPC of :mod:`mergelab.sim.mpc` (paper §IV; docs/modelling.md#mpc)."""
 
 from __future__ import annotations
 
@@ -15,14 +15,14 @@ G = 9.81
 
 @dataclass
 class MPCConfig:
-    """Parameters of the MPC (defaults from SPEC §4 where it fixes them).
+    """Parameters of the MPC (defaults from docs/modelling.md#mpc where it fixes them).
 
     Attributes
     ----------
     horizon : int
-        Prediction horizon ``N`` [steps] (SPEC: 10).
+        Prediction horizon ``N`` [steps] (the paper's 10).
     dt : float
-        Step of the discrete model [s] (SPEC: 0.1, the simulation step).
+        Step of the discrete model [s] (0.1, the simulation step).
     q_x, q_y, q_v, q_phi : float
         Diagonal of the state weight ``Q`` (position along x, y [1/m^2], speed
         [s^2/m^2], heading [1/rad^2]). Not fixed by the paper; chosen so that a
@@ -30,9 +30,9 @@ class MPCConfig:
     p_a, p_delta : float
         Diagonal of the control weight ``P`` (acceleration, steering).
     a_max : float
-        Bound ``|a| <= a_max`` [m/s^2] (SPEC: 0.5 g).
+        Bound ``|a| <= a_max`` [m/s^2] (0.5 g).
     delta_max : float
-        Bound ``|delta| <= delta_max`` [rad] (SPEC: pi/8).
+        Bound ``|delta| <= delta_max`` [rad] (pi/8).
     l_f, l_r : float
         Axle distances of the bicycle model [m] (highway-env: 2.5, 2.5).
     eps_abs, eps_rel, max_iter, polish, check_termination, rho, adaptive_rho_interval : OSQP settings.

@@ -45,7 +45,7 @@ class EgoVehicle(ControlledVehicle):
         return np.array([self.position[0], self.position[1], self.speed, self.heading], dtype=float)
 
     def decide(self, action: int) -> None:
-        """Apply a high-level decision: target lane and reference speed (SPEC §1)."""
+        """Apply a high-level decision: target lane and reference speed (docs/modelling.md#scenario)."""
         self.last_decision = action
         self.target_lane_index = A.target_lane_index(self.road, self.target_lane_index, self.position, action)
         self.target_speed = A.reference_speed(self.speed, action)

@@ -17,7 +17,7 @@ is than a bare environment step. The projected time of 100 k training steps is
 ``100000 / training rate``. For SACD the update is also set against its
 **compute bound** (:mod:`mergelab.run.bench._update_cost`): the FLOP of the passes
 the algorithm needs, at the throughput of a 256 x 256 x 256 matrix product
-measured between the updates. The defaults use the SPEC's networks (2 x 256)
+measured between the updates. The defaults use the paper's networks (2 x 256)
 and batch (256) and finish in well under a minute.
 """
 
@@ -39,8 +39,8 @@ def register(subparsers) -> None:
     p.add_argument("--decisions", type=int, default=150, help="decisions timed per rate per round (default 150)")
     p.add_argument("--rounds", type=int, default=2, help="alternating rounds; medians reported (default 2)")
     p.add_argument("--updates", type=int, default=50, help="gradient updates timed (default 50)")
-    p.add_argument("--batch-size", type=int, default=256, help="minibatch (default 256, SPEC)")
-    p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256, SPEC)")
+    p.add_argument("--batch-size", type=int, default=256, help="minibatch (default 256, the paper's)")
+    p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256, the paper's)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
