@@ -10,11 +10,9 @@ from __future__ import annotations
 import gymnasium as gym
 
 from mergelab.sim.density import parse_density
+from mergelab.sim.horizon import SHIELDS, wrap_shield
 
 ENV_ID = "mergelab/OnRampMerge-v0"
-SHIELDS = ("mpc", "simple", "horizon")
-"""Shields :func:`make_env` can put in the loop: the paper's rules with the MPC or the constant-velocity
-predictor, or the horizon shield (whole predicted horizon, vehicle footprints)."""
 
 
 def make_env(density="medium", env_overrides: dict | None = None, shield: str | None = None,
@@ -40,14 +38,8 @@ def make_env(density="medium", env_overrides: dict | None = None, shield: str | 
     if shield is not None and shield not in SHIELDS:
         raise ValueError(f"shield={shield!r}; expected None or one of {list(SHIELDS)}")
     env = gym.make(ENV_ID, config={"density": parse_density(density), **(env_overrides or {})}, **make_kwargs)
-    if shield == "horizon":
-        from mergelab.sim.horizon import HorizonShieldWrapper
-
-        env = HorizonShieldWrapper(env)
-    elif shield is not None:
-        from mergelab.sim.shield import ShieldWrapper
-
-        env = ShieldWrapper(env, predictor=shield)
+    if shield is not None:
+        env = wrap_shield(env, shield)
     if conditioning is not None:
         from mergelab.sim.conditioning import EtaObservation
 

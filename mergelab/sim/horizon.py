@@ -428,10 +428,10 @@ def _reason(first: Assessment, best: Assessment, unavoidable: bool, horizon: int
 
 # ---------------------------------------------------------------- any agent, shielded
 
-class HorizonShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
+class HorizonShieldWrapper(ShieldWrapper):
     """A gymnasium wrapper: the agent's action goes in, the horizon shield's choice is executed.
 
-    The interface of :class:`mergelab.sim.shield.ShieldWrapper`: ``info["shield"] =
+    :class:`mergelab.sim.shield.ShieldWrapper`'s loop with another shield: ``info["shield"] =
     {"raw", "executed", "situation", "chain", "unavoidable", "gap"}`` at every step
     (``None`` after reset; ``situation`` is one of :data:`SITUATIONS` or None, ``gap`` the
     executed action's predicted minimum gap [m]); at the end of an episode
@@ -473,30 +473,13 @@ class HorizonShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return {**{f"situation_{s}": 0 for s in SITUATIONS}, "interventions": 0, "no_safe_action": 0,
                 "decisions": 0}
 
-    def reset(self, *, seed=None, options=None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        self.episode_counts = self._zero_counts()
-        self.last_decision = None
-        info["shield"] = None
-        return obs, info
+    def _count(self, decision: HorizonDecision) -> None:
+        super()._count(decision)
+        self.episode_counts["no_safe_action"] += int(decision.unavoidable)
 
-    def step(self, action):
-        raw = A.as_index(np.asarray(action).reshape(()).item() if np.size(action) == 1 else action)
-        decision = self.shield.decide(self.env.unwrapped, raw)
-        self.last_decision = decision
-        obs, reward, terminated, truncated, info = self.env.step(decision.executed)
-        counts = self.episode_counts
-        counts["decisions"] += 1
-        counts["no_safe_action"] += int(decision.unavoidable)
-        if decision.situation is not None:
-            counts[f"situation_{decision.situation}"] += 1
-            counts["interventions"] += 1
-        info["shield"] = {"raw": decision.raw, "executed": decision.executed, "situation": decision.situation,
-                          "chain": list(decision.chain), "unavoidable": decision.unavoidable,
-                          "gap": float(decision.assessments[decision.executed].gap)}
-        if terminated or truncated:
-            info["shield_counts"] = dict(counts)
-        return obs, reward, terminated, truncated, info
+    def _report(self, decision: HorizonDecision) -> dict:
+        return {**super()._report(decision), "unavoidable": decision.unavoidable,
+                "gap": float(decision.assessments[decision.executed].gap)}
 
 
 def wrap_shield(env: gym.Env, shield: str, params: ShieldParams | None = None,

@@ -368,13 +368,21 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         decision = self.shield.decide(self.env.unwrapped, raw)
         self.last_decision = decision
         obs, reward, terminated, truncated, info = self.env.step(decision.executed)
+        self._count(decision)
+        info["shield"] = self._report(decision)
+        if terminated or truncated:
+            info["shield_counts"] = dict(self.episode_counts)
+        return obs, reward, terminated, truncated, info
+
+    def _count(self, decision) -> None:
+        """Add one decision to the episode's counts."""
         counts = self.episode_counts
         counts["decisions"] += 1
         if decision.situation is not None:
             counts[f"situation_{decision.situation}"] += 1
             counts["interventions"] += 1
-        info["shield"] = {"raw": decision.raw, "executed": decision.executed,
-                          "situation": decision.situation, "chain": list(decision.chain)}
-        if terminated or truncated:
-            info["shield_counts"] = dict(counts)
-        return obs, reward, terminated, truncated, info
+
+    def _report(self, decision) -> dict:
+        """``info["shield"]`` of one decision."""
+        return {"raw": decision.raw, "executed": decision.executed, "situation": decision.situation,
+                "chain": list(decision.chain)}
