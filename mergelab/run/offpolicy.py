@@ -35,7 +35,7 @@ import torch
 from mergelab.agents import SACD, NonFiniteLossError, SACDConfig
 from mergelab.agents.dqn import DuelingDQN
 from mergelab.run.config import TrainConfig
-from mergelab.run.harness import Harness, TrainingDiverged, episode_seed, require_keys
+from mergelab.run.harness import Harness, TrainingDiverged, episode_seed
 
 
 class OffPolicyTrainer(Harness):
@@ -147,7 +147,6 @@ class OffPolicyTrainer(Harness):
         }
 
     def _load_agent_state(self, state: dict, path: Path) -> None:
-        require_keys(state, self.STATE_KEYS, path)
         try:
             self.agent.load_state_dict(state["agent"])
             self.buffer.load_state_dict({k: (np.array(v) if isinstance(v, str) else v.numpy())

@@ -45,7 +45,7 @@ import torch
 
 from mergelab.agents.ppo import policy_state_from_sb3
 from mergelab.run.config import TrainConfig
-from mergelab.run.harness import Harness, TrainingDiverged, episode_seed, require_keys
+from mergelab.run.harness import Harness, TrainingDiverged, episode_seed
 from mergelab.run.logs import nanmean
 
 
@@ -188,7 +188,6 @@ class PPOTrainer(Harness):
                         "num_timesteps": int(self.model.num_timesteps), "n_updates": int(self.model._n_updates)}}
 
     def _load_agent_state(self, state: dict, path: Path) -> None:
-        require_keys(state, self.STATE_KEYS, path)
         ppo = state["ppo"]
         try:
             self.model.policy.load_state_dict(ppo["policy"])

@@ -206,19 +206,17 @@ def training_logs(out: str | os.PathLike) -> list[tuple[str, int, Path]]:
     The label is the run's ``config.json`` label when it has one, else the group's folder name
     (a method, or a shield in ``data/shield/<shield>/seed<k>/``).
     """
-    import json
     import re
+
+    from mergelab.run.checkpoint import read_json
 
     found = []
     for log in Path(out).glob("*/seed*/log.csv"):
         m = re.fullmatch(r"seed(\d+)", log.parent.name)
         if not m:
             continue
-        label = log.parent.parent.name
-        try:
-            label = str(json.loads((log.parent / "config.json").read_text()).get("label") or label)
-        except (OSError, ValueError, AttributeError):
-            pass
+        config = read_json(log.parent / "config.json")
+        label = str((config.get("label") if isinstance(config, dict) else None) or log.parent.parent.name)
         found.append((log.parent.parent.name, label, int(m.group(1)), log))
     return [(label, seed, path) for _, label, seed, path in sorted(found, key=lambda t: (t[0], t[2]))]
 
