@@ -150,30 +150,38 @@ def test_cached_evaluation_is_invalidated_by_a_newer_policy(sweep_dir):
     assert R.cached_evaluation(run, "medium", 2, 100_000) is None
 
 
-def test_results_table_means_stds_and_paper_numbers(sweep_dir):
+def test_results_table_intervals_and_paper_numbers(sweep_dir):
+    from mergelab.run.stats import wilson_interval
+
     runs = R.discover_runs(sweep_dir)
     reports = R.load_evaluations(runs)
     table = R.results_table(runs, reports)
     tm = next(m for m in table["methods"] if m["method"] == "sacd-lag-tm")
     sr = tm["cells"]["success_rate"]["high"]
-    assert sr["mean"] == 75.0 and sr["std"] == pytest.approx(np.std([100.0, 50.0], ddof=1)) and sr["n"] == 2
-    assert sr["paper"] == 99.0
-    assert tm["cells"]["average_cost"]["low"]["mean"] == pytest.approx((0.1 + 0.5) / 2)
+    assert sr["mean"] == 75.0 and sr["n"] == sr["n_seeds"] == 2 and sr["n_episodes"] == 4
+    assert (sr["lo"], sr["hi"]) == pytest.approx(tuple(100 * v for v in wilson_interval(3, 4)))
+    assert sr["paper"] == 99.0 and sr["paper_outside"] and "std" not in sr
+    cost = tm["cells"]["average_cost"]["low"]
+    assert cost["mean"] == pytest.approx((0.1 + 0.5) / 2) and cost["interval"] == R.OVER_SEEDS
+    assert (cost["lo"], cost["hi"]) == pytest.approx((0.1, 0.5))  # resampling two seed means
     sacd = next(m for m in table["methods"] if m["method"] == "sacd")
     t = sacd["cells"]["average_time"]["medium"]
     assert t["mean"] is None and t["n"] == 0 and t["paper"] == 11.33  # no successful episode: no time
-    assert sacd["cells"]["success_rate"]["low"]["std"] is None  # one seed: no spread
+    assert not t["paper_outside"] and t["interval"] is None
+    c1 = sacd["cells"]["average_cost"]["low"]  # one seed: an interval over its episodes
+    assert c1["interval"] == R.OVER_EPISODES and (c1["lo"], c1["hi"]) == pytest.approx((2.0, 3.0))
     gap = next(m for m in table["methods"] if m["method"] == "gap")
     assert gap["paper_table"] is None and gap["cells"]["success_rate"]["medium"]["mean"] == 100.0
     assert gap["cells"]["success_rate"]["high"]["n"] == 0
 
     md = R.table_markdown(table)
-    assert "| SACD-λ-TM | ours (2 seeds) | 75.0 ± 35.4 |" in md
+    assert "| SACD-λ-TM | ours (2 seeds) | 75.0 [30.1, 95.4]* |" in md
     assert "| SACD-λ-TM | paper, Table IV | 99.0 | 99.5 | 99.3 | 0.003 |" in md
     assert md.index("| SACD |") < md.index("| SACD-λ-TM |") < md.index("| gap |")
     rows = list(csv.DictReader(io.StringIO(R.table_csv(table))))
     ours = next(r for r in rows if r["method"] == "sacd-lag-tm" and r["source"] == "ours")
     assert float(ours["success_rate_high"]) == 75.0 and ours["seeds"] == "0 1"
+    assert float(ours["success_rate_high_lo"]) == pytest.approx(sr["lo"])
     assert next(r for r in rows if r["method"] == "sacd" and r["source"] != "ours")["average_time_low"] == "10.82"
     paths = R.write_table(sweep_dir, table)
     assert json.loads(paths["json"].read_text())["methods"][0]["method"] == "sacd"

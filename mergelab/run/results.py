@@ -3,8 +3,9 @@
 :func:`discover_runs` finds every ``<method>/seed<k>/policy.pt`` (and every evaluated
 hand-written agent); :func:`evaluate_runs` evaluates each at each density
 (:mod:`mergelab.run.evaluate`, cached as ``eval_<density>.json`` beside the policy; a
-cache is never replaced by a shorter evaluation); :func:`results_table` averages the
-paper's metrics over seeds and sets the paper's numbers (:mod:`mergelab.run.paper_results`)
+cache is never replaced by a shorter evaluation); :func:`results_table` gives the
+paper's metrics (and the time to merge) as means over seeds with confidence intervals
+(:mod:`mergelab.run.stats`) and sets the paper's numbers (:mod:`mergelab.run.paper_results`)
 beside them; :func:`table_markdown`, :func:`table_csv` and :func:`write_table` print it.
 """
 
@@ -12,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import os
 import re
 from dataclasses import dataclass
@@ -24,6 +24,8 @@ import numpy as np
 
 from mergelab.run import paper_results as paper
 from mergelab.run.checkpoint import atomic_write_json, atomic_write_text, git_commit, read_json
+from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, bootstrap_mean_interval, check_confidence, separability,
+                                wilson_interval)
 
 METHOD_ORDER = ("dueling-dqn", "sacd", "ppo", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple",
                 "lattice")
@@ -193,90 +195,252 @@ def evaluate_runs(runs: list[Run], densities: Iterable[str] = paper.DENSITIES, e
 
 
 # ---------------------------------------------------------------- the table
-def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
-    vals = [float(v) for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
-    if not vals:
-        return None, None
-    return float(np.mean(vals)), (float(np.std(vals, ddof=1)) if len(vals) > 1 else None)
+TABLE_METRICS = (*paper.METRICS, "average_time_to_merge")
+"""The paper's four metrics, then the time to merge (start to the first step on the main lane), which the
+paper does not report: its "average time" numbers match start to goal (docs/modelling.md#evaluation)."""
+_RATES = {"success_rate": ("success", 100.0), "collision_rate": ("crashed", 1.0)}
+"""Rates counted over episodes: per-episode key, and the scale of the reported number (success in %)."""
+_MEANS = {"average_cost": ("cost", False), "average_time": ("time", True),
+          "average_time_to_merge": ("time_to_merge", True)}
+"""Means: per-episode key, and whether only successful episodes count."""
+WILSON, OVER_SEEDS, OVER_EPISODES = "wilson, pooled episodes", "bootstrap over seeds", \
+    "bootstrap over episodes (one seed)"
+"""The ``interval`` of a cell: which interval its ``lo`` and ``hi`` are."""
+_PAPER_DIGITS = {"success_rate": 1, "collision_rate": 3, "average_cost": 2, "average_time": 2}
+"""Decimals the paper prints: its number stands for every value that rounds to it."""
 
 
-def results_table(runs: list[Run], reports: dict, densities: Iterable[str] = paper.DENSITIES) -> dict:
-    """The paper's table: each method's four metrics at each density, mean and sample std over seeds.
+def _rate_cell(metric: str, reps: list[dict], confidence: float) -> dict:
+    """A rate pooled over every episode of every seed, with its Wilson interval."""
+    key, scale = _RATES[metric]
+    k = n = 0
+    for rep in reps:
+        rows = rep.get("per_episode")
+        if rows:
+            k, n = k + sum(bool(r[key]) for r in rows), n + len(rows)
+        elif rep["metrics"].get(metric) is not None:  # a summary without episodes: its counts
+            k, n = k + round(rep["metrics"][metric] / scale * rep["episodes"]), n + rep["episodes"]
+    if n == 0:
+        return {"mean": None, "lo": None, "hi": None, "n_episodes": 0, "interval": None}
+    lo, hi = wilson_interval(k, n, confidence)
+    return {"mean": scale * k / n, "lo": scale * lo, "hi": scale * hi, "n_episodes": n, "interval": WILSON}
+
+
+def _mean_cell(metric: str, reps: list[dict], confidence: float, resamples: int, seed: int) -> dict:
+    """The mean over seeds of the per-seed means, bootstrapped over seeds (over episodes with one seed)."""
+    key, successful_only = _MEANS[metric]
+    per_seed, episodes = [], []
+    for rep in reps:
+        rows = rep.get("per_episode")
+        if rows:
+            vals = [float(r[key]) for r in rows if r.get(key) is not None and (r["success"] or not successful_only)]
+            if vals:
+                per_seed.append(float(np.mean(vals)))
+                episodes.append(vals)
+        elif rep["metrics"].get(metric) is not None:
+            per_seed.append(float(rep["metrics"][metric]))
+            episodes.append(None)
+    cell = {"mean": float(np.mean(per_seed)) if per_seed else None, "lo": None, "hi": None,
+            "n_episodes": sum(len(v) for v in episodes if v is not None), "interval": None}
+    if len(per_seed) >= 2:
+        cell["lo"], cell["hi"] = bootstrap_mean_interval(per_seed, confidence, resamples, seed)
+        cell["interval"] = OVER_SEEDS
+    elif per_seed and episodes[0] is not None and len(episodes[0]) >= 2:
+        cell["lo"], cell["hi"] = bootstrap_mean_interval(episodes[0], confidence, resamples, seed)
+        cell["interval"] = OVER_EPISODES
+    return cell
+
+
+def _paper_outside(ref: float | None, metric: str, lo: float | None, hi: float | None) -> bool:
+    """Whether no value that rounds to the paper's printed ``ref`` lies in ``[lo, hi]``."""
+    if ref is None or lo is None or hi is None:
+        return False
+    half = 0.5 * 10.0 ** -_PAPER_DIGITS[metric]
+    return bool(ref + half < lo or ref - half > hi)
+
+
+def results_table(runs: list[Run], reports: dict, densities: Iterable[str] = paper.DENSITIES,
+                  confidence: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> dict:
+    """The paper's table with intervals: each method's metrics at each density, over seeds and episodes.
+
+    Rates (success in %, collision) pool every episode of every seed: ``mean`` is the pooled rate (equal
+    to the mean over seeds when each seed has the same number of episodes) with its Wilson interval.
+    Cost, start-to-goal time and time to merge (both over successful episodes) are per-seed means:
+    ``mean`` is their mean over seeds, with a percentile bootstrap over seeds; with one seed (or a
+    hand-written driver's one run), a bootstrap over that seed's episodes (:mod:`mergelab.run.stats`).
+
+    Parameters
+    ----------
+    runs, reports : from :func:`discover_runs` and :func:`evaluate_runs` (or :func:`load_evaluations`).
+    densities : the table's columns.
+    confidence : coverage of every interval, in (0, 1).
+    resamples, seed : of each bootstrap (the same seed gives the same table).
 
     Returns
     -------
     dict
-        ``{"densities": [...], "metrics": [...], "methods": [{"method", "label", "seeds", "episodes",
-        "cells": {metric: {density: {"mean", "std", "n", "values", "paper"}}}, "paper_table"}]}``.
-        ``average_time`` averages only the seeds with a successful episode; ``paper`` is the
-        paper's number (:func:`mergelab.run.paper_results.paper_value`) or ``None``.
+        ``{"densities", "metrics", "confidence", "resamples", "methods": [{"method", "label", "seeds",
+        "episodes", "cells": {metric: {density: cell}}, "paper_table"}]}``; a cell holds ``mean``,
+        ``lo``, ``hi``, ``interval`` (:data:`WILSON`, :data:`OVER_SEEDS`, :data:`OVER_EPISODES`, or
+        ``None`` where there is none), ``n_seeds`` (= ``n``: seeds with a value), ``n_episodes``
+        (episodes pooled; for the times, the successful ones), ``values`` (each seed's reported
+        metric), ``paper`` (the paper's number or ``None``) and ``paper_outside`` (the paper's number
+        exists and no value that rounds to it lies in ``[lo, hi]``); a rate over two or more seeds also
+        holds ``seeds_lo``, ``seeds_hi``, the bootstrap over seeds of the per-seed rates: the Wilson interval
+        counts episodes as independent and leaves out how much training seeds differ.
     """
+    confidence = check_confidence(confidence)
     densities = list(densities)
     methods = []
     for method in sorted({r.method for r in runs}, key=method_sort_key):
         mruns = [r for r in runs if r.method == method]
         prow = paper.paper_row(method)
         cells = {}
-        for metric in paper.METRICS:
+        for metric in TABLE_METRICS:
             cells[metric] = {}
             for d in densities:
-                vals = [reports[(r.method, r.seed, d)]["metrics"][metric] for r in mruns
-                        if (r.method, r.seed, d) in reports]
-                mean, std = _mean_std(vals)
-                ref = prow.value(metric, d) if (prow is not None and d in paper.DENSITIES) else None
-                cells[metric][d] = {"mean": mean, "std": std, "n": sum(v is not None for v in vals),
-                                    "values": vals, "paper": ref}
+                reps = [reports[(r.method, r.seed, d)] for r in mruns if (r.method, r.seed, d) in reports]
+                cell = (_rate_cell(metric, reps, confidence) if metric in _RATES
+                        else _mean_cell(metric, reps, confidence, resamples, seed))
+                vals = [rep["metrics"].get(metric) for rep in reps]
+                n_seeds = sum(v is not None for v in vals)
+                ref = (prow.value(metric, d) if prow is not None and d in paper.DENSITIES
+                       and metric in paper.METRICS else None)
+                cells[metric][d] = {**cell, "n_seeds": n_seeds, "n": n_seeds, "values": vals, "paper": ref,
+                                    "paper_outside": _paper_outside(ref, metric, cell["lo"], cell["hi"])}
+                if metric in _RATES and n_seeds >= 2:  # the spread between seeds, which Wilson leaves out
+                    cells[metric][d]["seeds_lo"], cells[metric][d]["seeds_hi"] = bootstrap_mean_interval(
+                        [v for v in vals if v is not None], confidence, resamples, seed)
         eps = sorted({reports[k]["episodes"] for k in reports if k[0] == method})
         methods.append({"method": method, "label": mruns[0].label, "seeds": [r.seed for r in mruns],
                         "episodes": eps, "cells": cells,
                         "paper_table": None if prow is None else
                         f"Table {paper.PAPER_TABLES[prow.table].number} ({prow.table})"})
-    return {"densities": densities, "metrics": list(paper.METRICS), "methods": methods}
+    return {"densities": densities, "metrics": list(TABLE_METRICS), "confidence": confidence,
+            "resamples": int(resamples), "methods": methods}
 
 
-_DIGITS = {"success_rate": 1, "collision_rate": 3, "average_cost": 2, "average_time": 2}
+_DIGITS = {"success_rate": 1, "collision_rate": 3, "average_cost": 3, "average_time": 2, "average_time_to_merge": 2}
+"""Decimals of our numbers (cost: one more than the paper prints, our costs are mostly below 0.02)."""
+_SHORT = {"success_rate": "success %", "collision_rate": "collision", "average_cost": "cost",
+          "average_time": "time s", "average_time_to_merge": "merge s"}
 
 
-def _fmt(value: float | None, metric: str) -> str:
-    return "—" if value is None else f"{value:.{_DIGITS[metric]}f}"
+def _fmt(value: float | None, metric: str, digits: dict = _DIGITS) -> str:
+    return "—" if value is None else f"{value:.{digits[metric]}f}"
+
+
+def _cell_text(c: dict, metric: str) -> str:
+    """``mean [lo, hi]``, starred where the paper's number lies outside the interval."""
+    txt = _fmt(c["mean"], metric)
+    if c["lo"] is not None:
+        txt += f" [{_fmt(c['lo'], metric)}, {_fmt(c['hi'], metric)}]"
+    return txt + ("*" if c["paper_outside"] else "")
+
+
+def _n_seeds(row: dict) -> int:
+    return 0 if row["seeds"] == [None] else len(row["seeds"])
 
 
 def table_markdown(table: dict) -> str:
-    """The table as Markdown: per method a row of ours (mean ± std over seeds) and a row of the paper's."""
-    ds = table["densities"]
-    short = {"success_rate": "success %", "collision_rate": "collision", "average_cost": "cost",
-             "average_time": "time s"}
-    head = ["method", "source"] + [f"{short[m]} {d}" for m in table["metrics"] for d in ds]
+    """The table as Markdown: per method a row of ours (mean [interval]) and a row of the paper's, a footnote
+    that says what each number is, and what these seeds and episodes can separate."""
+    ds, ms = table["densities"], table["metrics"]
+    head = ["method", "source"] + [f"{_SHORT[m]} {d}" for m in ms for d in ds]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in table["methods"]:
-        n = len(row["seeds"]) if row["seeds"] != [None] else 0
+        n = _n_seeds(row)
         ours = [row["label"], f"ours ({n} seed{'s' if n != 1 else ''})" if n else "ours"]
         ref = [row["label"], f"paper, {row['paper_table'].split(' (')[0]}" if row["paper_table"] else "paper"]
-        for m in table["metrics"]:
+        for m in ms:
             for d in ds:
-                c = row["cells"][m][d]
-                txt = _fmt(c["mean"], m)
-                if c["std"] is not None:
-                    txt += f" ± {_fmt(c['std'], m)}"
-                ours.append(txt)
-                ref.append(_fmt(c["paper"], m))
+                ours.append(_cell_text(row["cells"][m][d], m))
+                ref.append(_fmt(row["cells"][m][d]["paper"], m, _PAPER_DIGITS) if m in _PAPER_DIGITS else "—")
         lines.append("| " + " | ".join(ours) + " |")
         lines.append("| " + " | ".join(ref) + " |")
+    return "\n".join(lines + ["", *_footnote(table), "", *_separable_section(table)]) + "\n"
+
+
+def _footnote(table: dict) -> list[str]:
+    """What the numbers of the table are (each paragraph one line)."""
+    pct = f"{100 * table['confidence']:g} %"
     eps = sorted({e for r in table["methods"] for e in r["episodes"]})
-    lines.append("")
-    lines.append(f"Ours: mean ± sample std over seeds, {'/'.join(map(str, eps))} evaluation episodes per density "
-                 "and seed, greedy policy, the method's own shield. Paper: 400 episodes, five seeds, 0.5 M steps; "
-                 "— where the paper has no number. Average time: successful episodes, start to goal.")
-    return "\n".join(lines) + "\n"
+    seeds = "; ".join(f"{r['label']} {_n_seeds(r)} seed{'s' if _n_seeds(r) != 1 else ''}" if _n_seeds(r)
+                      else f"{r['label']} one run" for r in table["methods"])
+    one = [r["label"] for r in table["methods"]
+           if any(c["interval"] == OVER_EPISODES for cs in r["cells"].values() for c in cs.values())]
+    ttm = [c["mean"] for r in table["methods"] for c in r["cells"].get("average_time_to_merge", {}).values()
+           if c["mean"] is not None]
+    ttm_txt = f"{min(ttm):.1f}–{max(ttm):.1f} s here" if ttm else "not in these evaluations"
+    return [
+        f"Ours: {seeds}; {'/'.join(map(str, eps))} evaluation episodes per density and seed (the same scenes for "
+        f"every method), greedy policy, the method's own shield. A cell is mean [{pct} interval].",
+        "Intervals: success % and collision pool every episode of every seed (the pooled rate, equal to the mean "
+        "over seeds since each seed has the same number of episodes) with the Wilson score interval; cost (per "
+        "episode), time s and merge s (successful episodes) are means over seeds with a percentile bootstrap over "
+        f"seeds ({table['resamples']:,} resamples)".replace(",", " ")
+        + (f"; for {', '.join(one)} (one seed or one run) the bootstrap is over that run's episodes and measures "
+           "evaluation noise only" if one else "")
+        + ". The Wilson interval counts episodes as independent and leaves out how much training seeds differ; "
+        "table.json gives the bootstrap over seeds of the per-seed rates beside it (seeds_lo, seeds_hi).",
+        "\\* the paper's number lies outside our interval (a printed number counts as inside when any value that "
+        "rounds to it does).",
+        "Time s is start to goal; the paper's \"average time\" column (its text says time to merge) is compared with "
+        "it, because the paper's numbers, about 10–12 s, match start to goal, not the time to merge (start to the "
+        f"first step on the main lane, {ttm_txt}), shown beside it as merge s.",
+        "Paper: 400 episodes, five seeds, 0.5 M steps, no spread given; — where there is no number.",
+    ]
+
+
+def _separable_section(table: dict, reference: str = "sacd-lag-tm", density: str = "medium") -> list[str]:
+    """What a rate near the paper's can be told from, and which metrics separate each method from ``reference``."""
+    pct = f"{100 * table['confidence']:g} %"
+    eps = max((e for r in table["methods"] for e in r["episodes"]), default=400)
+    k, seeds = max(1, round(0.005 * eps)), max((_n_seeds(r) for r in table["methods"]), default=1)
+    lo, hi = wilson_interval(k, eps, table["confidence"])
+    text = (f"- Collision rate: {k} collisions in {eps} episodes (rate {k / eps:.3f}, the paper's typical value) has "
+            f"a {pct} Wilson interval of [{lo:.3f}, {hi:.3f}], so rates near 0.005 cannot be told apart on one "
+            "seed's evaluation")
+    if seeds > 1:
+        plo, phi = wilson_interval(k * seeds, eps * seeds, table["confidence"])
+        text += f"; pooled over {seeds} seeds ({k * seeds} in {eps * seeds}) it is [{plo:.4f}, {phi:.4f}]"
+    lines = ["### What these seeds and episodes can separate", "", text + "."]
+    labels = {r["method"]: r["label"] for r in table["methods"]}
+    if reference in labels and density in table["densities"]:
+        for other in labels:
+            if other == reference:
+                continue
+            rows = separability(table, other, reference, [density])
+            have = [s for s in rows if None not in (*s["a"], *s["b"])]
+            sep = [f"{_SHORT[s['metric']]} ({labels[s['lower']]} lower)" for s in have if s["separated"]]
+            same = [_SHORT[s["metric"]] for s in have if not s["separated"]]
+            none = [_SHORT[s["metric"]] for s in rows if s not in have]
+            lines.append(f"- {labels[other]} against {labels[reference]} at {density} density: separated: "
+                         f"{', '.join(sep) or 'none'}; not separated: {', '.join(same) or 'none'}"
+                         + (f"; no interval for one of them: {', '.join(none)}" if none else "") + ".")
+    outside = []
+    for r in table["methods"]:
+        for m in table["metrics"]:
+            for d in table["densities"]:
+                c = r["cells"][m][d]
+                if c["paper_outside"]:
+                    txt = f"{r['label']} {_SHORT[m]} {d}"
+                    if "seeds_lo" in c and not _paper_outside(c["paper"], m, c["seeds_lo"], c["seeds_hi"]):
+                        txt += (f" (inside the bootstrap over seeds, [{_fmt(c['seeds_lo'], m)}, "
+                                f"{_fmt(c['seeds_hi'], m)}]: the seeds differ more than their episodes do)")
+                    outside.append(txt)
+    lines.append(f"- The paper's number lies outside our interval for: {', '.join(outside) or 'no cell'}.")
+    return lines
 
 
 def table_csv(table: dict) -> str:
-    """The table as CSV, one row per (method, source) with columns ``<metric>_<density>`` (and ``_std``)."""
+    """The table as CSV, one row per (method, source) with columns ``<metric>_<density>`` and its ``_lo``, ``_hi``."""
     ds, ms = table["densities"], table["metrics"]
-    cols = ["method", "label", "source", "seeds"] + [f"{m}_{d}{s}" for m in ms for d in ds for s in ("", "_std")]
+    cols = ["method", "label", "source", "seeds"] + [f"{m}_{d}{s}" for m in ms for d in ds for s in ("", "_lo", "_hi")]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
+    num = lambda v: "" if v is None else repr(v)  # noqa: E731
     for row in table["methods"]:
         seeds = " ".join(str(k) for k in row["seeds"] if k is not None)
         ours = [row["method"], row["label"], "ours", seeds]
@@ -284,8 +448,8 @@ def table_csv(table: dict) -> str:
         for m in ms:
             for d in ds:
                 c = row["cells"][m][d]
-                ours += ["" if c["mean"] is None else repr(c["mean"]), "" if c["std"] is None else repr(c["std"])]
-                ref += ["" if c["paper"] is None else repr(c["paper"]), ""]
+                ours += [num(c["mean"]), num(c["lo"]), num(c["hi"])]
+                ref += [num(c["paper"]), "", ""]
         w.writerow(ours)
         w.writerow(ref)
     return buf.getvalue()

@@ -1,4 +1,5 @@
-"""``mergelab table``: the paper's results table from a sweep directory (see :mod:`mergelab.run.results`)."""
+"""``mergelab table``: the paper's results table from a sweep directory, with confidence intervals (see
+:mod:`mergelab.run.results` and :mod:`mergelab.run.stats`)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "table", help="evaluate every run of a sweep and print the paper's table beside the paper's numbers",
         description="Evaluate every OUT/<method>/seed<k>/policy.pt at each density (or read its cached "
-        "eval_<density>.json), average success rate, collision rate, average cost and average time over seeds "
-        "(mean ± sample std), set the paper's numbers beside them, print the table and write DIR/table.md, "
+        "eval_<density>.json); give success rate and collision rate pooled over every episode of every seed "
+        "with a Wilson interval, and average cost, average time (start to goal) and time to merge as means "
+        "over seeds with a bootstrap interval over seeds (over the episodes where there is one seed); set the "
+        "paper's numbers beside them, mark where the paper's number lies outside our interval, say which "
+        "comparisons these seeds and episodes can separate, print the table and write DIR/table.md, "
         "table.csv and table.json.")
     p.add_argument("dir", help="sweep directory (mergelab sweep --out)")
     p.add_argument("--episodes", type=int, default=400,
@@ -23,6 +27,8 @@ def register(subparsers) -> None:
     p.add_argument("--agents", default="", help="hand-written agents to evaluate once and add (e.g. lattice)")
     p.add_argument("--seed-base", type=int, help="first evaluation seed (default mergelab.run.evaluate's)")
     p.add_argument("--jobs", type=int, help="evaluations at once (default os.cpu_count(); 1: in this process)")
+    p.add_argument("--confidence", type=float, default=0.95,
+                   help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
     p.add_argument("--fresh", action="store_true", help="evaluate again even where a matching evaluation exists")
     p.set_defaults(func=run)
 
@@ -40,6 +46,7 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     agents = C.names("--agents", args.agents, list(AGENTS)) if args.agents.strip() else []
     C.optional(C.seed, "--seed-base", args.seed_base)
     C.optional(C.integer, "--jobs", args.jobs, 1, C.MAX_JOBS)
+    C.number("--confidence", args.confidence, 0.0, 1.0, open_lo=True, open_hi=True)
     C.output_files("DIR", [out / "table.md", out / "table.csv", out / "table.json"])
     for name in agents:
         if (out / name).exists() and not (out / name).is_dir():
@@ -60,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"no runs (<method>/seed<k>/policy.pt) under {args.dir}; run mergelab sweep first")
     reports = R.evaluate_runs(runs, densities, episodes=args.episodes, seed_base=args.seed_base, jobs=args.jobs,
                               reuse=not args.fresh)
-    table = R.results_table(runs, reports, densities)
+    table = R.results_table(runs, reports, densities, confidence=args.confidence)
     paths = R.write_table(args.dir, table)
     print(R.table_markdown(table))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['json']}")
