@@ -216,7 +216,7 @@ def test_markdown_csv_and_the_command(tmp_path, capsys):
     assert "| SACD-LAG-TM | ours (2 seeds) | 90.0 [87.7, 91.9]* | 90.0 [87.7, 91.9]* |" in md
     assert "| SACD-LAG-TM | paper, Table IV | 99.0 | 99.5 | 99.3 | 0.003 |" in md
     assert "merge s medium" in md and "| 11.87 | 11.46 | 10.96 | — | — | — |" in md
-    for text in ("Wilson score interval", "bootstrap over seeds", "for SACD (one seed or one run)",
+    for text in ("(the pooled rate, equal to the mean over seeds", "bootstrap over seeds (10 000 resamples)", "for SACD (one seed or one run)",
                  "\\* the paper's number lies outside our interval", "match start to goal, not the time to merge",
                  "5.8–5.8 s here", "2 collisions in 400 episodes", "[0.001, 0.018]",
                  "### What these seeds and episodes can separate",

@@ -372,13 +372,14 @@ def _footnote(table: dict) -> list[str]:
     ttm = [c["mean"] for r in table["methods"] for c in r["cells"].get("average_time_to_merge", {}).values()
            if c["mean"] is not None]
     ttm_txt = f"{min(ttm):.1f}–{max(ttm):.1f} s here" if ttm else "not in these evaluations"
+    resamples = f"{table['resamples']:,}".replace(",", " ")
     return [
         f"Ours: {seeds}; {'/'.join(map(str, eps))} evaluation episodes per density and seed (the same scenes for "
         f"every method), greedy policy, the method's own shield. A cell is mean [{pct} interval].",
         "Intervals: success % and collision pool every episode of every seed (the pooled rate, equal to the mean "
         "over seeds since each seed has the same number of episodes) with the Wilson score interval; cost (per "
         "episode), time s and merge s (successful episodes) are means over seeds with a percentile bootstrap over "
-        f"seeds ({table['resamples']:,} resamples)".replace(",", " ")
+        f"seeds ({resamples} resamples)"
         + (f"; for {', '.join(one)} (one seed or one run) the bootstrap is over that run's episodes and measures "
            "evaluation noise only" if one else "")
         + ". The Wilson interval counts episodes as independent and leaves out how much training seeds differ; "
