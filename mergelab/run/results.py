@@ -358,7 +358,8 @@ def table_markdown(table: dict) -> str:
                 ref.append(_fmt(row["cells"][m][d]["paper"], m, _PAPER_DIGITS) if m in _PAPER_DIGITS else "—")
         lines.append("| " + " | ".join(ours) + " |")
         lines.append("| " + " | ".join(ref) + " |")
-    return "\n".join(lines + ["", *_footnote(table), "", *_separable_section(table)]) + "\n"
+    notes = [x for note in _footnote(table) for x in ("", note)]  # one paragraph each
+    return "\n".join(lines + notes + ["", *_separable_section(table)]) + "\n"
 
 
 def _footnote(table: dict) -> list[str]:
@@ -376,8 +377,9 @@ def _footnote(table: dict) -> list[str]:
     return [
         f"Ours: {seeds}; {'/'.join(map(str, eps))} evaluation episodes per density and seed (the same scenes for "
         f"every method), greedy policy, the method's own shield. A cell is mean [{pct} interval].",
-        "Intervals: success % and collision pool every episode of every seed (the pooled rate, equal to the mean "
-        "over seeds since each seed has the same number of episodes) with the Wilson score interval; cost (per "
+        "Intervals: success % and collision pool every episode of every seed (the pooled rate, "
+        + ("equal to the mean over seeds since each seed has the same number of episodes" if len(eps) <= 1 else
+           "which weighs each seed by its number of episodes") + ") with the Wilson score interval; cost (per "
         "episode), time s and merge s (successful episodes) are means over seeds with a percentile bootstrap over "
         f"seeds ({resamples} resamples)"
         + (f"; for {', '.join(one)} (one seed or one run) the bootstrap is over that run's episodes and measures "
@@ -389,7 +391,8 @@ def _footnote(table: dict) -> list[str]:
         "Time s is start to goal; the paper's \"average time\" column (its text says time to merge) is compared with "
         "it, because the paper's numbers, about 10–12 s, match start to goal, not the time to merge (start to the "
         f"first step on the main lane, {ttm_txt}), shown beside it as merge s.",
-        "Paper: 400 episodes, five seeds, 0.5 M steps, no spread given; — where there is no number.",
+        "Paper: 400 episodes, five seeds, 0.5 M steps, no spread given. —: no number (the paper has no such column, "
+        "an evaluation did not record the time to merge, or no episode succeeded).",
     ]
 
 
