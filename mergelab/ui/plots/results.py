@@ -36,11 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from mergelab.run import curves as C
-
 from mergelab.run import results as R
 from mergelab.run.checkpoint import atomic_write_bytes
+from mergelab.run.curves import cumulative_collisions
 
-CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "crash ratio"}
+CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "crash ratio",
+                "success": "success ratio"}
 BOUNDS = {"crash": (0.0, 1.0), "success": (0.0, 1.0), "cost": (0.0, np.inf)}
 """Where a column's values can lie; the drawn band is clipped to them (a t-interval from few seeds is not)."""
 COST_THRESHOLD = 0.5
@@ -51,13 +52,17 @@ MISSING = {"training_curves": "no log.csv in any run directory",
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
-    """Save ``fig`` as a PNG at ``path`` atomically."""
+    """Save ``fig`` as a PNG at ``path`` atomically (rendered to memory, written to a temporary file
+    beside it, then moved into place); the directory above ``path`` is created if missing."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     return atomic_write_bytes(path, lambda f: f.write(buf.getvalue()))
 
 
-def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confidence: float = 0.95):
+def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confidence: float = 0.95,
+                         title: str | None = None, titles: dict | None = None, bounds: dict | None = None,
+                         legend_below: bool = False):
     """One panel per column: each method's mean over seeds and its confidence band, against env steps.
 
     Parameters
@@ -65,6 +70,9 @@ def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confi
     curves : from :func:`mergelab.run.curves.training_curves`.
     columns : the log columns to draw (default reward, cost, crash ratio).
     axes : optional sequence of matplotlib axes, one per column.
+    title : the figure's title (default: the kind of interval).
+    titles, bounds : panel titles and value ranges by column (default :data:`CURVE_TITLES`, :data:`BOUNDS`).
+    legend_below : one legend for the figure, below the panels (else in the first panel).
 
     Returns
     -------
@@ -84,19 +92,23 @@ def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confi
             k = c[col]
             (line,) = ax.plot(x, k["mean"], lw=1.6, label=f"{c['label']} ({n_seeds} seed{'s' * (n_seeds != 1)})")
             ok = ~np.isnan(k["lower"])
-            lo, hi = BOUNDS.get(col, (-np.inf, np.inf))
+            lo, hi = (bounds or BOUNDS).get(col, (-np.inf, np.inf))
             if ok.any():
                 ax.fill_between(x, np.clip(np.where(ok, k["lower"], np.nan), lo, hi),
                                 np.clip(np.where(ok, k["upper"], np.nan), lo, hi),
                                 color=line.get_color(), alpha=0.2, lw=0)
     for ax, col in zip(axes, columns):
-        ax.set_title(CURVE_TITLES.get(col, col))
+        ax.set_title((titles or CURVE_TITLES).get(col, col))
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-    if curves:
-        axes[0].legend(fontsize=8)
-    fig.suptitle(f"training: mean over seeds, {int(round(confidence * 100))} % t-interval", fontsize=10)
+    fig.suptitle(title or f"training: mean over seeds, {int(round(confidence * 100))} % t-interval", fontsize=10)
     fig.tight_layout()
+    if curves and legend_below:
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), 5),
+                   fontsize=8, frameon=False)
+    elif curves:
+        axes[0].legend(fontsize=8)
     return fig
 
 
@@ -127,8 +139,9 @@ def plot_cost_histogram(costs: dict, labels: dict | None = None, bins=None, ax=N
             continue
         weights = np.full(len(v), 1.0 / len(v))
         above = 100.0 * float(np.mean(v > COST_THRESHOLD))
+        share = f"{above:.1f}" if 0 < above < 10 else f"{above:.0f}"  # a few episodes in 400 are not 0 %
         ax.hist(v, bins=bins, weights=weights, histtype="step", lw=1.6,
-                label=f"{labels.get(method, method)}: {above:.0f} % > {COST_THRESHOLD}")
+                label=f"{labels.get(method, method)}: {share} % > {COST_THRESHOLD}")
     ax.axvline(COST_THRESHOLD, color="k", ls=":", lw=1)
     ax.set_xlabel("episode cost")
     ax.set_ylabel("fraction of episodes")
@@ -174,30 +187,6 @@ def plot_sweep(out: str | os.PathLike, smooth: int = 1, density: str = "medium",
         paths["cost_histogram"] = save_figure(fig, out / "cost_histogram.png")
         plt.close(fig)
     return paths
-
-
-def cumulative_collisions(log: dict) -> tuple[np.ndarray, np.ndarray]:
-    """``(env_steps, collisions since step 0)`` of one training log (:func:`mergelab.run.curves.read_log`).
-
-    Uses ``crashes_total`` when the log has it (every row finite); otherwise accumulates
-    ``crash x (episodes - previous episodes)``, an epoch without episodes (``crash`` NaN)
-    counting 0.
-
-    Raises
-    ------
-    ValueError
-        If the log has neither ``crashes_total`` nor both ``crash`` and ``episodes``.
-    """
-    steps = np.asarray(log.get("env_steps", []), dtype=float)
-    total = log.get("crashes_total")
-    if total is not None and len(total) and np.all(np.isfinite(total)):
-        return steps, np.asarray(total, dtype=float)
-    if "crash" not in log or "episodes" not in log:
-        raise ValueError(f"log columns {sorted(log)}: expected crashes_total, or crash and episodes")
-    episodes = np.nan_to_num(np.asarray(log["episodes"], dtype=float))
-    ended = np.diff(np.concatenate([[0.0], episodes]))
-    per_epoch = np.round(np.nan_to_num(np.asarray(log["crash"], dtype=float)) * ended)
-    return steps, np.cumsum(per_epoch)
 
 
 def training_logs(out: str | os.PathLike) -> list[tuple[str, int, Path]]:
@@ -273,7 +262,7 @@ def plot_training_collisions(out: str | os.PathLike) -> Path | None:
     runs = []
     for label, seed, path in training_logs(out):
         log = C.read_log(path)
-        if log and ("crashes_total" in log or {"crash", "episodes"} <= set(log)):
+        if C.has_collision_counts(log):
             runs.append((label, seed, log))
     if not runs:
         return None
