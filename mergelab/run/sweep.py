@@ -123,6 +123,11 @@ class RunSpec:
         {"batch_size": 64}}``).
     command : str
         The sweep's command, recorded in the run's files.
+    evaluation : dict, optional
+        Final evaluations that are part of the run (``densities, episodes, seed_base, risk``; see
+        :mod:`mergelab.run.worker`): run after training, into ``eval_<density>.json`` beside the policy.
+    key : str
+        The run's name in the status file (default ``<algo>/seed<seed>``).
     """
 
     algo: str
@@ -132,6 +137,8 @@ class RunSpec:
     out: str
     train: dict = field(default_factory=dict)
     command: str = ""
+    evaluation: dict | None = None
+    key: str = ""
 
     def config(self) -> dict:
         """The run's TrainConfig fields (plain data)."""
@@ -140,7 +147,7 @@ class RunSpec:
 
     @property
     def name(self) -> str:
-        return f"{self.algo}/seed{self.seed}"
+        return self.key or f"{self.algo}/seed{self.seed}"
 
 
 def run_state(run_dir: str | os.PathLike, steps: int) -> str:
@@ -150,6 +157,17 @@ def run_state(run_dir: str | os.PathLike, steps: int) -> str:
     if (d / "policy.pt").exists() and marker is not None and int(marker.get("env_steps", -1)) >= steps:
         return "finished"
     return "resume" if (d / "checkpoint.pt").exists() else "new"
+
+
+def spec_state(spec: RunSpec) -> str:
+    """:func:`run_state`, or ``"evaluate"`` for a finished training whose final evaluations are missing."""
+    state = run_state(spec.out, spec.steps)
+    if state == "finished" and spec.evaluation:
+        from mergelab.run.worker import missing_evaluations
+
+        if missing_evaluations(spec.out, spec.evaluation):
+            return "evaluate"
+    return state
 
 
 def train_command(spec: RunSpec, resume: bool, python: str | None = None) -> list[str]:
@@ -172,7 +190,8 @@ def execute_run(spec: dict) -> dict:
     dict
         The run's record: ``name, algo, seed, dir, status`` (``"finished"`` or ``"failed"``),
         ``action`` (``"skipped"``, ``"fresh"`` or ``"resumed"``), ``returncode``, ``stderr_tail``,
-        ``wall_time_s``, ``host``, ``command``, ``ended``.
+        ``wall_time_s``, ``host``, ``command``, ``ended``; with ``evaluation``, also ``evaluated``
+        (densities evaluated now) and ``eval_wall_time_s``.
     """
     s = RunSpec(**spec)
     d = Path(s.out)
@@ -180,7 +199,8 @@ def execute_run(spec: dict) -> dict:
               "stderr_tail": "", "wall_time_s": 0.0, "host": socket.gethostname(), "command": None}
     state = run_state(d, s.steps)
     if state == "finished":
-        return {**record, "status": "finished", "action": "skipped", "ended": _now()}
+        record = {**record, "status": "finished", "action": "skipped", "ended": _now()}
+        return _evaluated(s, record) if s.evaluation else record
     if state == "resume":
         problem = _mismatch(d, s)
         if problem:
@@ -188,9 +208,25 @@ def execute_run(spec: dict) -> dict:
     d.mkdir(parents=True, exist_ok=True)
     (d / MARKER).unlink(missing_ok=True)  # a run asked to go further is unfinished until it exits cleanly
     cmd = train_command(s, resume=state == "resume")
+    rc, tail, wall = _launch(cmd, d, "train")
+    record.update(command=cmd, returncode=rc, stderr_tail=tail, wall_time_s=wall,
+                  action="resumed" if state == "resume" else "fresh", ended=_now())
+    if rc == 0 and not (d / "policy.pt").exists():
+        rc, record["stderr_tail"] = None, tail + f"\nexit code 0 but no {d / 'policy.pt'} was written"
+    if rc == 130:
+        return {**record, "status": "interrupted"}
+    if rc != 0:
+        return {**record, "status": "failed"}
+    atomic_write_json(d / MARKER, {"algo": s.algo, "seed": s.seed, "env_steps": _last_env_steps(d) or s.steps,
+                                   "steps": s.steps, "command": cmd, "wall_time_s": wall, "ended": record["ended"]})
+    return _evaluated(s, {**record, "status": "finished"}) if s.evaluation else {**record, "status": "finished"}
+
+
+def _launch(cmd: list[str], d: Path, stem: str) -> tuple[int | None, str, float]:
+    """Run ``cmd`` with stdout / stderr in ``d/<stem>.out`` / ``.err``; ``(exit code, stderr tail, wall s)``."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     t0 = time.perf_counter()
-    with open(d / "train.out", "w", encoding="utf-8") as out, open(d / "train.err", "w+", encoding="utf-8") as err:
+    with open(d / f"{stem}.out", "w", encoding="utf-8") as out, open(d / f"{stem}.err", "w+", encoding="utf-8") as err:
         # a session of its own: a Ctrl-C at the terminal reaches the sweep, which stops its runs in order
         proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
                                 start_new_session=True)
@@ -203,18 +239,27 @@ def execute_run(spec: dict) -> dict:
                 _RUNNING.discard(proc)
         err.seek(0)
         tail = "".join(err.read().splitlines(keepends=True)[-STDERR_LINES:])
-    wall = time.perf_counter() - t0
-    record.update(command=cmd, returncode=rc, stderr_tail=tail, wall_time_s=wall,
-                  action="resumed" if state == "resume" else "fresh", ended=_now())
-    if rc == 0 and not (d / "policy.pt").exists():
-        rc, record["stderr_tail"] = None, tail + f"\nexit code 0 but no {d / 'policy.pt'} was written"
+    return rc, tail, time.perf_counter() - t0
+
+
+def _evaluated(s: RunSpec, record: dict) -> dict:
+    """``record`` after the run's missing final evaluations, in a process of their own (``evaluate.out/err``)."""
+    from mergelab.run.worker import evaluate_command, missing_evaluations
+
+    todo = missing_evaluations(s.out, s.evaluation)
+    record = {**record, "evaluated": todo, "eval_wall_time_s": 0.0}
+    if not todo:
+        return record
+    rc, tail, wall = _launch(evaluate_command(s.out, {**s.evaluation, "densities": todo}, s.command),
+                             Path(s.out), "evaluate")
+    record.update(eval_wall_time_s=wall, ended=_now(), action=record["action"] if record["action"] != "skipped"
+                  else "evaluated")
     if rc == 130:
         return {**record, "status": "interrupted"}
-    if rc != 0:
-        return {**record, "status": "failed"}
-    atomic_write_json(d / MARKER, {"algo": s.algo, "seed": s.seed, "env_steps": _last_env_steps(d) or s.steps,
-                                   "steps": s.steps, "command": cmd, "wall_time_s": wall, "ended": record["ended"]})
-    return {**record, "status": "finished"}
+    if rc != 0 or missing_evaluations(s.out, s.evaluation):
+        return {**record, "status": "failed", "returncode": rc,
+                "stderr_tail": tail or f"the evaluations {todo} did not all reach {s.out}"}
+    return record
 
 
 def _mismatch(d: Path, s: RunSpec) -> str:
@@ -394,17 +439,31 @@ def run_sweep(config: SweepConfig, progress: bool = True) -> SweepResult:
         raise ValueError(f"unknown method(s) {bad}; expected names from {list(METHODS)}")
     config.validate()
     config.out.mkdir(parents=True, exist_ok=True)
-    status_path = config.out / STATUS_FILE
-    specs = config.runs()
+    doc = {"config": {**asdict(config), "out": str(config.out)}}
+    return run_specs(config.runs(), config.out / STATUS_FILE, doc, config.backend, config.jobs, config.address,
+                     progress)
+
+
+def run_specs(specs: list[RunSpec], status_path: Path, doc: dict, backend: str = "local", jobs: int | None = None,
+              address: str | None = None, progress: bool = True, held: dict[str, dict] | None = None,
+              extra: Callable[[dict], dict] | None = None) -> SweepResult:
+    """Run (or resume) ``specs`` in their order on ``backend``, recording them in ``status_path``.
+
+    The engine of :func:`run_sweep` and of campaigns (:mod:`mergelab.run.campaign`), whose runs lie in
+    several directories. ``doc`` is what the status file says about the runs as a whole; ``held`` are
+    records of runs that are listed but not launched (their ``status`` says why); ``extra(records)``
+    adds fields to the status file whenever it is written.
+    """
     records, todo = _plan(specs, (read_json(status_path) or {}).get("runs", {}))
+    records.update(held or {})
     lock = threading.Lock()
-    doc = {"config": {**asdict(config), "out": str(config.out)}, "started": _now(), "commit": git_commit(),
-           "cores": os.cpu_count(), "backend": config.backend}
+    doc = {**doc, "started": _now(), "commit": git_commit(), "cores": os.cpu_count(), "backend": backend}
 
     def save() -> None:
         counts = {st: sum(r["status"] == st for r in records.values()) for st in ("finished", "failed", "pending",
                                                                                     "running")}
-        atomic_write_json(status_path, {**doc, "updated": _now(), "summary": counts, "runs": records})
+        atomic_write_json(status_path, {**doc, "updated": _now(), "summary": counts, **(extra(records) if extra else {}),
+                                        "runs": records})
 
     from tqdm.auto import tqdm
 
@@ -430,8 +489,7 @@ def run_sweep(config: SweepConfig, progress: bool = True) -> SweepResult:
     save()
     try:
         if todo:
-            backend = _run_local if config.backend == "local" else _run_ray
-            backend(todo, config, started, done)
+            (_run_local if backend == "local" else _run_ray)(todo, jobs, address, started, done)
     except KeyboardInterrupt:
         with lock:
             for r in records.values():
@@ -452,7 +510,7 @@ def _plan(specs: list[RunSpec], previous: dict) -> tuple[dict[str, dict], list[R
         old = previous.get(s.name, {})
         records[s.name] = {"name": s.name, "algo": s.algo, "seed": s.seed, "dir": s.out, "status": "pending",
                            "launches": int(old.get("launches", 0))}
-        if run_state(s.out, s.steps) == "finished":
+        if spec_state(s) == "finished":
             records[s.name].update({k: v for k, v in old.items() if k not in ("status", "action", "launches")})
             records[s.name].update(status="finished", action="skipped")
         else:
@@ -464,9 +522,9 @@ def _indent(text: str) -> str:
     return "\n".join("    " + line for line in text.rstrip().splitlines())
 
 
-def _run_local(todo: list[RunSpec], config: SweepConfig, started: Callable, done: Callable) -> None:
+def _run_local(todo: list[RunSpec], jobs: int | None, address: None, started: Callable, done: Callable) -> None:
     """``jobs`` runs at once in threads, each waiting on its own process."""
-    jobs = config.jobs or os.cpu_count() or 1
+    jobs = jobs or os.cpu_count() or 1
 
     def one(s: RunSpec) -> dict:
         started(s)
@@ -494,11 +552,11 @@ def _run_local(todo: list[RunSpec], config: SweepConfig, started: Callable, done
     pool.shutdown(wait=True)
 
 
-def _run_ray(todo: list[RunSpec], config: SweepConfig, started: Callable, done: Callable) -> None:
+def _run_ray(todo: list[RunSpec], jobs: int | None, address: str | None, started: Callable, done: Callable) -> None:
     """The same run function as Ray tasks of one CPU each (:mod:`mergelab.run.ray_backend`)."""
     from mergelab.run.ray_backend import run_ray
 
-    run_ray(todo, config.address, config.jobs, started, done, execute_run, _failed_record)
+    run_ray(todo, address, jobs, started, done, execute_run, _failed_record)
 
 
 def _failed_record(s: RunSpec, err: Exception) -> dict:
@@ -508,4 +566,4 @@ def _failed_record(s: RunSpec, err: Exception) -> dict:
 
 
 __all__ = ["BACKENDS", "MARKER", "RunSpec", "STATUS_FILE", "SweepConfig", "SweepResult", "execute_run",
-           "parse_list", "parse_seeds", "run_state", "run_sweep", "train_command"]
+           "parse_list", "parse_seeds", "run_specs", "run_state", "run_sweep", "spec_state", "train_command"]

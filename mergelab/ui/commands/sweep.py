@@ -1,10 +1,36 @@
-"""``mergelab sweep``: train every (method, seed) of a grid, one process each (see :mod:`mergelab.run.sweep`)."""
+"""``mergelab sweep``: train every (method, seed) of a grid, one process each (see :mod:`mergelab.run.sweep`);
+``--preset paper`` runs the paper's whole campaign (:mod:`mergelab.run.campaign`)."""
 
 from __future__ import annotations
 
 import argparse
 import shlex
 import sys
+
+from mergelab.run.deferred import DeferredChoices
+
+EPILOG = """examples:
+  mergelab sweep --algos sacd,sacd-lag-tm --seeds 0-4 --steps 500000 --out runs/paper -- --epoch-steps 5000
+
+the paper's campaign:
+  mergelab sweep --preset paper --out runs/campaign --jobs 2 --dry-run
+  mergelab sweep --preset paper --out runs/campaign --jobs 2
+  mergelab sweep --preset paper --out runs/campaign --only results,dial --seeds 0-2
+  mergelab sweep --preset paper --out /shared/campaign --backend ray --address HOST:6379
+
+--preset paper trains every run of the paper's experiments, 50 000 env steps each, with a greedy
+evaluation of 100 episodes every 2 500 steps during training, and evaluates each finished run on
+400 episodes (seeds 100000 + i) at high, medium and low density into eval_<density>.json beside its
+policy. Its groups (--only takes a group, a directory above groups, or a pattern):
+  results/<method>/seed<k>       the seven methods of the paper's tables, seeds 0-4
+  sensitivity/sigma{1,10}/seed<k>  SACD-lambda-TM, shield prediction coefficient sigma, seeds 0-4
+  generalisation/train-{low,high}/seed<k>  SACD-lambda-TM trained at low / high density, seeds 0-2
+  sensitivity/eta{0.1,0.05,0.01,0.001}/seed<k>  SACD-lambda-TM with a fixed cost limit, seeds 0-2
+  dial/risk{10,50,90}/seed<k>, dial/conditioned/seed<k>  the risk dial, seeds 0-2
+  shield/horizon/seed<k>         SACD-lambda-TM behind the horizon shield, seeds 0-2
+Runs start seed-major (every group's seed 0, then seed 1, ...). Running the same command again
+resumes; OUT/campaign.json records every run and the core-hours spent. --dry-run prints the plan,
+each run's state (finished, evaluate, resume, new, blocked) and the core-hours still to go."""
 
 
 def register(subparsers) -> None:
@@ -15,12 +41,20 @@ def register(subparsers) -> None:
         "stderr lines, OUT/sweep.json) and the others go on. Running the same command again resumes: "
         "finished runs are skipped, runs with a checkpoint continue with --resume. Arguments after `--` "
         "go to every fresh `mergelab train` (e.g. -- --config batch_size=64 --epoch-steps 500); --for METHOD ARGS "
-        "adds arguments for one method only (methods take different --config keys).",
-        epilog="example: mergelab sweep --algos sacd,sacd-lag-tm --seeds 0-4 --steps 500000 --out runs/paper "
-        "-- --epoch-steps 5000")
-    p.add_argument("--algos", required=True, help="comma-separated methods (mergelab train --algo names)")
-    p.add_argument("--seeds", default="0-4", help="seeds: 0-4, 0,2,7 or 0-2,9 (default 0-4)")
-    p.add_argument("--steps", type=int, required=True, help="environment steps per run")
+        "adds arguments for one method only (methods take different --config keys). --preset paper runs the "
+        "paper's whole campaign instead (below).",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", choices=DeferredChoices("mergelab.run.campaign", "PRESETS"), metavar="CAMPAIGN",
+                   help="run a whole campaign: %(choices)s (excludes --algos, --steps, --density, --for and "
+                   "train arguments)")
+    p.add_argument("--only", help="with --preset: comma-separated groups (a name, a directory above groups, "
+                   "or a pattern such as 'sensitivity/sigma*')")
+    p.add_argument("--dry-run", action="store_true", help="print the plan (runs, their state, core-hours to go) "
+                   "and exit; writes nothing")
+    p.add_argument("--algos", help="comma-separated methods (mergelab train --algo names)")
+    p.add_argument("--seeds", help="seeds: 0-4, 0,2,7 or 0-2,9 (default 0-4; with --preset: the campaign's, "
+                   "or those of them given)")
+    p.add_argument("--steps", type=int, help="environment steps per run")
     p.add_argument("--density", default="medium", help="training density (default medium, as the paper)")
     p.add_argument("--out", required=True, help="sweep directory")
     p.add_argument("--jobs", type=int, help="runs at once (default: os.cpu_count() locally; Ray: the cluster's CPUs)")
@@ -82,12 +116,20 @@ def method_fields(pairs: list[list[str]]) -> dict[str, dict]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.preset is not None:
+        return run_preset(args)
+    for name in ("only", "dry_run"):
+        if getattr(args, name) not in (None, False):
+            raise ValueError(f"--{name.replace('_', '-')} is for a campaign; give --preset too")
+    for name in ("algos", "steps"):
+        if getattr(args, name) is None:
+            raise ValueError(f"--{name} is required (or --preset CAMPAIGN)")
     from mergelab.run.sweep import SweepConfig, run_sweep
 
     from mergelab.run.provenance import invocation
 
-    config = SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,
-                         jobs=args.jobs, backend=args.backend, address=args.address,
+    config = SweepConfig(algos=args.algos, seeds=args.seeds or "0-4", steps=args.steps, out=args.out,
+                         density=args.density, jobs=args.jobs, backend=args.backend, address=args.address,
                          train=train_fields(args.extra, "--"), method_train=method_fields(args.method_extra),
                          command=invocation())
     try:
@@ -96,9 +138,47 @@ def run(args: argparse.Namespace) -> int:
         print(f"\nsweep interrupted; each running run wrote a checkpoint where it stopped. Run the same command "
               f"again to resume (status in {config.out / 'sweep.json'})", file=sys.stderr)
         return 130
+    return report(result)
+
+
+def run_preset(args: argparse.Namespace) -> int:
+    """``--preset NAME``: check everything, then print the plan (``--dry-run``) or run the campaign."""
+    from mergelab.run import campaign as C
+    from mergelab.run.provenance import invocation
+    from mergelab.run.sweep import parse_list, parse_seeds
+
+    given = [f"--{n}" for n in ("algos", "steps") if getattr(args, n) is not None]
+    given += ["--density"] if args.density != "medium" else []
+    given += ["--for"] if args.method_extra else []
+    given += ["train arguments after --"] if args.extra else []
+    if given:
+        raise ValueError(f"--preset {args.preset} sets every run itself; {', '.join(given)} cannot be given with it")
+    only = None if args.only is None else parse_list(args.only, "--only")
+    seeds = None if args.seeds is None else parse_seeds(args.seeds)
+    plan = C.plan(C.PRESETS[args.preset], args.out, only, seeds, args.jobs, args.backend, args.address,
+                  command=invocation())
+    if args.dry_run:
+        print(C.format_plan(plan, args.jobs), end="")
+        return 0
+    try:
+        result = C.run_campaign(plan, args.jobs, args.backend, args.address, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"\ncampaign interrupted; each running run wrote a checkpoint where it stopped. Run the same command "
+              f"again to resume (status in {plan.out / C.STATUS_FILE})", file=sys.stderr)
+        return 130
+    rc = report(result, "campaign")
+    blocked = [n for n, r in result.records.items() if r["status"] == "blocked"]
+    if blocked:
+        print(f"  {len(blocked)} runs held back: " + "; ".join(f"{g}: {why}" for g, why in plan.blocked.items()),
+              file=sys.stderr)
+    return rc or (1 if blocked else 0)
+
+
+def report(result, what: str = "sweep") -> int:
+    """Print the outcome; 1 if a run failed."""
     n, failed = len(result.records), result.failed
     skipped = sum(r.get("action") == "skipped" for r in result.records.values())
-    print(f"sweep: {n - len(failed)}/{n} runs finished ({skipped} already were), {len(failed)} failed; "
+    print(f"{what}: {len(result.finished)}/{n} runs finished ({skipped} already were), {len(failed)} failed; "
           f"status in {result.path}")
     for name in failed:
         rec = result.records[name]

@@ -1,0 +1,531 @@
+"""The paper's experiments as one campaign: ``mergelab sweep --preset paper`` (paper §VI, Tables II-IV).
+
+A campaign is a list of *groups*, each a set of runs of one or more methods with shared
+training options, all at the same budget, each run trained in its own process exactly as
+``mergelab sweep`` trains it (:mod:`mergelab.run.sweep`) and then evaluated, as part of the
+same task, on fixed episodes at every density into ``eval_<density>.json`` beside its
+policy (the content of ``mergelab evaluate --json``). The paper's campaign
+(:data:`PAPER`), 50 000 environment steps per run, a greedy evaluation of 100 episodes
+every 2 500 steps during training, then 400 episodes (seeds 100000 + i) at high, medium
+and low density:
+
+=============================  =====================================================  ===========
+directory                      runs                                                   seeds
+=============================  =====================================================  ===========
+``results/<method>/seed<k>``   Dueling DQN, SACD, PPO, SACD-λ, SACD-λ-M, SACD-λ-TM,   0-4
+                               SACD-λ-Simple; neutral user (risk 50 %), medium
+``sensitivity/sigma<s>/…``     SACD-λ-TM with the prediction coefficient sigma = 1,   0-4
+                               10 (sigma = 5 is ``results/sacd-lag-tm``)
+``generalisation/train-<d>/…`` SACD-λ-TM trained at low / high density (medium:       0-2
+                               ``results/sacd-lag-tm``), tested at all three
+``sensitivity/eta<e>/…``       SACD-λ-TM with a fixed cost limit eta = 0.1, 0.05,     0-2
+                               0.01, 0.001
+``dial/risk<r>/…``             SACD-λ-TM for a user of risk 10, 50, 90 %              0-2
+``dial/conditioned/…``         one risk-conditioned SACD-λ-TM for every user          0-2
+                               (its final evaluations at risk 50 %)
+``shield/horizon/…``           SACD-λ-TM behind the horizon shield                    0-2
+=============================  =====================================================  ===========
+
+The groups of one method lie one level higher than ``results`` (``OUT/<group>/seed<k>``),
+so that the parent of a family is read like a sweep directory: ``mergelab table
+OUT/sensitivity`` finds ``sigma1``, ``eta0.1``, … where it finds methods in ``OUT/results``
+(:func:`mergelab.run.results.discover_runs`).
+
+* **Order.** Runs start seed-major over the whole campaign: every group's seed 0 (the
+  ``results`` group first), then seed 1, and so on, so that a campaign stopped at any point
+  has about as many seeds of every experiment.
+* **Resuming.** The same command again skips finished runs (trained to the budget and
+  evaluated), evaluates trained runs whose evaluations are missing or stale, resumes
+  interrupted runs from their checkpoint and starts the rest. A run's state is read from
+  its own files only, so runs made by an equivalent ``mergelab sweep`` in the same
+  directories count as well.
+* **Compute.** ``OUT/campaign.json`` holds every run's record (wall time of this launch,
+  training and evaluation core-seconds read from the run's files) and the total
+  core-hours of the finished runs; each run uses one core. ``--dry-run`` prints the plan,
+  each run's state and an estimate of the core-hours still to go.
+* **Ray.** The runs are the sweep's run function, so ``--backend ray --address ADDR``
+  runs the campaign on a cluster unchanged (each node needs mergelab and ``OUT`` at the
+  same path).
+
+Example::
+
+    mergelab sweep --preset paper --out runs/paper --jobs 2 --dry-run
+    mergelab sweep --preset paper --out runs/paper --jobs 2
+    mergelab sweep --preset paper --out runs/paper --only results,dial --seeds 0-2
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import functools
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from mergelab.run.checkpoint import read_json
+from mergelab.run.sweep import (BACKENDS, OWN_FIELDS, STATUS_FILE as SWEEP_STATUS_FILE, RunSpec, SweepResult,
+                                _last_env_steps, run_specs, spec_state)
+
+STATUS_FILE = "campaign.json"
+"""A campaign's record of every run, in its output directory."""
+DENSITIES = ("high", "medium", "low")
+EVAL_SEED_BASE = 100_000
+"""First seed of the final evaluations (:data:`mergelab.run.evaluate.DEFAULT_SEED_BASE`)."""
+DURING_TRAINING = {"eval_every": 2500, "eval_episodes": 100}
+"""The greedy evaluation during training every run of the paper's campaign makes."""
+STEPS_PER_CORE_S = 40.0
+"""Training rate assumed by estimates when no run of the plan has finished: environment steps per
+core-second, evaluations during training included (SACD-λ-TM on the 2-core reference machine)."""
+EPISODES_PER_CORE_S = 8.0
+"""Evaluation rate assumed by estimates when no evaluation exists yet: episodes per core-second."""
+STATES = ("finished", "evaluate", "resume", "new", "blocked")
+"""A run's state in a plan: done; trained but not (fully) evaluated; to resume; to start; held back."""
+
+
+@dataclass(frozen=True)
+class Group:
+    """Runs of one experiment: ``methods`` x ``seeds`` with the same training options.
+
+    Attributes
+    ----------
+    name : str
+        The group's directory under the campaign's, e.g. ``"results"`` or ``"sensitivity/sigma1"``.
+    methods : tuple of str
+        ``mergelab train --algo`` names.
+    seeds : tuple of int
+    train : dict
+        :class:`~mergelab.run.config.TrainConfig` fields of a fresh run (not ``algo, seed, steps,
+        density, threads``).
+    density : str
+        Training density.
+    flat : bool
+        Runs in ``<name>/seed<k>`` (one method) instead of ``<name>/<method>/seed<k>``.
+    eval_risk : float, optional
+        The risk preference [%] the final evaluations are made at (a risk-conditioned policy needs one).
+    needs : tuple of str
+        Conditions the package must meet before the group's runs start (:data:`NEEDS`); a run whose
+        condition fails is held back (state ``blocked``), the others go on.
+    """
+
+    name: str
+    methods: tuple[str, ...]
+    seeds: tuple[int, ...]
+    train: dict = field(default_factory=dict)
+    density: str = "medium"
+    flat: bool = False
+    eval_risk: float | None = None
+    needs: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.name or self.name.startswith("/") or ".." in Path(self.name).parts:
+            raise ValueError(f"group name={self.name!r}; expected a relative directory such as 'results'")
+        if not self.methods or not self.seeds:
+            raise ValueError(f"group {self.name!r}: expected at least one method and one seed")
+        if self.flat and len(self.methods) != 1:
+            raise ValueError(f"group {self.name!r} is flat ({self.name}/seed<k>) and so takes one method, "
+                             f"not {list(self.methods)}")
+        own = sorted(set(self.train) & set(OWN_FIELDS))
+        if own:
+            raise ValueError(f"group {self.name!r}: train options {own} are set by the campaign itself")
+        bad = sorted(set(self.needs) - set(NEEDS))
+        if bad:
+            raise ValueError(f"group {self.name!r}: unknown needs {bad}; expected some of {sorted(NEEDS)}")
+
+    def run_dir(self, out: Path, method: str, seed: int) -> Path:
+        """Where the run of ``method`` and ``seed`` lies under the campaign directory ``out``."""
+        return out / self.name / (f"seed{seed}" if self.flat else f"{method}/seed{seed}")
+
+    def run_name(self, method: str, seed: int) -> str:
+        return f"{self.name}/seed{seed}" if self.flat else f"{self.name}/{method}/seed{seed}"
+
+    def options(self) -> str:
+        """The group's training options in ``mergelab train`` words, for the plan."""
+        words = [f"{k}={v}" for k, v in sorted(self.train.items())
+                 if k not in ("agent", "env", "risk_conditioned") and k not in DURING_TRAINING]
+        words += [f"env.{k}={v}" for k, v in sorted(self.train.get("env", {}).items())]
+        words += [f"{k}={v}" for k, v in sorted(self.train.get("agent", {}).items())]
+        words += ["risk-conditioned"] if self.train.get("risk_conditioned") else []
+        words += [f"evaluated at risk {self.eval_risk:g}"] if self.eval_risk is not None else []
+        return ", ".join([f"{self.density} density"] + words)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """Groups of runs at one budget, each run finally evaluated at every density.
+
+    Attributes
+    ----------
+    name : str
+    groups : tuple of Group
+        In the order a seed's runs start.
+    steps : int
+        Environment steps per run.
+    densities : tuple of str
+        Densities of the final evaluations.
+    eval_episodes : int
+        Episodes per final evaluation (seeds ``seed_base + i``).
+    seed_base : int
+    """
+
+    name: str
+    groups: tuple[Group, ...]
+    steps: int
+    densities: tuple[str, ...] = DENSITIES
+    eval_episodes: int = 400
+    seed_base: int = EVAL_SEED_BASE
+
+    def __post_init__(self) -> None:
+        names = [g.name for g in self.groups]
+        if len(set(names)) != len(names):
+            raise ValueError(f"campaign {self.name!r} repeats a group name: {names}")
+        for a in names:
+            for b in names:
+                if a != b and b.startswith(a + "/"):
+                    raise ValueError(f"campaign {self.name!r}: group {b!r} lies inside group {a!r}")
+
+    def select(self, only: list[str] | None = None) -> list[Group]:
+        """The groups named by ``only``: a group's name, a directory above groups (``sensitivity``), or a
+        shell pattern (``'sensitivity/sigma*'``); all groups when None.
+
+        Raises
+        ------
+        ValueError
+            If an entry matches no group.
+        """
+        if only is None:
+            return list(self.groups)
+        picked = set()
+        for item in only:
+            hits = {g.name for g in self.groups
+                    if g.name == item or g.name.startswith(item.rstrip("/") + "/") or fnmatch.fnmatch(g.name, item)}
+            if not hits:
+                raise ValueError(f"--only {item!r} names no group of the {self.name} campaign; expected group "
+                                 f"names ({', '.join(g.name for g in self.groups)}), a directory above them or "
+                                 "a pattern")
+            picked |= hits
+        return [g for g in self.groups if g.name in picked]
+
+    def seeds(self) -> list[int]:
+        return sorted({k for g in self.groups for k in g.seeds})
+
+    def evaluation(self, group: Group) -> dict:
+        """The final evaluations of a run of ``group`` (:mod:`mergelab.run.worker`)."""
+        return {"densities": list(self.densities), "episodes": int(self.eval_episodes),
+                "seed_base": int(self.seed_base), "risk": group.eval_risk}
+
+    def specs(self, out: str | os.PathLike, only: list[str] | None = None, seeds: list[int] | None = None,
+              command: str = "") -> list[tuple[Group, RunSpec]]:
+        """Every run of the selected groups and seeds, seed-major (module docstring), with its group.
+
+        Raises
+        ------
+        ValueError
+            If ``only`` names no group or ``seeds`` holds a seed no selected group has.
+        """
+        out = Path(out).resolve()
+        groups = self.select(only)
+        offered = sorted({k for g in groups for k in g.seeds})
+        stray = sorted(set(seeds or []) - set(offered))
+        if stray:
+            raise ValueError(f"--seeds {','.join(map(str, stray))}: the selected groups of the {self.name} "
+                             f"campaign have seeds {_ranges(offered)}")
+        chosen = offered if seeds is None else sorted(set(seeds))
+        return [(g, RunSpec(m, k, int(self.steps), g.density, str(g.run_dir(out, m, k)), _copy(g.train), command,
+                            self.evaluation(g), g.run_name(m, k)))
+                for k in chosen for g in groups if k in g.seeds for m in g.methods]
+
+
+def _copy(train: dict) -> dict:
+    return {k: dict(v) if isinstance(v, dict) else v for k, v in train.items()}
+
+
+def _ranges(seeds: list[int]) -> str:
+    """``[0, 1, 2, 4]`` -> ``"0-2,4"``."""
+    parts, i = [], 0
+    while i < len(seeds):
+        j = i
+        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
+            j += 1
+        parts.append(str(seeds[i]) if i == j else f"{seeds[i]}-{seeds[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
+# ---------------------------------------------------------------- conditions a group may need
+@functools.lru_cache(maxsize=None)
+def _shield_follows_sigma() -> str | None:
+    """None if the paper's shield reads the environment's ``sigma``; else why not."""
+    from mergelab.sim.factory import make_env
+
+    env = make_env("medium", {"sigma": 1}, "mpc")
+    try:
+        wrapper = env
+        while not hasattr(wrapper, "shield") and hasattr(wrapper, "env"):
+            wrapper = wrapper.env
+        used = getattr(getattr(getattr(wrapper, "shield", None), "params", None), "sigma", None)
+    finally:
+        env.close()
+    if used == 1:
+        return None
+    return (f"the paper's shield keeps its own sigma ({used}) whatever the environment's sigma (which then changes "
+            "only the cost term c_r), so these runs would not test the shield's prediction coefficient; they start "
+            "once the shield takes the environment's sigma")
+
+
+NEEDS = {"shield-follows-env-sigma": _shield_follows_sigma}
+"""Conditions a group may need (:attr:`Group.needs`): name -> check returning None or the reason it fails."""
+
+
+# ---------------------------------------------------------------- the paper's campaign
+PAPER_METHODS = ("dueling-dqn", "sacd", "ppo", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple")
+"""The methods of the paper's Tables II and IV and its ablation, in the tables' order."""
+_TM = ("sacd-lag-tm",)
+_FIVE, _THREE = (0, 1, 2, 3, 4), (0, 1, 2)
+
+
+def _tm(name: str, seeds: tuple[int, ...], density: str = "medium", eval_risk: float | None = None,
+        needs: tuple[str, ...] = (), **train) -> Group:
+    return Group(name, _TM, seeds, {**DURING_TRAINING, **train}, density, flat=True, eval_risk=eval_risk,
+                 needs=needs)
+
+
+PAPER = Campaign("paper", steps=50_000, groups=(
+    Group("results", PAPER_METHODS, _FIVE, dict(DURING_TRAINING)),
+    *(_tm(f"sensitivity/sigma{s}", _FIVE, env={"sigma": s}, needs=("shield-follows-env-sigma",)) for s in (1, 10)),
+    *(_tm(f"generalisation/train-{d}", _THREE, density=d) for d in ("low", "high")),
+    *(_tm(f"sensitivity/eta{e}", _THREE, cost_limit=e) for e in (0.1, 0.05, 0.01, 0.001)),
+    *(_tm(f"dial/risk{r}", _THREE, risk=float(r)) for r in (10, 50, 90)),
+    _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True),
+    _tm("shield/horizon", _THREE, shield="horizon"),
+))
+"""The paper's experiments (module docstring)."""
+PRESETS = {"paper": PAPER}
+"""``mergelab sweep --preset NAME`` campaigns."""
+
+
+# ---------------------------------------------------------------- the plan
+@dataclass
+class Entry:
+    """One run of a plan: its group, its spec, its state (:data:`STATES`), the environment steps its files
+    reach and the densities whose final evaluation is still to make."""
+
+    group: Group
+    spec: RunSpec
+    state: str
+    steps: int
+    missing: list[str]
+
+
+@dataclass
+class Plan:
+    """What a campaign will do in a directory: its runs in start order, each with its state.
+
+    Attributes
+    ----------
+    campaign, out : the campaign and its (absolute) directory.
+    entries : list of Entry
+    blocked : dict
+        Group name -> why its unfinished runs are held back.
+    """
+
+    campaign: Campaign
+    out: Path
+    entries: list[Entry]
+    blocked: dict[str, str]
+
+    def count(self, state: str, group: Group | None = None) -> int:
+        return sum(e.state == state and (group is None or e.group is group) for e in self.entries)
+
+    def groups(self) -> list[Group]:
+        return list({e.group.name: e.group for e in self.entries}.values())
+
+
+def plan(campaign: Campaign, out: str | os.PathLike, only: list[str] | None = None, seeds: list[int] | None = None,
+         jobs: int | None = None, backend: str = "local", address: str | None = None, command: str = "") -> Plan:
+    """Check every argument and every run's configuration, and read each run's state; writes nothing.
+
+    Raises
+    ------
+    ValueError
+        Naming the bad argument (``only``, ``seeds``, ``jobs``, ``backend``, ``address``, ``out``) or the run
+        whose configuration is refused.
+    """
+    from mergelab.run.worker import missing_evaluations
+
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"--jobs {jobs!r}; expected an integer >= 1")
+    if backend not in BACKENDS:
+        raise ValueError(f"--backend {backend!r}; expected one of {list(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"--address {address!r} is for the Ray backend; give --backend ray too")
+    if not str(out).strip():
+        raise ValueError(f"--out {str(out)!r}; expected a campaign directory")
+    out = Path(out).resolve()
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} is a file; expected a campaign directory")
+    if (out / SWEEP_STATUS_FILE).exists():
+        raise ValueError(f"--out {str(out)!r} holds a sweep ({SWEEP_STATUS_FILE}); a campaign's directory holds "
+                         f"its groups ({', '.join(g.name for g in campaign.groups[:2])}, ...): give its parent")
+    pairs = campaign.specs(out, only, seeds, command)
+    _validate(pairs)
+    blocked = {}
+    for g in {g.name: g for g, _ in pairs}.values():
+        reasons = [r for r in (NEEDS[n]() for n in g.needs) if r]
+        if reasons:
+            blocked[g.name] = "; ".join(reasons)
+    entries = []
+    for g, s in pairs:
+        state = spec_state(s)
+        missing = [] if state == "finished" else missing_evaluations(s.out, s.evaluation) \
+            if state == "evaluate" else list(campaign.densities)
+        if state != "finished" and g.name in blocked:
+            state = "blocked"
+        steps = s.steps if state in ("finished", "evaluate") else (_last_env_steps(Path(s.out)) or 0) \
+            if state in ("resume", "blocked") else 0
+        entries.append(Entry(g, s, state, int(steps), missing))
+    return Plan(campaign, out, entries, blocked)
+
+
+def _validate(pairs: list[tuple[Group, RunSpec]]) -> None:
+    """Build the TrainConfig of each distinct run configuration once (no file is written)."""
+    from mergelab.run.config import TrainConfig
+
+    seen = set()
+    for g, s in pairs:
+        key = (s.algo, s.density, json.dumps(s.train, sort_keys=True, default=str))
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            TrainConfig(**s.config())
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"run {s.name}: {err}") from None
+
+
+# ---------------------------------------------------------------- compute
+def core_seconds(run_dir: str | os.PathLike, densities=DENSITIES) -> tuple[float, float]:
+    """``(training, final evaluation)`` core-seconds a run spent, from its files: ``config.json``'s
+    ``wall_time`` + ``eval_wall_time`` (summed over resumed segments) and each ``eval_<density>.json``'s
+    ``wall_time_s``; one core per process."""
+    d = Path(run_dir)
+    cfg = read_json(d / "config.json") or {}
+    train = float(cfg.get("wall_time") or 0.0) + float(cfg.get("eval_wall_time") or 0.0)
+    evals = 0.0
+    for dens in densities:
+        rep = read_json(d / f"eval_{dens}.json") or {}
+        evals += float(rep.get("wall_time_s") or 0.0)
+    return train, evals
+
+
+def estimate(p: Plan) -> dict:
+    """Core-hours spent by the trained runs and still to go.
+
+    Training goes at the rate measured on the trained runs of the plan (the method's own where it has
+    some, else all of them), or :data:`STEPS_PER_CORE_S` when none has trained; evaluation at the rate of
+    the evaluations made, or :data:`EPISODES_PER_CORE_S`.
+    """
+    c = p.campaign
+    spent, steps, secs, ev_eps, ev_s, trained = 0.0, {}, {}, 0, 0.0, 0
+    for e in p.entries:
+        if e.state not in ("finished", "evaluate"):
+            continue
+        tr, ev = core_seconds(e.spec.out, c.densities)
+        spent += tr + ev
+        if tr > 0:
+            trained += 1
+            steps[e.spec.algo] = steps.get(e.spec.algo, 0) + e.spec.steps
+            secs[e.spec.algo] = secs.get(e.spec.algo, 0.0) + tr
+        made = len(c.densities) - len(e.missing)
+        if ev > 0 and made:
+            ev_eps, ev_s = ev_eps + made * c.eval_episodes, ev_s + ev
+    overall = sum(steps.values()) / sum(secs.values()) if secs else STEPS_PER_CORE_S
+    eval_rate = ev_eps / ev_s if ev_s > 0 else EPISODES_PER_CORE_S
+    todo = 0.0
+    for e in p.entries:
+        if e.state == "finished":
+            continue
+        rate = steps[e.spec.algo] / secs[e.spec.algo] if e.spec.algo in secs else overall
+        train_left = 0 if e.state == "evaluate" else max(e.spec.steps - e.steps, 0)
+        todo += train_left / rate + len(e.missing) * c.eval_episodes / eval_rate
+    return {"spent_core_hours": spent / 3600, "todo_core_hours": todo / 3600, "steps_per_core_s": overall,
+            "trained_runs": trained, "episodes_per_core_s": eval_rate, "eval_measured": ev_s > 0}
+
+
+def format_plan(p: Plan, jobs: int | None = None) -> str:
+    """The plan as text: the groups, each run in start order with its state, and the compute estimate."""
+    c = p.campaign
+    first = p.entries[0].spec if p.entries else None
+    during = (f" (during training: {first.train['eval_episodes']} evaluation episodes every "
+              f"{first.train['eval_every']} steps)" if first and first.train.get("eval_every") else "")
+    lines = [f"campaign {c.name} in {p.out}: {len(p.entries)} runs of {c.steps} env steps{during}, each then "
+             f"evaluated on {c.eval_episodes} episodes (seeds {c.seed_base} + i) at {', '.join(c.densities)} "
+             "density", "", "groups:"]
+    width = max([len(g.name) for g in p.groups()] + [5])
+    for g in p.groups():
+        counts = ", ".join(f"{p.count(st, g)} {st}" for st in STATES if p.count(st, g))
+        seeds = _ranges(sorted({e.spec.seed for e in p.entries if e.group is g}))
+        lines.append(f"  {g.name:<{width}}  {', '.join(g.methods)}; seeds {seeds}; {g.options()}: {counts}")
+    lines += [f"  blocked {name}: {why}" for name, why in p.blocked.items()]
+    lines += ["", "runs, in the order they start (seed-major):"]
+    wname = max([len(e.spec.name) for e in p.entries] + [4])
+    for i, e in enumerate(p.entries, 1):
+        note = {"resume": f" from about {e.steps} of {e.spec.steps} steps",
+                "evaluate": f" (trained; evaluations to make: {', '.join(e.missing)})",
+                "blocked": f" (files reach {e.steps} of {e.spec.steps} steps)" if e.steps else ""}
+        lines.append(f"  {i:3d}  {e.spec.name:<{wname}}  {e.state}{note.get(e.state, '')}")
+    est = estimate(p)
+    total = ", ".join(f"{p.count(st)} {st}" for st in STATES if p.count(st))
+    rate = (f"{est['steps_per_core_s']:.1f} env steps per core-second (measured on the {est['trained_runs']} "
+            "trained runs here, per method where it has some)" if est["trained_runs"] else
+            f"{est['steps_per_core_s']:.0f} env steps per core-second (stated default; no run here is trained)")
+    erate = f"{est['episodes_per_core_s']:.1f} evaluation episodes per core-second " + \
+        ("(measured here)" if est["eval_measured"] else "(stated default)")
+    lines += ["", f"total: {len(p.entries)} runs: {total}",
+              f"compute: {est['spent_core_hours']:.1f} core-hours spent by the trained runs; about "
+              f"{est['todo_core_hours']:.1f} core-hours to go at {rate} and {erate}"
+              + (f"; {jobs} runs at once on {jobs} free cores: about {est['todo_core_hours'] / jobs:.1f} h"
+                 if jobs else "")]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- running it
+def run_campaign(p: Plan, jobs: int | None = None, backend: str = "local", address: str | None = None,
+                 progress: bool = True) -> SweepResult:
+    """Run (or resume) the plan ``p`` from :func:`plan`; returns when every run has finished, failed or is
+    held back. ``OUT/campaign.json`` holds every run's record and the core-hours of the finished runs.
+
+    Raises
+    ------
+    ValueError
+        For the Ray backend without Ray.
+    """
+    p.out.mkdir(parents=True, exist_ok=True)
+    runnable = [e.spec for e in p.entries if e.state != "blocked"]
+    held = {e.spec.name: {"name": e.spec.name, "algo": e.spec.algo, "seed": e.spec.seed, "dir": e.spec.out,
+                          "status": "blocked", "reason": p.blocked[e.group.name], "launches": 0}
+            for e in p.entries if e.state == "blocked"}
+    c = p.campaign
+    doc = {"campaign": {**asdict(c), "groups": [asdict(g) for g in p.groups()]}, "out": str(p.out), "jobs": jobs,
+           "address": address, "command": p.entries[0].spec.command if p.entries else ""}
+    return run_specs(runnable, p.out / STATUS_FILE, doc, backend, jobs, address, progress, held,
+                     extra=lambda records: {"compute": _compute(records, c.densities)})
+
+
+def _compute(records: dict[str, dict], densities) -> dict:
+    """The core-hours of the finished runs (each record's ``train_core_s`` / ``eval_core_s``, read once)."""
+    train = evals = 0.0
+    n = 0
+    for r in records.values():
+        if r.get("status") != "finished":
+            continue
+        if "train_core_s" not in r:
+            r["train_core_s"], r["eval_core_s"] = core_seconds(r["dir"], densities)
+        train, evals, n = train + r["train_core_s"], evals + r["eval_core_s"], n + 1
+    return {"finished_runs": n, "core_hours": (train + evals) / 3600, "training_core_hours": train / 3600,
+            "evaluation_core_hours": evals / 3600, "cores_per_run": 1}
+
+
+__all__ = ["Campaign", "DENSITIES", "DURING_TRAINING", "EPISODES_PER_CORE_S", "EVAL_SEED_BASE", "Entry", "Group", "NEEDS",
+           "PAPER", "PAPER_METHODS", "PRESETS", "Plan", "STATES", "STATUS_FILE", "STEPS_PER_CORE_S", "core_seconds",
+           "estimate", "format_plan", "plan", "run_campaign"]
