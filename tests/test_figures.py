@@ -174,6 +174,9 @@ def test_a_campaign_without_studies_reports_them_missing(tmp_path):
     assert "eval_medium.json" in drawn["sigma_final"].note
     assert drawn["training_comparative"].path is not None
     assert drawn["eval_ablation"].path is not None  # the one method there is drawn
+    (root / "figures" / "generalisation.png").write_bytes(b"from before")
+    note = {d.name: d.note for d in K.plot_campaign(root)}["generalisation"]
+    assert note.endswith("generalisation.png is left from an earlier run")
 
 
 def test_figure_functions_draw_what_they_are_given(campaign):

@@ -57,6 +57,9 @@ BOUNDS = {"cost": (0.0, np.inf), "success": (0.0, 1.0), "crash": (0.0, 1.0), "su
 REFERENCE_AGENTS = ("gap", "lattice")
 """Hand-written drivers drawn as references in the evaluation figures (no learning)."""
 DPI = 100
+COLOURS = {"dueling-dqn": "C0", "sacd": "C1", "ppo": "C2", "sacd-lag": "C4", "sacd-lag-m": "C8",
+           "sacd-lag-simple": "C9", "sacd-lag-tm": "C3"}
+"""One colour per method in every figure, distinct within each study; the paper's method in red."""
 SETS = {"comparative": (C.COMPARATIVE, "comparative study"), "ablation": (C.ABLATION, "ablation study")}
 
 FIGURES = {
@@ -129,12 +132,12 @@ def _set_figure(runs: list[R.Run], which: str, kind: str, smooth: int, confidenc
         for i, (agent, entry) in enumerate(refs.items()):
             for ax, col in zip(axes, columns):
                 ax.axhline(entry[col]["mean"], color="0.35", ls=("--", ":")[i % 2], lw=1.1,
-                           label=f"{entry['label']} (hand-written, final evaluation)")
+                           label=f"{entry['label']} (hand-written driver, evaluated at {C.MAIN_TRAIN_DENSITY})")
         episodes = _episodes_per_point(chosen)
         if episodes:
             what += f", {episodes} episodes per point"
     PR.plot_training_curves(curves, columns, axes=axes, confidence=confidence, titles=TITLES, bounds=BOUNDS,
-                            legend_below=True,
+                            legend_below=True, colours=COLOURS,
                             title=f"{words}, {what}: {_interval_words(confidence)}{_smooth_words(smooth)}")
     return fig, missing
 
@@ -307,12 +310,13 @@ def _cost_histogram(runs: list[R.Run], density: str):
 
 
 # ---------------------------------------------------------------- collisions during training
-def plot_collision_bands(curves: dict, confidence: float = 0.95, title: str = ""):
+def plot_collision_bands(curves: dict, confidence: float = 0.95, title: str = "", colours: dict | None = None):
     """Cumulative training collisions of each method: mean over seeds and its band, final counts in the legend.
 
     Parameters
     ----------
     curves : from :func:`mergelab.run.curves.collision_curves`.
+    colours : ``method -> matplotlib colour`` (default: the colour cycle).
 
     Returns
     -------
@@ -322,11 +326,11 @@ def plot_collision_bands(curves: dict, confidence: float = 0.95, title: str = ""
 
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     hi_b = BOUNDS["collisions"][1]
-    for c in curves.values():
+    for method, c in curves.items():
         k = c["collisions"]
         n = len(c["seeds"])
         finals = ", ".join(map(str, c["finals"]))
-        (line,) = ax.plot(c["env_steps"], k["mean"], lw=1.6,
+        (line,) = ax.plot(c["env_steps"], k["mean"], lw=1.6, color=(colours or {}).get(method),
                           label=f"{c['label']} ({n} seed{'s' * (n != 1)}; final {finals})")
         ok = ~np.isnan(k["lower"])
         if ok.any():
@@ -398,7 +402,9 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
 
     def save(name: str, fig, note: str = "") -> None:
         if fig is None:
-            drawn.append(Drawn(name, None, FIGURES[name].format(density=density)))
+            stale = root / "figures" / f"{name}.png"
+            note = FIGURES[name].format(density=density)
+            drawn.append(Drawn(name, None, note + (f"; {stale} is left from an earlier run" if stale.exists() else "")))
             return
         path = PR.save_figure(fig, root / "figures" / f"{name}.png", dpi=dpi)
         plt.close(fig)
@@ -418,7 +424,7 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     save("cost_histogram", _cost_histogram(results, density))
     curves = C.collision_curves(results, confidence)
     save("training_collisions", plot_collision_bands(
-        curves, confidence, f"cumulative training collisions per method: {_interval_words(confidence)}")
+        curves, confidence, f"cumulative training collisions per method: {_interval_words(confidence)}", COLOURS)
         if curves else None)
     curves = C.collision_curves(_shield_runs(results, parts["shield"]), confidence) if parts["shield"] else {}
     save("shield_collisions", plot_collision_bands(

@@ -62,7 +62,7 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
 
 def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confidence: float = 0.95,
                          title: str | None = None, titles: dict | None = None, bounds: dict | None = None,
-                         legend_below: bool = False):
+                         legend_below: bool = False, colours: dict | None = None):
     """One panel per column: each method's mean over seeds and its confidence band, against env steps.
 
     Parameters
@@ -73,6 +73,7 @@ def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confi
     title : the figure's title (default: the kind of interval).
     titles, bounds : panel titles and value ranges by column (default :data:`CURVE_TITLES`, :data:`BOUNDS`).
     legend_below : one legend for the figure, below the panels (else in the first panel).
+    colours : ``method -> matplotlib colour`` (default: the colour cycle in the order of ``curves``).
 
     Returns
     -------
@@ -90,7 +91,7 @@ def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confi
         n_seeds = len(c["seeds"])
         for ax, col in zip(axes, columns):
             k = c[col]
-            (line,) = ax.plot(x, k["mean"], lw=1.6, label=f"{c['label']} ({n_seeds} seed{'s' * (n_seeds != 1)})")
+            (line,) = ax.plot(x, k["mean"], lw=1.6, color=(colours or {}).get(method), label=f"{c['label']} ({n_seeds} seed{'s' * (n_seeds != 1)})")
             ok = ~np.isnan(k["lower"])
             lo, hi = (bounds or BOUNDS).get(col, (-np.inf, np.inf))
             if ok.any():
