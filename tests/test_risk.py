@@ -150,3 +150,19 @@ def test_risk_conditioning_needs_a_constrained_method():
         TrainConfig(algo="sacd", risk_conditioned=True)
     with pytest.raises(ValueError, match="neither"):
         TrainConfig(algo="sacd-lag-tm", risk_conditioned=True, risk=40)
+
+
+def test_episode_estimate_moves_each_bin_with_its_own_episodes():
+    cfg = SACDConfig(**{**SMALL.__dict__, "lambda_cost_estimate": "episode", "episode_window": 2})
+    agent = RiskConditionedSACD(4, 3, cfg, seed=0)
+    before = agent.lambdas
+    # bin 0 (eta 0.025): episodes cost 0.1, over the limit; bin 5 (eta 0.075): cost 0, within it
+    for _ in range(3):
+        agent.record_episode(0.1, 0.025)
+        agent.record_episode(0.0, 0.075)
+    assert len(agent.recent_episodes) == 6 and agent._episode_capacity() == 2 * agent.conditioning.n_bins
+    for _ in range(3):
+        agent.update(batch_with([0.045] * 8))  # the batch's etas do not matter for this estimate
+    after = agent.lambdas
+    assert after[0] > before[0] and after[5] < before[5]
+    np.testing.assert_array_equal(after[1:5], before[1:5])

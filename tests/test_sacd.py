@@ -334,3 +334,52 @@ def test_the_multiplier_compares_the_cost_estimate_with_the_batch_etas():
     lam0 = rising.lambda_
     assert rising.update(random_batch(eta=0.01))["lambda"] > lam0
     assert falling.update(random_batch(eta=0.09))["lambda"] < lam0
+
+
+# --------------------------------------------------------------- the episode cost estimate
+def test_episode_estimate_follows_recent_episode_costs_not_the_cost_critic():
+    """With lambda_cost_estimate="episode" the multiplier compares the remembered training
+    episodes' costs with their etas; the cost critic (here Q_c = 1 everywhere, far above every
+    eta) no longer moves it, and before any episode ends lambda stays put."""
+    def frozen() -> SACD:
+        ag = agent(lr_cost_critic=0.0, lr_lambda=1e-2, lambda_cost_estimate="episode", episode_window=3)
+        set_constant(ag.qc, 1.0)
+        return ag
+
+    batch = random_batch()
+    idle = frozen()
+    lam0 = idle.lambda_
+    assert idle.update(batch)["lambda"] == pytest.approx(lam0)
+    safe, risky = frozen(), frozen()
+    for _ in range(3):
+        safe.record_episode(0.0, 0.05)
+        risky.record_episode(0.2, 0.05)
+    assert safe.update(batch)["lambda"] < lam0 < risky.update(batch)["lambda"]
+    # the window: only the last three episodes count (three safe ones after a risky past)
+    for c in (5.0, 5.0, 0.0, 0.0, 0.0):
+        idle.record_episode(c, 0.05)
+    assert idle.recent_episodes == [(0.0, 0.05)] * 3
+    assert idle.update(batch)["lambda"] < lam0
+    # the policy loss still charges lambda * Q_c: the default estimate is untouched
+    assert agent().config.lambda_cost_estimate == "policy"
+
+
+def test_episode_memory_survives_a_checkpoint_and_old_checkpoints_load():
+    ag = agent(lambda_cost_estimate="episode", episode_window=4)
+    for c in (0.1, 0.2, 0.3):
+        ag.record_episode(c, 0.05)
+    buf = io.BytesIO()
+    torch.save(ag.state_dict(), buf)
+    buf.seek(0)
+    back = agent(lambda_cost_estimate="episode", episode_window=4)
+    back.load_state_dict(torch.load(buf, weights_only=True))
+    assert back.recent_episodes == ag.recent_episodes  # float64: exact
+    old = ag.state_dict()
+    del old["recent_episodes"]  # written before the episode estimate existed
+    fresh = agent()
+    fresh.load_state_dict(old)
+    assert fresh.recent_episodes == []
+    with pytest.raises(ValueError, match="episode_window"):
+        SACDConfig(episode_window=0)
+    with pytest.raises(ValueError, match="lambda_cost_estimate"):
+        SACDConfig(lambda_cost_estimate="episodes")

@@ -221,3 +221,13 @@ def test_parse_overrides_reads_literals():
     assert sacd == {"hidden_sizes": (32, 32), "lr_policy": 3e-4, "max_grad_norm": None,
                     "lambda_cost_estimate": "batch"}
     assert env == {"controller": "highway"}
+
+
+def test_the_trainer_hands_each_finished_episode_to_the_multiplier(runs):
+    """Every finished training episode's cost and eta reach the agent (the "episode" cost estimate
+    reads them); the agent keeps the last episode_window of them, and they are the harness's own."""
+    tr = runs["straight"]
+    window = tr.agent.config.episode_window
+    assert tr.episodes > 1 and len(tr.agent.recent_episodes) == min(tr.episodes, window)
+    last = list(tr.recent)[-1]
+    assert tr.agent.recent_episodes[-1] == pytest.approx((last["cost"], last["eta"]))

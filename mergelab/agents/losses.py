@@ -23,10 +23,10 @@ def actor_losses(agent, batch, out: dict, a: torch.Tensor, probs: torch.Tensor, 
     if qc_all is not None:
         out["cost_loss"] = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
         qc_det = qc_all.detach()
-        if agent.config.lambda_cost_estimate == "policy":
-            qc_i = (probs.detach() * qc_det).sum(-1)
-        else:
+        if agent.config.lambda_cost_estimate == "batch":
             qc_i = qc_det.gather(1, a).squeeze(1)
+        else:  # "policy"; "episode" logs it and charges the multiplier with episode costs
+            qc_i = (probs.detach() * qc_det).sum(-1)
         lam_i, out["lambda_loss"] = agent.multiplier_terms(batch, qc_i)
         inner = inner + lam_i.unsqueeze(-1) * qc_det
         out["qc_mean"] = qc_i.mean()

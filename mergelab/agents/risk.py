@@ -106,14 +106,28 @@ class RiskConditionedSACD(SACD):
 
     def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Each sample pays its own bin's multiplier; each bin's multiplier follows the mean violation
-        of its own samples (bins without samples in the batch do not move)."""
+        of its own samples (bins without samples in the batch do not move). With the ``"episode"``
+        estimate each bin follows the mean of (episode cost - eta) over the remembered episodes whose
+        eta falls in it."""
+        n_bins = self.conditioning.n_bins
+        if self.config.lambda_cost_estimate == "episode":
+            ep = self._episode_violations()
+            bins = self.conditioning.bin_of(batch.etas)
+            if not len(ep):
+                return self.lam.detach()[bins], (self.lam * 0.0).sum()
+            ep_bins = self.conditioning.bin_of(ep[:, 1])
+            counts = torch.bincount(ep_bins, minlength=n_bins).to(ep.dtype)
+            violation = torch.zeros(n_bins, dtype=ep.dtype).index_add_(0, ep_bins, ep[:, 0] - ep[:, 1])
+            return self.lam.detach()[bins], -(self.lam * (violation / counts.clamp(min=1.0))).sum()
         eta = batch.etas
         bins = self.conditioning.bin_of(eta)
-        n_bins = self.conditioning.n_bins
         counts = torch.bincount(bins, minlength=n_bins).to(qc_i.dtype)
         violation = torch.zeros(n_bins, dtype=qc_i.dtype).index_add_(0, bins, qc_i - eta)
         mean_violation = violation / counts.clamp(min=1.0)
         return self.lam.detach()[bins], -(self.lam * mean_violation).sum()
+
+    def _episode_capacity(self) -> int:
+        return self.config.episode_window * self.conditioning.n_bins
 
     def state_dict(self) -> dict:
         state = super().state_dict()

@@ -41,7 +41,13 @@ Paper notes (where the paper's equations are loose or silent, and what this modu
 * ``Q_c`` averaged over replay states is the discounted cost-to-go from states
   visited anywhere in an episode, not ``J_C`` from the initial state that the
   CMDP constrains; comparing it with ``eta`` is the paper's approximation
-  (its eq. ``J_pi^C = Q_c(s_t, a_t)``), kept as is.
+  (its eq. ``J_pi^C = Q_c(s_t, a_t)``), kept as the default. Measured on our runs,
+  that average stays above a neutral user's eta for most of training (the buffer
+  keeps the early, crash-prone states while the current policy's episodes cost
+  almost nothing), so lambda only grows and eta hardly changes the policy.
+  ``lambda_cost_estimate="episode"`` compares eta with the mean cost of recent
+  training episodes instead (as OmniSafe's Lagrangian methods do with the episode
+  cost), so that lambda falls again once the policy is within its limit.
 * The temperature loss G(xi) is the paper's (which omits the expectation over
   ``s_t``; we average over the batch), with xi = exp(log xi) learned
   through its logarithm so it stays positive. The authors' target entropy
@@ -72,7 +78,7 @@ from mergelab.agents.replay import Batch, NStepReplayBuffer
 
 STATE_FORMAT = "mergelab.sacd/1"
 POLICY_FORMAT = "mergelab.policy/1"
-LAMBDA_COST_ESTIMATES = ("policy", "batch")
+LAMBDA_COST_ESTIMATES = ("policy", "batch", "episode")
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -157,7 +163,14 @@ class SACDConfig:
     lambda_cost_estimate: str = "policy"
     """Cost estimate in the multiplier loss: ``"policy"`` uses sum_a pi(a|s) Q_c(s,a) (the
     current policy's cost, default, ours); ``"batch"`` uses Q_c(s, a) at the buffer's actions
-    (the paper's literal eq.)."""
+    (the paper's literal eq.); ``"episode"`` uses the mean undiscounted cost of the last
+    :attr:`episode_window` training episodes against the mean of their own eta *(ours: the
+    limit then means what a user reads it as, the expected cost of one episode; see the
+    module's paper notes)*. The policy loss keeps ``lambda Q_c`` in every mode."""
+
+    episode_window: int = 50
+    """Training episodes the ``"episode"`` cost estimate averages *(ours)*; the risk-conditioned
+    agent keeps this many times its number of eta bins (about this many per bin)."""
 
     buffer_size: int = 100_000
     """Replay buffer capacity (paper: 1e5)."""
@@ -204,7 +217,7 @@ class SACDConfig:
             raise ValueError(
                 f"lambda_cost_estimate={self.lambda_cost_estimate!r}; expected one of {LAMBDA_COST_ESTIMATES}"
             )
-        for name in ("n_step", "buffer_size", "batch_size", "update_every", "gradient_steps"):
+        for name in ("n_step", "buffer_size", "batch_size", "update_every", "gradient_steps", "episode_window"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name}={v!r} must be an integer >= 1")
@@ -277,6 +290,8 @@ class SACD:
             self.optimizers["lambda"] = adam([self.lam], lr=cfg.lr_lambda)
         self.updates = 0
         self._act_rng = torch.Generator(device="cpu").manual_seed(self.seed)
+        self.recent_episodes: list[tuple[float, float]] = []
+        """(cost, eta) of the last training episodes, for the ``"episode"`` cost estimate."""
 
     @classmethod
     def from_spaces(cls, observation_space, action_space, config: SACDConfig | None = None,
@@ -357,11 +372,30 @@ class SACD:
             if not math.isfinite(value):
                 raise NonFiniteLossError(name, value, self.updates)
 
+    def record_episode(self, cost: float, eta: float) -> None:
+        """Remember a finished training episode's undiscounted cost and its cost limit (the
+        ``"episode"`` cost estimate averages the last :attr:`SACDConfig.episode_window` of them)."""
+        self.recent_episodes.append((float(cost), float(eta)))
+        del self.recent_episodes[:-self._episode_capacity()]
+
+    def _episode_capacity(self) -> int:
+        return self.config.episode_window
+
+    def _episode_violations(self) -> torch.Tensor:
+        """``(k, 2)`` tensor of the remembered episodes' (cost, eta)."""
+        return torch.tensor(self.recent_episodes, dtype=self.lam.dtype, device=self.device).reshape(-1, 2)
+
     def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The multiplier each sample is charged with (``(B,)``, detached) and the multiplier loss
         ``J_lambda = -lambda mean_i (Q_c(s_i) - eta_i)``; ``qc_i`` is each sample's cost estimate and
-        ``eta_i`` (``batch.etas``) the cost limit stored with that transition."""
+        ``eta_i`` (``batch.etas``) the cost limit stored with that transition. With the ``"episode"``
+        estimate the loss is ``-lambda (mean episode cost - mean eta)`` over the remembered episodes
+        (zero before the first episode ends)."""
         lam = self.lam.detach().expand(qc_i.shape[0])
+        if self.config.lambda_cost_estimate == "episode":
+            ep = self._episode_violations()
+            gap = (ep[:, 0] - ep[:, 1]).mean() if len(ep) else torch.zeros((), dtype=self.lam.dtype)
+            return lam, -self.lam * gap
         return lam, -self.lam * (qc_i.mean() - batch.etas.mean())
 
     def update(self, batch: Batch) -> dict[str, float]:
@@ -435,6 +469,7 @@ class SACD:
             "lambda": self.lam.detach().clone(),
             "updates": self.updates,
             "act_rng": self._act_rng.get_state(),
+            "recent_episodes": torch.tensor(self.recent_episodes, dtype=torch.float64).reshape(-1, 2),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -467,6 +502,8 @@ class SACD:
             o.load_state_dict(copy.deepcopy(state["optimizers"][k]))
         self.updates = int(state["updates"])
         self._act_rng.set_state(state["act_rng"])
+        recent = state.get("recent_episodes")  # absent in checkpoints written before it existed
+        self.recent_episodes = [] if recent is None else [tuple(map(float, r)) for r in recent.tolist()]
 
     def policy_state(self) -> dict:
         """The policy alone (small, for ``data/``): shapes and weights; see :func:`load_policy`."""
