@@ -123,9 +123,28 @@ def test_right_while_merged_is_unexpected_and_nothing_else_fires_on_an_empty_roa
     scene = dict(ego_x=800.0, ego_lane="main", ego_speed=20.0, others=[(700.0, 20.0)])
     for a in (A.LEFT, A.IDLE, A.FASTER, A.SLOWER):
         assert HorizonShield().check(stage(env, **scene), a) == (a, None)
-    assert HorizonShield().check(stage(env, **scene), A.RIGHT) == (A.SLOWER, "unexpected")
+    # the paper's situation 2: RIGHT while merged becomes IDLE (safe here); the geometric order
+    # alone would take the largest gap, SLOWER, which costs the ego time at every such decision
+    assert HorizonShield().check(stage(env, **scene), A.RIGHT) == (A.IDLE, "unexpected")
+    geometric = HorizonShield(HorizonOptions(unexpected_replacement=None))
+    assert geometric.check(stage(env, **scene), A.RIGHT) == (A.SLOWER, "unexpected")
     off = HorizonShield(HorizonOptions(unexpected_right=False))
     assert off.check(stage(env, **scene), A.RIGHT)[0] == A.RIGHT
+
+
+def test_right_on_the_ramp_is_unexpected_and_idle_is_only_taken_when_safe(env):
+    ramp = dict(ego_x=660.0, ego_lane="ramp", ego_speed=15.0, others=[])
+    assert HorizonShield().check(stage(env, **ramp), A.RIGHT) == (A.IDLE, "unexpected")
+    paper_scope = HorizonShield(HorizonOptions(right_on_ramp=False))
+    assert paper_scope.check(stage(env, **ramp), A.RIGHT) == (A.RIGHT, None)
+    # merged, closing fast on a slow car ahead: IDLE is not safe, so the safest action replaces RIGHT
+    close = dict(ego_x=800.0, ego_lane="main", ego_speed=25.0, others=[(830.0, 15.0)])
+    d = HorizonShield().decide(stage(env, **close), A.RIGHT)
+    assert d.situation == "unexpected" and not d.assessments[A.IDLE].safe
+    assert d.executed == A.SLOWER and d.assessments[A.SLOWER].safe
+    for bad in (A.RIGHT, True, 7):
+        with pytest.raises(ValueError, match="unexpected_replacement"):
+            HorizonOptions(unexpected_replacement=bad)
 
 
 # ------------------------------------------------------------------ the wrapper

@@ -41,9 +41,20 @@ its first contact): ``"merge"`` (into a vehicle of another lane: the ego's
 lateral move), ``"rear"`` (a vehicle behind in the ego's lane runs into it, e.g.
 after SLOWER), ``"front"`` (into the vehicle ahead, or no room left to brake
 behind it) and ``"obstacle"`` (the end of the acceleration lane). One rule of
-the paper's is kept as it is, because it is not about geometry: RIGHT while
-merged is an unexpected decision (the paper's situation 2), ``"unexpected"``;
-it is replaced like an unsafe action (``HorizonOptions.unexpected_right``).
+the paper's is kept, because it is not about geometry: RIGHT while merged is an
+unexpected decision (the paper's situation 2), ``"unexpected"``. As in the
+paper's shield it becomes IDLE when IDLE is safe (the safest action otherwise),
+and, beyond the paper, so does RIGHT on the ramp, where there is no lane to the
+right and the decision only costs ``c_u`` (``HorizonOptions.unexpected_right``,
+``right_on_ramp``, ``unexpected_replacement``).
+
+Paper note on that rule: with RIGHT replaced by the *safest* action (the largest
+predicted gap, usually SLOWER) and RIGHT on the ramp let through, a SACD-λ-TM
+trained behind this shield learned to answer RIGHT after merging (the shield
+always fixed it, and the buffer stores the executed action, so the critics never
+saw RIGHT's cost there): 14-23 replacements per episode, an ego slowed by them, and
+the RIGHT that slipped through on the ramp cost 0.5, enough to fail the episode.
+Its success was 80.75 % at medium density, without a collision.
 
 Paper note: this shield is mergelab's addition beside the paper's Algorithm 3;
 the paper's rules stay available unchanged (``mpc`` and ``simple``).
@@ -102,6 +113,12 @@ class HorizonOptions:
         acceleration lane, an unexpected decision (cost ``c_u``).
     unexpected_right : bool
         Replace RIGHT while merged (the paper's situation 2), as ``"unexpected"``.
+    right_on_ramp : bool
+        Treat RIGHT on the ramp as unexpected too (ours: there is no lane to the right, so
+        it only costs ``c_u``). ``False``: only RIGHT while merged, as the paper.
+    unexpected_replacement : int or None
+        The action an unexpected RIGHT becomes when it is safe: IDLE, as the paper's
+        situation 2 (default). ``None``: the safest action by the order above.
     predictor : str
         ``"mpc"`` (the MPC's prediction; the ego's own controller when it drives) or
         ``"simple"`` (constant velocity toward the decision's lane and speed).
@@ -116,6 +133,8 @@ class HorizonOptions:
     lane_half_width: float = 2.5
     replacements: tuple = (A.SLOWER, A.IDLE, A.FASTER, A.LEFT)
     unexpected_right: bool = True
+    right_on_ramp: bool = True
+    unexpected_replacement: int | None = A.IDLE
     predictor: str = "mpc"
 
     def __post_init__(self) -> None:
@@ -130,7 +149,12 @@ class HorizonOptions:
         b = self.braking_step
         if b is not None and (isinstance(b, bool) or not isinstance(b, (int, np.integer)) or b < 1):
             raise ValueError(f"HorizonOptions.braking_step={b!r}: expected None or an integer >= 1")
-        for name in ("terminal_braking", "unexpected_right"):
+        u = self.unexpected_replacement
+        if u is not None and (isinstance(u, bool) or not isinstance(u, (int, np.integer)) or u not in A.ACTION_NAMES
+                              or u == A.RIGHT):
+            raise ValueError(f"HorizonOptions.unexpected_replacement={u!r}: expected None or an action index in "
+                             "0..4 other than RIGHT")
+        for name in ("terminal_braking", "unexpected_right", "right_on_ramp"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"HorizonOptions.{name}={getattr(self, name)!r}: expected True or False")
         reps = tuple(self.replacements) if isinstance(self.replacements, (tuple, list)) else ()
@@ -392,10 +416,15 @@ class HorizonShield:
             return assessments[a]
 
         first = look(raw)
-        if opts.unexpected_right and raw == A.RIGHT and base.is_merged():
+        if opts.unexpected_right and raw == A.RIGHT and (base.is_merged() or opts.right_on_ramp):
             n = len(predicted[raw])
             first = Assessment(raw, False, first.contact_step or n + 1, first.gap, first.culprit, "unexpected")
             assessments[raw] = first
+            u = opts.unexpected_replacement
+            if u is not None and look(u).safe:
+                return HorizonDecision(raw, u, "unexpected", ("unexpected",), False, assessments, predicted,
+                                       reason=f"unexpected: RIGHT {'while merged' if base.is_merged() else 'on the ramp'}"
+                                              f" -> {A.ACTION_NAMES[u]} (minimum gap {assessments[u].gap:.1f} m)")
         if first.safe:
             return HorizonDecision(raw, raw, None, (), False, assessments, predicted,
                                    reason=f"{A.ACTION_NAMES[raw]} kept: no contact over the horizon "
