@@ -269,3 +269,12 @@ def test_tiny_campaign_on_ray(tmp_path):
     _check_tiny(tmp_path, result.records)
     status = json.loads((tmp_path / C.STATUS_FILE).read_text())
     assert status["backend"] == "ray" and status["runs"]["results/sacd/seed0"]["command"][0] == sys.executable
+
+
+def test_help_lists_the_campaign(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["sweep", "--help"])
+    text = capsys.readouterr().out
+    assert exc.value.code == 0 and "--preset paper: 78 runs of 50000 env steps" in text
+    for g in C.PAPER.groups:
+        assert (f"{g.name}/seed<k>" if g.flat else f"{g.name}/<method>/seed<k>") in text

@@ -39,6 +39,10 @@ OUT/sensitivity`` finds ``sigma1``, ``eta0.1``, … where it finds methods in ``
   interrupted runs from their checkpoint and starts the rest. A run's state is read from
   its own files only, so runs made by an equivalent ``mergelab sweep`` in the same
   directories count as well.
+* **Held back.** A group may need something of the package (:attr:`Group.needs`): the sigma
+  groups set the environment's ``sigma``, the prediction coefficient of the cost term and of
+  the paper's shield (paper §IV-B and §V-B, Algorithm 3), and start only where the shield reads it;
+  until then their runs are listed as ``blocked`` (with the reason) and the others go on.
 * **Compute.** ``OUT/campaign.json`` holds every run's record (wall time of this launch,
   training and evaluation core-seconds read from the run's files) and the total
   core-hours of the finished runs; each run uses one core. ``--dry-run`` prints the plan,
@@ -234,6 +238,10 @@ class Campaign:
         return [(g, RunSpec(m, k, int(self.steps), g.density, str(g.run_dir(out, m, k)), _copy(g.train), command,
                             self.evaluation(g), g.run_name(m, k)))
                 for k in chosen for g in groups if k in g.seeds for m in g.methods]
+
+
+def _runs(n: int) -> str:
+    return f"{n} run{'s' if n != 1 else ''}"
 
 
 def _copy(train: dict) -> dict:
@@ -458,7 +466,7 @@ def format_plan(p: Plan, jobs: int | None = None) -> str:
     first = p.entries[0].spec if p.entries else None
     during = (f" (during training: {first.train['eval_episodes']} evaluation episodes every "
               f"{first.train['eval_every']} steps)" if first and first.train.get("eval_every") else "")
-    lines = [f"campaign {c.name} in {p.out}: {len(p.entries)} runs of {c.steps} env steps{during}, each then "
+    lines = [f"campaign {c.name} in {p.out}: {_runs(len(p.entries))} of {c.steps} env steps{during}, each then "
              f"evaluated on {c.eval_episodes} episodes (seeds {c.seed_base} + i) at {', '.join(c.densities)} "
              "density", "", "groups:"]
     width = max([len(g.name) for g in p.groups()] + [5])
@@ -477,11 +485,12 @@ def format_plan(p: Plan, jobs: int | None = None) -> str:
     est = estimate(p)
     total = ", ".join(f"{p.count(st)} {st}" for st in STATES if p.count(st))
     rate = (f"{est['steps_per_core_s']:.1f} env steps per core-second (measured on the {est['trained_runs']} "
-            "trained runs here, per method where it has some)" if est["trained_runs"] else
+            f"trained run{'s' if est['trained_runs'] != 1 else ''} here, per method where it has some)"
+            if est["trained_runs"] else
             f"{est['steps_per_core_s']:.0f} env steps per core-second (stated default; no run here is trained)")
     erate = f"{est['episodes_per_core_s']:.1f} evaluation episodes per core-second " + \
         ("(measured here)" if est["eval_measured"] else "(stated default)")
-    lines += ["", f"total: {len(p.entries)} runs: {total}",
+    lines += ["", f"total: {_runs(len(p.entries))}: {total}",
               f"compute: {est['spent_core_hours']:.1f} core-hours spent by the trained runs; about "
               f"{est['todo_core_hours']:.1f} core-hours to go at {rate} and {erate}"
               + (f"; {jobs} runs at once on {jobs} free cores: about {est['todo_core_hours'] / jobs:.1f} h"

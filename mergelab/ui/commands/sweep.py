@@ -6,10 +6,11 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import textwrap
 
-from mergelab.run.deferred import DeferredChoices
+from mergelab.run.deferred import DeferredChoices, deferred_epilog
 
-EPILOG = """examples:
+EXAMPLES = """examples:
   mergelab sweep --algos sacd,sacd-lag-tm --seeds 0-4 --steps 500000 --out runs/paper -- --epoch-steps 5000
 
 the paper's campaign:
@@ -17,20 +18,37 @@ the paper's campaign:
   mergelab sweep --preset paper --out runs/campaign --jobs 2
   mergelab sweep --preset paper --out runs/campaign --only results,dial --seeds 0-2
   mergelab sweep --preset paper --out /shared/campaign --backend ray --address HOST:6379
+"""
 
---preset paper trains every run of the paper's experiments, 50 000 env steps each, with a greedy
-evaluation of 100 episodes every 2 500 steps during training, and evaluates each finished run on
-400 episodes (seeds 100000 + i) at high, medium and low density into eval_<density>.json beside its
-policy. Its groups (--only takes a group, a directory above groups, or a pattern):
-  results/<method>/seed<k>       the seven methods of the paper's tables, seeds 0-4
-  sensitivity/sigma{1,10}/seed<k>  SACD-lambda-TM, shield prediction coefficient sigma, seeds 0-4
-  generalisation/train-{low,high}/seed<k>  SACD-lambda-TM trained at low / high density, seeds 0-2
-  sensitivity/eta{0.1,0.05,0.01,0.001}/seed<k>  SACD-lambda-TM with a fixed cost limit, seeds 0-2
-  dial/risk{10,50,90}/seed<k>, dial/conditioned/seed<k>  the risk dial, seeds 0-2
-  shield/horizon/seed<k>         SACD-lambda-TM behind the horizon shield, seeds 0-2
-Runs start seed-major (every group's seed 0, then seed 1, ...). Running the same command again
-resumes; OUT/campaign.json records every run and the core-hours spent. --dry-run prints the plan,
-each run's state (finished, evaluate, resume, new, blocked) and the core-hours still to go."""
+
+def epilog() -> str:
+    """The examples, and each preset campaign's groups (read from :mod:`mergelab.run.campaign`)."""
+    from mergelab.run import campaign as C
+
+    lines = [EXAMPLES]
+    for name, c in C.PRESETS.items():
+        lines.append(textwrap.fill(f"--preset {name}: {len(c.specs('.'))} runs of {c.steps} env steps (evaluated greedily on "
+                     f"{C.DURING_TRAINING['eval_episodes']} episodes every {C.DURING_TRAINING['eval_every']} steps "
+                     f"during training), each then evaluated on {c.eval_episodes} episodes (seeds {c.seed_base} + i) "
+                     f"at {', '.join(c.densities)} density into eval_<density>.json beside its policy. Its groups "
+                     "(--only takes a group, a directory above groups, or a pattern):", 100))
+        for g in c.groups:
+            where = f"{g.name}/seed<k>" if g.flat else f"{g.name}/<method>/seed<k>"
+            seeds = f"{g.seeds[0]}-{g.seeds[-1]}" if len(g.seeds) > 1 else str(g.seeds[0])
+            lines.append(f"  {where:<34} {', '.join(g.methods)}; seeds {seeds}; {g.options()}")
+    lines.append("Runs start seed-major (every group's seed 0, then seed 1, ...). Running the same command again\n"
+                 "resumes; OUT/campaign.json records every run and the core-hours spent. --dry-run prints the\n"
+                 "plan, each run's state (finished, evaluate, resume, new, blocked) and the core-hours to go.")
+    return "\n".join(lines)
+
+
+class _EpilogAsWritten(deferred_epilog(epilog)):
+    """Wraps the description, keeps the (multi-line) epilog as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
 
 
 def register(subparsers) -> None:
@@ -43,7 +61,7 @@ def register(subparsers) -> None:
         "go to every fresh `mergelab train` (e.g. -- --config batch_size=64 --epoch-steps 500); --for METHOD ARGS "
         "adds arguments for one method only (methods take different --config keys). --preset paper runs the "
         "paper's whole campaign instead (below).",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        formatter_class=_EpilogAsWritten)
     p.add_argument("--preset", choices=DeferredChoices("mergelab.run.campaign", "PRESETS"), metavar="CAMPAIGN",
                    help="run a whole campaign: %(choices)s (excludes --algos, --steps, --density, --for and "
                    "train arguments)")
@@ -56,7 +74,7 @@ def register(subparsers) -> None:
                    "or those of them given)")
     p.add_argument("--steps", type=int, help="environment steps per run")
     p.add_argument("--density", default="medium", help="training density (default medium, as the paper)")
-    p.add_argument("--out", required=True, help="sweep directory")
+    p.add_argument("--out", required=True, help="sweep (or campaign) directory")
     p.add_argument("--jobs", type=int, help="runs at once (default: os.cpu_count() locally; Ray: the cluster's CPUs)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local processes (standard library) or Ray tasks (pip install 'mergelab[ray]')")
