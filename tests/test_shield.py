@@ -238,3 +238,21 @@ def test_stage_rejects_bad_input_and_the_explorer_builds_headless():
     assert explorer.decision.raw == A.LEFT
     explorer.action.value = A.RIGHT  # observing widgets recompute the decision
     assert explorer.decision.raw == A.RIGHT and explorer.decision.reason
+
+
+@pytest.mark.parametrize("sigma", [1, 10])
+def test_the_shield_reads_the_environments_sigma(sigma):
+    """sigma is one setting: the cost c_r and the shield read the same predicted state (paper §VIII-C
+    varies it for both), whether the env is built by make_env or wrapped by hand."""
+    from mergelab.sim.factory import make_env
+
+    env = make_env("medium", {"sigma": sigma}, shield="mpc")
+    assert env.unwrapped.config["sigma"] == sigma
+    wrapper = env
+    while not isinstance(wrapper, ShieldWrapper):
+        wrapper = wrapper.env
+    assert wrapper.shield.params.sigma == sigma
+    by_hand = ShieldWrapper(gym.make("mergelab/OnRampMerge-v0", config={"sigma": sigma}))
+    assert by_hand.shield.params.sigma == sigma
+    given = ShieldWrapper(gym.make("mergelab/OnRampMerge-v0", config={"sigma": sigma}), params=ShieldParams(sigma=3))
+    assert given.shield.params.sigma == 3

@@ -350,13 +350,16 @@ def format_report(report: dict) -> str:
     """The metrics as a few readable lines."""
     m = report["metrics"]
     t = "n/a" if m["average_time"] is None else f"{m['average_time']:.2f} s"
+    tm = m.get("average_time_to_merge")
+    tm = "n/a" if tm is None else f"{tm:.2f} s"
     return (f"{report['method']} on {report['density']} density, {m['episodes']} episodes "
             f"(seeds {report['seed_base']}..{report['seed_base'] + m['episodes'] - 1}, "
             f"{'greedy' if report['greedy'] else 'stochastic'}, shield {report['shield']}):\n"
             f"  success rate   {m['success_rate']:6.1f} %\n"
             f"  collision rate {m['collision_rate']:8.3f}\n"
             f"  average cost   {m['average_cost']:8.3f}\n"
-            f"  average time   {t:>8s}  (successful episodes)\n"
+            f"  average time   {t:>8s}  (start to goal, successful episodes)\n"
+            f"  time to merge  {tm:>8s}  (start to the main lane, successful episodes)\n"
             f"  average reward {m['average_reward']:8.2f}\n"
             f"  interventions  {m['interventions_per_episode']:8.2f} per episode\n"
             f"  wall time      {report['wall_time_s']:8.1f} s"

@@ -335,7 +335,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ----------
     env : an ``OnRampMergeEnv`` (possibly wrapped).
     predictor : "mpc" or "simple", used when ``shield`` is not given.
-    params : ShieldParams, used when ``shield`` is not given.
+    params : ShieldParams, used when ``shield`` is not given; default: the defaults with the
+        environment's own ``sigma`` and ``horizon``, so that the rules read the same predicted state
+        as the cost ``c_r`` (paper §VIII-C varies sigma for both).
     shield : ActionShield, optional.
     """
 
@@ -348,6 +350,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                              "whose predictions and geometry it reads")
         gym.utils.RecordConstructorArgs.__init__(self, predictor=predictor, params=params, shield=shield)
         gym.Wrapper.__init__(self, env)
+        if shield is None and params is None:
+            cfg = env.unwrapped.config
+            params = ShieldParams(sigma=int(cfg["sigma"]), horizon=int(cfg["horizon"]))
         self.shield = shield if shield is not None else ActionShield(predictor, params)
         self.last_decision: ShieldDecision | None = None
         self.episode_counts = self._zero_counts()
