@@ -30,6 +30,10 @@ def register(subparsers) -> None:
     p.add_argument("--confidence", type=float, default=0.95,
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
     p.add_argument("--fresh", action="store_true", help="evaluate again even where a matching evaluation exists")
+    p.add_argument("--claims", nargs="?", const="", default=None, metavar="ROOT",
+                   help="also check the paper's claims against the table (holds / fails / undecided / no data, "
+                   "mergelab.run.claims), print them and write DIR/claims.md and claims.json; the runs outside DIR "
+                   "(shield/, sensitivity/, dial/) are read from ROOT (default: DIR's parent)")
     p.set_defaults(func=run)
 
 
@@ -47,7 +51,10 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     C.optional(C.seed, "--seed-base", args.seed_base)
     C.optional(C.integer, "--jobs", args.jobs, 1, C.MAX_JOBS)
     C.number("--confidence", args.confidence, 0.0, 1.0, open_lo=True, open_hi=True)
-    C.output_files("DIR", [out / "table.md", out / "table.csv", out / "table.json"])
+    C.output_files("DIR", [out / "table.md", out / "table.csv", out / "table.json"]
+                   + ([out / "claims.md", out / "claims.json"] if args.claims is not None else []))
+    if args.claims:
+        C.existing_dir("--claims", args.claims)
     for name in agents:
         if (out / name).exists() and not (out / name).is_dir():
             raise ValueError(f"--agents {args.agents!r}: {out / name} is a file; the evaluations of {name} go in a "
@@ -71,4 +78,14 @@ def run(args: argparse.Namespace) -> int:
     paths = R.write_table(args.dir, table)
     print(R.table_markdown(table))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['json']}")
+    if args.claims is not None:
+        from mergelab.run import claims as K
+        from mergelab.run.checkpoint import atomic_write_json, atomic_write_text
+
+        found = K.check_claims(table, args.dir, args.claims or None)
+        md, js = Path(args.dir) / "claims.md", Path(args.dir) / "claims.json"
+        atomic_write_text(md, K.claims_markdown(found, confidence=args.confidence))
+        atomic_write_json(js, K.claims_json(found))
+        print(K.claims_markdown(found, detail=False, confidence=args.confidence))
+        print(f"wrote {md}, {js}")
     return 0

@@ -1,0 +1,199 @@
+"""Tests for mergelab.run.claims: each verdict (holds, fails, undecided, no data) on constructed sweep
+directories, the collisions-during-training claims from small logs, and `mergelab table --claims`."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from mergelab.run import claims as K
+from mergelab.run import results as R
+from mergelab.run.evaluate import DEFAULT_SEED_BASE as SEED_BASE
+
+DENSITIES = ("high", "medium", "low")
+
+
+def _report(k_success: int, n: int = 400, cost: float = 0.0, k_crash: int = 0, ttm: float = 5.5) -> dict:
+    """An evaluation report as mergelab evaluate writes it: ``k_success`` successes and ``k_crash``
+    collisions in ``n`` episodes (the collisions among the failures), per-episode cost ``cost``."""
+    rows = [{"seed": SEED_BASE + i, "return": 1.0, "cost": cost + 0.001 * (i % 3), "success": i < k_success,
+             "crashed": n - k_crash <= i, "merged": i < k_success, "time": 11.0 + 0.5 * (i % 3),
+             "time_to_merge": ttm + 0.5 * (i % 2), "steps": 20, "interventions": 0} for i in range(n)]
+    succ = [r for r in rows if r["success"]]
+    return {"episodes": n, "seed_base": SEED_BASE, "per_episode": rows, "metrics": {
+        "success_rate": 100.0 * k_success / n, "collision_rate": k_crash / n,
+        "average_cost": float(np.mean([r["cost"] for r in rows])),
+        "average_time": float(np.mean([r["time"] for r in succ])) if succ else None,
+        "average_time_to_merge": float(np.mean([r["time_to_merge"] for r in succ])) if succ else None}}
+
+
+def _write(root, part: str, specs: dict) -> None:
+    """``{(method, seed): report}`` as ``root/part/<method>/seed<k>/`` with that report at every density."""
+    for (method, k), rep in specs.items():
+        d = root / part / method / f"seed{k}"
+        d.mkdir(parents=True)
+        (d / "policy.pt").write_bytes(b"weights")
+        (d / "config.json").write_text(json.dumps({"method": method}))
+        for dens in DENSITIES:
+            (d / f"eval_{dens}.json").write_text(json.dumps(rep))
+
+
+def _log(run_dir, rows: list[tuple[int, int]], total: bool = True) -> None:
+    """A training log of (env_steps, collisions since step 0) rows, as crashes_total or as crash / episodes."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if total:
+        lines = ["env_steps,episodes,crash,crashes_total"] + [f"{s},{10 * (i + 1)},0.5,{c}" for i, (s, c) in
+                                                                enumerate(rows)]
+    else:  # 10 episodes per row, crash = the fraction of them that collided
+        prev, lines = 0, ["env_steps,episodes,crash"]
+        for i, (s, c) in enumerate(rows):
+            lines.append(f"{s},{10 * (i + 1)},{(c - prev) / 10}")
+            prev = c
+    (run_dir / "log.csv").write_text("\n".join(lines) + "\n")
+
+
+def _by_id(claims: list[K.Claim]) -> dict[str, K.Claim]:
+    ids = [c.id for c in claims]
+    assert len(ids) == len(set(ids)), "claim ids repeat"
+    return {c.id: c for c in claims}
+
+
+@pytest.fixture
+def campaign(tmp_path):
+    """SACD-λ-TM merges 390/400; PPO far worse (holds), SACD better (fails), Dueling DQN close (undecided),
+    SACD-λ-M and the horizon shield absent (no data)."""
+    _write(tmp_path, "results", {
+        **{("sacd-lag-tm", k): _report(390, cost=0.02) for k in range(2)},
+        **{("ppo", k): _report(360, cost=0.3, k_crash=30) for k in range(2)},
+        **{("sacd", k): _report(400, cost=0.02) for k in range(2)},
+        **{("dueling-dqn", k): _report(388, cost=0.02) for k in range(2)},
+    })
+    return tmp_path
+
+
+def _checked(root):
+    table, skipped = K.cached_table(root / "results")
+    assert skipped == []
+    return _by_id(K.check_claims(table, root / "results"))
+
+
+def test_each_verdict_on_constructed_runs(campaign):
+    c = _checked(campaign)
+    assert c["IV-success-ppo-medium"].verdict == "holds"
+    assert c["IV-collision-ppo-high"].verdict == "holds" and c["IV-cost-ppo-low"].verdict == "holds"
+    assert "separate in the claimed direction" in c["IV-success-ppo-medium"].why
+    assert c["IV-success-sacd-medium"].verdict == "fails"
+    assert "other direction" in c["IV-success-sacd-medium"].why
+    und = c["IV-success-dueling-dqn-medium"]
+    assert und.verdict == "undecided" and "2 seeds × 400 episodes against 2 seeds × 400 episodes" in und.why
+    assert "97.5 [" in und.numbers and "97.0 [" in und.numbers  # means with intervals, from the files
+    assert c["IV-cost-dueling-dqn-medium"].verdict == "undecided"  # the same costs
+    nod = c["VI-nstep-success-sacd-lag-m-high"]
+    assert nod.verdict == "no data" and "results/sacd-lag-m/seed<k>/" in nod.why and nod.numbers == "—"
+    assert c["V-success-lattice-low"].verdict == "no data" and "results/lattice/" in c["V-success-lattice-low"].why
+    assert c["horizon-row-success"].verdict == "no data" and "shield/horizon/seed<k>/" in c["horizon-row-success"].why
+    assert c["eta-cost-eta0.1-medium"].verdict == "no data" and c["dial-merge-risk90-medium"].verdict == "no data"
+    assert {x.verdict for x in c.values()} == set(K.VERDICTS)
+
+
+def test_the_papers_row_inside_or_outside_our_interval(tmp_path):
+    _write(tmp_path, "results", {("sacd-lag-tm", k): _report(398, cost=0.02) for k in range(3)})
+    c = _checked(tmp_path)
+    assert c["row-success"].verdict == "holds"  # 99.5 % of 1200 episodes, the paper's 99.5 %
+    assert c["row-cost"].verdict == "holds" and "paper 0.02" in c["row-cost"].numbers
+    assert c["row-collision"].verdict == "fails"  # no collision in 1200 episodes: [0, 0.0032] excludes 0.005
+    assert c["row-time"].verdict == "fails"  # 11.5 s on average, the paper's 11.46
+
+
+def test_a_goal_needs_the_whole_interval(tmp_path):
+    _write(tmp_path, "results", {("sacd-lag-tm", 0): _report(398)})
+    _write(tmp_path, "shield", {("horizon", 0): _report(398)})  # 0 collisions in 400: up to 0.0095
+    c = _checked(tmp_path)
+    assert c["horizon-row-collision"].verdict == "undecided" and "straddles" in c["horizon-row-collision"].why
+    assert c["horizon-row-success"].verdict == "undecided"
+    _write(tmp_path, "shield", {("horizon", k): _report(1200 - 2, n=1200) for k in (1, 2)})
+    c = _checked(tmp_path)
+    assert c["horizon-row-collision"].verdict == "holds"  # 0 in 2800 episodes: up to 0.0014
+    assert c["horizon-row-success"].verdict == "holds"
+    _write(tmp_path, "shield", {("horizon", k): _report(300, k_crash=100) for k in (3, 4)})
+    c = _checked(tmp_path)
+    assert c["horizon-row-collision"].verdict == "fails" and c["horizon-row-success"].verdict == "fails"
+
+
+def test_a_stale_evaluation_is_left_out(tmp_path):
+    _write(tmp_path, "results", {("sacd-lag-tm", 0): _report(398), ("ppo", 0): _report(300)})
+    old = (tmp_path / "results" / "ppo" / "seed0" / "policy.pt").stat().st_mtime - 100
+    for d in DENSITIES:
+        os.utime(tmp_path / "results" / "ppo" / "seed0" / f"eval_{d}.json", (old, old))
+    table, skipped = K.cached_table(tmp_path / "results")
+    assert [r.method for r in skipped] == ["ppo"] and [r["method"] for r in table["methods"]] == ["sacd-lag-tm"]
+    assert _by_id(K.check_claims(table, tmp_path / "results"))["IV-success-ppo-high"].verdict == "no data"
+
+
+def test_collisions_during_training(tmp_path):
+    (tmp_path / "results").mkdir()
+    for k, n in enumerate((100, 110, 120)):  # SACD-λ, no shield; seed 0 trained longer (cut at the budget)
+        _log(tmp_path / "results" / "sacd-lag" / f"seed{k}", [(25000, n // 2), (50000, n)] + ([(75000, 999)] if k == 0
+                                                                                             else []))
+    for k, n in enumerate((150, 160, 170)):  # the paper's shield: more collisions, counted from crash x episodes
+        _log(tmp_path / "results" / "sacd-lag-tm" / f"seed{k}", [(25000, n // 2), (50000, n)], total=False)
+    assert K.training_collisions(sorted((tmp_path / "results" / "sacd-lag-tm").iterdir())) == \
+        {"seed0": 150.0, "seed1": 160.0, "seed2": 170.0}
+    table = R.results_table([], {})
+    c = _by_id(K.check_claims(table, tmp_path / "results"))
+    assert c["train-mpc"].verdict == "fails" and c["train-mpc-ratio"].verdict == "fails"
+    assert c["train-mpc"].where == "training, first 50 000 env steps"
+    assert "SACD-λ (no shield) 110.0 [" in c["train-mpc"].numbers and "100, 110, 120" in c["train-mpc"].numbers
+    assert c["train-horizon"].verdict == "no data" and "shield/horizon/seed<k>/log.csv" in c["train-horizon"].why
+
+    for k, n in enumerate((5, 6, 7)):
+        _log(tmp_path / "shield" / "horizon" / f"seed{k}", [(25000, 2), (50000, n)])
+    c = _by_id(K.check_claims(table, tmp_path / "results"))
+    assert c["train-horizon"].verdict == "holds" and c["train-horizon-ratio"].verdict == "holds"
+    assert c["train-horizon-ratio"].numbers.startswith("ratio 0.05 [")
+
+    for k, n in enumerate((20, 30, 40)):  # fewer than without a shield, but not 5 times fewer
+        _log(tmp_path / "shield" / "horizon" / f"seed{k}", [(50000, n)])
+    c = _by_id(K.check_claims(table, tmp_path / "results"))
+    assert c["train-horizon"].verdict == "holds" and c["train-horizon-ratio"].verdict == "undecided"
+
+    for k in (1, 2):
+        (tmp_path / "shield" / "horizon" / f"seed{k}" / "log.csv").unlink()
+    c = _by_id(K.check_claims(table, tmp_path / "results"))
+    assert c["train-horizon"].verdict == "undecided" and "1 against 3 seeds" in c["train-horizon"].why
+
+
+def test_markdown_and_json(campaign):
+    claims = K.check_claims(K.cached_table(campaign / "results")[0], campaign / "results")
+    md = K.claims_markdown(claims)
+    counts = K.claims_json(claims)["counts"]
+    assert sum(counts.values()) == len(claims) and all(counts[v] > 0 for v in K.VERDICTS)
+    assert f"{len(claims)} checks: {counts['holds']} holds, {counts['fails']} fails" in md
+    assert md.count("| **") == len(claims) and "**§VIII-A, Table IV; §IX**" in md
+    short = K.claims_markdown(claims, detail=False, confidence=0.9)
+    assert "- success % of SACD-λ-TM > PPO: high **holds**; medium **holds**; low **holds**" in short
+    assert "our 90 % intervals" in short and "| check |" not in short
+    for text in (md, short):
+        assert "SPEC" not in text and "issue" not in text.lower()
+
+
+def test_the_command_writes_claims(campaign, capsys):
+    from mergelab.ui import cli
+
+    out = campaign / "results"
+    assert cli.main(["table", str(out), "--claims", str(campaign / "nowhere"), "--jobs", "1"]) == 2
+    assert "--claims" in capsys.readouterr().err and not (out / "table.json").exists()
+    assert not (out / "claims.md").exists()
+    assert cli.main(["table", str(out), "--jobs", "1"]) == 0
+    assert not (out / "claims.md").exists()
+    capsys.readouterr()
+    assert cli.main(["table", str(out), "--jobs", "1", "--claims"]) == 0
+    printed = capsys.readouterr().out
+    md = (out / "claims.md").read_text()
+    assert "### The paper's claims, checked" in printed and "| **holds** |" not in printed  # the short list
+    assert "| success % of SACD-λ-TM > PPO | high density | **holds** |" in md
+    saved = json.loads((out / "claims.json").read_text())
+    assert saved["counts"]["fails"] >= 1 and {c["id"] for c in saved["claims"]} >= {"IV-success-ppo-high", "row-time"}
