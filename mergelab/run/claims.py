@@ -203,7 +203,7 @@ def _goal_verdict(lo: float | None, hi: float | None, op: str, value: float, siz
         return "undecided", f"no interval ({sizes})"
     meets, misses = (lo >= value, hi < value) if op == ">=" else (hi <= value, lo > value)
     if meets or misses:
-        return ("holds", "the whole interval meets the goal") if meets else ("fails", "the whole interval misses it")
+        return ("holds", "the whole interval meets the goal") if meets else ("fails", "the whole interval misses the goal")
     return "undecided", f"the interval straddles the goal ({sizes})"
 
 
