@@ -195,5 +195,7 @@ def test_the_command_writes_claims(campaign, capsys):
     md = (out / "claims.md").read_text()
     assert "### The paper's claims, checked" in printed and "| **holds** |" not in printed  # the short list
     assert "| success % of SACD-λ-TM > PPO | high density | **holds** |" in md
+    short, rest = md.split("#### Every check, with its numbers")  # the list first, then every check's numbers
+    assert short.strip() in printed and "| check |" in rest and md.count("### The paper's claims, checked") == 1
     saved = json.loads((out / "claims.json").read_text())
     assert saved["counts"]["fails"] >= 1 and {c["id"] for c in saved["claims"]} >= {"IV-success-ppo-high", "row-time"}

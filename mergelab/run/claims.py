@@ -203,7 +203,7 @@ def _goal_verdict(lo: float | None, hi: float | None, op: str, value: float, siz
         return "undecided", f"no interval ({sizes})"
     meets, misses = (lo >= value, hi < value) if op == ">=" else (hi <= value, lo > value)
     if meets or misses:
-        return ("holds", "the whole interval meets the goal") if meets else ("fails", "the whole interval misses the goal")
+        return "holds" if meets else "fails", f"the whole interval {'meets' if meets else 'misses'} the goal"
     return "undecided", f"the interval straddles the goal ({sizes})"
 
 
@@ -304,8 +304,9 @@ def _training(results_dir: Path, root: Path, confidence: float) -> list[Claim]:
     for key, part, method, label in spec["shielded"]:
         found, base_dirs = _seed_dirs(bases[part], method), _seed_dirs(bases[bpart], bmethod)
         budget = min(_last_step(d) for d in found + base_dirs) if found and base_dirs else None
-        head = dict(source=spec["source"], words=spec["words"],
-                    where="training" + (", first " + f"{budget:,.0f}".replace(",", " ") + " env steps" if budget else ""))
+        steps = f"{budget:,.0f}".replace(",", " ") if budget else ""
+        head = dict(source=spec["source"], words=spec["words"], where=f"training, first {steps} env steps" if budget
+                    else "training")
         fewer = dict(id=f"train-{key}", compare=f"training collisions of {label} < {blabel}", **head)
         ratio = dict(id=f"train-{key}-ratio", compare=f"training collisions of {label} ≤ {spec['ratio']:g} × "
                      f"{blabel}", **head)
@@ -361,20 +362,20 @@ def check_claims(table: dict, results_dir: str | os.PathLike, root: str | os.Pat
     return out + _training(results_dir, root, confidence)
 
 
-def claims_markdown(claims: list[Claim], detail: bool = True, confidence: float = 0.95) -> str:
-    """The checks as Markdown: a summary line, then per claim its source, the paper's words and either a
-    table of every check (``detail``) or one line of verdicts per comparison."""
+def claims_markdown(claims: list[Claim], detail: bool = True, confidence: float = 0.95, header: bool = True) -> str:
+    """The checks as Markdown: (with ``header``) a title, the counts and what the verdicts mean, then per claim
+    its source, the paper's words and either a table of every check (``detail``) or a line per comparison."""
     pct = f"{100 * check_confidence(confidence):g} %"
     summary = f"{len(claims)} checks: " + ", ".join(f"{v} {n}" for n, v in _counts_by_verdict(claims).items()) + "."
     lines = ["### The paper's claims, checked", "", summary, "",
              f"holds: our {pct} intervals separate in the claimed direction (or contain the paper's number, or meet "
              "the goal); fails: they separate the other way (or miss it); undecided: they overlap, so these seeds "
-             "and episodes cannot tell; no data: a run is missing."]
+             "and episodes cannot tell; no data: a run is missing."] if header else []
     groups: dict[tuple, list[Claim]] = {}
     for c in claims:
         groups.setdefault((c.source, c.words), []).append(c)
     for (source, words), group in groups.items():
-        lines += ["", f"**{source}**: {words}", ""]
+        lines += ["", f"**{source}**: {words}", ""] if lines else [f"**{source}**: {words}", ""]
         if detail:
             lines += [f"| check | where | verdict | numbers (mean [{pct} interval]) | why |", "|---|---|---|---|---|"]
             lines += [f"| {c.compare} | {c.where} | **{c.verdict}** | {c.numbers} | {c.why} |" for c in group]

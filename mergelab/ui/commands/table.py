@@ -84,8 +84,10 @@ def run(args: argparse.Namespace) -> int:
 
         found = K.check_claims(table, args.dir, args.claims or None)
         md, js = Path(args.dir) / "claims.md", Path(args.dir) / "claims.json"
-        atomic_write_text(md, K.claims_markdown(found, confidence=args.confidence))
+        short = K.claims_markdown(found, detail=False, confidence=args.confidence)
+        atomic_write_text(md, short + "\n#### Every check, with its numbers\n\n"
+                          + K.claims_markdown(found, confidence=args.confidence, header=False))
         atomic_write_json(js, K.claims_json(found))
-        print(K.claims_markdown(found, detail=False, confidence=args.confidence))
+        print(short)
         print(f"wrote {md}, {js}")
     return 0
