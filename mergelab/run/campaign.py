@@ -19,10 +19,15 @@ directory                      runs                                             
 ``generalisation/train-<d>/…`` SACD-λ-TM trained at low / high density (medium:       0-2
                                ``results/sacd-lag-tm``), tested at all three
 ``sensitivity/eta<e>/…``       SACD-λ-TM with a fixed cost limit eta = 0.1, 0.05,     0-2
-                               0.01, 0.001
-``dial/risk<r>/…``             SACD-λ-TM for a user of risk 10, 50, 90 %              0-2
-``dial/conditioned/…``         one risk-conditioned SACD-λ-TM for every user          0-2
-                               (its final evaluations at risk 50 %)
+                               0.01, 0.001 (the paper's multiplier)
+``binding/eta<e>/…``           the same with the multiplier driven by the cost of     0-2
+                               recent training episodes (``lambda_cost_estimate``
+                               ``="episode"``)
+``dial/risk<r>/…``             SACD-λ-TM for a user of risk 10, 50, 90 %, episode-    0-2
+                               cost multiplier
+``dial/conditioned/…``         one risk-conditioned SACD-λ-TM for every user,         0-2
+                               episode-cost multiplier (final evaluations at risk
+                               50 %)
 ``shield/horizon/…``           SACD-λ-TM behind the horizon shield                    0-2
 =============================  =====================================================  ===========
 
@@ -298,13 +303,21 @@ def _tm(name: str, seeds: tuple[int, ...], density: str = "medium", eval_risk: f
                  needs=needs)
 
 
+ETAS = (0.1, 0.05, 0.01, 0.001)
+"""The fixed cost limits of the paper's sensitivity study (§VIII-C)."""
+EPISODE_COST = {"lambda_cost_estimate": "episode"}
+"""The multiplier compares eta with the cost of recent training episodes (mergelab's change, see
+:class:`mergelab.agents.sacd.SACDConfig`): the ``binding`` groups repeat the sensitivity study with it, and
+the risk dial uses it, so that a user's limit moves the multiplier."""
+
 PAPER = Campaign("paper", steps=50_000, groups=(
     Group("results", PAPER_METHODS, _FIVE, dict(DURING_TRAINING)),
     *(_tm(f"sensitivity/sigma{s}", _FIVE, env={"sigma": s}, needs=("shield-follows-env-sigma",)) for s in (1, 10)),
     *(_tm(f"generalisation/train-{d}", _THREE, density=d) for d in ("low", "high")),
-    *(_tm(f"sensitivity/eta{e}", _THREE, cost_limit=e) for e in (0.1, 0.05, 0.01, 0.001)),
-    *(_tm(f"dial/risk{r}", _THREE, risk=float(r)) for r in (10, 50, 90)),
-    _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True),
+    *(_tm(f"sensitivity/eta{e}", _THREE, cost_limit=e) for e in ETAS),
+    *(_tm(f"binding/eta{e}", _THREE, cost_limit=e, agent=dict(EPISODE_COST)) for e in ETAS),
+    *(_tm(f"dial/risk{r}", _THREE, risk=float(r), agent=dict(EPISODE_COST)) for r in (10, 50, 90)),
+    _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST)),
     _tm("shield/horizon", _THREE, shield="horizon"),
 ))
 """The paper's experiments (module docstring)."""
