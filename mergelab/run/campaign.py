@@ -73,6 +73,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from mergelab.run.checkpoint import read_json
+from mergelab.run.seeds import seed_ranges
 from mergelab.run.sweep import (BACKENDS, OWN_FIELDS, STATUS_FILE as SWEEP_STATUS_FILE, RunSpec, SweepResult,
                                 _last_env_steps, run_specs, spec_state)
 
@@ -238,7 +239,7 @@ class Campaign:
         stray = sorted(set(seeds or []) - set(offered))
         if stray:
             raise ValueError(f"--seeds {','.join(map(str, stray))}: the selected groups of the {self.name} "
-                             f"campaign have seeds {_ranges(offered)}")
+                             f"campaign have seeds {seed_ranges(offered)}")
         chosen = offered if seeds is None else sorted(set(seeds))
         return [(g, RunSpec(m, k, int(self.steps), g.density, str(g.run_dir(out, m, k)), _copy(g.train), command,
                             self.evaluation(g), g.run_name(m, k)))
@@ -251,18 +252,6 @@ def _runs(n: int) -> str:
 
 def _copy(train: dict) -> dict:
     return {k: dict(v) if isinstance(v, dict) else v for k, v in train.items()}
-
-
-def _ranges(seeds: list[int]) -> str:
-    """``[0, 1, 2, 4]`` -> ``"0-2,4"``."""
-    parts, i = [], 0
-    while i < len(seeds):
-        j = i
-        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
-            j += 1
-        parts.append(str(seeds[i]) if i == j else f"{seeds[i]}-{seeds[j]}")
-        i = j + 1
-    return ",".join(parts)
 
 
 # ---------------------------------------------------------------- conditions a group may need
@@ -485,7 +474,7 @@ def format_plan(p: Plan, jobs: int | None = None) -> str:
     width = max([len(g.name) for g in p.groups()] + [5])
     for g in p.groups():
         counts = ", ".join(f"{p.count(st, g)} {st}" for st in STATES if p.count(st, g))
-        seeds = _ranges(sorted({e.spec.seed for e in p.entries if e.group is g}))
+        seeds = seed_ranges(sorted({e.spec.seed for e in p.entries if e.group is g}))
         lines.append(f"  {g.name:<{width}}  {', '.join(g.methods)}; seeds {seeds}; {g.options()}: {counts}")
     lines += [f"  blocked {name}: {why}" for name, why in p.blocked.items()]
     lines += ["", "runs, in the order they start (seed-major):"]

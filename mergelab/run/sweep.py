@@ -40,7 +40,6 @@ import csv
 import io
 import json
 import os
-import re
 import socket
 import subprocess
 import sys
@@ -55,6 +54,7 @@ from typing import Callable
 import numpy as np
 
 from mergelab.run.checkpoint import atomic_write_json, git_commit, read_json
+from mergelab.run.seeds import parse_list, parse_seeds  # noqa: F401  (also this module's API)
 
 BACKENDS = ("local", "ray")
 STATUS_FILE = "sweep.json"
@@ -67,45 +67,6 @@ OWN_FIELDS = ("algo", "seed", "steps", "density", "threads")
 """TrainConfig fields the sweep sets itself; ``train`` overrides may not name them."""
 _RUNNING: set = set()
 _RUNNING_LOCK = threading.Lock()
-
-
-# ---------------------------------------------------------------- parsing
-def parse_seeds(text: str) -> list[int]:
-    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"0,2,7"`` and mixtures such as ``"0-2,9"`` too.
-
-    Raises
-    ------
-    ValueError
-        If ``text`` is empty, a part is not ``k`` or ``a-b`` with ``0 <= a <= b``, or a seed repeats.
-    """
-    seeds: list[int] = []
-    for part in str(text).split(","):
-        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
-        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
-            raise ValueError(f"seeds={text!r}; expected integers >= 0 and ranges a-b with a <= b, "
-                             "separated by commas (e.g. 0-4 or 0,2,7)")
-        lo = int(m.group(1))
-        hi = int(m.group(2)) if m.group(2) is not None else lo
-        seeds += range(lo, hi + 1)
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds={text!r} repeats a seed")
-    return seeds
-
-
-def parse_list(text: str, name: str = "algos") -> list[str]:
-    """``"sacd,sacd-lag-tm"`` -> ``["sacd", "sacd-lag-tm"]``.
-
-    Raises
-    ------
-    ValueError
-        If the list is empty or repeats an entry.
-    """
-    items = [s.strip() for s in str(text).split(",") if s.strip()]
-    if not items:
-        raise ValueError(f"{name}={text!r}; expected a comma-separated list")
-    if len(set(items)) != len(items):
-        raise ValueError(f"{name}={text!r} repeats an entry")
-    return items
 
 
 # ---------------------------------------------------------------- one run
