@@ -254,20 +254,10 @@ def test_tiny_campaign_end_to_end_and_resumed(tmp_path, monkeypatch, capsys):
     assert "total: 2 runs: 2 finished" in capsys.readouterr().out
 
 
-def test_tiny_campaign_on_ray(tmp_path):
-    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'mergelab[ray]')")
-    try:
-        from mergelab.run.ray_backend import start_local_ray
-
-        start_local_ray(num_cpus=2)
-    except Exception as err:  # pragma: no cover - depends on the machine
-        pytest.skip(f"a local Ray instance could not start: {err}")
-    try:
-        p = C.plan(TINY, tmp_path, backend="ray")
-        result = C.run_campaign(p, backend="ray", progress=False)
-        listening = {n["NodeManagerAddress"] for n in ray.nodes()}
-    finally:
-        ray.shutdown()
+def test_tiny_campaign_on_ray(tmp_path, local_ray):
+    p = C.plan(TINY, tmp_path, backend="ray")
+    result = C.run_campaign(p, backend="ray", progress=False)
+    listening = {n["NodeManagerAddress"] for n in local_ray.nodes()}
     assert listening == {"127.0.0.1"} and result.failed == []
     _check_tiny(tmp_path, result.records)
     status = json.loads((tmp_path / C.STATUS_FILE).read_text())

@@ -132,20 +132,10 @@ def test_table_and_plot_from_the_sweep(swept, capsys):
     assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporary files
 
 
-def test_ray_backend_runs_the_same_function(tmp_path):
-    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'mergelab[ray]')")
-    try:
-        from mergelab.run.ray_backend import start_local_ray
-
-        start_local_ray(num_cpus=2)
-    except Exception as err:  # pragma: no cover - depends on the machine
-        pytest.skip(f"a local Ray instance could not start: {err}")
-    try:
-        result = S.run_sweep(S.SweepConfig(algos=["sacd"], seeds=[0], steps=100, out=tmp_path, backend="ray",
-                                           train={"epoch_steps": 50, "agent": SMALL}), progress=False)
-        listening = {n["NodeManagerAddress"] for n in ray.nodes()}
-    finally:
-        ray.shutdown()
+def test_ray_backend_runs_the_same_function(tmp_path, local_ray):
+    result = S.run_sweep(S.SweepConfig(algos=["sacd"], seeds=[0], steps=100, out=tmp_path, backend="ray",
+                                       train={"epoch_steps": 50, "agent": SMALL}), progress=False)
+    listening = {n["NodeManagerAddress"] for n in local_ray.nodes()}
     assert result.finished == ["sacd/seed0"] and result.failed == []
     assert listening == {"127.0.0.1"}  # the local instance's nodes listen on the loopback address only
     rec = result.records["sacd/seed0"]
