@@ -243,3 +243,22 @@ def test_plot_and_table_refuse_an_empty_directory(tmp_path):
     with pytest.raises(ValueError, match="no runs"):
         PR.plot_sweep(tmp_path)
     assert cli.main(["table", str(tmp_path)]) == 2
+
+
+def test_table_of_some_methods_is_written_beside_the_full_table(sweep_dir, capsys):
+    """--methods restricts the table to those runs (read from cache) and --stem names its files, so the
+    headline row on more episodes never replaces table.md; bad combinations are refused up front."""
+    from mergelab.ui import cli
+
+    argv = ["table", str(sweep_dir), "--episodes", "2", "--densities", "medium", "--jobs", "1"]
+    assert cli.main([*argv, "--methods", "sacd-lag-tm", "--stem", "headline"]) == 0
+    doc = json.loads((sweep_dir / "headline.json").read_text())
+    assert [m["method"] for m in doc["methods"]] == ["sacd-lag-tm"]
+    assert not (sweep_dir / "table.md").exists()
+    capsys.readouterr()
+    for extra, text in ((["--methods", "sacd-lag-tm"], "--stem"), (["--methods", "ppo", "--stem", "h"], "no runs of ppo"),
+                        (["--methods", "sacd-lag-tm", "--stem", "h", "--claims"], "--claims"),
+                        (["--stem", "../x"], "--stem")):
+        assert cli.main([*argv, *extra]) == 2
+        assert text in capsys.readouterr().err
+    assert not (sweep_dir / "h.md").exists()

@@ -459,10 +459,10 @@ def table_csv(table: dict) -> str:
     return buf.getvalue()
 
 
-def write_table(out: str | os.PathLike, table: dict) -> dict[str, Path]:
-    """Write ``table.md``, ``table.csv`` and ``table.json`` into ``out`` atomically; returns their paths."""
+def write_table(out: str | os.PathLike, table: dict, stem: str = "table") -> dict[str, Path]:
+    """Write ``<stem>.md``, ``.csv`` and ``.json`` into ``out`` atomically; returns their paths."""
     out = Path(out)
-    paths = {"md": out / "table.md", "csv": out / "table.csv", "json": out / "table.json"}
+    paths = {"md": out / f"{stem}.md", "csv": out / f"{stem}.csv", "json": out / f"{stem}.json"}
     atomic_write_text(paths["md"], table_markdown(table))
     atomic_write_text(paths["csv"], table_csv(table))
     atomic_write_json(paths["json"], {**table, "commit": git_commit(), "date": _now(), "cores": os.cpu_count()})

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 from mergelab.ui.commands import _checks as C
@@ -29,6 +30,11 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int, help="evaluations at once (default os.cpu_count(); 1: in this process)")
     p.add_argument("--confidence", type=float, default=0.95,
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
+    p.add_argument("--methods", default="",
+                   help="only these methods of DIR (comma-separated, e.g. sacd-lag-tm for the headline row on more "
+                   "episodes); the files are then named by --stem")
+    p.add_argument("--stem", default="table",
+                   help="name of the files written into DIR: STEM.md, STEM.csv, STEM.json (default table)")
     p.add_argument("--fresh", action="store_true", help="evaluate again even where a matching evaluation exists")
     p.add_argument("--claims", nargs="?", const="", default=None, metavar="ROOT",
                    help="also check the paper's claims against the table (holds / fails / undecided / no data, "
@@ -51,7 +57,17 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     C.optional(C.seed, "--seed-base", args.seed_base)
     C.optional(C.integer, "--jobs", args.jobs, 1, C.MAX_JOBS)
     C.number("--confidence", args.confidence, 0.0, 1.0, open_lo=True, open_hi=True)
-    C.output_files("DIR", [out / "table.md", out / "table.csv", out / "table.json"]
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", args.stem):
+        raise ValueError(f"--stem {args.stem!r}: expected a file name stem of letters, digits, '.', '_' or '-'")
+    if args.methods.strip() and args.claims is not None:
+        raise ValueError("--methods with --claims: the claims compare every method; give one of them")
+    if args.methods.strip() and args.stem == "table":
+        raise ValueError("--methods: give --stem too, so that the table of every method (table.md) is kept")
+    if args.methods.strip():
+        from mergelab.run.methods import method_names
+
+        C.names("--methods", args.methods, [*method_names(), *AGENTS])
+    C.output_files("DIR", [out / f"{args.stem}.md", out / f"{args.stem}.csv", out / f"{args.stem}.json"]
                    + ([out / "claims.md", out / "claims.json"] if args.claims is not None else []))
     if args.claims:
         C.existing_dir("--claims", args.claims)
@@ -66,6 +82,14 @@ def run(args: argparse.Namespace) -> int:
     densities, agents = check(args)
     from mergelab.run import results as R
     runs = R.discover_runs(args.dir)
+    if args.methods.strip():
+        wanted = [m.strip() for m in args.methods.split(",") if m.strip()]
+        found = {r.method for r in runs}
+        stray = [m for m in wanted if m not in found]
+        if stray:
+            raise ValueError(f"--methods {args.methods!r}: no runs of {', '.join(stray)} under {args.dir}; "
+                             f"expected some of {', '.join(sorted(found))}")
+        runs = [r for r in runs if r.method in wanted]
     have = {r.method for r in runs if r.agent}
     for name in agents:
         if name not in have:
@@ -75,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     reports = R.evaluate_runs(runs, densities, episodes=args.episodes, seed_base=args.seed_base, jobs=args.jobs,
                               reuse=not args.fresh)
     table = R.results_table(runs, reports, densities, confidence=args.confidence)
-    paths = R.write_table(args.dir, table)
+    paths = R.write_table(args.dir, table, stem=args.stem)
     print(R.table_markdown(table))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['json']}")
     if args.claims is not None:
