@@ -35,9 +35,10 @@ def test_per_level_policies_load_and_evaluate(name):
     path = DATA / RUN_DIRS[name] / "policy.pt"
     loaded = load_policy_file(path, method="sacd-lag-tm")
     assert loaded.meta["eta_rule"]["risk"] == PER_LEVEL[name]
-    for density in ("high", "medium", "low"):  # the committed 400-episode evaluations
+    for density in ("high", "medium", "low"):  # the committed evaluations: 400 episodes or more
         report = json.loads((path.parent / f"eval_{density}.json").read_text())
-        assert report["episodes"] == 400 and report["method"] == "sacd-lag-tm"
+        assert report["episodes"] >= 400 and report["method"] == "sacd-lag-tm"
+        assert len(report["per_episode"]) == report["episodes"] and report["seed_base"] == 100_000
     rep = evaluate(policy=path, density="medium", episodes=3)
     assert rep["shield"] == "mpc"
     # the same scenes (seeds 100000..100002) as the committed evaluation's first three: the same outcomes
