@@ -109,22 +109,17 @@ class RiskConditionedSACD(SACD):
         of its own samples (bins without samples in the batch do not move). With the ``"episode"``
         estimate each bin follows the mean of (episode cost - eta) over the remembered episodes whose
         eta falls in it."""
-        n_bins = self.conditioning.n_bins
+        bins = self.conditioning.bin_of(batch.etas)
         if self.config.lambda_cost_estimate == "episode":
-            ep = self._episode_violations()
-            bins = self.conditioning.bin_of(batch.etas)
-            if not len(ep):
-                return self.lam.detach()[bins], (self.lam * 0.0).sum()
-            ep_bins = self.conditioning.bin_of(ep[:, 1])
-            counts = torch.bincount(ep_bins, minlength=n_bins).to(ep.dtype)
-            violation = torch.zeros(n_bins, dtype=ep.dtype).index_add_(0, ep_bins, ep[:, 0] - ep[:, 1])
-            return self.lam.detach()[bins], -(self.lam * (violation / counts.clamp(min=1.0))).sum()
-        eta = batch.etas
-        bins = self.conditioning.bin_of(eta)
-        counts = torch.bincount(bins, minlength=n_bins).to(qc_i.dtype)
-        violation = torch.zeros(n_bins, dtype=qc_i.dtype).index_add_(0, bins, qc_i - eta)
-        mean_violation = violation / counts.clamp(min=1.0)
-        return self.lam.detach()[bins], -(self.lam * mean_violation).sum()
+            ep = self._episode_violations()  # (cost, eta) of the remembered episodes; none: no step
+            cost, eta = ep[:, 0], ep[:, 1]
+        else:
+            cost, eta = qc_i, batch.etas
+        own = self.conditioning.bin_of(eta)
+        n_bins = self.conditioning.n_bins
+        counts = torch.bincount(own, minlength=n_bins).to(cost.dtype)
+        violation = torch.zeros(n_bins, dtype=cost.dtype).index_add_(0, own, cost - eta)
+        return self.lam.detach()[bins], -(self.lam * (violation / counts.clamp(min=1.0))).sum()
 
     def _episode_capacity(self) -> int:
         return self.config.episode_window * self.conditioning.n_bins
