@@ -132,3 +132,30 @@ def test_incomplete_or_tampered_checkpoints_are_refused_with_one_line(damage, te
     assert main(["train", "--resume", str(out), "--steps", "200"]) == 2
     err = capsys.readouterr().err
     assert text in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("stored", ["executed", "proposed"])
+def test_the_buffer_stores_the_action_the_config_names_when_the_shield_intervenes(stored):
+    trainer = OffPolicyTrainer(config(algo="sacd-lag-m", steps=400, eval_every=0,
+                                      agent={**SMALL, "learning_starts": 10_000, "stored_action": stored}))
+    seen, real_step = [], trainer.env.step
+
+    def step(action):
+        out = real_step(action)
+        seen.append((int(action), int(out[4]["shield"]["executed"])))
+        return out
+
+    trainer.env.step = step
+    for _ in range(400):
+        trainer.step()
+    replaced = [i for i, (raw, done) in enumerate(seen) if raw != done]
+    assert replaced, "the random warm-up policy should meet the shield at least once"
+    want = [raw if stored == "proposed" else done for raw, done in seen]
+    assert trainer.buffer.actions[:len(seen)].tolist() == want
+
+
+def test_stored_action_refuses_an_unknown_name():
+    from mergelab.agents import SACDConfig
+
+    with pytest.raises(ValueError, match="stored_action='raw'; expected one of"):
+        SACDConfig(stored_action="raw")

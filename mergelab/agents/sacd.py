@@ -55,7 +55,13 @@ Paper notes (where the paper's equations are loose or silent, and what this modu
   whose entropy lies in ``[0, log |A|]``; we use a fraction of ``log |A|``.
 * With a shield, the buffer holds the *executed* action ``a^⊙`` (Algorithm 2,
   line 9), but ``V(s')`` and ``V_c(s')`` average over the raw ``pi(.|s')``: the
-  critics value the unshielded policy from ``s'`` on, as in the paper.
+  critics value the unshielded policy from ``s'`` on, as in the paper. Then
+  ``Q(s, a)`` of an action the shield always replaces at ``s`` is never trained,
+  yet the policy loss and ``V(s')`` read it. ``stored_action="proposed"`` stores
+  the policy's own action with the transition the shield made of it instead: the
+  critics then learn the *shielded* MDP, in which proposing ``a`` at ``s`` leads
+  to what the shield executes, so every value the policy reads is one the data
+  trains (the paper's version stays the default).
 * All losses are computed from the same parameters and then all optimisers step
   (Algorithm 2 lists the steps one after another; with learning rates of 1e-4 the
   difference is immaterial), so a non-finite loss leaves the agent untouched.
@@ -79,6 +85,7 @@ from mergelab.agents.replay import Batch, NStepReplayBuffer
 STATE_FORMAT = "mergelab.sacd/1"
 POLICY_FORMAT = "mergelab.policy/1"
 LAMBDA_COST_ESTIMATES = ("policy", "batch", "episode")
+STORED_ACTIONS = ("executed", "proposed")
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -196,6 +203,12 @@ class SACDConfig:
     one read-out of the statistics), equal to the reference to rounding and faster on a CPU.
     False: the readable reference, :meth:`SACD.losses` and one optimiser step per network."""
 
+    stored_action: str = "executed"
+    """Which action of a shielded step the replay buffer stores: ``"executed"`` (default, the
+    paper's Algorithm 2, line 9: the shield's replacement ``a^⊙``) or ``"proposed"`` (the policy's
+    own ``a_raw``, with the transition the shield made of it) *(ours, off by default; see the
+    module's paper notes)*. Without a shield both are the same action."""
+
     device: str = "cpu"
     """Torch device of the networks."""
 
@@ -224,6 +237,8 @@ class SACDConfig:
         if isinstance(self.learning_starts, bool) or not isinstance(self.learning_starts, int) \
                 or self.learning_starts < 0:
             raise ValueError(f"learning_starts={self.learning_starts!r} must be an integer >= 0")
+        if self.stored_action not in STORED_ACTIONS:
+            raise ValueError(f"stored_action={self.stored_action!r}; expected one of {STORED_ACTIONS}")
         if not isinstance(self.fused_update, bool):
             raise ValueError(f"fused_update={self.fused_update!r} must be True or False")
         if self.max_grad_norm is not None:

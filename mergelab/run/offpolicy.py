@@ -7,7 +7,8 @@ One decision of Algorithm 2 (:meth:`OffPolicyTrainer.step`):
 2. step the (shielded) environment; the shield executes ``a_exec`` (= ``a_raw``
    when it does not intervene);
 3. store ``(s, a_exec, r, c, s', terminated, truncated)`` with the episode's
-   cost limit ``eta`` (Algorithm 2, line 9: the *executed* action);
+   cost limit ``eta`` (Algorithm 2, line 9: the *executed* action; SACD's
+   ``stored_action="proposed"`` stores ``a_raw`` instead);
 4. every ``update_every`` steps, ``gradient_steps`` updates on minibatches from
    the buffer; a constrained agent compares its cost estimate with the ``eta``
    stored with the sampled transitions;
@@ -83,7 +84,8 @@ class OffPolicyTrainer(Harness):
         shield = info.get("shield")
         executed = int(shield["executed"]) if shield else raw
         self._record_step(raw, reward, info)
-        self.buffer.add(obs, executed, float(reward), float(info["cost"]), next_obs, terminated, truncated,
+        stored = raw if getattr(cfg, "stored_action", "executed") == "proposed" else executed
+        self.buffer.add(obs, stored, float(reward), float(info["cost"]), next_obs, terminated, truncated,
                         eta=self.ep["eta"])
         self.env_steps += 1
         if (self.env_steps >= cfg.learning_starts and len(self.buffer) > 0
