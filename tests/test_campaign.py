@@ -70,6 +70,13 @@ def test_paper_groups_are_the_experiments():
     assert set(C.PAPER_METHODS) == {"dueling-dqn", "sacd", "ppo", "sacd-lag", "sacd-lag-m", "sacd-lag-tm",
                                     "sacd-lag-simple"}
     assert groups["dial/conditioned"].eval_risk == 50.0 and groups["results"].eval_risk is None
+    # the dial is evaluated on 1000 episodes per density, the conditioned policy at all three users
+    for name, g in groups.items():
+        want = (1000 if name.startswith("dial/") else None, (10.0, 90.0) if name == "dial/conditioned" else ())
+        assert (g.eval_episodes, g.extra_risks) == want, name
+    ev = C.PAPER.evaluation(groups["dial/conditioned"])
+    assert (ev["episodes"], ev["risk"], ev["extra_risks"]) == (1000, 50.0, [10.0, 90.0])
+    assert C.PAPER.evaluation(groups["results"])["episodes"] == 400
     assert (C.PAPER.steps, C.PAPER.densities, C.PAPER.eval_episodes) == (50_000, ("high", "medium", "low"), 400)
     from mergelab.run.evaluate import DEFAULT_SEED_BASE
 
@@ -167,6 +174,29 @@ def test_missing_evaluations_follow_seeds_length_age_and_risk(tmp_path):
     assert missing_evaluations(tmp_path, {**ev, "risk": 50.0}) == ["medium", "high"]  # made at no risk
     os.utime(tmp_path / "policy.pt", (1e10, 1e10))  # a newer policy: the evaluation is stale
     assert missing_evaluations(tmp_path, ev) == ["medium", "high"]
+
+
+def test_extra_risks_are_their_own_files_and_must_match_their_risk(tmp_path):
+    from mergelab.run.worker import evaluation_targets
+
+    ev = {"densities": ["medium"], "episodes": 10, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
+          "extra_risks": [10.0, 90.0]}
+    assert evaluation_targets(ev) == [("medium", "medium", 50.0), ("r10_medium", "medium", 10.0),
+                                      ("r90_medium", "medium", 90.0)]
+    _finish(tmp_path, evals=[], episodes=10)
+    assert missing_evaluations(tmp_path, ev) == ["medium", "r10_medium", "r90_medium"]
+    for name, risk in (("medium", 50.0), ("r10_medium", 10.0), ("r90_medium", 50.0)):  # the last: wrong risk
+        (tmp_path / f"eval_{name}.json").write_text(json.dumps(
+            {"seed_base": C.EVAL_SEED_BASE, "episodes": 10, "per_episode": [{}] * 10, "risk": risk}))
+    assert missing_evaluations(tmp_path, ev) == ["r90_medium"]
+    assert missing_evaluations(tmp_path, {**ev, "episodes": 20}) == ["medium", "r10_medium", "r90_medium"]
+
+
+def test_a_group_refuses_extra_risks_without_a_conditioned_policy_and_bad_episode_counts():
+    with pytest.raises(ValueError, match="extra_risks are for a risk-conditioned group"):
+        C.Group("dial/x", ("sacd-lag-tm",), (0,), {}, flat=True, extra_risks=(10.0,))
+    with pytest.raises(ValueError, match="eval_episodes=0"):
+        C.Group("dial/x", ("sacd-lag-tm",), (0,), {}, flat=True, eval_episodes=0)
 
 
 @pytest.mark.parametrize("argv, text", [
@@ -271,3 +301,18 @@ def test_help_lists_the_campaign(capsys):
     assert exc.value.code == 0 and "--preset paper: 90 runs of 50000 env steps" in text
     for g in C.PAPER.groups:
         assert (f"{g.name}/seed<k>" if g.flat else f"{g.name}/<method>/seed<k>") in text
+
+
+def test_evaluate_run_writes_each_extra_risk_at_its_risk(tmp_path):
+    import shutil
+
+    from mergelab.run.worker import evaluate_run
+
+    shutil.copy(Path(__file__).parents[1] / "data/risk/risk-conditioned/policy.pt", tmp_path / "policy.pt")
+    ev = {"densities": ["medium"], "episodes": 2, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
+          "extra_risks": [90.0]}
+    assert evaluate_run(tmp_path, ev) == ["medium", "r90_medium"]
+    reps = {n: json.loads((tmp_path / f"eval_{n}.json").read_text()) for n in ("medium", "r90_medium")}
+    assert {n: (r["risk"], r["episodes"], r["density"]) for n, r in reps.items()} == \
+        {"medium": (50.0, 2, "medium"), "r90_medium": (90.0, 2, "medium")}
+    assert evaluate_run(tmp_path, ev) == []  # nothing left to make

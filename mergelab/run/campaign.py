@@ -113,6 +113,11 @@ class Group:
         Runs in ``<name>/seed<k>`` (one method) instead of ``<name>/<method>/seed<k>``.
     eval_risk : float, optional
         The risk preference [%] the final evaluations are made at (a risk-conditioned policy needs one).
+    eval_episodes : int, optional
+        Episodes per final evaluation, if not the campaign's.
+    extra_risks : tuple of float
+        Further risk preferences [%] a risk-conditioned policy is evaluated at, every density each
+        (``eval_r<risk>_<density>.json``).
     needs : tuple of str
         Conditions the package must meet before the group's runs start (:data:`NEEDS`); a run whose
         condition fails is held back (state ``blocked``), the others go on.
@@ -126,6 +131,8 @@ class Group:
     flat: bool = False
     eval_risk: float | None = None
     needs: tuple[str, ...] = ()
+    eval_episodes: int | None = None
+    extra_risks: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name or self.name.startswith("/") or ".." in Path(self.name).parts:
@@ -138,6 +145,11 @@ class Group:
         own = sorted(set(self.train) & set(OWN_FIELDS))
         if own:
             raise ValueError(f"group {self.name!r}: train options {own} are set by the campaign itself")
+        if self.eval_episodes is not None and (isinstance(self.eval_episodes, bool)
+                                               or not isinstance(self.eval_episodes, int) or self.eval_episodes < 1):
+            raise ValueError(f"group {self.name!r}: eval_episodes={self.eval_episodes!r}; expected an integer >= 1")
+        if self.extra_risks and (self.eval_risk is None or not self.train.get("risk_conditioned")):
+            raise ValueError(f"group {self.name!r}: extra_risks are for a risk-conditioned group with an eval_risk")
         bad = sorted(set(self.needs) - set(NEEDS))
         if bad:
             raise ValueError(f"group {self.name!r}: unknown needs {bad}; expected some of {sorted(NEEDS)}")
@@ -156,7 +168,9 @@ class Group:
         words += [f"env.{k}={v}" for k, v in sorted(self.train.get("env", {}).items())]
         words += [f"{k}={v}" for k, v in sorted(self.train.get("agent", {}).items())]
         words += ["risk-conditioned"] if self.train.get("risk_conditioned") else []
-        words += [f"evaluated at risk {self.eval_risk:g}"] if self.eval_risk is not None else []
+        risks = [self.eval_risk, *self.extra_risks] if self.eval_risk is not None else []
+        words += [f"evaluated at risk {' / '.join(f'{r:g}' for r in risks)} %"] if risks else []
+        words += [f"{self.eval_episodes} evaluation episodes"] if self.eval_episodes else []
         return ", ".join([f"{self.density} density"] + words)
 
 
@@ -221,8 +235,9 @@ class Campaign:
 
     def evaluation(self, group: Group) -> dict:
         """The final evaluations of a run of ``group`` (:mod:`mergelab.run.worker`)."""
-        return {"densities": list(self.densities), "episodes": int(self.eval_episodes),
-                "seed_base": int(self.seed_base), "risk": group.eval_risk}
+        ev = {"densities": list(self.densities), "episodes": int(group.eval_episodes or self.eval_episodes),
+              "seed_base": int(self.seed_base), "risk": group.eval_risk}
+        return {**ev, "extra_risks": [float(r) for r in group.extra_risks]} if group.extra_risks else ev
 
     def specs(self, out: str | os.PathLike, only: list[str] | None = None, seeds: list[int] | None = None,
               command: str = "") -> list[tuple[Group, RunSpec]]:
@@ -287,9 +302,10 @@ _FIVE, _THREE = (0, 1, 2, 3, 4), (0, 1, 2)
 
 
 def _tm(name: str, seeds: tuple[int, ...], density: str = "medium", eval_risk: float | None = None,
-        needs: tuple[str, ...] = (), **train) -> Group:
+        needs: tuple[str, ...] = (), eval_episodes: int | None = None, extra_risks: tuple[float, ...] = (),
+        **train) -> Group:
     return Group(name, _TM, seeds, {**DURING_TRAINING, **train}, density, flat=True, eval_risk=eval_risk,
-                 needs=needs)
+                 needs=needs, eval_episodes=eval_episodes, extra_risks=extra_risks)
 
 
 ETAS = (0.1, 0.05, 0.01, 0.001)
@@ -299,14 +315,22 @@ EPISODE_COST = {"lambda_cost_estimate": "episode"}
 :class:`mergelab.agents.sacd.SACDConfig`): the ``binding`` groups repeat the sensitivity study with it, and
 the risk dial uses it, so that a user's limit moves the multiplier."""
 
+DIAL_RISKS = (10, 50, 90)
+"""The risk dial's users: conservative, neutral, aggressive [%]."""
+DIAL_EPISODES = 1000
+"""Episodes per final evaluation of the dial's runs: the dial's differences in cost and time to merge
+are a few hundredths, which 400 episodes cannot separate."""
+
 PAPER = Campaign("paper", steps=50_000, groups=(
     Group("results", PAPER_METHODS, _FIVE, dict(DURING_TRAINING)),
     *(_tm(f"sensitivity/sigma{s}", _FIVE, env={"sigma": s}, needs=("shield-follows-env-sigma",)) for s in (1, 10)),
     *(_tm(f"generalisation/train-{d}", _THREE, density=d) for d in ("low", "high")),
     *(_tm(f"sensitivity/eta{e}", _THREE, cost_limit=e) for e in ETAS),
     *(_tm(f"binding/eta{e}", _THREE, cost_limit=e, agent=dict(EPISODE_COST)) for e in ETAS),
-    *(_tm(f"dial/risk{r}", _THREE, risk=float(r), agent=dict(EPISODE_COST)) for r in (10, 50, 90)),
-    _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST)),
+    *(_tm(f"dial/risk{r}", _THREE, risk=float(r), agent=dict(EPISODE_COST), eval_episodes=DIAL_EPISODES)
+      for r in DIAL_RISKS),
+    _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST),
+        eval_episodes=DIAL_EPISODES, extra_risks=(10.0, 90.0)),
     _tm("shield/horizon", _THREE, shield="horizon"),
 ))
 """The paper's experiments (module docstring)."""
@@ -423,8 +447,8 @@ def core_seconds(run_dir: str | os.PathLike, densities=DENSITIES) -> tuple[float
     train = float(cfg.get("wall_time") or 0.0) + float(cfg.get("eval_wall_time") or 0.0)
     evals = 0.0
     for dens in densities:
-        rep = read_json(d / f"eval_{dens}.json") or {}
-        evals += float(rep.get("wall_time_s") or 0.0)
+        for path in [d / f"eval_{dens}.json", *sorted(d.glob(f"eval_r*_{dens}.json"))]:
+            evals += float((read_json(path) or {}).get("wall_time_s") or 0.0)
     return train, evals
 
 
@@ -446,9 +470,10 @@ def estimate(p: Plan) -> dict:
             trained += 1
             steps[e.spec.algo] = steps.get(e.spec.algo, 0) + e.spec.steps
             secs[e.spec.algo] = secs.get(e.spec.algo, 0.0) + tr
-        made = len(c.densities) - len(e.missing)
+        ev_n = e.spec.evaluation["episodes"]
+        made = len(c.densities) - len([m for m in e.missing if m in c.densities])
         if ev > 0 and made:
-            ev_eps, ev_s = ev_eps + made * c.eval_episodes, ev_s + ev
+            ev_eps, ev_s = ev_eps + made * ev_n, ev_s + ev
     overall = sum(steps.values()) / sum(secs.values()) if secs else STEPS_PER_CORE_S
     eval_rate = ev_eps / ev_s if ev_s > 0 else EPISODES_PER_CORE_S
     todo = 0.0
@@ -457,7 +482,7 @@ def estimate(p: Plan) -> dict:
             continue
         rate = steps[e.spec.algo] / secs[e.spec.algo] if e.spec.algo in secs else overall
         train_left = 0 if e.state == "evaluate" else max(e.spec.steps - e.steps, 0)
-        todo += train_left / rate + len(e.missing) * c.eval_episodes / eval_rate
+        todo += train_left / rate + len(e.missing) * e.spec.evaluation["episodes"] / eval_rate
     return {"spent_core_hours": spent / 3600, "todo_core_hours": todo / 3600, "steps_per_core_s": overall,
             "trained_runs": trained, "episodes_per_core_s": eval_rate, "eval_measured": ev_s > 0}
 

@@ -169,6 +169,9 @@ def _collect_one(src: Path, rel: Path, into: Path, root: Path, names: list[str],
     if theirs.is_file() and theirs.read_bytes() != (src / "policy.pt").read_bytes():
         return Collected(run, "conflict", f"{theirs} differs from {src / 'policy.pt'}; nothing written (move one "
                          "of them away to collect this run)")
+    # a risk-conditioned run's evaluations at further risk preferences (eval_r<risk>_<density>.json) too
+    extras = sorted(f.name for f in src.glob("eval_r*_*.json") if f.name not in names)
+    names = [*names[:-1], *extras, names[-1]]
     present = [n for n in names if (src / n).is_file()]
     policy = (into.resolve() / rel / "policy.pt").relative_to(root).as_posix()
     contents = _contents(src, present, policy)

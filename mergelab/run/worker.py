@@ -10,7 +10,9 @@ directory a sweep is started from is never imported in its place.
 final evaluations, as a campaign asks for them, :mod:`mergelab.run.campaign`): ``evaluate``
 holds ``densities``, ``episodes``, ``seed_base`` and ``risk`` (None, or the user's risk
 preference a risk-conditioned policy is evaluated at), and each density's report is
-written to ``DIR/eval_<density>.json``, the content of ``mergelab evaluate --json``. An
+written to ``DIR/eval_<density>.json``, the content of ``mergelab evaluate --json``;
+``extra_risks`` (optional) lists further risk preferences, each evaluated at every density
+into ``DIR/eval_r<risk>_<density>.json`` (the risk dial of a risk-conditioned policy). An
 evaluation already there is kept when it matches (:func:`missing_evaluations`); a longer
 one with the same seeds counts (its first episodes are the shorter one's scenes).
 
@@ -28,8 +30,17 @@ import signal
 import sys
 from pathlib import Path
 
-EVALUATION_KEYS = ("densities", "episodes", "seed_base", "risk")
-"""The fields of a run's ``evaluation`` (see the module docstring)."""
+EVALUATION_KEYS = ("densities", "episodes", "seed_base", "risk", "extra_risks")
+"""The fields of a run's ``evaluation`` (see the module docstring; ``extra_risks`` may be absent)."""
+
+
+def evaluation_targets(evaluation: dict) -> list[tuple[str, str, float | None]]:
+    """``(name, density, risk)`` of every report ``evaluation`` asks for: ``name`` is the density for the
+    main risk and ``r<risk>_<density>`` for each of ``extra_risks`` (the file is ``eval_<name>.json``)."""
+    main = [(d, d, evaluation.get("risk")) for d in evaluation["densities"]]
+    extra = [(f"r{float(r):g}_{d}", d, float(r)) for r in evaluation.get("extra_risks") or ()
+             for d in evaluation["densities"]]
+    return main + extra
 
 
 def eval_file(out: str | os.PathLike, density: str) -> Path:
@@ -38,22 +49,28 @@ def eval_file(out: str | os.PathLike, density: str) -> Path:
 
 
 def missing_evaluations(out: str | os.PathLike, evaluation: dict) -> list[str]:
-    """The densities of ``evaluation`` whose report in ``out`` is missing, older than ``policy.pt``, shorter
-    than ``episodes``, of other seeds, or at another risk preference."""
+    """The reports of ``evaluation`` (names of :func:`evaluation_targets`: the densities, then
+    ``r<risk>_<density>``) whose file in ``out`` is missing, older than ``policy.pt``, shorter than
+    ``episodes``, of other seeds, or at another risk preference."""
     from mergelab.run.results import Run, cached_evaluation
 
+    targets = evaluation_targets(evaluation)
     if not (Path(out) / "policy.pt").exists():
-        return list(evaluation["densities"])
+        return [name for name, _, _ in targets]
     run = Run("?", 0, Path(out), "")
-    reports = {d: cached_evaluation(run, d, int(evaluation["episodes"]), int(evaluation["seed_base"]))
-               for d in evaluation["densities"]}
-    return [d for d, rep in reports.items() if rep is None or rep.get("risk") != evaluation.get("risk")]
+    missing = []
+    for name, _, risk in targets:
+        rep = cached_evaluation(run, name, int(evaluation["episodes"]), int(evaluation["seed_base"]))
+        if rep is None or rep.get("risk") != risk:
+            missing.append(name)
+    return missing
 
 
 def evaluate_command(out: str | os.PathLike, evaluation: dict, command: str = "", python: str | None = None
                      ) -> list[str]:
     """The command that evaluates the policy in ``out`` as ``evaluation`` says, in its own process."""
-    doc = {"out": str(out), "evaluate": {k: evaluation.get(k) for k in EVALUATION_KEYS}, "command": command}
+    doc = {"out": str(out), "evaluate": {k: evaluation.get(k) for k in EVALUATION_KEYS if k in evaluation},
+           "command": command}
     return [python or sys.executable, "-P", "-m", "mergelab.run.worker", json.dumps(doc, sort_keys=True)]
 
 
@@ -66,11 +83,13 @@ def evaluate_run(out: str | os.PathLike, evaluation: dict) -> list[str]:
 
     torch.set_num_threads(1)
     todo = missing_evaluations(out, evaluation)
-    for d in todo:
-        rep = evaluate(policy=Path(out) / "policy.pt", density=d, episodes=int(evaluation["episodes"]),
-                       seed_base=int(evaluation["seed_base"]), risk=evaluation.get("risk"))
-        atomic_write_json(eval_file(out, d), rep)
-        print(f"eval_{d}.json: {rep['episodes']} episodes, {rep['wall_time_s']:.1f} s", flush=True)
+    for name, density, risk in evaluation_targets(evaluation):
+        if name not in todo:
+            continue
+        rep = evaluate(policy=Path(out) / "policy.pt", density=density, episodes=int(evaluation["episodes"]),
+                       seed_base=int(evaluation["seed_base"]), risk=risk)
+        atomic_write_json(eval_file(out, name), rep)
+        print(f"eval_{name}.json: {rep['episodes']} episodes, {rep['wall_time_s']:.1f} s", flush=True)
     return todo
 
 
