@@ -190,3 +190,14 @@ def test_a_resumed_run_lists_every_segment(tmp_path):
         "| 2 |\n")
     (d / "eval_low.json").unlink()  # not evaluated at every density: not a run of the table
     assert K.table_runs(tmp_path) == []
+
+
+def test_a_conditioned_runs_further_risks_are_collected_with_the_policy_rewritten(tmp_path, repo):
+    out = tmp_path / "c"
+    d = _run(out, DONE)
+    rep = json.loads((d / "eval_medium.json").read_text())
+    (d / "eval_r90_medium.json").write_text(json.dumps({**rep, "risk": 90.0}))
+    done = K.collect(out, repo / "data")
+    assert done[0].files == [*SMALL[:-1], "eval_r90_medium.json", "done.json"]
+    got = json.loads((repo / "data" / DONE / "eval_r90_medium.json").read_text())
+    assert (got["risk"], got["policy"]) == (90.0, f"data/{DONE}/policy.pt")
