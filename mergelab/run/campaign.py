@@ -24,11 +24,14 @@ directory                      runs                                             
                                recent training episodes (``lambda_cost_estimate``
                                ``="episode"``)
 ``dial/risk<r>/…``             SACD-λ-TM for a user of risk 10, 50, 90 %, episode-    0-2
-                               cost multiplier
+                               cost multiplier; 1000 final episodes per density
 ``dial/conditioned/…``         one risk-conditioned SACD-λ-TM for every user,         0-2
-                               episode-cost multiplier (final evaluations at risk
-                               50 %)
+                               episode-cost multiplier; 1000 final episodes per
+                               density at risk 50 % (``eval_<d>.json``), 10 and
+                               90 % (``eval_r10_<d>.json``, ``eval_r90_<d>.json``)
 ``shield/horizon/…``           SACD-λ-TM behind the horizon shield                    0-2
+``shield/sacd-lag-m-proposed`` SACD-λ-M whose buffer stores the policy's own action   0-2
+                               (``stored_action="proposed"``)
 =============================  =====================================================  ===========
 
 The groups of one method lie one level higher than ``results`` (``OUT/<group>/seed<k>``),
@@ -315,6 +318,11 @@ EPISODE_COST = {"lambda_cost_estimate": "episode"}
 :class:`mergelab.agents.sacd.SACDConfig`): the ``binding`` groups repeat the sensitivity study with it, and
 the risk dial uses it, so that a user's limit moves the multiplier."""
 
+PROPOSED = {"stored_action": "proposed"}
+"""The buffer stores the policy's own action with the transition the shield made of it (mergelab's
+change, see :class:`mergelab.agents.sacd.SACDConfig`): the ``shield/sacd-lag-m-proposed`` group repeats
+SACD-λ-M with it, to test why the paper's SACD-λ-M does not learn behind its shield."""
+
 DIAL_RISKS = (10, 50, 90)
 """The risk dial's users: conservative, neutral, aggressive [%]."""
 DIAL_EPISODES = 1000
@@ -332,6 +340,8 @@ PAPER = Campaign("paper", steps=50_000, groups=(
     _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST),
         eval_episodes=DIAL_EPISODES, extra_risks=(10.0, 90.0)),
     _tm("shield/horizon", _THREE, shield="horizon"),
+    Group("shield/sacd-lag-m-proposed", ("sacd-lag-m",), _THREE, {**DURING_TRAINING, "agent": dict(PROPOSED)},
+          flat=True),
 ))
 """The paper's experiments (module docstring)."""
 PRESETS = {"paper": PAPER}
