@@ -40,6 +40,9 @@ def register(subparsers) -> None:
                    help="also check the paper's claims against the table (holds / fails / undecided / no data, "
                    "mergelab.run.claims), print them and write DIR/claims.md and claims.json; the runs outside DIR "
                    "(shield/, sensitivity/, dial/) are read from ROOT (default: DIR's parent)")
+    p.add_argument("--readme", metavar="FILE",
+                   help="with --claims: also replace FILE's blocks generated from table.md and claims.md (between "
+                   "'<!-- generated ... table.md -->' and '<!-- end of ... table.md -->', and the same for claims.md)")
     p.set_defaults(func=run)
 
 
@@ -71,11 +74,29 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
                    + ([out / "claims.md", out / "claims.json"] if args.claims is not None else []))
     if args.claims:
         C.existing_dir("--claims", args.claims)
+    if args.readme is not None:
+        _check_readme(args)
     for name in agents:
         if (out / name).exists() and not (out / name).is_dir():
             raise ValueError(f"--agents {args.agents!r}: {out / name} is a file; the evaluations of {name} go in a "
                              "directory of that name")
     return densities, agents
+
+
+def _check_readme(args: argparse.Namespace) -> None:
+    from mergelab.run.readme import replace_block
+
+    if args.claims is None or args.stem != "table":
+        raise ValueError(f"--readme {args.readme!r}: give --claims too (and no --stem), so that both blocks are made")
+    path = Path(args.readme)
+    if not path.is_file():
+        raise ValueError(f"--readme {args.readme!r}: expected an existing Markdown file")
+    try:
+        text = path.read_text(encoding="utf-8")
+        for name in ("table.md", "claims.md"):
+            replace_block(text, name, "")
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ValueError(f"--readme {args.readme!r}: {err}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -114,4 +135,10 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_json(js, K.claims_json(found))
         print(short)
         print(f"wrote {md}, {js}")
+        if args.readme is not None:
+            from mergelab.run.readme import claims_list, update_file
+
+            changed = update_file(args.readme, {"table.md": R.table_markdown(table), "claims.md": claims_list(
+                md.read_text(encoding="utf-8"))})
+            print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its table.md and claims.md blocks)")
     return 0
