@@ -262,3 +262,21 @@ def test_table_of_some_methods_is_written_beside_the_full_table(sweep_dir, capsy
         assert cli.main([*argv, *extra]) == 2
         assert text in capsys.readouterr().err
     assert not (sweep_dir / "h.md").exists()
+
+
+def test_a_cached_evaluation_is_matched_to_its_policy_by_metadata_not_file_times(tmp_path):
+    import shutil
+
+
+
+    src = Path(__file__).parents[1] / "data/results/sacd-lag-tm/seed1"
+    for name in ("policy.pt", "eval_high.json"):
+        shutil.copy(src / name, tmp_path / name)
+    os.utime(tmp_path / "policy.pt", (2e9, 2e9))  # a fresh clone: the policy may look newer than its report
+    run = R.Run("sacd-lag-tm", 1, tmp_path, "SACD-λ-TM")
+    assert R.cached_evaluation(run, "high", 400, 100_000) is not None
+    rep = json.loads((tmp_path / "eval_high.json").read_text())
+    rep["policy_meta"]["date"] = "2020-01-01T00:00:00+00:00"  # the report of another training of this run
+    (tmp_path / "eval_high.json").write_text(json.dumps(rep))
+    os.utime(tmp_path / "eval_high.json", (3e9, 3e9))  # however new the report's file
+    assert R.cached_evaluation(run, "high", 400, 100_000) is None

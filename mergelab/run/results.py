@@ -12,7 +12,9 @@ beside them; :func:`table_markdown`, :func:`table_csv` and :func:`write_table` p
 from __future__ import annotations
 
 import csv
+import functools
 import io
+import json
 import os
 import re
 from dataclasses import dataclass
@@ -87,6 +89,37 @@ def eval_path(run: Run, density: str) -> Path:
     return run.path / f"eval_{density}.json"
 
 
+@functools.lru_cache(maxsize=256)
+def _policy_meta(path: str, mtime_ns: int, size: int) -> dict | None:
+    """The metadata of the policy file ``path``, as JSON would give it back (cached per file version)."""
+    from mergelab.run.evaluate import load_policy_file
+
+    try:
+        return json.loads(json.dumps(load_policy_file(path).meta, default=str))
+    except (ValueError, FileNotFoundError, OSError, KeyError, TypeError):
+        return None
+
+
+IDENTITY = ("seed", "env_steps", "date", "wall_time")
+"""Fields of a policy's metadata that tell one training run's policy from another's."""
+
+
+def _made_from(rep: dict, path: Path, policy: Path) -> bool:
+    """Whether the report ``rep`` (read from ``path``) evaluated the policy now in ``policy``: every
+    field of its ``policy_meta`` (the training run's seed, steps, commit, end date, wall time, ...)
+    equals the file's, and it has the :data:`IDENTITY` fields; a report without ``policy_meta``
+    counts if it is newer than the file. (A fresh clone gives every file the time of the checkout,
+    so file times alone cannot tell.)"""
+    if not policy.exists():
+        return False
+    st = policy.stat()
+    theirs = rep.get("policy_meta")
+    if isinstance(theirs, dict) and all(k in theirs for k in IDENTITY):
+        ours = _policy_meta(str(policy), st.st_mtime_ns, st.st_size)
+        return ours is not None and all(k in ours and ours[k] == v for k, v in theirs.items())
+    return path.stat().st_mtime >= st.st_mtime
+
+
 def cached_evaluation(run: Run, density: str, episodes: int, seed_base: int) -> dict | None:
     """The cached evaluation report if it matches (seed base, at least ``episodes`` episodes) and is newer
     than ``policy.pt``; a longer one is cut to its first ``episodes`` episodes (the same scenes, seeds
@@ -99,7 +132,7 @@ def cached_evaluation(run: Run, density: str, episodes: int, seed_base: int) -> 
         return None
     if rep["episodes"] < episodes or rep["episodes"] != len(rep.get("per_episode") or ()):
         return None
-    if not run.agent and path.stat().st_mtime < (run.path / "policy.pt").stat().st_mtime:
+    if not run.agent and not _made_from(rep, path, run.path / "policy.pt"):
         return None
     if rep["episodes"] > episodes:
         rows = rep["per_episode"][:episodes]
