@@ -267,8 +267,6 @@ def test_table_of_some_methods_is_written_beside_the_full_table(sweep_dir, capsy
 def test_a_cached_evaluation_is_matched_to_its_policy_by_metadata_not_file_times(tmp_path):
     import shutil
 
-
-
     src = Path(__file__).parents[1] / "data/results/sacd-lag-tm/seed1"
     for name in ("policy.pt", "eval_high.json"):
         shutil.copy(src / name, tmp_path / name)
