@@ -1,0 +1,66 @@
+"""``mergelab dial``: the risk dial and the cost-limit study of a data root, checked with intervals (see
+:mod:`mergelab.run.dial` and :mod:`mergelab.run.eta`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mergelab.ui.commands import _checks as C
+
+DENSITIES = ("high", "medium", "low")
+"""The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "dial", help="does the user's risk preference move cost and time to merge? and the cost against eta",
+        description="Read the final evaluations of ROOT/dial/risk<r>/seed<k>/ (one policy per risk level 10, 50, "
+        "90 %%) and ROOT/dial/conditioned/seed<k>/ (one risk-conditioned policy, eval_<density>.json at risk 50 and "
+        "eval_r10_/eval_r90_<density>.json), and of ROOT/sensitivity/eta<e>/ and ROOT/binding/eta<e>/. Per policy "
+        "kind and level: success %% pooled over episodes with a Wilson interval, mean cost and time to merge with "
+        "a hierarchical bootstrap (seeds, then episodes); the differences cost(10) - cost(90) and time to "
+        "merge(90) - time to merge(10) (claimed negative), paired for the conditioned policy; the goals (holds / "
+        "fails / undecided / no data). Per eta: achieved cost, cost / eta, success, time to merge, final lambda. "
+        "Prints the tables and writes ROOT/dial/dial.md, dial.json and ROOT/sensitivity/eta.md, eta.json (or all "
+        "four into --out). Nothing is evaluated.")
+    p.add_argument("root", metavar="ROOT", help="data root or campaign directory holding dial/ (and sensitivity/, "
+                   "binding/)")
+    p.add_argument("--density", default="medium", help=f"one of {', '.join(DENSITIES)} (default medium)")
+    p.add_argument("--out", help="directory for all four files (default ROOT/dial/ and ROOT/sensitivity/)")
+    p.add_argument("--confidence", type=float, default=0.95,
+                   help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
+    p.set_defaults(func=run)
+
+
+def check(args: argparse.Namespace) -> dict[str, Path]:
+    """Every argument, before anything is read or written; returns the files that will be written."""
+    root = C.existing_dir("ROOT", args.root)
+    if args.density not in DENSITIES:
+        raise ValueError(f"--density {args.density!r}: expected one of {', '.join(DENSITIES)}")
+    C.number("--confidence", args.confidence, 0.0, 1.0, open_lo=True, open_hi=True)
+    if args.out is not None:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {args.out!r}: expected a directory, not a file")
+        dial_dir = eta_dir = out
+    else:
+        dial_dir, eta_dir = root / "dial", root / "sensitivity"
+    paths = {"dial_md": dial_dir / "dial.md", "dial_json": dial_dir / "dial.json", "eta_md": eta_dir / "eta.md",
+             "eta_json": eta_dir / "eta.json"}
+    C.output_files("--out" if args.out is not None else "ROOT", paths.values())
+    return paths
+
+
+def run(args: argparse.Namespace) -> int:
+    check(args)
+    from mergelab.run import dial as D
+    from mergelab.run import eta as E
+
+    # the dial first: without dial runs it refuses before anything is written
+    dial = D.write_dial_report(args.root, args.out, density=args.density, confidence=args.confidence)
+    eta = E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)
+    for paths in (dial, eta):
+        print(paths["md"].read_text())
+    print("wrote " + ", ".join(str(p) for p in (*dial.values(), *eta.values())))
+    return 0

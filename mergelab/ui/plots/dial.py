@@ -1,0 +1,171 @@
+"""Figures of the risk dial and of the cost-limit study (see :mod:`mergelab.run.dial`, :mod:`mergelab.run.eta`).
+
+* :func:`plot_dial_pareto` — average cost against time to merge, one point per risk level and policy kind,
+  with interval bars in both directions: a working dial moves the policy along a trade-off, from the
+  conservative corner (low cost, late merge) to the aggressive one (higher cost, early merge);
+* :func:`plot_eta` — achieved evaluation cost against the cost limit eta, on log-log axes, with the line
+  where the cost equals the limit, for both multipliers.
+
+Neither is hooked into ``mergelab plot --all``: :func:`mergelab.ui.plots.campaign.plot_campaign` lists every
+figure it may draw, and its tests fix that list; :func:`dial_figures` draws both into a folder instead.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+LABEL_OFFSET = {"per-level": (6, 6), "conditioned": (6, -13)}
+"""Where each kind's risk labels sit beside its points (points pt), so that close points keep readable labels."""
+STYLE = {"per-level": ("C0", "o", "one policy per level (dial/risk<r>)"),
+         "conditioned": ("C3", "s", "one risk-conditioned policy (dial/conditioned)"),
+         "sensitivity": ("C0", "o", "the paper's multiplier (sensitivity/)"),
+         "binding": ("C3", "s", "episode-cost multiplier (binding/)")}
+"""Colour, marker and legend words of each policy kind and multiplier."""
+
+
+def _err(cell: dict) -> np.ndarray:
+    """Error-bar lengths below and above the mean, shape (2, 1) (0 where there is no interval)."""
+    if cell.get("lo") is None or cell["mean"] is None:
+        return np.zeros((2, 1))
+    return np.array([[max(cell["mean"] - cell["lo"], 0.0)], [max(cell["hi"] - cell["mean"], 0.0)]])
+
+
+def plot_dial_pareto(table: dict, confidence: float | None = None):
+    """Average cost (x) against average time to merge (y) of every level of every dial policy.
+
+    Parameters
+    ----------
+    table : dict
+        From :func:`mergelab.run.dial.dial_table`.
+    confidence : float, optional
+        For the legend and title (default the table's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One point per level with its intervals (hierarchical bootstrap) in both directions, labelled with its
+        risk %, the levels of one kind joined in risk order.
+    """
+    import matplotlib.pyplot as plt
+
+    confidence = table["confidence"] if confidence is None else confidence
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    episodes = set()
+    for kind, k in table["kinds"].items():
+        levels = [lv for lv in k["levels"] if lv is not None and lv["cost"]["mean"] is not None
+                  and lv["time_to_merge"]["mean"] is not None]
+        if not levels:
+            continue
+        colour, marker, words = STYLE[kind]
+        seeds = sorted({len(lv["seeds"]) for lv in levels})
+        x = [lv["cost"]["mean"] for lv in levels]
+        y = [lv["time_to_merge"]["mean"] for lv in levels]
+        ax.plot(x, y, "-", color=colour, lw=1.0, alpha=0.6)
+        for lv in levels:
+            episodes.update(lv["episodes"])
+            ax.errorbar(lv["cost"]["mean"], lv["time_to_merge"]["mean"], xerr=_err(lv["cost"]),
+                        yerr=_err(lv["time_to_merge"]), fmt=marker, color=colour, capsize=3, ms=7)
+            ax.annotate(f"{lv['risk']} %", (lv["cost"]["mean"], lv["time_to_merge"]["mean"]),
+                        textcoords="offset points", xytext=LABEL_OFFSET[kind], fontsize=9, color=colour)
+        ax.plot([], [], marker, color=colour, label=f"{words}, {'/'.join(map(str, seeds))} "
+                f"seed{'s' * (seeds != [1])}")
+    ax.set_xlabel("average cost per episode")
+    ax.set_ylabel("average time to merge (s, successful episodes)")
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    eps = "/".join(str(e) for e in sorted(episodes)) or "no"
+    ax.set_title(f"risk dial at {table['density']} density, {eps} episodes per seed and level\n"
+                 f"mean over seeds, {round(confidence * 100)} % hierarchical bootstrap (seeds, episodes); "
+                 "label: risk %", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_eta(eta_table: dict):
+    """Achieved evaluation cost against the cost limit eta, log-log, with the line cost = eta.
+
+    Parameters
+    ----------
+    eta_table : dict
+        From :func:`mergelab.run.eta.eta_table`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.4))
+    etas = sorted(eta_table["etas"])
+    floor = []
+    for i, v in enumerate(eta_table["variants"]):
+        rows = sorted([r for r in v["rows"] if r["cost"]["mean"] is not None], key=lambda r: r["eta"])
+        if not rows:
+            continue
+        colour, marker, words = STYLE.get(v["variant"], (f"C{i}", "o", v["variant"]))
+        # a cost of 0 cannot be drawn on a log axis: drawn at a floor below the smallest positive value
+        x = np.array([r["eta"] for r in rows]) * (1.0 + 0.04 * (i - 0.5))  # side by side, not on top
+        y = np.array([r["cost"]["mean"] for r in rows])
+        lo = np.array([r["cost"]["lo"] if r["cost"]["lo"] is not None else r["cost"]["mean"] for r in rows])
+        hi = np.array([r["cost"]["hi"] if r["cost"]["hi"] is not None else r["cost"]["mean"] for r in rows])
+        floor += [val for val in np.concatenate([y, lo, hi]) if val > 0]
+        seeds = sorted({len(r["seeds"]) for r in rows})
+        ax.errorbar(x, y, yerr=np.vstack([np.maximum(y - lo, 0), np.maximum(hi - y, 0)]), fmt=marker + "-",
+                    color=colour, capsize=4, lw=1.2,
+                    label=f"{words}, {'/'.join(map(str, seeds))} seed{'s' * (seeds != [1])}")
+    low = min(floor + etas) / 3.0
+    ax.plot([min(etas) / 2, max(etas) * 2], [min(etas) / 2, max(etas) * 2], "k--", lw=1.0,
+            label="cost = η (the limit)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=low)
+    ax.set_xticks(etas)
+    ax.set_xticklabels([f"{e:g}" for e in etas])
+    ax.set_xlabel("cost limit η")
+    ax.set_ylabel("average evaluation cost per episode")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(f"SACD-λ-TM with a fixed cost limit, evaluated at {eta_table['density']} density\n"
+                 f"mean over seeds, {round(eta_table['confidence'] * 100)} % hierarchical bootstrap", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = None, density: str = "medium",
+                 confidence: float = 0.95, dpi: int = 100) -> dict[str, Path | None]:
+    """Draw ``dial_pareto.png`` and ``eta_cost.png`` of ``root`` into ``out_dir`` (default ``root/figures``).
+
+    Returns
+    -------
+    dict
+        ``name -> path``, or None where the runs it needs are missing (no dial run; no eta group evaluated).
+    """
+    import matplotlib.pyplot as plt
+
+    from mergelab.run import dial as D
+    from mergelab.run import eta as E
+    from mergelab.ui.plots.results import save_figure
+
+    root = Path(root)
+    out_dir = root / "figures" if out_dir is None else Path(out_dir)
+    drawn: dict[str, Path | None] = {"dial_pareto": None, "eta_cost": None}
+    try:
+        fig = plot_dial_pareto(D.dial_table(root, density, confidence), confidence)
+    except ValueError:  # no dial runs
+        fig = None
+    if fig is not None:
+        drawn["dial_pareto"] = save_figure(fig, out_dir / "dial_pareto.png", dpi=dpi)
+        plt.close(fig)
+    eta = E.eta_table(root, density, confidence)
+    if any(v["rows"] for v in eta["variants"]):
+        fig = plot_eta(eta)
+        drawn["eta_cost"] = save_figure(fig, out_dir / "eta_cost.png", dpi=dpi)
+        plt.close(fig)
+    return drawn
+
+
+__all__ = ["dial_figures", "plot_dial_pareto", "plot_eta"]
