@@ -212,7 +212,7 @@ def separability(table: dict, method_a: str, method_b: str,
 
 # ---------------------------------------------------------------- seeds, then episodes
 def hierarchical_resamples(series: Sequence[tuple[np.ndarray, np.ndarray]], resamples: int,
-                     rng: np.random.Generator) -> np.ndarray:
+                           rng: np.random.Generator) -> np.ndarray:
     """``resamples`` hierarchical resamples of ``k`` aligned statistics (the engine of :func:`hierarchical_bootstrap`,
     and of paired differences: two statistics that share seeds and episode indices).
 
