@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from mergelab.run import campaign as C
+from mergelab.run import campaign_report as CR
 from mergelab.run import sweep as S
 from mergelab.run.worker import missing_evaluations
 from mergelab.ui import cli
@@ -159,7 +160,7 @@ def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
 def test_estimate_counts_spent_and_remaining_core_hours(tmp_path):
     _finish(tmp_path / "results" / "sacd" / "seed0", evals=C.DENSITIES)
     p = C.plan(C.PAPER, tmp_path, only=["results"], seeds=[0])
-    est = C.estimate(p)
+    est = CR.estimate(p)
     assert est["spent_core_hours"] == pytest.approx((900 + 100 + 3 * 50) / 3600)
     assert est["steps_per_core_s"] == pytest.approx(50_000 / 1000) and est["trained_runs"] == 1
     assert est["eval_measured"] and est["episodes_per_core_s"] == pytest.approx(3 * 400 / 150)
@@ -288,7 +289,7 @@ def test_tiny_campaign_end_to_end_and_resumed(tmp_path, monkeypatch, capsys):
 
 def test_tiny_campaign_on_ray(tmp_path, local_ray):
     p = C.plan(TINY, tmp_path, backend="ray")
-    result = C.run_campaign(p, backend="ray", progress=False)
+    result = CR.run_campaign(p, backend="ray", progress=False)
     listening = {n["NodeManagerAddress"] for n in local_ray.nodes()}
     assert listening == {"127.0.0.1"} and result.failed == []
     _check_tiny(tmp_path, result.records)

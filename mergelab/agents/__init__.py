@@ -3,7 +3,8 @@ gymnasium spaces, never the simulator; the planners read the road through the en
 
 * :mod:`~mergelab.agents.replay`: n-step replay buffer with float costs and per-transition cost limits;
 * :mod:`~mergelab.agents.networks`: MLP, Q network, categorical policy;
-* :mod:`~mergelab.agents.sacd`: (Lagrangian) SAC-Discrete; :mod:`~mergelab.agents.risk`: its
+* :mod:`~mergelab.agents.sacd`: (Lagrangian) SAC-Discrete, its hyperparameters in
+  :mod:`~mergelab.agents.sacd_config`; :mod:`~mergelab.agents.risk`: its
   risk-conditioned variant;
 * :mod:`~mergelab.agents.presets`: the paper's SACD variants as named presets;
 * :mod:`~mergelab.agents.dqn`, :mod:`~mergelab.agents.ppo`: the baselines' networks;
@@ -18,7 +19,7 @@ _WHERE = {
     "CategoricalPolicy": "networks", "QNetwork": "networks", "mlp": "networks",
     "PRESETS": "presets", "Preset": "presets", "get_preset": "presets", "preset_names": "presets",
     "Batch": "replay", "NStepReplayBuffer": "replay",
-    "SACD": "sacd", "NonFiniteLossError": "sacd", "SACDConfig": "sacd", "load_policy": "sacd",
+    "SACD": "sacd", "NonFiniteLossError": "sacd", "SACDConfig": "sacd_config", "load_policy": "sacd",
 }
 
 __all__ = sorted(_WHERE)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # imported when a config is made, so that naming the presets does not load torch
-    from mergelab.agents.sacd import SACDConfig
+    from mergelab.agents.sacd_config import SACDConfig
 
 SHIELDS = (None, "mpc", "simple")
 
@@ -74,7 +74,7 @@ class Preset:
                 raise ValueError(
                     f"{key}={overrides[key]!r} contradicts preset {self.name!r} ({key}={getattr(self, key)!r})"
                 )
-        from mergelab.agents.sacd import SACDConfig
+        from mergelab.agents.sacd_config import SACDConfig
 
         overrides = {k: v for k, v in overrides.items() if k not in ("constrained", "n_step")}
         return SACDConfig(constrained=self.constrained, n_step=self.n_step, **overrides)

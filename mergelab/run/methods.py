@@ -20,7 +20,7 @@ from typing import Callable
 
 from mergelab.agents.presets import PRESETS
 
-SACD_CONFIG, DQN_CONFIG, PPO_CONFIG = ("mergelab.agents.sacd:SACDConfig", "mergelab.agents.dqn:DQNConfig",
+SACD_CONFIG, DQN_CONFIG, PPO_CONFIG = ("mergelab.agents.sacd_config:SACDConfig", "mergelab.agents.dqn:DQNConfig",
                                        "mergelab.agents.ppo:PPOConfig")
 
 _NOT_SACD = ("lambda", "alpha", "cost_loss", "alpha_loss", "qc")

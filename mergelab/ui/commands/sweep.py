@@ -162,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
 def run_preset(args: argparse.Namespace) -> int:
     """``--preset NAME``: check everything, then print the plan (``--dry-run``) or run the campaign."""
     from mergelab.run import campaign as C
+    from mergelab.run import campaign_report as CR
     from mergelab.run.provenance import invocation
     from mergelab.run.sweep import parse_list, parse_seeds
 
@@ -176,10 +177,10 @@ def run_preset(args: argparse.Namespace) -> int:
     plan = C.plan(C.PRESETS[args.preset], args.out, only, seeds, args.jobs, args.backend, args.address,
                   command=invocation())
     if args.dry_run:
-        print(C.format_plan(plan, args.jobs), end="")
+        print(CR.format_plan(plan, args.jobs), end="")
         return 0
     try:
-        result = C.run_campaign(plan, args.jobs, args.backend, args.address, progress=not args.no_progress)
+        result = CR.run_campaign(plan, args.jobs, args.backend, args.address, progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"\ncampaign interrupted; each running run wrote a checkpoint where it stopped. Run the same command "
               f"again to resume (status in {plan.out / C.STATUS_FILE})", file=sys.stderr)
