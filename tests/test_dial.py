@@ -293,3 +293,14 @@ def test_constants_match_the_campaign():
     from mergelab.run import campaign
 
     assert D.DIAL_RISKS == campaign.DIAL_RISKS and E.ETAS == campaign.ETAS
+
+
+def test_plot_all_draws_the_dial_and_eta_figures_once_their_runs_exist(tmp_path):
+    from mergelab.ui.plots import campaign as K
+
+    _dial(tmp_path, RISING, FALLING_TTM)
+    _eta(tmp_path, "sensitivity", {0.001: 0.0005, 0.01: 0.004, 0.1: 0.05})
+    drawn = {d.name: d for d in K.plot_campaign(tmp_path)}
+    for name in ("dial_pareto", "eta_cost"):
+        assert drawn[name].path == tmp_path / "figures" / f"{name}.png", name
+        assert drawn[name].path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

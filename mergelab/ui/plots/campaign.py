@@ -77,6 +77,9 @@ FIGURES = {
     "training_collisions": "results/<method>/seed<k>/log.csv with crashes_total (or crash and episodes)",
     "shield_collisions": "shield/<shield>/seed<k>/log.csv with crashes_total (or crash and episodes); drawn "
                          "beside results/sacd-lag (no shield) and results/sacd-lag-tm (MPC shield)",
+    "dial_pareto": "eval_{density}.json of dial/risk<r>/seed<k>/ or dial/conditioned/seed<k>/ (with "
+                   "eval_r<risk>_{density}.json)",
+    "eta_cost": "eval_{density}.json of sensitivity/eta<value>/seed<k>/ or binding/eta<value>/seed<k>/",
 }
 """Every figure (``<name>.png``) and the inputs it is drawn from."""
 
@@ -430,7 +433,30 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     save("shield_collisions", plot_collision_bands(
         curves, confidence, f"cumulative training collisions per shield: {_interval_words(confidence)}")
         if curves else None)
+    save("dial_pareto", _dial(root, density, confidence))
+    save("eta_cost", _eta_cost(root, density, confidence))
     return drawn
+
+
+def _dial(root: Path, density: str, confidence: float):
+    """The risk dial's cost against time to merge (:func:`mergelab.ui.plots.dial.plot_dial_pareto`), or None."""
+    from mergelab.run import dial as D
+    from mergelab.ui.plots.dial import plot_dial_pareto
+
+    try:
+        table = D.dial_table(root, density, confidence)
+    except ValueError:  # no dial runs
+        return None
+    return plot_dial_pareto(table, confidence)
+
+
+def _eta_cost(root: Path, density: str, confidence: float):
+    """Achieved cost against the limit eta (:func:`mergelab.ui.plots.dial.plot_eta`), or None."""
+    from mergelab.run import eta as E
+    from mergelab.ui.plots.dial import plot_eta
+
+    table = E.eta_table(root, density, confidence)
+    return plot_eta(table) if any(v["rows"] for v in table["variants"]) else None
 
 
 __all__ = ["BOUNDS", "Drawn", "EVAL_COLUMNS", "FIGURES", "TRAINING_COLUMNS", "figure_paths", "plot_campaign",
