@@ -1,0 +1,45 @@
+"""The risk dial widget's pure parts: the measured level nearest a risk, an episode's time to merge and
+the picture of where the choice sits on the measured dial."""
+
+import pytest
+
+from mergelab.ui.widgets import risk as W
+
+
+def _level(risk, cost, ttm, seeds=(0, 1, 2)):
+    cell = lambda m: {"mean": m, "lo": None if m is None else m * 0.9, "hi": None if m is None else m * 1.1}  # noqa: E731
+    return {"risk": risk, "seeds": list(seeds), "episodes": [50] * len(seeds), "cost": cell(cost),
+            "time_to_merge": cell(ttm)}
+
+
+TABLE = {"density": "medium", "confidence": 0.95, "risks": [10, 50, 90], "kinds": {
+    "per-level": {"levels": [_level(10, 0.01, 5.9), None, _level(90, 0.03, 5.6)]},
+    "conditioned": {"levels": [None, None, None]},
+}}
+
+
+@pytest.mark.parametrize("risk, level", [(0, 10), (29, 10), (50, 10), (51, 90), (100, 90)])
+def test_the_nearest_measured_level_is_chosen(risk, level):
+    pos = W.dial_position(TABLE, "per-level", risk)
+    assert pos["risk"] == level  # 50 lies as near to 10 as to 90 but only 10 and 90 are measured: the lower wins
+    assert (pos["cost"], pos["time_to_merge"]) == ((0.01, 5.9) if level == 10 else (0.03, 5.6))
+
+
+def test_a_kind_without_measured_levels_has_no_position_and_bad_input_is_refused():
+    assert W.dial_position(TABLE, "conditioned", 50) is None
+    with pytest.raises(ValueError, match="kind='aggressive'"):
+        W.dial_position(TABLE, "aggressive", 50)
+    with pytest.raises(ValueError):
+        W.dial_position(TABLE, "per-level", 150)
+
+
+def test_time_to_merge_is_the_first_decision_on_the_main_lane():
+    infos = [{"merged": False, "time": 0.1}, {"merged": True, "time": 5.3}, {"merged": True, "time": 5.4}]
+    assert W.time_to_merge({"infos": infos}) == 5.3
+    assert W.time_to_merge({"infos": infos[:1]}) is None
+
+
+def test_the_picture_rings_the_chosen_level_and_marks_the_episode():
+    png = W.pareto_png(TABLE, "per-level", 80, {"cost": 0.02, "time_to_merge": 5.7})
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    assert W.pareto_png(TABLE, "conditioned", 80, {"cost": 0.0, "time_to_merge": None})[:8] == b"\x89PNG\r\n\x1a\n"
