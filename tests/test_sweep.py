@@ -250,3 +250,29 @@ def test_sweep_children_do_not_import_modules_from_the_working_directory(tmp_pat
                                        train={"epoch_steps": 10, "agent": {**SMALL, "learning_starts": 5}}),
                          progress=False)
     assert result.finished == ["sacd/seed0"] and not (tmp_path / "HIJACKED").exists()
+
+
+def test_a_background_sweep_stops_in_order_on_sigterm(tmp_path):
+    """Started as a non-interactive shell starts a background job (SIGINT ignored), ``kill`` still stops the
+    sweep in order: the run writes a checkpoint, the status says interrupted, the exit code is 130."""
+    import signal
+    import subprocess
+    import time
+
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-c", "import sys; from mergelab.ui.cli import main; sys.exit(main(sys.argv[1:]))",
+           "sweep", "--algos", "sacd", "--seeds", "0", "--steps", "100000", "--out", str(out), "--jobs", "1",
+           "--no-progress", "--", *EXTRA]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    log = out / "sacd" / "seed0" / "log.csv"
+    deadline = time.monotonic() + 120
+    while not (log.exists() and len(log.read_text().splitlines()) >= 2) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert log.exists(), "the run did not start"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert (out / "sacd" / "seed0" / "checkpoint.pt").exists()
+    status = json.loads((out / "sweep.json").read_text())
+    assert status["runs"]["sacd/seed0"]["status"] == "interrupted"

@@ -133,6 +133,19 @@ def method_fields(pairs: list[list[str]]) -> dict[str, dict]:
     return {m: train_fields(argv, f"--for {m}") for m, argv in out.items()}
 
 
+def stop_on_signals() -> None:
+    """Ctrl-C and ``kill`` (SIGTERM) both stop a sweep in order: each running run writes a checkpoint
+    and the status file says so. A sweep started in the background by a non-interactive shell inherits
+    SIGINT *ignored*, so Python's handler is put back explicitly."""
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, interrupt)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.preset is not None:
         return run_preset(args)
@@ -150,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
                          density=args.density, jobs=args.jobs, backend=args.backend, address=args.address,
                          train=train_fields(args.extra, "--"), method_train=method_fields(args.method_extra),
                          command=invocation())
+    stop_on_signals()
     try:
         result = run_sweep(config, progress=not args.no_progress)
     except KeyboardInterrupt:
@@ -179,6 +193,7 @@ def run_preset(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(CR.format_plan(plan, args.jobs), end="")
         return 0
+    stop_on_signals()
     try:
         result = CR.run_campaign(plan, args.jobs, args.backend, args.address, progress=not args.no_progress)
     except KeyboardInterrupt:
