@@ -368,7 +368,9 @@ def _shield_runs(results: list[R.Run], shielded: list[R.Run]) -> list[R.Run]:
         shield = (read_json(r.path / "config.json") or {}).get("shield") or ("none" if r.method == "sacd-lag"
                                                                              else r.method)
         words = "no shield" if shield == "none" else f"{'MPC' if shield == 'mpc' else shield} shield"
-        out.append(dataclasses.replace(r, label=f"{words} ({r.label})"))
+        # a group whose directory is not its shield's name is a variant (another rule, another buffer): say so
+        variant = "" if r.method in (shield, *SHIELD_REFERENCES) else f", {r.method}"
+        out.append(dataclasses.replace(r, label=f"{words} ({r.label}{variant})"))
     return out
 
 
