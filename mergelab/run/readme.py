@@ -58,4 +58,11 @@ def claims_list(claims_md: str) -> str:
     return re.sub(r"\A### [^\n]*\n+", "", short)
 
 
-__all__ = ["claims_list", "replace_block", "update_file"]
+def report_body(report_md: str) -> str:
+    """A report (``dial.md``, ``eta.md``) as the README quotes it: without its heading, headings inside it one
+    level lower (``###`` becomes ``####``), so that it sits under the README's own heading."""
+    body = re.sub(r"\A### [^\n]*\n+", "", report_md)
+    return re.sub(r"^(#{2,5}) ", lambda m: "#" + m.group(1) + " ", body, flags=re.MULTILINE)
+
+
+__all__ = ["claims_list", "replace_block", "report_body", "update_file"]

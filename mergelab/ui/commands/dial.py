@@ -30,6 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", help="directory for all four files (default ROOT/dial/ and ROOT/sensitivity/)")
     p.add_argument("--confidence", type=float, default=0.95,
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
+    p.add_argument("--readme", metavar="FILE",
+                   help="also replace FILE's blocks generated from dial.md and eta.md (between '<!-- generated ... "
+                   "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md)")
     p.set_defaults(func=run)
 
 
@@ -49,6 +52,18 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
     paths = {"dial_md": dial_dir / "dial.md", "dial_json": dial_dir / "dial.json", "eta_md": eta_dir / "eta.md",
              "eta_json": eta_dir / "eta.json"}
     C.output_files("--out" if args.out is not None else "ROOT", paths.values())
+    if args.readme is not None:
+        from mergelab.run.readme import replace_block
+
+        readme = Path(args.readme)
+        if not readme.is_file():
+            raise ValueError(f"--readme {args.readme!r}: expected an existing Markdown file")
+        try:
+            text = readme.read_text(encoding="utf-8")
+            for name in ("dial.md", "eta.md"):
+                replace_block(text, name, "")
+        except (OSError, UnicodeDecodeError, ValueError) as err:
+            raise ValueError(f"--readme {args.readme!r}: {err}") from None
     return paths
 
 
@@ -63,4 +78,10 @@ def run(args: argparse.Namespace) -> int:
     for paths in (dial, eta):
         print(paths["md"].read_text())
     print("wrote " + ", ".join(str(p) for p in (*dial.values(), *eta.values())))
+    if args.readme is not None:
+        from mergelab.run.readme import report_body, update_file
+
+        changed = update_file(args.readme, {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
+                                            "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))})
+        print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its dial.md and eta.md blocks)")
     return 0
