@@ -304,3 +304,19 @@ def test_plot_all_draws_the_dial_and_eta_figures_once_their_runs_exist(tmp_path)
     for name in ("dial_pareto", "eta_cost"):
         assert drawn[name].path == tmp_path / "figures" / f"{name}.png", name
         assert drawn[name].path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_report_of_another_training_of_the_run_is_left_out(tmp_path):
+    import shutil
+
+    src = Path(__file__).resolve().parents[1] / "data" / "dial" / "risk10" / "seed0"
+    d = tmp_path / "dial" / "risk10" / "seed0"
+    d.mkdir(parents=True)
+    shutil.copy(src / "policy.pt", d / "policy.pt")
+    rep = json.loads((src / "eval_medium.json").read_text())
+    (d / "eval_medium.json").write_text(json.dumps(rep))
+    assert D.dial_table(tmp_path, resamples=FAST)["kinds"]["per-level"]["levels"][0]["seeds"] == [0]
+    rep["policy_meta"]["date"] = "2020-01-01T00:00:00+00:00"  # made from an earlier policy in this directory
+    (d / "eval_medium.json").write_text(json.dumps(rep))
+    with pytest.raises(ValueError, match="no dial runs"):
+        D.dial_table(tmp_path, resamples=FAST)

@@ -70,10 +70,17 @@ def check_resamples(resamples) -> int:
 
 # ---------------------------------------------------------------- reading the runs
 def _rows(path: Path) -> list[dict] | None:
-    """The per-episode rows of an evaluation report, or None where there is no report with rows."""
+    """The per-episode rows of an evaluation report, or None where there is no report with rows, or a
+    ``policy.pt`` lies beside it that the report did not evaluate (a policy trained again since:
+    :func:`mergelab.run.results.evaluated_policy`)."""
+    from mergelab.run.results import evaluated_policy
+
     rep = read_json(path)
     rows = rep.get("per_episode") if isinstance(rep, dict) else None
     if not isinstance(rows, list) or not rows:
+        return None
+    policy = path.parent / "policy.pt"
+    if policy.exists() and not evaluated_policy(rep, path, policy):
         return None
     for r in rows:
         if not isinstance(r, dict) or not isinstance(r.get("cost"), (int, float)) or "success" not in r:

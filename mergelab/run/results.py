@@ -104,7 +104,7 @@ IDENTITY = ("seed", "env_steps", "date", "wall_time")
 """Fields of a policy's metadata that tell one training run's policy from another's."""
 
 
-def _made_from(rep: dict, path: Path, policy: Path) -> bool:
+def evaluated_policy(rep: dict, path: Path, policy: Path) -> bool:
     """Whether the report ``rep`` (read from ``path``) evaluated the policy now in ``policy``: every
     field of its ``policy_meta`` (the training run's seed, steps, commit, end date, wall time, ...)
     equals the file's, and it has the :data:`IDENTITY` fields; a report without ``policy_meta``
@@ -132,7 +132,7 @@ def cached_evaluation(run: Run, density: str, episodes: int, seed_base: int) -> 
         return None
     if rep["episodes"] < episodes or rep["episodes"] != len(rep.get("per_episode") or ()):
         return None
-    if not run.agent and not _made_from(rep, path, run.path / "policy.pt"):
+    if not run.agent and not evaluated_policy(rep, path, run.path / "policy.pt"):
         return None
     if rep["episodes"] > episodes:
         rows = rep["per_episode"][:episodes]
