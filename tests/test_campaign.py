@@ -319,3 +319,23 @@ def test_evaluate_run_writes_each_extra_risk_at_its_risk(tmp_path):
     assert {n: (r["risk"], r["episodes"], r["density"]) for n, r in reps.items()} == \
         {"medium": (50.0, 2, "medium"), "r90_medium": (90.0, 2, "medium")}
     assert evaluate_run(tmp_path, ev) == []  # nothing left to make
+
+
+def test_a_conditioned_group_is_evaluated_at_every_risk_end_to_end(tmp_path, monkeypatch, capsys):
+    tiny = C.Campaign("tinydial", steps=300, densities=("medium",), eval_episodes=3, groups=(
+        C.Group("dial/conditioned", ("sacd-lag",), (0,), {**SMALL, "risk_conditioned": True}, flat=True,
+                eval_risk=50.0, extra_risks=(10.0, 90.0)),))
+    monkeypatch.setitem(C.PRESETS, "tinydial", tiny)
+    out = tmp_path / "c"
+    argv = ["sweep", "--preset", "tinydial", "--out", str(out), "--jobs", "1", "--no-progress"]
+    assert cli.main(argv) == 0
+    run = out / "dial" / "conditioned" / "seed0"
+    risks = {n: json.loads((run / f"eval_{n}.json").read_text())["risk"] for n in ("medium", "r10_medium", "r90_medium")}
+    assert risks == {"medium": 50.0, "r10_medium": 10.0, "r90_medium": 90.0}
+    assert json.loads((out / C.STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]["status"] == "finished"
+    (run / "eval_r90_medium.json").unlink()  # one report lost: only it is made again
+    stamp = (run / "eval_r10_medium.json").stat().st_mtime_ns
+    assert cli.main(argv) == 0
+    rec = json.loads((out / C.STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]
+    assert rec["status"] == "finished" and rec["evaluated"] == ["r90_medium"]
+    assert (run / "eval_r90_medium.json").exists() and (run / "eval_r10_medium.json").stat().st_mtime_ns == stamp

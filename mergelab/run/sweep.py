@@ -211,8 +211,8 @@ def _evaluated(s: RunSpec, record: dict) -> dict:
     record = {**record, "evaluated": todo, "eval_wall_time_s": 0.0}
     if not todo:
         return record
-    rc, tail, wall = _launch(evaluate_command(s.out, {**s.evaluation, "densities": todo}, s.command),
-                             Path(s.out), "evaluate")
+    # the worker makes only what is missing (worker.evaluate_run); ``todo`` names reports, not densities
+    rc, tail, wall = _launch(evaluate_command(s.out, s.evaluation, s.command), Path(s.out), "evaluate")
     record.update(eval_wall_time_s=wall, ended=_now(), action=record["action"] if record["action"] != "skipped"
                   else "evaluated")
     if rc == 130:
