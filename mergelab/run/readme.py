@@ -37,6 +37,19 @@ def replace_block(text: str, name: str, body: str) -> str:
     return text[:start.end()] + "\n" + body.strip("\n") + "\n\n" + text[end.start():]
 
 
+def check_file(path: str | os.PathLike, names: tuple[str, ...], option: str = "--readme") -> None:
+    """Refuse, before any work, a Markdown file that is missing or lacks a block of ``names``: a one-line
+    ``ValueError`` naming ``option`` and the file."""
+    if not Path(path).is_file():
+        raise ValueError(f"{option} {str(path)!r}: expected an existing Markdown file")
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+        for name in names:
+            replace_block(text, name, "")
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ValueError(f"{option} {str(path)!r}: {err}") from None
+
+
 def update_file(path: str | os.PathLike, blocks: dict[str, str]) -> bool:
     """Replace each block ``name -> body`` of the Markdown file ``path`` (atomically); returns whether
     the file changed. Every block is checked before anything is written."""
@@ -65,4 +78,4 @@ def report_body(report_md: str) -> str:
     return re.sub(r"^(#{2,5}) ", lambda m: "#" + m.group(1) + " ", body, flags=re.MULTILINE)
 
 
-__all__ = ["claims_list", "replace_block", "report_body", "update_file"]
+__all__ = ["check_file", "claims_list", "replace_block", "report_body", "update_file"]

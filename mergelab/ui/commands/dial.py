@@ -53,17 +53,9 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
              "eta_json": eta_dir / "eta.json"}
     C.output_files("--out" if args.out is not None else "ROOT", paths.values())
     if args.readme is not None:
-        from mergelab.run.readme import replace_block
+        from mergelab.run.readme import check_file
 
-        readme = Path(args.readme)
-        if not readme.is_file():
-            raise ValueError(f"--readme {args.readme!r}: expected an existing Markdown file")
-        try:
-            text = readme.read_text(encoding="utf-8")
-            for name in ("dial.md", "eta.md"):
-                replace_block(text, name, "")
-        except (OSError, UnicodeDecodeError, ValueError) as err:
-            raise ValueError(f"--readme {args.readme!r}: {err}") from None
+        check_file(args.readme, ("dial.md", "eta.md"))
     return paths
 
 

@@ -84,19 +84,11 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
 
 
 def _check_readme(args: argparse.Namespace) -> None:
-    from mergelab.run.readme import replace_block
+    from mergelab.run.readme import check_file
 
     if args.claims is None or args.stem != "table":
         raise ValueError(f"--readme {args.readme!r}: give --claims too (and no --stem), so that both blocks are made")
-    path = Path(args.readme)
-    if not path.is_file():
-        raise ValueError(f"--readme {args.readme!r}: expected an existing Markdown file")
-    try:
-        text = path.read_text(encoding="utf-8")
-        for name in ("table.md", "claims.md"):
-            replace_block(text, name, "")
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        raise ValueError(f"--readme {args.readme!r}: {err}") from None
+    check_file(args.readme, ("table.md", "claims.md"))
 
 
 def run(args: argparse.Namespace) -> int:
