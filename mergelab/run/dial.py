@@ -507,12 +507,17 @@ def write_dial_report(root: str | os.PathLike, out_dir: str | os.PathLike | None
     """
     root = Path(root)
     table = dial_table(root, density, confidence, resamples, seed)
-    goals = dial_goals(table)
+    return write_report(Path(out_dir) if out_dir is not None else root / "dial", "dial", table, dial_goals(table),
+                        dial_markdown)
+
+
+def write_report(out: Path, stem: str, table: dict, goals: list[dict], markdown) -> dict[str, Path]:
+    """``out/<stem>.md`` (``markdown(table, goals, command, date)``) and ``out/<stem>.json`` (the table, the goals,
+    the command, the date, the commit), written atomically; ``{"md", "json"} -> path``."""
     command, date = invocation(), now()
-    out = Path(out_dir) if out_dir is not None else root / "dial"
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"md": out / "dial.md", "json": out / "dial.json"}
-    atomic_write_text(paths["md"], dial_markdown(table, goals, command, date))
+    paths = {"md": out / f"{stem}.md", "json": out / f"{stem}.json"}
+    atomic_write_text(paths["md"], markdown(table, goals, command, date))
     atomic_write_json(paths["json"], {**table, "goals": goals, "command": command, "date": date,
                                       "commit": git_commit()})
     return paths
@@ -520,4 +525,4 @@ def write_dial_report(root: str | os.PathLike, out_dir: str | os.PathLike | None
 
 __all__ = ["DIAL_RISKS", "DIFFERENCES", "KINDS", "SUCCESS_GOAL", "VERDICTS", "check_density", "dial_goals",
            "dial_markdown", "dial_table", "episode_arrays", "hierarchical_bootstrap", "interval_text", "mean_cell",
-           "number_text", "rate_cell", "read_group", "write_dial_report"]
+           "number_text", "rate_cell", "read_group", "write_dial_report", "write_report"]

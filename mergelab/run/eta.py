@@ -22,9 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from mergelab.run import dial as D
-from mergelab.run.checkpoint import atomic_write_json, atomic_write_text, git_commit, read_json
+from mergelab.run.checkpoint import read_json
 from mergelab.run.curves import read_log
-from mergelab.run.provenance import invocation
 from mergelab.run.stats import BOOTSTRAP_RESAMPLES, check_confidence, separated
 
 ETAS = (0.1, 0.05, 0.01, 0.001)
@@ -207,15 +206,8 @@ def write_eta_report(root: str | os.PathLike, out_dir: str | os.PathLike | None 
     """
     root = Path(root)
     table = eta_table(root, density, confidence, resamples, seed)
-    goals = eta_goals(table)
-    command, date = invocation(), D.now()
-    out = Path(out_dir) if out_dir is not None else root / "sensitivity"
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {"md": out / "eta.md", "json": out / "eta.json"}
-    atomic_write_text(paths["md"], eta_markdown(table, goals, command, date))
-    atomic_write_json(paths["json"], {**table, "goals": goals, "command": command, "date": date,
-                                      "commit": git_commit()})
-    return paths
+    return D.write_report(Path(out_dir) if out_dir is not None else root / "sensitivity", "eta", table,
+                          eta_goals(table), eta_markdown)
 
 
 __all__ = ["ETAS", "ETA_VARIANTS", "eta_goals", "eta_markdown", "eta_table", "write_eta_report"]
