@@ -145,3 +145,21 @@ def test_bad_evaluate_arguments(kwargs, text):
     with pytest.raises(ValueError) as exc:
         evaluate(**{"episodes": 1, **kwargs})
     assert text in str(exc.value)
+
+
+def test_a_policy_is_tested_behind_the_shield_look_ahead_it_was_trained_with(trained, tmp_path):
+    """The policy file records its training environment; evaluation applies the method's part of it (the
+    shield's own look-ahead ``shield_sigma``) and nothing else (here the cost's ``sigma`` stays the test's)."""
+    state = torch.load(trained / "policy.pt", weights_only=True)
+    state["env"] = {"shield_sigma": 1, "sigma": 3}
+    look1 = tmp_path / "look1.pt"
+    ckpt.save(state, look1)
+    assert load_policy_file(look1).meta["method_env"] == {"shield_sigma": 1}
+    own = evaluate(policy=look1, episodes=3)
+    assert own["env"] == {"shield_sigma": 1}
+    plain = evaluate(policy=trained / "policy.pt", episodes=3)
+    assert "env" not in plain
+    # the same network on the same scenes: only the shield's look-ahead differs, and it changes the decisions
+    changed = [a["interventions"] != b["interventions"] or a["steps"] != b["steps"]
+               for a, b in zip(own["per_episode"], plain["per_episode"])]
+    assert any(changed), (own["per_episode"], plain["per_episode"])

@@ -256,3 +256,40 @@ def test_the_shield_reads_the_environments_sigma(sigma):
     assert by_hand.shield.params.sigma == sigma
     given = ShieldWrapper(gym.make("mergelab/OnRampMerge-v0", config={"sigma": sigma}), params=ShieldParams(sigma=3))
     assert given.shield.params.sigma == 3
+
+
+def test_a_users_look_ahead_falls_with_risk():
+    from mergelab.sim.shield import risk_lookahead
+
+    assert [risk_lookahead(r) for r in (0, 10, 25, 50, 75, 90, 100)] == [10, 9, 8, 5, 3, 1, 1]
+    for bad in (-1, 100.5, float("nan"), "50", True):
+        with pytest.raises(ValueError, match="risk"):
+            risk_lookahead(bad)
+
+
+def test_shield_sigma_moves_the_shield_alone():
+    """``shield_sigma`` sets how far ahead the rules look; the cost c_r keeps ``sigma``. With a look-ahead
+    of 1 step the same scenes see fewer interventions than with 9, and an episode's cost terms are
+    computed from the environment's own sigma (5) in both."""
+    from mergelab.sim.factory import make_env
+
+    env = make_env("medium", {"shield_sigma": 2}, shield="mpc")
+    wrapper = env
+    while not isinstance(wrapper, ShieldWrapper):
+        wrapper = wrapper.env
+    assert wrapper.shield.params.sigma == 2 and env.unwrapped.config["sigma"] == 5
+    env.close()
+    counts = {}
+    for look in (1, 9):
+        env = make_env("medium", {"shield_sigma": look}, shield="mpc")
+        n = 0
+        for seed in range(3):
+            env.reset(seed=500 + seed)
+            done = False
+            while not done:  # always propose FASTER: situation 3 checks it at the shield's own sigma
+                _, _, term, trunc, info = env.step(A.FASTER)
+                n += int(info["shield"]["situation"] is not None)
+                done = term or trunc
+        counts[look] = n
+        env.close()
+    assert counts[1] < counts[9], counts

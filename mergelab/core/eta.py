@@ -5,7 +5,8 @@ episode's traffic density rho into the cost limit ``eta = cost_limit(rho, risk)`
 Alternatively eta is fixed outright (the paper's eta-sensitivity study). Every
 part of mergelab that needs the eta of an episode (training, evaluation, the
 observation of a risk-conditioned policy) asks a :class:`CostLimitRule`, so
-there is one way from a user to a number.
+there is one way from a user to a number. Beyond the paper, :func:`risk_lookahead` gives the
+same user a look-ahead for the paper's shield.
 """
 
 from __future__ import annotations
@@ -77,3 +78,19 @@ class CostLimitRule:
             return {"rule": "fixed", "eta": self.cost_limit}
         return {"rule": "fuzzy", "risk": self.risk, "density": "each episode's rho",
                 "function": "mergelab.core.fuzzy.cost_limit(rho, risk)"}
+
+
+def risk_lookahead(risk: float) -> int:
+    """The shield's look-ahead (its ``sigma``, in decision steps of 0.1 s) for a user's risk preference
+    [%], beyond the paper: ``10 - risk / 10`` rounded half up and clipped to 1..10, so 9 steps for a cautious user at
+    10 %, the paper's 5 at a neutral 50 %, 1 step at an aggressive 90 %. With the paper's shield the merge
+    can happen no sooner than the rules let it, whatever the cost limit asks (lesson 07 measures it); a
+    user who accepts more risk accepts a shorter look-ahead. Set it as the environment's ``shield_sigma`` (:class:`mergelab.sim.shield.ShieldWrapper`);
+    the cost ``c_r`` keeps the environment's ``sigma``.
+
+    Raises
+    ------
+    ValueError
+        If ``risk`` is not a finite number in [0, 100].
+    """
+    return int(min(10, max(1, math.floor(10.5 - check_risk(risk) / 10.0))))

@@ -115,6 +115,12 @@ def rebuild_policy(state: dict) -> torch.nn.Module:
     return loaders[fmt](state)
 
 
+METHOD_ENV_KEYS = ("shield_sigma",)
+"""Environment settings a policy was trained with that belong to the *method*, not to the test: the
+shield's own look-ahead (``shield_sigma``). :func:`evaluate` applies them, so that a policy is tested behind
+the shield it was trained behind; every other setting (traffic, the cost's ``sigma``) is the test's."""
+
+
 def load_policy_file(path: str | os.PathLike, method: str | None = None) -> LoadedPolicy:
     """Read a trained policy from ``policy.pt`` or ``checkpoint.pt`` (or a run directory).
 
@@ -146,6 +152,10 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     meta = {k: v for k, v in obj.items() if k in ("method", "label", "shield", "obs_dim", "n_actions",
                                                    "hidden_sizes", "eta_rule", "density", "seed", "env_steps",
                                                    "episodes", "wall_time", "commit", "date", "risk_conditioned")}
+    method_env = {k: v for k, v in (obj.get("env") or {}).items() if k in METHOD_ENV_KEYS} \
+        if isinstance(obj.get("env"), dict) else {}
+    if method_env:
+        meta["method_env"] = method_env
     meta["risk_conditioned"] = bool(meta.get("risk_conditioned", False))
     if "conditioning" in obj["policy"]:
         meta["conditioning"] = obj["policy"]["conditioning"]
@@ -323,8 +333,11 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         used_shield = resolve_shield(shield, None)
         who = {"agent": agent, "method": agent}
     t0 = time.perf_counter()
-    rows = run_episodes(fn, density, episodes, seed_base, used_shield, progress=progress,
-                        conditioning=conditioning)
+    method_env = loaded.meta.get("method_env") if policy is not None else None
+    if method_env:
+        who["env"] = dict(method_env)
+    rows = run_episodes(fn, density, episodes, seed_base, used_shield, env_config=method_env or None,
+                        progress=progress, conditioning=conditioning)
     wall = time.perf_counter() - t0
     if agent is not None and hasattr(hw, "timing"):  # a planner: its time per decision is part of the result
         who["planning_time_ms"] = planning_time_ms(hw)

@@ -146,6 +146,7 @@ class OnRampMergeEnv(AbstractEnv):
             "mpc": {},  # overrides of mergelab.sim.mpc.MPCConfig
             "horizon": 10,  # N, steps of prediction
             "sigma": 5,  # index of the predicted state used by c_r and the shield
+            "shield_sigma": None,  # the paper's shield's own sigma; None: "sigma" (docs/modelling.md#shield)
             "reward": {},  # overrides of mergelab.core.costs.RewardParams
             "cost": {},  # overrides of mergelab.core.costs.CostParams
             "screen_width": 800,

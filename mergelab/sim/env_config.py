@@ -118,6 +118,8 @@ def _check_timing(cfg: dict) -> None:
     _number("duration", cfg["duration"], 0.0, MAX_DURATION, lo_open=True)
     horizon = _integer("horizon", cfg["horizon"], 1, 100)
     _integer("sigma", cfg["sigma"], 1, horizon)
+    if cfg["shield_sigma"] is not None:
+        _integer("shield_sigma", cfg["shield_sigma"], 1, horizon)
 
 
 def _check_models(cfg: dict) -> None:
@@ -162,6 +164,9 @@ def _check_models(cfg: dict) -> None:
     uses_mpc = cfg["predictor"] == "mpc"
     if uses_mpc and cfg["sigma"] > mpc_config.horizon:
         _fail("sigma", cfg["sigma"], f"an integer in 1..mpc.horizon={mpc_config.horizon} (the MPC predicts)")
+    if cfg["shield_sigma"] is not None and cfg["shield_sigma"] > mpc_config.horizon:
+        _fail("shield_sigma", cfg["shield_sigma"],
+              f"None or an integer in 1..mpc.horizon={mpc_config.horizon} (the shield's MPC predicts)")
 
 
 def _check_rendering(cfg: dict) -> None:

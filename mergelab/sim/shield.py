@@ -42,6 +42,7 @@ import numpy as np
 
 from mergelab.core import actions as A
 from mergelab.core import costs
+from mergelab.core.eta import risk_lookahead  # noqa: F401  (the look-ahead of a user: the shield's sigma)
 from mergelab.sim.predictors import SimplePredictor, others_constant_velocity, sigma_row
 
 SITUATIONS = (1, 2, 3)
@@ -337,7 +338,9 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     predictor : "mpc" or "simple", used when ``shield`` is not given.
     params : ShieldParams, used when ``shield`` is not given; default: the defaults with the
         environment's own ``sigma`` and ``horizon``, so that the rules read the same predicted state
-        as the cost ``c_r`` (paper §VIII-C varies sigma for both).
+        as the cost ``c_r`` (paper §VIII-C varies sigma for both). Where the environment's config
+        sets ``shield_sigma`` (beyond the paper, off by default), the rules read that many steps
+        ahead instead, and ``c_r`` keeps ``sigma``: the shield's look-ahead then changes alone.
     shield : ActionShield, optional.
     """
 
@@ -352,7 +355,8 @@ class ShieldWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.Wrapper.__init__(self, env)
         if shield is None and params is None:
             cfg = env.unwrapped.config
-            params = ShieldParams(sigma=int(cfg["sigma"]), horizon=int(cfg["horizon"]))
+            sigma = cfg.get("shield_sigma")
+            params = ShieldParams(sigma=int(cfg["sigma"] if sigma is None else sigma), horizon=int(cfg["horizon"]))
         self.shield = shield if shield is not None else ActionShield(predictor, params)
         self.last_decision: ShieldDecision | None = None
         self.episode_counts = self._zero_counts()
