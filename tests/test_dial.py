@@ -39,10 +39,9 @@ def _noise(seed: int, scale: float) -> np.ndarray:
 
 
 def _dial(root: Path, cost: dict, ttm: dict, noise_cost: float = 0.002, noise_ttm: float = 0.05,
-          kinds=D.KINDS, successes: dict | None = None) -> Path:
-    """``dial/risk<r>/seed<k>``, ``dial/conditioned/seed<k>`` and ``dial-lookahead/risk<r>/seed<k>`` (r = 10,
-    90; seeds 0-2) with mean cost ``cost[r]`` and time to merge ``ttm[r]`` plus episode noise (the same scenes'
-    noise for every level of a seed)."""
+          kinds=("per-level", "conditioned"), successes: dict | None = None) -> Path:
+    """``dial/risk<r>/seed<k>`` and ``dial/conditioned/seed<k>`` (seeds 0-2) with mean cost ``cost[r]`` and
+    time to merge ``ttm[r]`` plus episode noise (the same scenes' noise for every level of a seed)."""
     for k in range(3):
         base_c, base_t = _noise(k, noise_cost), _noise(10 + k, noise_ttm)
         for r in D.DIAL_RISKS:
@@ -54,8 +53,6 @@ def _dial(root: Path, cost: dict, ttm: dict, noise_cost: float = 0.002, noise_tt
             if "conditioned" in kinds:
                 name = "eval_medium.json" if r == 50 else f"eval_r{r}_medium.json"
                 _report(root / "dial" / "conditioned" / f"seed{k}" / name, rows, r)
-            if "look-ahead" in kinds and r != 50:  # its neutral level is dial/risk50
-                _report(root / "dial-lookahead" / f"risk{r}" / f"seed{k}" / "eval_medium.json", rows, r)
     return root
 
 
@@ -94,7 +91,7 @@ def test_goals_hold_when_the_dial_orders_cost_and_time(tmp_path):
     assert lv["risk"] == 10 and lv["seeds"] == [0, 1, 2] and lv["episodes"] == [N] * 3
     assert lv["cost"]["interval"] == D.HIERARCHICAL and lv["cost"]["lo"] < lv["cost"]["mean"] < lv["cost"]["hi"]
     goals = D.dial_goals(table)
-    assert len(goals) == 4 * len(D.KINDS) == 12
+    assert len(goals) == 8
     for kind in D.KINDS:
         assert [g["verdict"] for g in goals if g["kind"] == kind] == ["holds"] * 4, kind
         assert _goal(goals, kind, "a")["difference_excludes_zero"] is True
@@ -225,7 +222,7 @@ def test_report_files(tmp_path):
     missing = next(line for line in md.splitlines() if line.startswith("Missing (no evaluation found): "))
     assert "dial/conditioned/seed<k>/eval_medium.json" in missing and "dial/risk" not in missing
     js = json.loads(paths["dial_json"].read_text())
-    assert {"kinds", "goals", "command", "date", "commit"} <= set(js) and len(js["goals"]) == 12
+    assert {"kinds", "goals", "command", "date", "commit"} <= set(js) and len(js["goals"]) == 8
     eta = json.loads(paths["eta_json"].read_text())
     assert len(eta["missing"]) == 8 and "Missing" in paths["eta_md"].read_text()
     assert not list(tmp_path.glob("*/.*.tmp"))
@@ -275,9 +272,9 @@ def test_figures_are_drawn(tmp_path):
     table = D.dial_table(tmp_path, resamples=FAST)
     fig = P.plot_dial_pareto(table, 0.95)
     ax = fig.axes[0]
-    assert sorted(t.get_text() for t in ax.texts) == ["10 %"] * 3 + ["50 %"] * 3 + ["90 %"] * 3
+    assert sorted(t.get_text() for t in ax.texts) == ["10 %", "10 %", "50 %", "50 %", "90 %", "90 %"]
     assert "medium density" in ax.get_title() and "50 episodes" in ax.get_title()
-    assert len(ax.get_legend().get_texts()) == 3
+    assert len(ax.get_legend().get_texts()) == 2
     plt.close(fig)
     drawn = P.dial_figures(tmp_path)
     assert drawn["dial_pareto"] == tmp_path / "figures" / "dial_pareto.png" and drawn["eta_cost"] is None

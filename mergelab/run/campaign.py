@@ -25,10 +25,6 @@ directory                      runs                                             
                                ``="episode"``)
 ``dial/risk<r>/…``             SACD-λ-TM for a user of risk 10, 50, 90 %, episode-    0-2
                                cost multiplier; 1000 final episodes per density
-``dial-lookahead/risk<r>/…``   the per-level dial at risk 10 and 90 % with the         0-2
-                               shield looking 9 and 1 steps ahead
-                               (``env shield_sigma``, :func:`mergelab.core.eta.
-                               risk_lookahead`; risk 50 %: ``dial/risk50``)
 ``dial/conditioned/…``         one risk-conditioned SACD-λ-TM for every user,         0-2
                                episode-cost multiplier; 1000 final episodes per
                                density at risk 50 % (``eval_<d>.json``), 10 and
@@ -79,7 +75,6 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mergelab.core.eta import risk_lookahead
 from mergelab.run.seeds import seed_ranges
 from mergelab.run.sweep import BACKENDS, OWN_FIELDS, RunSpec, _last_env_steps, spec_state
 from mergelab.run.sweep import STATUS_FILE as SWEEP_STATUS_FILE
@@ -333,11 +328,6 @@ DIAL_EPISODES = 1000
 """Episodes per final evaluation of the dial's runs: the dial's differences in cost and time to merge
 are a few hundredths, which 400 episodes cannot separate."""
 
-LOOKAHEAD_RISKS = (10, 90)
-"""The users of the risk-dependent look-ahead dial (``dial-lookahead/risk<r>``): the same per-level runs as
-``dial/risk<r>`` with the shield looking :func:`mergelab.sim.shield.risk_lookahead` steps ahead (9 and 1);
-at risk 50 % the look-ahead is the paper's 5, so ``dial/risk50`` is that dial's neutral point."""
-
 PAPER = Campaign("paper", steps=50_000, groups=(
     Group("results", PAPER_METHODS, _FIVE, dict(DURING_TRAINING)),
     *(_tm(f"sensitivity/sigma{s}", _FIVE, env={"sigma": s}, needs=("shield-follows-env-sigma",)) for s in (1, 10)),
@@ -346,8 +336,6 @@ PAPER = Campaign("paper", steps=50_000, groups=(
     *(_tm(f"binding/eta{e}", _THREE, cost_limit=e, agent=dict(EPISODE_COST)) for e in ETAS),
     *(_tm(f"dial/risk{r}", _THREE, risk=float(r), agent=dict(EPISODE_COST), eval_episodes=DIAL_EPISODES)
       for r in DIAL_RISKS),
-    *(_tm(f"dial-lookahead/risk{r}", _THREE, risk=float(r), agent=dict(EPISODE_COST), eval_episodes=DIAL_EPISODES,
-          env={"shield_sigma": risk_lookahead(r)}) for r in LOOKAHEAD_RISKS),
     _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST),
         eval_episodes=DIAL_EPISODES, extra_risks=(10.0, 90.0)),
     _tm("shield/horizon", _THREE, shield="horizon"),

@@ -8,11 +8,7 @@ campaign (:mod:`mergelab.run.campaign`) trains two kinds of policy for it, both 
 
 - **per-level**: one SACD-λ-TM per risk level, ``dial/risk<r>/seed<k>/eval_<density>.json``;
 - **conditioned**: one risk-conditioned policy per seed, evaluated at risk 50 (``eval_<density>.json``)
-  and at risks 10 and 90 (``eval_r10_<density>.json``, ``eval_r90_<density>.json``);
-- **look-ahead** (beyond the paper): per-level policies whose shield looks further ahead for a cautious
-  user and less far for an aggressive one (:func:`mergelab.core.eta.risk_lookahead`: 9, 5, 1 steps),
-  ``dial-lookahead/risk<r>/seed<k>/`` at 10 and 90 %; at 50 % the look-ahead is the paper's, so its
-  neutral level is the per-level ``dial/risk50``.
+  and at risks 10 and 90 (``eval_r10_<density>.json``, ``eval_r90_<density>.json``).
 
 :func:`dial_table` gives, per kind and level, the success rate pooled over episodes with its Wilson
 interval (:func:`mergelab.run.stats.wilson_interval`) and the mean episode cost and mean time to merge
@@ -52,10 +48,9 @@ from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, che
 
 DIAL_RISKS = (10, 50, 90)
 """The dial's users [%]: conservative, neutral, aggressive (as :data:`mergelab.run.campaign.DIAL_RISKS`)."""
-KINDS = ("per-level", "conditioned", "look-ahead")
-"""The kinds of dial policy: one run per level (``dial/risk<r>``), one risk-conditioned run
-(``dial/conditioned``), one run per level with the user's shield look-ahead (``dial-lookahead/risk<r>``,
-``dial/risk50`` at 50 %)."""
+KINDS = ("per-level", "conditioned")
+"""The two kinds of dial policy: one run per level (``dial/risk<r>``), one risk-conditioned run
+(``dial/conditioned``)."""
 DENSITIES = ("high", "medium", "low")
 SUCCESS_GOAL = 97.0
 """Success rate [%] the dial may not trade away at any level (goal d)."""
@@ -225,11 +220,8 @@ def _difference(name: str, a: dict, b: dict, paired: bool, confidence: float, re
 def dial_sources(root: Path, kind: str, risk: int, density: str) -> tuple[Path, str, str]:
     """``(group directory, file name, where)`` of one level (risk %) of one kind (:data:`KINDS`): where that
     level's evaluation at ``density`` lies in each seed directory of the group."""
-    if kind == "per-level" or (kind == "look-ahead" and risk == 50):
+    if kind == "per-level":
         return root / "dial" / f"risk{risk}", f"eval_{density}.json", f"dial/risk{risk}/seed<k>/eval_{density}.json"
-    if kind == "look-ahead":
-        return (root / "dial-lookahead" / f"risk{risk}", f"eval_{density}.json",
-                f"dial-lookahead/risk{risk}/seed<k>/eval_{density}.json")
     file = f"eval_{density}.json" if risk == 50 else f"eval_r{risk}_{density}.json"
     return root / "dial" / "conditioned", file, f"dial/conditioned/seed<k>/{file}"
 

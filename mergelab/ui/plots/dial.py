@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-LABEL_OFFSET = {"per-level": (6, 6), "conditioned": (6, -13), "look-ahead": (-22, 6)}
+LABEL_OFFSET = {"per-level": (6, 6), "conditioned": (6, -13)}
 """Where each kind's risk labels sit beside its points (points pt), so that close points keep readable labels."""
 STYLE = {"per-level": ("C0", "o", "one policy per level (dial/risk<r>)"),
          "conditioned": ("C3", "s", "one risk-conditioned policy (dial/conditioned)"),
-         "look-ahead": ("C2", "^", "per level, the user's shield look-ahead (dial-lookahead/)"),
          "sensitivity": ("C0", "o", "the paper's multiplier (sensitivity/)"),
          "binding": ("C3", "s", "episode-cost multiplier (binding/)")}
 """Colour, marker and legend words of each policy kind and multiplier."""
