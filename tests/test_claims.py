@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -199,3 +200,23 @@ def test_the_command_writes_claims(campaign, capsys):
     assert short.strip() in printed and "| check |" in rest and md.count("### The paper's claims, checked") == 1
     saved = json.loads((out / "claims.json").read_text())
     assert saved["counts"]["fails"] >= 1 and {c["id"] for c in saved["claims"]} >= {"IV-success-ppo-high", "row-time"}
+
+
+def test_claims_match_an_evaluation_to_its_policy_by_metadata_not_file_times(tmp_path):
+    """A fresh clone gives every file the time of the checkout, so a committed policy may look newer than its
+    report; the claims keep the report whose training metadata matches, and drop one of another training."""
+    import shutil
+
+    src = Path(__file__).parents[1] / "data" / "results" / "sacd-lag-tm" / "seed1"
+    run_dir = tmp_path / "shield" / "horizon" / "seed0"
+    run_dir.mkdir(parents=True)
+    for name in ["policy.pt"] + [f"eval_{d}.json" for d in DENSITIES]:
+        shutil.copy(src / name, run_dir / name)
+    os.utime(run_dir / "policy.pt", (2e9, 2e9))  # the policy looks newer than every report
+    runs = R.discover_runs(tmp_path / "shield")
+    assert len(K.fresh_reports(runs)) == len(DENSITIES)
+    rep = json.loads((run_dir / "eval_medium.json").read_text())
+    rep["policy_meta"]["date"] = "2020-01-01T00:00:00+00:00"  # the report of another training
+    (run_dir / "eval_medium.json").write_text(json.dumps(rep))
+    os.utime(run_dir / "eval_medium.json", (3e9, 3e9))
+    assert sorted(k[2] for k in K.fresh_reports(runs)) == sorted(d for d in DENSITIES if d != "medium")

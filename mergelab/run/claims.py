@@ -133,10 +133,11 @@ TRAINING = {"source": "abstract; §I; §VIII-A (discussion)",
 
 def fresh_reports(runs: list[R.Run], densities=paper.DENSITIES) -> dict:
     """The cached evaluations of ``runs`` (:func:`mergelab.run.results.load_evaluations`), leaving out any
-    older than its ``policy.pt`` (an evaluation of an earlier policy)."""
+    of an earlier policy (:func:`mergelab.run.results.evaluated_policy`: matched by the training metadata the
+    report records, not by file times, which a fresh clone sets alike)."""
     reports, run_of = R.load_evaluations(runs, densities), {(r.method, r.seed): r for r in runs}
-    return {k: rep for k, rep in reports.items() if run_of[k[:2]].agent or R.eval_path(run_of[k[:2]], k[2]).stat()
-            .st_mtime >= (run_of[k[:2]].path / "policy.pt").stat().st_mtime}
+    return {k: rep for k, rep in reports.items() if run_of[k[:2]].agent or R.evaluated_policy(
+        rep, R.eval_path(run_of[k[:2]], k[2]), run_of[k[:2]].path / "policy.pt")}
 
 
 def cached_table(directory: str | os.PathLike, densities=paper.DENSITIES,
