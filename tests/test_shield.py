@@ -259,7 +259,7 @@ def test_the_shield_reads_the_environments_sigma(sigma):
 
 
 def test_a_users_look_ahead_falls_with_risk():
-    from mergelab.sim.shield import risk_lookahead
+    from mergelab.core.eta import risk_lookahead
 
     assert [risk_lookahead(r) for r in (0, 10, 25, 50, 75, 90, 100)] == [10, 9, 8, 5, 3, 1, 1]
     for bad in (-1, 100.5, float("nan"), "50", True):
@@ -268,9 +268,8 @@ def test_a_users_look_ahead_falls_with_risk():
 
 
 def test_shield_sigma_moves_the_shield_alone():
-    """``shield_sigma`` sets how far ahead the rules look; the cost c_r keeps ``sigma``. With a look-ahead
-    of 1 step the same scenes see fewer interventions than with 9, and an episode's cost terms are
-    computed from the environment's own sigma (5) in both."""
+    """``shield_sigma`` sets how far ahead the rules look while the environment's ``sigma`` (that of the
+    cost c_r) stays 5; with a look-ahead of 1 step the same scenes see fewer interventions than with 9."""
     from mergelab.sim.factory import make_env
 
     env = make_env("medium", {"shield_sigma": 2}, shield="mpc")

@@ -81,12 +81,11 @@ class CostLimitRule:
 
 
 def risk_lookahead(risk: float) -> int:
-    """The shield's look-ahead (its ``sigma``, in decision steps of 0.1 s) for a user's risk preference
-    [%], beyond the paper: ``10 - risk / 10`` rounded half up and clipped to 1..10, so 9 steps for a cautious user at
-    10 %, the paper's 5 at a neutral 50 %, 1 step at an aggressive 90 %. With the paper's shield the merge
-    can happen no sooner than the rules let it, whatever the cost limit asks (lesson 07 measures it); a
-    user who accepts more risk accepts a shorter look-ahead. Set it as the environment's ``shield_sigma`` (:class:`mergelab.sim.shield.ShieldWrapper`);
-    the cost ``c_r`` keeps the environment's ``sigma``.
+    """The paper's shield's look-ahead for a user's risk preference [%], beyond the paper: its ``sigma`` in
+    decision steps of 0.1 s, ``10 - risk / 10`` rounded half up and clipped to 1..10 (9 steps at 10 %, the
+    paper's 5 at 50 %, 1 step at 90 %). Give it to the environment as ``shield_sigma``
+    (:class:`mergelab.sim.shield.ShieldWrapper`); the cost ``c_r`` keeps the environment's ``sigma``.
+    Lesson 07 (section 5.1) shows what training behind it does.
 
     Raises
     ------

@@ -152,8 +152,8 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     meta = {k: v for k, v in obj.items() if k in ("method", "label", "shield", "obs_dim", "n_actions",
                                                    "hidden_sizes", "eta_rule", "density", "seed", "env_steps",
                                                    "episodes", "wall_time", "commit", "date", "risk_conditioned")}
-    method_env = {k: v for k, v in (obj.get("env") or {}).items() if k in METHOD_ENV_KEYS} \
-        if isinstance(obj.get("env"), dict) else {}
+    env = obj.get("env")
+    method_env = {k: v for k, v in env.items() if k in METHOD_ENV_KEYS} if isinstance(env, dict) else {}
     if method_env:
         meta["method_env"] = method_env
     meta["risk_conditioned"] = bool(meta.get("risk_conditioned", False))

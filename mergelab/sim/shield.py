@@ -42,7 +42,6 @@ import numpy as np
 
 from mergelab.core import actions as A
 from mergelab.core import costs
-from mergelab.core.eta import risk_lookahead  # noqa: F401  (the look-ahead of a user: the shield's sigma)
 from mergelab.sim.predictors import SimplePredictor, others_constant_velocity, sigma_row
 
 SITUATIONS = (1, 2, 3)
