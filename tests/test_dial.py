@@ -320,3 +320,48 @@ def test_a_report_of_another_training_of_the_run_is_left_out(tmp_path):
     (d / "eval_medium.json").write_text(json.dumps(rep))
     with pytest.raises(ValueError, match="no dial runs"):
         D.dial_table(tmp_path, resamples=FAST)
+
+
+def _results_cell(mean, lo, hi):
+    return {"mean": mean, "lo": lo, "hi": hi}
+
+
+def test_the_users_limits_are_drawn_beside_every_method_and_say_which_they_bind():
+    """The mean limit of a user over a preset's traffic, and the figure that sets it beside each method's cost:
+    a method whose whole cost interval lies left of every limit is the one no user's limit binds."""
+    import matplotlib.pyplot as plt
+
+    from mergelab.core import fuzzy
+    from mergelab.core.eta import mean_cost_limit
+    from mergelab.ui.plots import dial as P
+
+    assert mean_cost_limit(50, 0.75) == pytest.approx(float(fuzzy.cost_limit(0.75, 50)))
+    low = np.linspace(0.5, 0.7, 501)
+    assert mean_cost_limit(90, "low") == pytest.approx(float(fuzzy.cost_limit(low, 90).mean()))
+    assert mean_cost_limit(10) < mean_cost_limit(50) < mean_cost_limit(90)  # medium: the whole range
+    for bad, text in [((150,), "risk"), ((50, "dense"), "density='dense'"), ((50, "medium", 1), "points=1")]:
+        with pytest.raises(ValueError, match=text):
+            mean_cost_limit(*bad)
+
+    cells = lambda c, t: {"average_cost": {"medium": c}, "average_time_to_merge": {"medium": t}}  # noqa: E731
+    table = {"densities": ["medium"], "methods": [
+        {"method": "safe", "label": "Safe", "seeds": [0, 1], "cells": cells(_results_cell(0.004, 0.002, 0.01),
+                                                                         _results_cell(5.7, 5.6, 5.8))},
+        {"method": "bold", "label": "Bold", "seeds": [0], "cells": cells(_results_cell(0.05, 0.03, 0.08),
+                                                                      _results_cell(5.3, 5.2, 5.4))},
+        {"method": "empty", "label": "Empty", "seeds": [], "cells": cells(_results_cell(None, None, None),
+                                                                       _results_cell(None, None, None))}]}
+    users = {"conservative": 10, "aggressive": 90}
+    fig, info = P.plot_limits_beside_methods(table, users)
+    assert [m["method"] for m in info["methods"]] == ["safe", "bold"]
+    assert [m["below_every_limit"] for m in info["methods"]] == [True, False]
+    assert info["limits"] == {name: pytest.approx(mean_cost_limit(r)) for name, r in users.items()}
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log"
+    assert sorted(t.get_text() for t in ax.get_legend().get_texts()) == ["Bold (1 seed)", "Safe (2 seeds)"]
+    assert sorted(t.get_text().strip() for t in ax.texts) == ["η aggressive", "η conservative"]
+    plt.close(fig)
+    with pytest.raises(ValueError, match="density='high'"):
+        P.plot_limits_beside_methods(table, users, "high")
+    with pytest.raises(ValueError, match="users is empty"):
+        P.plot_limits_beside_methods(table, {})

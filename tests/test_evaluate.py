@@ -163,3 +163,44 @@ def test_a_policy_is_tested_behind_the_shield_look_ahead_it_was_trained_with(tra
     changed = [a["interventions"] != b["interventions"] or a["steps"] != b["steps"]
                for a, b in zip(own["per_episode"], plain["per_episode"])]
     assert any(changed), (own["per_episode"], plain["per_episode"])
+
+
+def test_render_and_the_risk_dial_drive_a_policy_behind_its_own_look_ahead(trained, tmp_path, monkeypatch):
+    """``load_policy_fn`` carries the method's environment settings, and the two callers that build their
+    own environment (``mergelab render``, the risk dial) pass them into it; a policy without them builds the
+    default environment."""
+    from mergelab.ui.widgets import risk as W
+
+    state = torch.load(trained / "policy.pt", weights_only=True)
+    state["env"] = {"shield_sigma": 1, "sigma": 3}
+    look1 = tmp_path / "look1.pt"
+    ckpt.save(state, look1)
+    assert load_policy_fn(look1).env_config == {"shield_sigma": 1}
+    assert load_policy_fn(trained / "policy.pt").env_config == {}
+
+    made = []
+    real_make = gym.make
+
+    def recording_make(name, **kwargs):
+        made.append(dict(kwargs.get("config", {})))
+        return real_make(name, **kwargs)
+
+    monkeypatch.setattr(gym, "make", recording_make)
+    W.run_merge(90, per_level={90: look1}, render=False, seed=3)
+    W.run_merge(90, per_level={90: trained / "policy.pt"}, render=False, seed=3)
+    assert made == [{"density": "medium", "shield_sigma": 1}, {"density": "medium"}]
+
+    made.clear()
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_make(name, **kwargs):
+        made.append(dict(kwargs.get("config", {})))
+        raise Stop
+
+    monkeypatch.setattr(gym, "make", stop_after_make)
+    with pytest.raises(Stop):
+        main(["render", "--policy", str(look1), "--shield", "mpc", "--out", str(tmp_path / "a.gif")])
+    assert made == [{"density": "medium", "shield_sigma": 1}]
+    assert not (tmp_path / "a.gif").exists()

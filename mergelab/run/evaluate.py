@@ -189,6 +189,11 @@ def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
 
     The observation is computed from the environment (``env.observation_type.observe()``); a
     risk-conditioned policy gets ``eta / 0.1`` appended, eta = ``cost_limit(env.rho, risk)``.
+
+    The function drives whatever environment its caller builds. Its ``env_config`` attribute holds the
+    method's part of the training environment (:data:`METHOD_ENV_KEYS`, e.g. the shield's own
+    look-ahead); pass it into the environment's config, as ``mergelab render`` and the risk dial do, to
+    drive the policy behind the shield it was trained behind.
     """
     loaded = load_policy_file(path)
     cond = conditioning_for(loaded, risk)
@@ -201,6 +206,7 @@ def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
         return loaded.act(obs, greedy=greedy, generator=gen)
 
     policy.__name__ = f"trained_{loaded.method}"
+    policy.env_config = dict(loaded.meta.get("method_env", {}))
     return policy
 
 

@@ -72,7 +72,9 @@ def run(args) -> int:
     from mergelab.ui.plots import road as plots
 
     policy = make_policy(args.policy, args.seed, args.risk)  # a bad file is refused before the episode runs
-    env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array", config={"density": args.density})
+    # a trained policy brings the method's part of its training environment (its shield's look-ahead)
+    config = {"density": args.density, **getattr(policy, "env_config", {})}
+    env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array", config=config)
     if args.shield != "none":
         from mergelab.sim.shield import ShieldWrapper
 

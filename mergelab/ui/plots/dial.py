@@ -4,7 +4,9 @@
   with interval bars in both directions: a working dial moves the policy along a trade-off, from the
   conservative corner (low cost, late merge) to the aggressive one (higher cost, early merge);
 * :func:`plot_eta` — achieved evaluation cost against the cost limit eta, on log-log axes, with the line
-  where the cost equals the limit, for both multipliers.
+  where the cost equals the limit, for both multipliers;
+* :func:`plot_limits_beside_methods` — every method's cost and time to merge beside the users' limits:
+  where a limit lies right of a method's cost, it has nothing to bind.
 
 Neither is hooked into ``mergelab plot --all``: :func:`mergelab.ui.plots.campaign.plot_campaign` lists every
 figure it may draw, and its tests fix that list; :func:`dial_figures` draws both into a folder instead.
@@ -133,6 +135,66 @@ def plot_eta(eta_table: dict):
                  f"mean over seeds, {round(eta_table['confidence'] * 100)} % hierarchical bootstrap", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def plot_limits_beside_methods(results_table: dict, users: dict[str, float], density: str = "medium"):
+    """Every method's greedy average cost (x, log axis) against its time to merge (y) at one density, with
+    both intervals, and each user's cost limit averaged over that density's traffic
+    (:func:`mergelab.core.eta.mean_cost_limit`) as a vertical line: where a limit lies right of a method's
+    cost, it does not bind on that method's car as evaluated.
+
+    Parameters
+    ----------
+    results_table : dict
+        ``mergelab table``'s ``table.json`` (:func:`mergelab.run.results.results_table`).
+    users : dict
+        ``{name: risk %}``, e.g. ``{"conservative": 10, "neutral": 50, "aggressive": 90}``.
+    density : str
+        A density the table holds.
+
+    Returns
+    -------
+    (matplotlib.figure.Figure, dict)
+        The figure and ``{"limits": {name: mean eta}, "methods": [{"method", "label", "seeds", "cost",
+        "time_to_merge", "below_every_limit"}]}`` for the methods drawn (those with both cells and
+        intervals at ``density``).
+
+    Raises
+    ------
+    ValueError
+        If the table does not hold ``density``, or ``users`` is empty or holds a risk outside [0, 100].
+    """
+    import matplotlib.pyplot as plt
+
+    from mergelab.core.eta import mean_cost_limit
+
+    if density not in results_table.get("densities", ()):
+        raise ValueError(f"density={density!r}; expected one of {results_table.get('densities')}")
+    if not users:
+        raise ValueError("users is empty; expected {name: risk %}")
+    limits = {name: mean_cost_limit(risk, density) for name, risk in users.items()}
+    fig, ax = plt.subplots(figsize=(8.5, 4.2), layout="constrained")
+    drawn = []
+    for m in results_table["methods"]:
+        c, t = m["cells"]["average_cost"][density], m["cells"]["average_time_to_merge"][density]
+        if None in (c["mean"], t["mean"], c.get("lo"), t.get("lo")):
+            continue
+        seeds = len(m.get("seeds") or [0])
+        ax.errorbar(c["mean"], t["mean"], xerr=_err(c), yerr=_err(t), fmt="o", capsize=3,
+                    label=f"{m['label']} ({seeds} seed{'s' * (seeds != 1)})")
+        drawn.append({"method": m["method"], "label": m["label"], "seeds": seeds, "cost": c, "time_to_merge": t,
+                      "below_every_limit": c["hi"] < min(limits.values())})
+    for name, eta in limits.items():
+        ax.axvline(eta, ls="--", color="grey", lw=1)
+        ax.annotate(f" η {name}", (eta, 1.0), xycoords=("data", "axes fraction"), rotation=90, va="top",
+                    fontsize=8, color="grey")
+    ax.set_xscale("log")
+    ax.set_xlabel("average cost per episode (log scale)")
+    ax.set_ylabel("time to merge [s]")
+    ax.set_title(f"greedy policies at {density} density beside the users' mean limits", fontsize=10)
+    if drawn:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return fig, {"limits": limits, "methods": drawn}
 
 
 def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = None, density: str = "medium",

@@ -46,7 +46,7 @@ def run_merge(risk: float, density="medium", seed: int = 0, conditioned=None, pe
     loaded = load_policy_file(path)
     policy = load_policy_fn(path, risk=risk if loaded.meta.get("risk_conditioned") else None)
     env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array" if render else None,
-                   config={"density": density})
+                   config={"density": density, **policy.env_config})  # e.g. the shield look-ahead it learned behind
     env = ShieldWrapper(env, predictor=loaded.shield or "mpc")
     if render:
         frames, summary = plots.record_episode(env, policy, seed=seed)
