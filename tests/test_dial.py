@@ -332,7 +332,7 @@ def test_the_users_limits_are_drawn_beside_every_method_and_say_which_they_bind(
     import matplotlib.pyplot as plt
 
     from mergelab.core import fuzzy
-    from mergelab.core.eta import mean_cost_limit
+    from mergelab.sim.density import mean_cost_limit
     from mergelab.ui.plots import dial as P
 
     assert mean_cost_limit(50, 0.75) == pytest.approx(float(fuzzy.cost_limit(0.75, 50)))

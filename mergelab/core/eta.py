@@ -5,8 +5,8 @@ episode's traffic density rho into the cost limit ``eta = cost_limit(rho, risk)`
 Alternatively eta is fixed outright (the paper's eta-sensitivity study). Every
 part of mergelab that needs the eta of an episode (training, evaluation, the
 observation of a risk-conditioned policy) asks a :class:`CostLimitRule`, so
-there is one way from a user to a number; :func:`mean_cost_limit` averages a user's limit over the
-traffic of a density preset. Beyond the paper, :func:`risk_lookahead` gives the same user a look-ahead
+there is one way from a user to a number (:func:`mergelab.sim.density.mean_cost_limit` averages a
+user's limit over the traffic of a density preset). Beyond the paper, :func:`risk_lookahead` gives the same user a look-ahead
 for the paper's shield.
 """
 
@@ -96,26 +96,3 @@ def risk_lookahead(risk: float) -> int:
         If ``risk`` is not a finite number in [0, 100].
     """
     return int(min(10, max(1, math.floor(10.5 - check_risk(risk) / 10.0))))
-
-
-def mean_cost_limit(risk: float, density="medium", points: int = 501) -> float:
-    """A user's cost limit averaged over the traffic a density preset draws: the mean of
-    ``fuzzy.cost_limit(rho, risk)`` over ``points`` evenly spaced ``rho`` of the preset's interval (its
-    draw is uniform; :data:`mergelab.sim.density.DENSITY_PRESETS`), or eta at a fixed ``rho``. This is the
-    limit a user's policy is held to on average in an evaluation at that density.
-
-    Raises
-    ------
-    ValueError
-        If ``risk`` is not in [0, 100], ``density`` is not a preset or a rho in [0.5, 1], or ``points < 2``.
-    """
-    from mergelab.sim.density import DENSITY_PRESETS, parse_density
-
-    risk = check_risk(risk)
-    if isinstance(points, bool) or not isinstance(points, numbers.Integral) or points < 2:
-        raise ValueError(f"points={points!r}; expected an integer >= 2")
-    density = parse_density(density)
-    if isinstance(density, str):
-        lo, hi = DENSITY_PRESETS[density]
-        return float(fuzzy.cost_limit(np.linspace(lo, hi, int(points)), risk).mean())
-    return float(fuzzy.cost_limit(float(density), risk))

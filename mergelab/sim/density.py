@@ -76,3 +76,27 @@ def sample_density(density, rng: np.random.Generator) -> float:
             return float(hi - rng.uniform(0.0, hi - lo))
         return float(rng.uniform(lo, hi))
     return density
+
+
+def mean_cost_limit(risk: float, density="medium", points: int = 501) -> float:
+    """A user's cost limit averaged over the traffic a density preset draws: the mean of
+    ``fuzzy.cost_limit(rho, risk)`` over ``points`` evenly spaced ``rho`` of the preset's interval (its
+    draw is uniform; :data:`DENSITY_PRESETS`), or eta at a fixed ``rho``. This is the
+    limit a user's policy is held to on average in an evaluation at that density.
+
+    Raises
+    ------
+    ValueError
+        If ``risk`` is not in [0, 100], ``density`` is not a preset or a rho in [0.5, 1], or ``points < 2``.
+    """
+    from mergelab.core import fuzzy
+    from mergelab.core.eta import check_risk
+
+    risk = check_risk(risk)
+    if isinstance(points, bool) or not isinstance(points, numbers.Integral) or points < 2:
+        raise ValueError(f"points={points!r}; expected an integer >= 2")
+    density = parse_density(density)
+    if isinstance(density, str):
+        lo, hi = DENSITY_PRESETS[density]
+        return float(fuzzy.cost_limit(np.linspace(lo, hi, int(points)), risk).mean())
+    return float(fuzzy.cost_limit(float(density), risk))

@@ -140,7 +140,7 @@ def plot_eta(eta_table: dict):
 def plot_limits_beside_methods(results_table: dict, users: dict[str, float], density: str = "medium"):
     """Every method's greedy average cost (x, log axis) against its time to merge (y) at one density, with
     both intervals, and each user's cost limit averaged over that density's traffic
-    (:func:`mergelab.core.eta.mean_cost_limit`) as a vertical line: where a limit lies right of a method's
+    (:func:`mergelab.sim.density.mean_cost_limit`) as a vertical line: where a limit lies right of a method's
     cost, it does not bind on that method's car as evaluated.
 
     Parameters
@@ -166,7 +166,7 @@ def plot_limits_beside_methods(results_table: dict, users: dict[str, float], den
     """
     import matplotlib.pyplot as plt
 
-    from mergelab.core.eta import mean_cost_limit
+    from mergelab.sim.density import mean_cost_limit
 
     if density not in results_table.get("densities", ()):
         raise ValueError(f"density={density!r}; expected one of {results_table.get('densities')}")
