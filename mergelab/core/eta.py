@@ -6,8 +6,8 @@ Alternatively eta is fixed outright (the paper's eta-sensitivity study). Every
 part of mergelab that needs the eta of an episode (training, evaluation, the
 observation of a risk-conditioned policy) asks a :class:`CostLimitRule`, so
 there is one way from a user to a number (:func:`mergelab.sim.density.mean_cost_limit` averages a
-user's limit over the traffic of a density preset). Beyond the paper, :func:`risk_lookahead` gives the same user a look-ahead
-for the paper's shield.
+user's limit over the traffic of a density preset). Beyond the paper, :func:`risk_lookahead` gives the
+same user a look-ahead for the paper's shield.
 """
 
 from __future__ import annotations
@@ -15,8 +15,6 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
-
-import numpy as np
 
 from mergelab.core import fuzzy
 

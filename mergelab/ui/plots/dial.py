@@ -8,8 +8,9 @@
 * :func:`plot_limits_beside_methods` — every method's cost and time to merge beside the users' limits:
   where a limit lies right of a method's cost, it has nothing to bind.
 
-Neither is hooked into ``mergelab plot --all``: :func:`mergelab.ui.plots.campaign.plot_campaign` lists every
-figure it may draw, and its tests fix that list; :func:`dial_figures` draws both into a folder instead.
+``mergelab plot --all`` (:func:`mergelab.ui.plots.campaign.plot_campaign`) draws the first two as
+``dial_pareto.png`` and ``eta_cost.png``; :func:`dial_figures` draws the same two into any folder. The third
+reads ``data/results/table.json`` and is drawn by lesson 07.
 """
 
 from __future__ import annotations
@@ -230,4 +231,4 @@ def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = No
     return drawn
 
 
-__all__ = ["dial_figures", "plot_dial_pareto", "plot_eta"]
+__all__ = ["dial_figures", "plot_dial_pareto", "plot_eta", "plot_limits_beside_methods"]
