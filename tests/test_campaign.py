@@ -52,6 +52,7 @@ def test_paper_groups_are_the_experiments():
     tm = ("sacd-lag-tm",)
     during = {"eval_every": 2500, "eval_episodes": 100}
     episode = {"lambda_cost_estimate": "episode"}  # the dial and the binding study: episode-cost multiplier
+    tight = {"cost": {"tight_merge": 0.1, "merge_headway": 1.0}}  # the dial again, with the tight-merge cost
     expected = {"results": (C.PAPER_METHODS, 5, {}, "medium"),
                 "sensitivity/sigma1": (tm, 5, {"env": {"sigma": 1}}, "medium"),
                 "sensitivity/sigma10": (tm, 5, {"env": {"sigma": 10}}, "medium"),
@@ -61,6 +62,10 @@ def test_paper_groups_are_the_experiments():
                    for e in (0.1, 0.05, 0.01, 0.001)},
                 **{f"dial/risk{r}": (tm, 3, {"risk": float(r), "agent": episode}, "medium") for r in (10, 50, 90)},
                 "dial/conditioned": (tm, 3, {"risk_conditioned": True, "agent": episode}, "medium"),
+                **{f"dial-tight/risk{r}": (tm, 3, {"risk": float(r), "agent": episode, "env": tight}, "medium")
+                   for r in (10, 50, 90)},
+                "dial-tight/conditioned": (tm, 3, {"risk_conditioned": True, "agent": episode, "env": tight},
+                                           "medium"),
                 "shield/horizon": (tm, 3, {"shield": "horizon"}, "medium"),
                 "shield/sacd-lag-m-proposed": (("sacd-lag-m",), 3, {"agent": {"stored_action": "proposed"}},
                                                "medium")}
@@ -75,7 +80,8 @@ def test_paper_groups_are_the_experiments():
     assert groups["dial/conditioned"].eval_risk == 50.0 and groups["results"].eval_risk is None
     # the dial is evaluated on 1000 episodes per density, the conditioned policy at all three users
     for name, g in groups.items():
-        want = (1000 if name.startswith("dial/") else None, (10.0, 90.0) if name == "dial/conditioned" else ())
+        dial = name.startswith(("dial/", "dial-tight/"))
+        want = (1000 if dial else None, (10.0, 90.0) if dial and name.endswith("/conditioned") else ())
         assert (g.eval_episodes, g.extra_risks) == want, name
     ev = C.PAPER.evaluation(groups["dial/conditioned"])
     assert (ev["episodes"], ev["risk"], ev["extra_risks"]) == (1000, 50.0, [10.0, 90.0])
@@ -88,7 +94,7 @@ def test_paper_groups_are_the_experiments():
 
 def test_paper_runs_are_seed_major_with_results_first(tmp_path):
     specs = [s for _, s in C.PAPER.specs(tmp_path)]
-    assert len(specs) == 7 * 5 + 2 * 5 + 2 * 3 + 4 * 3 + 4 * 3 + 4 * 3 + 3 + 3
+    assert len(specs) == 7 * 5 + 2 * 5 + 2 * 3 + 4 * 3 + 4 * 3 + 4 * 3 + 4 * 3 + 3 + 3
     seeds = [s.seed for s in specs]
     assert seeds == sorted(seeds)  # every run of seed k before any of seed k + 1
     for k in range(5):
@@ -144,12 +150,12 @@ def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
     assert cli.main(["sweep", "--preset", "paper", "--out", str(out), "--dry-run", "--jobs", "2"]) == 0
     text = capsys.readouterr().out
     lines = {ln.split()[1]: ln.split()[2] for ln in text.splitlines() if ln[:6].strip().isdigit()}
-    assert len(lines) == 93 and list(lines)[:2] == ["results/dueling-dqn/seed0", "results/sacd/seed0"]
+    assert len(lines) == 105 and list(lines)[:2] == ["results/dueling-dqn/seed0", "results/sacd/seed0"]
     assert lines["results/sacd-lag-tm/seed0"] == "finished"
     assert lines["results/sacd/seed1"] == "evaluate" and "evaluations to make: high, low" in text
     assert lines["dial/risk10/seed2"] == "evaluate"
     assert lines["results/ppo/seed0"] == "resume" and lines["results/sacd/seed0"] == "new"
-    assert "total: 93 runs: 1 finished, 2 evaluate, 1 resume" in text and "core-hours to go" in text
+    assert "total: 105 runs: 1 finished, 2 evaluate, 1 resume" in text and "core-hours to go" in text
     if C.NEEDS["shield-follows-env-sigma"]() is None:  # the shield takes the environment's sigma
         assert lines["sensitivity/sigma1/seed0"] == "new"
     else:  # the sigma runs wait for the shield to take the environment's sigma
@@ -301,7 +307,7 @@ def test_help_lists_the_campaign(capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["sweep", "--help"])
     text = capsys.readouterr().out
-    assert exc.value.code == 0 and "--preset paper: 93 runs of 50000 env steps" in text
+    assert exc.value.code == 0 and "--preset paper: 105 runs of 50000 env steps" in text
     for g in C.PAPER.groups:
         assert (f"{g.name}/seed<k>" if g.flat else f"{g.name}/<method>/seed<k>") in text
 

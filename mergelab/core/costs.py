@@ -52,6 +52,36 @@ class CostParams:
     """Longitudinal margin to the end of the merge zone [m]."""
     d_y: float = 2.0
     """Lateral overlap distance of the predicted-collision test [m]."""
+    tight_merge: float = 0.0
+    """c_h, not in the paper (0 turns it off): at most this much, once, when the ego completes its
+    merge, graded by its time headway (:func:`tight_merge_cost`)."""
+    merge_headway: float = 1.0
+    """Time headway [s] at and above which a merge costs no c_h."""
+
+
+TIGHT_MERGE_ON = {"tight_merge": 0.1, "merge_headway": 1.0}
+"""``CostParams`` overrides that switch the tight-merge term on as the risk dial's ``dial-tight`` runs use it:
+at most 0.1, about the span of the fuzzy limits (0.02-0.08), free from 1 s of headway."""
+
+
+def merge_headway(gap_front: float, v_ego: float, gap_rear: float, v_rear: float) -> float:
+    """The smaller time headway [s] of a merge: the bumper gap ahead over the ego's speed, and the
+    bumper gap behind over the speed of the car behind (``inf`` where there is no car)."""
+    ahead = gap_front / max(v_ego, 1e-3) if np.isfinite(gap_front) else np.inf
+    behind = gap_rear / max(v_rear, 1e-3) if np.isfinite(gap_rear) else np.inf
+    return float(max(0.0, min(ahead, behind)))
+
+
+def tight_merge_cost(headway: float, p: CostParams = CostParams()) -> float:
+    """c_h: ``tight_merge * max(0, 1 - headway / merge_headway)``, charged once, when the merge completes.
+
+    Not in the paper. Its risky-behaviour terms charge a merge only when the car alongside overlaps
+    or the predicted positions meet, so a merge into a bumper gap of a few metres costs nothing;
+    this term grades a completed merge by how close it cut in (docs/modelling.md#tight-merges).
+    """
+    if p.tight_merge <= 0:
+        return 0.0
+    return float(p.tight_merge * max(0.0, 1.0 - headway / p.merge_headway))
 
 
 def speed_reward(v_ego: float, v_ave: float, p: RewardParams = RewardParams()) -> float:

@@ -10,6 +10,9 @@ merge from a safer one, and a choice of gaps, so that a cautious car can wait fo
 * :func:`gap_spread` drives fresh scenes with the ego holding its lane and speed (IDLE, no shield)
   and measures, at chosen decision steps, the gaps between consecutive main-lane cars around the
   merge zone: their length and their time headway (bumper gap over the rear car's speed).
+* :func:`cut_in_frontier` drives the scripted gap driver with looser and looser alignment to its gap
+  and reads, per setting, the time to merge, the headway of the merge and its cost with and without
+  the tight-merge term ``c_h`` (docs/modelling.md#tight-merges): the trade a dial could buy.
 """
 
 from __future__ import annotations
@@ -18,6 +21,12 @@ import itertools
 import numbers
 
 import numpy as np
+
+FRONTIER_SEED_BASE = 500_000
+"""Scenes of :func:`cut_in_frontier`: seeds ``FRONTIER_SEED_BASE + i``, apart from every other set."""
+FRONTIER_TOLERANCES = (1.0, 4.0, 10.0)
+"""How close [m] the gap driver lines up with its gap's centre before it holds speed, for
+:func:`cut_in_frontier`: careful, the driver's default, loose."""
 
 GAP_SEED_BASE = 300_000
 """Scenes of :func:`gap_spread`: seeds ``GAP_SEED_BASE + i``, apart from the evaluations' 100 000 + i
@@ -145,3 +154,110 @@ def _spread_row(step: int, time_s: float, r: np.ndarray) -> dict:
     return {"step": step, "time_s": time_s, "scenes": len(r), "gap_min_m": float(med[0]), "gap_max_m": float(med[1]),
             "headway_min_s": float(med[2]), "headway_max_s": float(med[3]),
             "ratio_median": float(np.median(ratio)), "ratio_p90": float(np.percentile(ratio, 90))}
+
+
+def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: int = 100,
+                    seed_base: int = FRONTIER_SEED_BASE, tight_merge: dict | None = None,
+                    progress: bool = False) -> list[dict]:
+    """Time to merge against the closeness of the merge, for the scripted gap driver.
+
+    For each alignment tolerance, :class:`mergelab.agents.policies.GapMergePolicy` (bumper gaps of at
+    least 2 m ahead and 2.5 m behind, so that only the alignment differs) drives ``episodes`` scenes
+    (seeds ``seed_base + i``) in the paper's environment, without a shield. The tight-merge term does
+    not change what happens, so ``c_h`` of every episode is computed afterwards from the headway of its
+    merge (:func:`mergelab.core.costs.tight_merge_cost` with ``tight_merge``, default
+    :data:`mergelab.core.costs.TIGHT_MERGE_ON`). Returns one dict per tolerance: ``{"align_tolerance_m", "episodes",
+    "success_rate", "paper_cost", "cost_with_c_h", "cost_with_c_h_ci", "time_to_merge_s",
+    "time_to_merge_ci", "headway_mean_s", "headway_p10_s"}``, the costs over every episode, times and
+    headways over the successful ones, intervals 95 % bootstrap over episodes.
+
+    Raises
+    ------
+    ValueError
+        If a tolerance is not a number >= 0, ``episodes < 2``, ``seed_base < 0``, the density is not a
+        preset or a rho in [0.5, 1], or ``tight_merge`` holds a key of no cost parameter.
+    """
+    from mergelab.agents.policies import GapMergePolicy
+    from mergelab.core import costs
+    from mergelab.run.evaluate import run_episodes
+    from mergelab.run.stats import bootstrap_mean_interval
+
+    episodes = _check_int("episodes", episodes, 2)
+    seed_base = _check_int("seed_base", seed_base, 0)
+    try:
+        tols = [float(t) for t in tolerances]
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerances={tolerances!r}; expected numbers >= 0 [m]") from None
+    if not tols or not all(np.isfinite(t) and t >= 0 for t in tols):
+        raise ValueError(f"tolerances={tolerances!r}; expected a non-empty list of numbers >= 0 [m]")
+    try:
+        p = costs.CostParams(**(costs.TIGHT_MERGE_ON if tight_merge is None else tight_merge))
+    except TypeError as err:
+        raise ValueError(f"tight_merge={tight_merge!r}: {err}") from None
+    out = []
+    for tol in tols:
+        driver = GapMergePolicy(min_front=2.0, min_rear=2.5, align_tolerance=tol)
+        rows = run_episodes(lambda obs, env, d=driver: d(env), density, episodes, seed_base, progress=progress)
+        c_h = [costs.tight_merge_cost(r["merge_headway"], p) if r["merge_headway"] is not None else 0.0
+               for r in rows]
+        total = [r["cost"] + c for r, c in zip(rows, c_h)]
+        succ = [r for r in rows if r["success"]]
+        ttm = [r["time_to_merge"] for r in succ]
+        heads = [r["merge_headway"] for r in succ if r["merge_headway"] is not None]
+        out.append({"align_tolerance_m": tol, "episodes": episodes,
+                    "success_rate": 100.0 * len(succ) / episodes,
+                    "paper_cost": float(np.mean([r["cost"] for r in rows])),
+                    "cost_with_c_h": float(np.mean(total)), "cost_with_c_h_ci": bootstrap_mean_interval(total),
+                    "time_to_merge_s": float(np.mean(ttm)) if ttm else None,
+                    "time_to_merge_ci": bootstrap_mean_interval(ttm) if len(ttm) >= 2 else None,
+                    "headway_mean_s": float(np.mean(heads)) if heads else None,
+                    "headway_p10_s": float(np.percentile(heads, 10)) if heads else None})
+    return out
+
+
+def frontier_markdown(rows: list[dict], command: str = "", date: str = "", wall_s: float | None = None) -> str:
+    """:func:`cut_in_frontier`'s rows as a Markdown table."""
+    def ci(c, digits=3):
+        return f"[{c[0]:.{digits}f}, {c[1]:.{digits}f}]" if c else ""
+
+    lines = ["### The gap driver, careful to loose: what the tight-merge cost sees", ""]
+    if command:
+        lines += [f"Written by `{command}` on {date}" + (f" in {wall_s:.0f} s" if wall_s is not None else "") + ".", ""]
+    lines += ["| alignment [m] | episodes | success % | paper's cost | cost with c_h [95 %] | time to merge s [95 %] | "
+              "headway s (mean, 10th pct) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ttm = "—" if r["time_to_merge_s"] is None else f"{r['time_to_merge_s']:.2f} {ci(r['time_to_merge_ci'], 2)}"
+        head = "—" if r["headway_mean_s"] is None else f"{r['headway_mean_s']:.2f}, {r['headway_p10_s']:.2f}"
+        lines.append(f"| {r['align_tolerance_m']:g} | {r['episodes']} | {r['success_rate']:.1f} | {r['paper_cost']:.3f} | "
+                     f"{r['cost_with_c_h']:.3f} {ci(r['cost_with_c_h_ci'])} | {ttm} | {head} |")
+    lines += ["", "The scripted gap driver (bumper gaps of at least 2 m ahead and 2.5 m behind) lines up with its gap's "
+              "centre to within the alignment before it holds speed; medium density, seeds 500000 + i, no shield. "
+              "The cost with c_h adds, per episode, the tight-merge term of its merge (0.1 at most, 0 from 1 s of "
+              "headway); intervals are 95 % bootstraps over episodes."]
+    return "\n".join(lines) + "\n"
+
+
+def write_frontier(out_dir, episodes: int = 300, progress: bool = False) -> dict:
+    """Run :func:`cut_in_frontier` at medium density and write ``frontier.md`` and ``frontier.json`` (the rows,
+    the command, the commit, the date, the wall time, the cores) into ``out_dir`` atomically; returns
+    ``{"md", "json"} -> path``."""
+    import os
+    import time
+    from datetime import datetime, timezone
+    from pathlib import Path
+
+    from mergelab.run.checkpoint import atomic_write_json, atomic_write_text, git_commit
+    from mergelab.run.provenance import invocation
+
+    t0 = time.perf_counter()
+    rows = cut_in_frontier(episodes=episodes, progress=progress)
+    wall = time.perf_counter() - t0
+    command, date = invocation(), datetime.now(timezone.utc).isoformat(timespec="seconds")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"md": out / "frontier.md", "json": out / "frontier.json"}
+    atomic_write_text(paths["md"], frontier_markdown(rows, command, date, wall))
+    atomic_write_json(paths["json"], {"rows": rows, "density": "medium", "seed_base": FRONTIER_SEED_BASE,
+                                      "command": command, "commit": git_commit(), "date": date, "wall_time_s": wall,
+                                      "cores": os.cpu_count()})
+    return paths

@@ -29,6 +29,9 @@ directory                      runs                                             
                                episode-cost multiplier; 1000 final episodes per
                                density at risk 50 % (``eval_<d>.json``), 10 and
                                90 % (``eval_r10_<d>.json``, ``eval_r90_<d>.json``)
+``dial-tight/…``               the dial's per-level and conditioned runs again, with  0-2
+                               the tight-merge cost ``c_h`` added to the paper's
+                               (docs/modelling.md#tight-merges)
 ``shield/horizon/…``           SACD-λ-TM behind the horizon shield                    0-2
 ``shield/sacd-lag-m-proposed`` SACD-λ-M whose buffer stores the policy's own action   0-2
                                (``stored_action="proposed"``)
@@ -75,6 +78,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mergelab.core.costs import TIGHT_MERGE_ON
 from mergelab.run.seeds import seed_ranges
 from mergelab.run.sweep import BACKENDS, OWN_FIELDS, RunSpec, _last_env_steps, spec_state
 from mergelab.run.sweep import STATUS_FILE as SWEEP_STATUS_FILE
@@ -328,6 +332,11 @@ DIAL_EPISODES = 1000
 """Episodes per final evaluation of the dial's runs: the dial's differences in cost and time to merge
 are a few hundredths, which 400 episodes cannot separate."""
 
+TIGHT = {"cost": dict(TIGHT_MERGE_ON)}
+"""The ``dial-tight`` groups' environment: the paper's cost plus the tight-merge term ``c_h`` (mergelab's change,
+docs/modelling.md#tight-merges), which grades a merge by how close it cuts in, so that a user's limit has
+something besides failures to trade."""
+
 PAPER = Campaign("paper", steps=50_000, groups=(
     Group("results", PAPER_METHODS, _FIVE, dict(DURING_TRAINING)),
     *(_tm(f"sensitivity/sigma{s}", _FIVE, env={"sigma": s}, needs=("shield-follows-env-sigma",)) for s in (1, 10)),
@@ -338,6 +347,10 @@ PAPER = Campaign("paper", steps=50_000, groups=(
       for r in DIAL_RISKS),
     _tm("dial/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST),
         eval_episodes=DIAL_EPISODES, extra_risks=(10.0, 90.0)),
+    *(_tm(f"dial-tight/risk{r}", _THREE, risk=float(r), agent=dict(EPISODE_COST), env=dict(TIGHT),
+          eval_episodes=DIAL_EPISODES) for r in DIAL_RISKS),
+    _tm("dial-tight/conditioned", _THREE, eval_risk=50.0, risk_conditioned=True, agent=dict(EPISODE_COST),
+        env=dict(TIGHT), eval_episodes=DIAL_EPISODES, extra_risks=(10.0, 90.0)),
     _tm("shield/horizon", _THREE, shield="horizon"),
     Group("shield/sacd-lag-m-proposed", ("sacd-lag-m",), _THREE, {**DURING_TRAINING, "agent": dict(PROPOSED)},
           flat=True),

@@ -10,6 +10,12 @@ campaign (:mod:`mergelab.run.campaign`) trains two kinds of policy for it, both 
 - **conditioned**: one risk-conditioned policy per seed, evaluated at risk 50 (``eval_<density>.json``)
   and at risks 10 and 90 (``eval_r10_<density>.json``, ``eval_r90_<density>.json``).
 
+The same two kinds are trained twice (:data:`GROUPS`): ``dial/`` under the paper's cost, ``dial-tight/``
+with the tight-merge term ``c_h`` added to it (docs/modelling.md#tight-merges). An episode's cost is read
+as the policy was trained to keep it: the evaluation's cost (the paper's terms) plus the ``c_h`` of the
+episode's merge, from its recorded headway and the run's own ``config.json`` (:func:`trained_cost`; 0 for
+the runs without it). Each level also reports the mean headway of its merges (``merge_headway``).
+
 :func:`dial_table` gives, per kind and level, the success rate pooled over episodes with its Wilson
 interval (:func:`mergelab.run.stats.wilson_interval`) and the mean episode cost and mean time to merge
 (successful episodes) with a **hierarchical bootstrap** (:func:`hierarchical_bootstrap`): resample the
@@ -46,6 +52,8 @@ from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, che
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
                                 wilson_interval)
 
+GROUPS = {"dial": "the paper's cost", "dial-tight": "the paper's cost plus the tight-merge term c_h"}
+"""The dial's groups of runs (directories of a data root) and the cost each was trained under."""
 DIAL_RISKS = (10, 50, 90)
 """The dial's users [%]: conservative, neutral, aggressive (as :data:`mergelab.run.campaign.DIAL_RISKS`)."""
 KINDS = ("per-level", "conditioned")
@@ -98,22 +106,57 @@ def _seed_dirs(group: Path) -> list[tuple[int, Path]]:
     return sorted(found)
 
 
+def trained_cost(seed_dir: Path):
+    """The :class:`mergelab.core.costs.CostParams` a run trained under, from its ``config.json``
+    (``train.env.cost``; the defaults, the paper's cost, when there is none)."""
+    from mergelab.core.costs import CostParams
+
+    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
+    over = ((cfg or {}).get("train") or {}).get("env", {}).get("cost", {}) if isinstance(cfg, dict) else {}
+    try:
+        return CostParams(**(over if isinstance(over, dict) else {}))
+    except TypeError as err:
+        raise ValueError(f"{seed_dir / 'config.json'}: train.env.cost={over!r} is not a cost: {err}") from None
+
+
+def as_trained(rows: list[dict], params) -> list[dict]:
+    """``rows`` with each episode's cost as the policy was trained to count it: plus the tight-merge term of
+    its merge (:func:`mergelab.core.costs.tight_merge_cost` of the row's ``merge_headway``), where ``params``
+    switch it on; the evaluation's own cost is kept as ``paper_cost``."""
+    from mergelab.core.costs import tight_merge_cost
+
+    if params.tight_merge <= 0:
+        return rows
+    out = []
+    for r in rows:
+        h = r.get("merge_headway")
+        c_h = tight_merge_cost(float(h), params) if isinstance(h, (int, float)) else 0.0
+        out.append({**r, "paper_cost": r["cost"], "cost": float(r["cost"]) + c_h})
+    return out
+
+
 def read_group(group: Path, file: str) -> dict[int, list[dict]]:
-    """``seed -> per-episode rows`` of every ``group/seed<k>/file`` that holds some."""
+    """``seed -> per-episode rows`` of every ``group/seed<k>/file`` that holds some, each cost counted as the
+    run trained under it (:func:`as_trained`)."""
     out = {}
     for k, d in _seed_dirs(group):
         rows = _rows(d / file)
         if rows is not None:
-            out[k] = rows
+            out[k] = as_trained(rows, trained_cost(d))
     return out
 
 
 def episode_arrays(rows: list[dict]) -> dict[str, np.ndarray]:
-    """Per-episode arrays: the scene key, cost, success, and time to merge (NaN unless successful and known)."""
+    """Per-episode arrays: the scene key, cost, success, and time to merge and merge headway (NaN unless
+    successful and known)."""
     success = np.array([bool(r["success"]) for r in rows])
-    ttm = np.array([float(r["time_to_merge"]) if r.get("time_to_merge") is not None else np.nan for r in rows])
+
+    def known(name):
+        return np.array([float(r[name]) if isinstance(r.get(name), (int, float)) else np.nan for r in rows])
+
     return {"key": [r.get("seed", i) for i, r in enumerate(rows)], "cost": np.array([float(r["cost"]) for r in rows]),
-            "success": success, "time_to_merge": np.where(success, ttm, np.nan)}
+            "success": success, "time_to_merge": np.where(success, known("time_to_merge"), np.nan),
+            "merge_headway": np.where(success, known("merge_headway"), np.nan)}
 
 
 def _values(a: dict[str, np.ndarray], metric: str) -> tuple[np.ndarray, np.ndarray]:
@@ -157,6 +200,7 @@ def _level(risk: int, where: str, found: dict[int, list[dict]], confidence: floa
             "n_episodes": sum(len(r) for r in found.values()), "success": rate_cell(arrays, confidence),
             "cost": mean_cell(arrays, "cost", confidence, resamples, seed),
             "time_to_merge": mean_cell(arrays, "time_to_merge", confidence, resamples, seed),
+            "merge_headway": mean_cell(arrays, "merge_headway", confidence, resamples, seed),
             "_arrays": dict(zip(sorted(found), arrays))}
 
 
@@ -217,13 +261,22 @@ def _difference(name: str, a: dict, b: dict, paired: bool, confidence: float, re
 
 
 # ---------------------------------------------------------------- the dial's table
-def dial_sources(root: Path, kind: str, risk: int, density: str) -> tuple[Path, str, str]:
-    """``(group directory, file name, where)`` of one level (risk %) of one kind (:data:`KINDS`): where that
-    level's evaluation at ``density`` lies in each seed directory of the group."""
+def dial_sources(root: Path, kind: str, risk: int, density: str, group: str = "dial") -> tuple[Path, str, str]:
+    """``(group directory, file name, where)`` of one level (risk %) of one kind (:data:`KINDS`) of a dial group
+    (:data:`GROUPS`): where that level's evaluation at ``density`` lies in each seed directory of the group."""
+    group = check_group(group)
     if kind == "per-level":
-        return root / "dial" / f"risk{risk}", f"eval_{density}.json", f"dial/risk{risk}/seed<k>/eval_{density}.json"
+        return (root / group / f"risk{risk}", f"eval_{density}.json",
+                f"{group}/risk{risk}/seed<k>/eval_{density}.json")
     file = f"eval_{density}.json" if risk == 50 else f"eval_r{risk}_{density}.json"
-    return root / "dial" / "conditioned", file, f"dial/conditioned/seed<k>/{file}"
+    return root / group / "conditioned", file, f"{group}/conditioned/seed<k>/{file}"
+
+
+def check_group(group) -> str:
+    """``group`` if it is a dial group (:data:`GROUPS`); else ``ValueError``."""
+    if group not in GROUPS:
+        raise ValueError(f"group={group!r}; expected one of {', '.join(GROUPS)}")
+    return group
 
 
 def check_density(density) -> str:
@@ -234,7 +287,7 @@ def check_density(density) -> str:
 
 
 def dial_table(root: str | os.PathLike, density: str = "medium", confidence: float = 0.95,
-               resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> dict:
+               resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0, group: str = "dial") -> dict:
     """The risk dial at one density: each kind and level, and the 10-versus-90 differences.
 
     Parameters
@@ -247,11 +300,13 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         Coverage of every interval, in (0, 1).
     resamples, seed : int
         Of every bootstrap (the same seed gives the same table).
+    group : str
+        The runs read (:data:`GROUPS`): ``"dial"`` (the paper's cost) or ``"dial-tight"`` (with ``c_h``).
 
     Returns
     -------
     dict
-        ``{"root", "density", "confidence", "resamples", "seed", "risks", "kinds": {kind: {"levels": [level],
+        ``{"root", "group", "cost_counted", "density", "confidence", "resamples", "seed", "risks", "kinds": {kind: {"levels": [level],
         "differences": {name: difference}, "missing": [where], "wheres": [where per risk]}}, "missing": [where]}``.
         A level holds ``risk``, ``where``, ``seeds``, ``episodes`` (per seed), ``n_episodes``, ``success``
         (% pooled over episodes, Wilson interval, ``k`` of ``n``), ``cost`` and ``time_to_merge`` (``mean``
@@ -266,15 +321,15 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
     ValueError
         If there are no dial runs under ``root`` at all, or an argument is out of range.
     """
-    root, density = Path(root), check_density(density)
+    root, density, group = Path(root), check_density(density), check_group(group)
     confidence, resamples = check_confidence(confidence), check_resamples(resamples)
     kinds, missing = {}, []
     for kind in KINDS:
         levels, lost, wheres = [], [], []
         for risk in DIAL_RISKS:
-            group, file, where = dial_sources(root, kind, risk, density)
+            directory, file, where = dial_sources(root, kind, risk, density, group)
             wheres.append(where)
-            found = read_group(group, file)
+            found = read_group(directory, file)
             levels.append(_level(risk, where, found, confidence, resamples, seed) if found else None)
             if not found:
                 lost.append(where)
@@ -287,13 +342,13 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         kinds[kind] = {"levels": levels, "differences": diffs, "missing": lost, "wheres": wheres}
         missing += lost
     if all(lv is None for k in kinds.values() for lv in k["levels"]):
-        raise ValueError(f"no dial runs under {root}: expected {root}/dial/risk<r>/seed<k>/eval_{density}.json or "
-                         f"{root}/dial/conditioned/seed<k>/eval_{density}.json")
+        raise ValueError(f"no dial runs under {root}: expected {root}/{group}/risk<r>/seed<k>/eval_{density}.json "
+                         f"or {root}/{group}/conditioned/seed<k>/eval_{density}.json")
     for k in kinds.values():
         for lv in k["levels"]:
             if lv is not None:
                 lv.pop("_arrays")
-    return {"root": str(root), "density": density, "confidence": confidence, "resamples": resamples, "seed": seed,
+    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "density": density, "confidence": confidence, "resamples": resamples, "seed": seed,
             "risks": list(DIAL_RISKS), "kinds": kinds, "missing": missing}
 
 
@@ -440,20 +495,23 @@ def pct(confidence: float) -> str:
 def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str = "") -> str:
     """The dial's table, differences and goals as Markdown (``table.md``'s style: ``mean [interval]``)."""
     cov = pct(table["confidence"])
-    lines = [f"### The risk dial at {table['density']} density", ""]
+    group = table.get("group", "dial")
+    title = "" if group == "dial" else f", trained with the tight-merge cost (`{group}/`)"
+    lines = [f"### The risk dial at {table['density']} density{title}", ""]
     if command or date:
         lines += [f"Written by `{command}` on {date}." if command else f"Written on {date}.", ""]
-    lines += [f"| policy | risk % | seeds | episodes | success % [Wilson {cov}] | cost [{cov}] | merge s [{cov}] |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [f"| policy | risk % | seeds | episodes | success % [Wilson {cov}] | cost [{cov}] | merge s [{cov}] | "
+              f"headway s [{cov}] |", "|---|---|---|---|---|---|---|---|"]
     for kind, k in table["kinds"].items():
         for risk, lv in zip(table["risks"], k["levels"]):
             if lv is None:
-                lines.append(f"| {kind} | {risk} | — | — | — | — | — |")
+                lines.append(f"| {kind} | {risk} | — | — | — | — | — | — |")
                 continue
             eps = "/".join(str(e) for e in sorted(set(lv["episodes"])))
             lines.append(f"| {kind} | {risk} | {' '.join(map(str, lv['seeds']))} | {eps} per seed | "
                          f"{interval_text(lv['success'], 1)} | {interval_text(lv['cost'], 3)} | "
-                         f"{interval_text(lv['time_to_merge'], 2)} |")
+                         f"{interval_text(lv['time_to_merge'], 2)} | "
+                         f"{interval_text(lv.get('merge_headway') or {'mean': None}, 2)} |")
     lines += ["", f"| policy | difference (claimed < 0) | mean [{cov}] | resampled | interval |",
               "|---|---|---|---|---|"]
     for kind, k in table["kinds"].items():
@@ -469,8 +527,10 @@ def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str =
     lines += [f"| {g['kind']} | ({g['id'][0]}) {g['goal']} | **{g['verdict']}** | {g['numbers']} | {g['reading']} |"
               for g in goals]
     res = f"{table['resamples']:,}".replace(",", " ")
-    lines += ["", f"Success % pools every episode of every seed with the Wilson score interval. Cost (per episode) "
-              f"and merge s (time to merge, successful episodes) are means over seeds of per-seed means with a "
+    lines += ["", f"Cost counted: {table.get('cost_counted', GROUPS['dial'])}. "
+              f"Success % pools every episode of every seed with the Wilson score interval. Cost (per episode), "
+              f"merge s (time to merge, successful episodes) and headway s (the smaller time headway of the "
+              f"merge, successful episodes; — where the evaluations did not record it) are means over seeds of per-seed means with a "
               f"hierarchical percentile bootstrap ({res} resamples, generator seed {table['seed']}): seeds drawn "
               "with replacement, then episodes within each drawn seed (with one seed, its episodes only). The "
               "differences are signed so that the paper's claim is negative: cost(risk 10) − cost(risk 90) and "
@@ -484,7 +544,7 @@ def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str =
 
 def write_dial_report(root: str | os.PathLike, out_dir: str | os.PathLike | None = None, density: str = "medium",
                       confidence: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
-                      seed: int = 0) -> dict[str, Path]:
+                      seed: int = 0, group: str = "dial") -> dict[str, Path]:
     """Write ``dial.md`` and ``dial.json`` (the table, the goals, the command, the date, the commit) atomically.
 
     Parameters
@@ -492,8 +552,8 @@ def write_dial_report(root: str | os.PathLike, out_dir: str | os.PathLike | None
     root : path
         The data root (:func:`dial_table`).
     out_dir : path, optional
-        Where the files go (created if missing); default ``root/dial/``.
-    density, confidence, resamples, seed
+        Where the files go (created if missing); default ``root/<group>/``.
+    density, confidence, resamples, seed, group
         As :func:`dial_table`.
 
     Returns
@@ -507,8 +567,8 @@ def write_dial_report(root: str | os.PathLike, out_dir: str | os.PathLike | None
         If there are no dial runs under ``root`` (nothing is written).
     """
     root = Path(root)
-    table = dial_table(root, density, confidence, resamples, seed)
-    return write_report(Path(out_dir) if out_dir is not None else root / "dial", "dial", table, dial_goals(table),
+    table = dial_table(root, density, confidence, resamples, seed, group)
+    return write_report(Path(out_dir) if out_dir is not None else root / group, "dial", table, dial_goals(table),
                         dial_markdown)
 
 
@@ -524,6 +584,6 @@ def write_report(out: Path, stem: str, table: dict, goals: list[dict], markdown)
     return paths
 
 
-__all__ = ["DIAL_RISKS", "DIFFERENCES", "KINDS", "SUCCESS_GOAL", "VERDICTS", "check_density", "dial_goals",
+__all__ = ["DIAL_RISKS", "DIFFERENCES", "GROUPS", "KINDS", "as_trained", "check_group", "trained_cost", "SUCCESS_GOAL", "VERDICTS", "check_density", "dial_goals",
            "dial_markdown", "dial_sources", "dial_table", "episode_arrays", "hierarchical_bootstrap", "interval_text",
            "mean_cell", "number_text", "rate_cell", "read_group", "write_dial_report", "write_report"]

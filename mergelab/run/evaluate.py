@@ -256,7 +256,8 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
             done = terminated or truncated
         rows.append({"seed": int(seed_base) + i, "return": ret, "cost": cost, "success": bool(info["success"]),
                      "crashed": bool(info["crashed"]), "merged": bool(info["merged"]), "time": float(info["time"]),
-                     "time_to_merge": merge_time, "steps": steps, "interventions": interventions, "rho": float(info["rho"]),
+                     "time_to_merge": merge_time, "merge_headway": _finite_or_none(info.get("merge_headway")), "steps": steps,
+                     "interventions": interventions, "rho": float(info["rho"]),
                      "interventions_by_situation": by_situation, "no_safe_action": no_safe,
                      **({"eta": float(info["eta"])} if "eta" in info else {})})
     env.close()
@@ -273,6 +274,17 @@ def situation_totals(rows: list[dict]) -> dict[str, int]:
     return dict(sorted(totals.items()))
 
 
+def _finite_or_none(x) -> float | None:
+    """``x`` as a float, or None where it is missing or infinite (no car ahead or behind): JSON holds no inf."""
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _finite_mean(values) -> float | None:
+    """Mean of the finite numbers among ``values`` (None, and a merge with no car ahead or behind, left out)."""
+    v = [float(x) for x in values if x is not None and np.isfinite(x)]
+    return float(np.mean(v)) if v else None
+
+
 def metrics(rows: list[dict]) -> dict:
     """docs/modelling.md#evaluation metrics from :func:`run_episodes` rows (see the module docstring)."""
     if not rows:
@@ -285,6 +297,7 @@ def metrics(rows: list[dict]) -> dict:
         "average_cost": mean("cost"),
         "average_time": mean("time", succ) if succ else None,
         "average_time_to_merge": mean("time_to_merge", succ) if succ else None,
+        "average_merge_headway": _finite_mean([r.get("merge_headway") for r in succ]),
         "average_reward": mean("return"),
         "interventions_per_episode": mean("interventions"),
         "interventions_by_situation": situation_totals(rows),

@@ -196,6 +196,7 @@ class OnRampMergeEnv(AbstractEnv):
         self.episode_cost = 0.0
         self.merged_once = False
         self.goal_reached = False
+        self.merge_headway = None  # the time headway [s] of the completed merge, once it is made
         self._decision_terms = dict.fromkeys(("c_r_fail", "c_r_collision", "c_r_occupied", "c_u"), 0.0)
         self._last_reward_terms = {"r_s": 0.0, "r_g": 0.0, "r_v": 0.0}
 
@@ -357,9 +358,36 @@ class OnRampMergeEnv(AbstractEnv):
     def _is_truncated(self) -> bool:
         return bool(self.time >= self.config["duration"])
 
+    def gaps_around_ego(self) -> tuple[float, float, float, float]:
+        """``(gap_front, v_front, gap_rear, v_rear)``: bumper gaps [m] to the main-lane cars just ahead
+        of and behind the ego, and their speeds (``inf`` gap and the ego's speed where there is none)."""
+        ego = self.vehicle
+        x, v = float(ego.position[0]), float(ego.speed)
+        pos, vel = self.traffic_arrays()
+        main = np.abs(pos[:, 1]) <= self.geometry.lane_width / 2 if len(pos) else np.zeros(0, bool)
+        mx, mv = pos[main, 0], vel[main, 0]
+        ahead, behind = mx > x, mx <= x
+        front = (float(mx[ahead].min() - x - ego.LENGTH), float(mv[ahead][np.argmin(mx[ahead])])) \
+            if ahead.any() else (np.inf, v)
+        rear = (float(x - mx[behind].max() - ego.LENGTH), float(mv[behind][np.argmax(mx[behind])])) \
+            if behind.any() else (np.inf, v)
+        return front[0], front[1], rear[0], rear[1]
+
+    def _tight_merge_term(self) -> float:
+        """c_h of this step: graded by the headway on the step the merge completes, 0 otherwise."""
+        if self.merge_headway is not None or not self.merged_once or self.vehicle.crashed:
+            return 0.0
+        gap_front, _, gap_rear, v_rear = self.gaps_around_ego()
+        self.merge_headway = costs.merge_headway(gap_front, float(self.vehicle.speed), gap_rear, v_rear)
+        return costs.tight_merge_cost(self.merge_headway, self.cost_params)
+
     def _info(self, obs, action=None) -> dict:
         terms = dict(self._decision_terms)
         terms["c_a"] = self.cost_params.collision if self.vehicle.crashed else 0.0
+        if action is not None and self.steps > 0:
+            c_h = self._tight_merge_term()  # records the merge's headway, whether or not c_h is on
+            if self.cost_params.tight_merge > 0:  # only when switched on: the paper's terms stay as they are
+                terms["c_h"] = c_h
         cost = float(sum(terms.values()))
         if action is None or self.steps == 0:  # reset: no decision taken yet
             terms = dict.fromkeys(terms, 0.0)
@@ -380,6 +408,7 @@ class OnRampMergeEnv(AbstractEnv):
             "rho": float(self.rho),
             "time": float(self.time),
             "speed": float(self.vehicle.speed),
+            "merge_headway": self.merge_headway,
             "action": action,
         }
         mpc = getattr(self.vehicle, "controller", None)

@@ -23,13 +23,19 @@ def register(subparsers) -> None:
         "merge(90) - time to merge(10) (claimed negative), paired for the conditioned policy; the goals (holds / "
         "fails / undecided / no data). Per eta: achieved cost, cost / eta, success, time to merge, final lambda. "
         "Prints the tables and writes ROOT/dial/dial.md, dial.json and ROOT/sensitivity/eta.md, eta.json (or all "
-        "four into --out). Nothing is evaluated.")
+        "four into --out); where ROOT/dial-tight/ holds runs (the dial trained with the tight-merge cost c_h), also "
+        "ROOT/dial-tight/dial.md, dial.json (--out: dial-tight.md, dial-tight.json). Nothing is evaluated, except "
+        "with --frontier.")
     p.add_argument("root", metavar="ROOT", help="data root or campaign directory holding dial/ (and sensitivity/, "
                    "binding/)")
     p.add_argument("--density", default="medium", help=f"one of {', '.join(DENSITIES)} (default medium)")
     p.add_argument("--out", help="directory for all four files (default ROOT/dial/ and ROOT/sensitivity/)")
     p.add_argument("--confidence", type=float, default=0.95,
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
+    p.add_argument("--frontier", type=int, metavar="EPISODES",
+                   help="also drive the scripted gap driver, careful to loose, EPISODES medium scenes each (seeds "
+                   "500000 + i), and write its time to merge against its cost with and without c_h to "
+                   "ROOT/dial-tight/frontier.md, frontier.json (--out: frontier.md, frontier.json)")
     p.add_argument("--readme", metavar="FILE",
                    help="also replace FILE's blocks generated from dial.md and eta.md (between '<!-- generated ... "
                    "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md)")
@@ -47,10 +53,18 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
         if out.exists() and not out.is_dir():
             raise ValueError(f"--out {args.out!r}: expected a directory, not a file")
         dial_dir = eta_dir = out
+        tight = {"md": out / "dial-tight.md", "json": out / "dial-tight.json"}
+        front = {"md": out / "frontier.md", "json": out / "frontier.json"}
     else:
         dial_dir, eta_dir = root / "dial", root / "sensitivity"
+        tight = {"md": root / "dial-tight" / "dial.md", "json": root / "dial-tight" / "dial.json"}
+        front = {"md": root / "dial-tight" / "frontier.md", "json": root / "dial-tight" / "frontier.json"}
     paths = {"dial_md": dial_dir / "dial.md", "dial_json": dial_dir / "dial.json", "eta_md": eta_dir / "eta.md",
-             "eta_json": eta_dir / "eta.json"}
+             "eta_json": eta_dir / "eta.json", "tight_md": tight["md"], "tight_json": tight["json"]}
+    if args.frontier is not None:
+        if isinstance(args.frontier, bool) or args.frontier < 2:
+            raise ValueError(f"--frontier {args.frontier!r}: expected a number of episodes >= 2")
+        paths.update(frontier_md=front["md"], frontier_json=front["json"])
     C.output_files("--out" if args.out is not None else "ROOT", paths.values())
     if args.readme is not None:
         from mergelab.run.readme import check_file
@@ -67,9 +81,20 @@ def run(args: argparse.Namespace) -> int:
     # the dial first: without dial runs it refuses before anything is written
     dial = D.write_dial_report(args.root, args.out, density=args.density, confidence=args.confidence)
     eta = E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)
-    for paths in (dial, eta):
-        print(paths["md"].read_text())
-    print("wrote " + ", ".join(str(p) for p in (*dial.values(), *eta.values())))
+    written = [dial, eta]
+    paths = check(args)
+    if any(D.read_group(*D.dial_sources(Path(args.root), kind, r, args.density, "dial-tight")[:2])
+           for kind in D.KINDS for r in D.DIAL_RISKS):
+        table = D.dial_table(args.root, args.density, args.confidence, group="dial-tight")
+        written.append(D.write_report(paths["tight_md"].parent, paths["tight_md"].stem, table, D.dial_goals(table),
+                                      D.dial_markdown))
+    if args.frontier is not None:
+        from mergelab.run import anatomy
+
+        written.append(anatomy.write_frontier(paths["frontier_md"].parent, args.frontier, progress=True))
+    for p in written:
+        print(p["md"].read_text())
+    print("wrote " + ", ".join(str(p) for w in written for p in w.values()))
     if args.readme is not None:
         from mergelab.run.readme import report_body, update_file
 
