@@ -43,3 +43,18 @@ def test_the_picture_rings_the_chosen_level_and_marks_the_episode():
     png = W.pareto_png(TABLE, "per-level", 80, {"cost": 0.02, "time_to_merge": 5.7})
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
     assert W.pareto_png(TABLE, "conditioned", 80, {"cost": 0.0, "time_to_merge": None})[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_policy_trained_with_the_tight_merge_cost_is_driven_with_it():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "data"
+    tight = root / "dial-tight-pilot" / "dial-tight" / "risk10" / "seed0" / "policy.pt"
+    paper = root / "dial" / "risk10" / "seed0" / "policy.pt"
+    if not (tight.exists() and paper.exists()):
+        pytest.skip("the committed dial policies are not in this checkout")
+    with_c_h = W.run_merge(10, seed=3, per_level={10: tight}, render=False)["summary"]
+    without = W.run_merge(10, seed=3, per_level={10: paper}, render=False)["summary"]
+    assert with_c_h["merged"] and without["merged"]
+    assert any("c_h" in i["cost_terms"] for i in with_c_h["infos"])
+    assert not any("c_h" in i["cost_terms"] for i in without["infos"])

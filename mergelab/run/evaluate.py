@@ -156,6 +156,8 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     method_env = {k: v for k, v in env.items() if k in METHOD_ENV_KEYS} if isinstance(env, dict) else {}
     if method_env:
         meta["method_env"] = method_env
+    if isinstance(env, dict) and isinstance(env.get("cost"), dict) and env["cost"]:
+        meta["trained_cost"] = dict(env["cost"])  # the cost it learned to keep (e.g. with c_h); evaluations keep the paper's
     meta["risk_conditioned"] = bool(meta.get("risk_conditioned", False))
     if "conditioning" in obj["policy"]:
         meta["conditioning"] = obj["policy"]["conditioning"]

@@ -38,15 +38,19 @@ def choose_policy(risk: float, conditioned: str | os.PathLike | None = None,
 
 def run_merge(risk: float, density="medium", seed: int = 0, conditioned=None, per_level=None,
               render: bool = True) -> dict:
-    """One greedy, shielded episode of the policy chosen for ``risk``.
+    """One greedy, shielded episode of the policy chosen for ``risk``, its cost counted as the policy was
+    trained (the paper's cost, plus the tight-merge term for a policy trained with it).
 
     Returns ``{"frames", "summary", "eta", "rho", "policy", "how"}``.
     """
     path, how = choose_policy(risk, conditioned, per_level)
     loaded = load_policy_file(path)
     policy = load_policy_fn(path, risk=risk if loaded.meta.get("risk_conditioned") else None)
+    # the shield look-ahead it learned behind, and the cost it learned to keep (e.g. with the tight-merge
+    # term), so that the episode's cost is counted as the dial's report counts it
+    trained = {"cost": loaded.meta["trained_cost"]} if "trained_cost" in loaded.meta else {}
     env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array" if render else None,
-                   config={"density": density, **policy.env_config})  # e.g. the shield look-ahead it learned behind
+                   config={"density": density, **policy.env_config, **trained})
     env = ShieldWrapper(env, predictor=loaded.shield or "mpc")
     if render:
         frames, summary = plots.record_episode(env, policy, seed=seed)
