@@ -40,13 +40,13 @@ leaves.
 from __future__ import annotations
 
 import os
-import re
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from mergelab.run.checkpoint import atomic_write_json, atomic_write_text, git_commit, read_json
+from mergelab.run.checkpoint import atomic_write_json, atomic_write_text, git_commit
+from mergelab.run.dial_data import _point, _values, as_trained, episode_arrays, read_group, trained_cost
 from mergelab.run.provenance import invocation
 from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check_confidence,
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
@@ -76,100 +76,7 @@ def check_resamples(resamples) -> int:
     return int(resamples)
 
 
-# ---------------------------------------------------------------- reading the runs
-def _rows(path: Path) -> list[dict] | None:
-    """The per-episode rows of an evaluation report, or None where there is no report with rows, or a
-    ``policy.pt`` lies beside it that the report did not evaluate (a policy trained again since:
-    :func:`mergelab.run.results.evaluated_policy`)."""
-    from mergelab.run.results import evaluated_policy
-
-    rep = read_json(path)
-    rows = rep.get("per_episode") if isinstance(rep, dict) else None
-    if not isinstance(rows, list) or not rows:
-        return None
-    policy = path.parent / "policy.pt"
-    if policy.exists() and not evaluated_policy(rep, path, policy):
-        return None
-    for r in rows:
-        if not isinstance(r, dict) or not isinstance(r.get("cost"), (int, float)) or "success" not in r:
-            raise ValueError(f"{path}: expected per-episode rows with cost and success (as mergelab evaluate "
-                             "--json writes them)")
-    return rows
-
-
-def _seed_dirs(group: Path) -> list[tuple[int, Path]]:
-    found = []
-    for d in group.iterdir() if group.is_dir() else ():
-        m = re.fullmatch(r"seed(\d+)", d.name)
-        if m and d.is_dir():
-            found.append((int(m.group(1)), d))
-    return sorted(found)
-
-
-def trained_cost(seed_dir: Path):
-    """The :class:`mergelab.core.costs.CostParams` a run trained under, from its ``config.json``
-    (``train.env.cost``; the defaults, the paper's cost, when there is none)."""
-    from mergelab.core.costs import CostParams
-
-    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
-    over = ((cfg or {}).get("train") or {}).get("env", {}).get("cost", {}) if isinstance(cfg, dict) else {}
-    try:
-        return CostParams(**(over if isinstance(over, dict) else {}))
-    except TypeError as err:
-        raise ValueError(f"{seed_dir / 'config.json'}: train.env.cost={over!r} is not a cost: {err}") from None
-
-
-def as_trained(rows: list[dict], params) -> list[dict]:
-    """``rows`` with each episode's cost as the policy was trained to count it: plus the tight-merge term of
-    its merge (:func:`mergelab.core.costs.tight_merge_cost` of the row's ``merge_headway``), where ``params``
-    switch it on; the evaluation's own cost is kept as ``paper_cost``."""
-    from mergelab.core.costs import tight_merge_cost
-
-    if params.tight_merge <= 0:
-        return rows
-    out = []
-    for r in rows:
-        h = r.get("merge_headway")
-        c_h = tight_merge_cost(float(h), params) if isinstance(h, (int, float)) else 0.0
-        out.append({**r, "paper_cost": r["cost"], "cost": float(r["cost"]) + c_h})
-    return out
-
-
-def read_group(group: Path, file: str) -> dict[int, list[dict]]:
-    """``seed -> per-episode rows`` of every ``group/seed<k>/file`` that holds some, each cost counted as the
-    run trained under it (:func:`as_trained`)."""
-    out = {}
-    for k, d in _seed_dirs(group):
-        rows = _rows(d / file)
-        if rows is not None:
-            out[k] = as_trained(rows, trained_cost(d))
-    return out
-
-
-def episode_arrays(rows: list[dict]) -> dict[str, np.ndarray]:
-    """Per-episode arrays: the scene key, cost, success, and time to merge and merge headway (NaN unless
-    successful and known)."""
-    success = np.array([bool(r["success"]) for r in rows])
-
-    def known(name):
-        return np.array([float(r[name]) if isinstance(r.get(name), (int, float)) else np.nan for r in rows])
-
-    return {"key": [r.get("seed", i) for i, r in enumerate(rows)], "cost": np.array([float(r["cost"]) for r in rows]),
-            "success": success, "time_to_merge": np.where(success, known("time_to_merge"), np.nan),
-            "merge_headway": np.where(success, known("merge_headway"), np.nan)}
-
-
-def _values(a: dict[str, np.ndarray], metric: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(values, weights)`` of a metric: every episode's cost; the time to merge of the successful ones."""
-    v = a[metric]
-    w = np.isfinite(v).astype(float)
-    return np.where(w > 0, v, 0.0), w
-
-
-def _point(series: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
-    """Each seed's weighted mean (seeds without weight left out)."""
-    return [float(np.sum(v * w) / np.sum(w)) for v, w in series if np.sum(w) > 0]
-
+# ---------------------------------------------------------------- reading the runs: mergelab.run.dial_data
 
 # ---------------------------------------------------------------- cells
 def mean_cell(arrays: list[dict], metric: str, confidence: float, resamples: int, seed: int) -> dict:
