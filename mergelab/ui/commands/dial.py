@@ -9,6 +9,8 @@ from pathlib import Path
 from mergelab.ui.commands import _checks as C
 
 DENSITIES = ("high", "medium", "low")
+TIGHT_BLOCK = "dial-tight/dial.md"
+"""The README block quoting the dial trained with the tight-merge cost, filled where the README has one."""
 """The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
 
 
@@ -38,7 +40,8 @@ def register(subparsers) -> None:
                    "ROOT/dial-tight/frontier.md, frontier.json (--out: frontier.md, frontier.json)")
     p.add_argument("--readme", metavar="FILE",
                    help="also replace FILE's blocks generated from dial.md and eta.md (between '<!-- generated ... "
-                   "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md)")
+                   "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md), and its block from "
+                   "dial-tight/dial.md where it has one")
     p.set_defaults(func=run)
 
 
@@ -96,9 +99,18 @@ def run(args: argparse.Namespace) -> int:
         print(p["md"].read_text())
     print("wrote " + ", ".join(str(p) for w in written for p in w.values()))
     if args.readme is not None:
-        from mergelab.run.readme import report_body, update_file
+        from mergelab.run.readme import check_file, report_body, update_file
 
-        changed = update_file(args.readme, {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
-                                            "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))})
-        print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its dial.md and eta.md blocks)")
+        blocks = {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
+                  "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))}
+        tight = next((w for w in written if w["md"] == paths["tight_md"]), None)
+        try:  # the dial-tight block is optional: a README may quote the paper's dial only
+            check_file(args.readme, (TIGHT_BLOCK,))
+        except ValueError:
+            pass
+        else:
+            if tight is not None:
+                blocks[TIGHT_BLOCK] = report_body(tight["md"].read_text(encoding="utf-8"))
+        changed = update_file(args.readme, blocks)
+        print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its {', '.join(blocks)} blocks)")
     return 0
