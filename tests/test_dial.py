@@ -304,6 +304,12 @@ def test_plot_all_draws_the_dial_and_eta_figures_once_their_runs_exist(tmp_path)
     for name in ("dial_pareto", "eta_cost"):
         assert drawn[name].path == tmp_path / "figures" / f"{name}.png", name
         assert drawn[name].path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert drawn["dial_tight_pareto"].path is None  # no dial-tight runs here
+    import shutil
+
+    shutil.copytree(tmp_path / "dial", tmp_path / "dial-tight")  # the same files as a dial-tight group
+    drawn = {d.name: d for d in K.plot_campaign(tmp_path)}
+    assert drawn["dial_tight_pareto"].path == tmp_path / "figures" / "dial_tight_pareto.png"
 
 
 def test_a_report_of_another_training_of_the_run_is_left_out(tmp_path):

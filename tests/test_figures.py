@@ -149,11 +149,12 @@ def test_plot_campaign_draws_every_figure_whose_inputs_exist(campaign):
     (campaign / "figures" / "cost_histogram.png").write_bytes(b"old")  # replaced
     drawn = {d.name: d for d in K.plot_campaign(campaign, smooth=2)}
     assert list(drawn) == list(K.FIGURES)
-    absent = {"eta_final", "eta_training", "dial_pareto", "eta_cost"}
+    absent = {"eta_final", "eta_training", "dial_pareto", "dial_tight_pareto", "eta_cost"}
     for name, d in drawn.items():
         if name in absent:
             assert d.path is None and not (campaign / "figures" / f"{name}.png").exists()
-            assert ("dial/risk<r>" if name == "dial_pareto" else "sensitivity/eta<value>") in d.note
+            want = {"dial_pareto": "dial/risk<r>", "dial_tight_pareto": "dial-tight/"}.get(name, "sensitivity/eta<value>")
+            assert want in d.note
             assert d.line().startswith(f"no {name}.png: needs")
             continue
         assert d.path == campaign / "figures" / f"{name}.png", name
@@ -212,7 +213,7 @@ def test_plot_all_command(campaign, capsys):
     assert len(lines) == len(K.FIGURES)
     assert lines[0].startswith(f"wrote {campaign / 'figures' / 'training_comparative.png'} (missing dueling-dqn")
     assert [ln.split(".png")[0].split("/")[-1] for ln in lines if ln.startswith("no ")] == [
-        "no eta_final", "no eta_training", "no dial_pareto", "no eta_cost"]
+        "no eta_final", "no eta_training", "no dial_pareto", "no dial_tight_pareto", "no eta_cost"]
     assert _valid_png(campaign / "figures" / "generalisation.png")
     assert not (campaign / "training_curves.png").exists()  # the sweep figures are not drawn by --all
 

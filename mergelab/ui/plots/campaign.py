@@ -79,6 +79,7 @@ FIGURES = {
                          "beside results/sacd-lag (no shield) and results/sacd-lag-tm (MPC shield)",
     "dial_pareto": "eval_{density}.json of dial/risk<r>/seed<k>/ or dial/conditioned/seed<k>/ (with "
                    "eval_r<risk>_{density}.json)",
+    "dial_tight_pareto": "the same files under dial-tight/ (the dial trained with the tight-merge cost)",
     "eta_cost": "eval_{density}.json of sensitivity/eta<value>/seed<k>/ or binding/eta<value>/seed<k>/",
 }
 """Every figure (``<name>.png``) and the inputs it is drawn from."""
@@ -436,17 +437,19 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
         curves, confidence, f"cumulative training collisions per shield: {_interval_words(confidence)}")
         if curves else None)
     save("dial_pareto", _dial(root, density, confidence))
+    save("dial_tight_pareto", _dial(root, density, confidence, "dial-tight"))
     save("eta_cost", _eta_cost(root, density, confidence))
     return drawn
 
 
-def _dial(root: Path, density: str, confidence: float):
-    """The risk dial's cost against time to merge (:func:`mergelab.ui.plots.dial.plot_dial_pareto`), or None."""
+def _dial(root: Path, density: str, confidence: float, group: str = "dial"):
+    """The risk dial's cost against time to merge (:func:`mergelab.ui.plots.dial.plot_dial_pareto`) of a dial
+    group (:data:`mergelab.run.dial.GROUPS`), or None."""
     from mergelab.run import dial as D
     from mergelab.ui.plots.dial import plot_dial_pareto
 
     try:
-        table = D.dial_table(root, density, confidence)
+        table = D.dial_table(root, density, confidence, group=group)
     except ValueError:  # no dial runs
         return None
     return plot_dial_pareto(table, confidence)

@@ -63,6 +63,7 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
         if not levels:
             continue
         colour, marker, words = STYLE[kind]
+        words = words.replace("(dial/", f"({table.get('group', 'dial')}/")
         seeds = sorted({len(lv["seeds"]) for lv in levels})
         x = [lv["cost"]["mean"] for lv in levels]
         y = [lv["time_to_merge"]["mean"] for lv in levels]
@@ -75,13 +76,14 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
                         textcoords="offset points", xytext=LABEL_OFFSET[kind], fontsize=9, color=colour)
         ax.plot([], [], marker, color=colour, label=f"{words}, {'/'.join(map(str, seeds))} "
                 f"seed{'s' * (seeds != [1])}")
-    ax.set_xlabel("average cost per episode")
+    ax.set_xlabel("average cost per episode" + ("" if table.get("group", "dial") == "dial" else " (with c_h)"))
     ax.set_ylabel("average time to merge (s, successful episodes)")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     eps = "/".join(str(e) for e in sorted(episodes)) or "no"
-    ax.set_title(f"risk dial at {table['density']} density, {eps} episodes per seed and level\n"
+    trained = "" if table.get("group", "dial") == "dial" else ", trained with the tight-merge cost"
+    ax.set_title(f"risk dial{trained} at {table['density']} density, {eps} episodes per seed and level\n"
                  f"mean over seeds, {round(confidence * 100)} % hierarchical bootstrap (seeds, episodes); "
                  "label: risk %", fontsize=9)
     fig.tight_layout()
