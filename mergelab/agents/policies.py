@@ -72,17 +72,7 @@ class GapMergePolicy:
         main = np.abs(pos[:, 1]) <= env.geometry.lane_width / 2 if len(pos) else np.zeros(0, bool)
         mx, mv = pos[main, 0], vel[main, 0]
         length = ego.LENGTH
-        ahead, behind = mx > x, mx <= x
-        if ahead.any():
-            i = np.argmin(np.where(ahead, mx, np.inf))
-            gap_front, v_front = mx[i] - x - length, mv[i]
-        else:
-            gap_front, v_front = np.inf, v
-        if behind.any():
-            i = np.argmax(np.where(behind, mx, -np.inf))
-            gap_rear, v_rear = x - mx[i] - length, mv[i]
-        else:
-            gap_rear, v_rear = np.inf, v
+        gap_front, v_front, gap_rear, v_rear = env.gaps_around_ego()
         if env.is_merged():  # hold speed, keep a time gap to the vehicle ahead
             if gap_front < self.headway * v:
                 return A.SLOWER

@@ -164,8 +164,8 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     For each alignment tolerance, :class:`mergelab.agents.policies.GapMergePolicy` (bumper gaps of at
     least 2 m ahead and 2.5 m behind, so that only the alignment differs) drives ``episodes`` scenes
     (seeds ``seed_base + i``) in the paper's environment, without a shield. The tight-merge term does
-    not change what happens, so ``c_h`` of every episode is computed afterwards from the headway of its
-    merge (:func:`mergelab.core.costs.tight_merge_cost` with ``tight_merge``, default
+    not change what happens, so ``c_h`` of every episode is added afterwards from the headway of its
+    merge (:func:`mergelab.run.dial_data.as_trained` with ``tight_merge``, default
     :data:`mergelab.core.costs.TIGHT_MERGE_ON`). Returns one dict per tolerance: ``{"align_tolerance_m", "episodes",
     "success_rate", "paper_cost", "cost_with_c_h", "cost_with_c_h_ci", "time_to_merge_s",
     "time_to_merge_ci", "headway_mean_s", "headway_p10_s"}``, the costs over every episode, times and
@@ -179,6 +179,7 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     """
     from mergelab.agents.policies import GapMergePolicy
     from mergelab.core import costs
+    from mergelab.run.dial_data import as_trained
     from mergelab.run.evaluate import run_episodes
     from mergelab.run.stats import bootstrap_mean_interval
 
@@ -198,9 +199,7 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     for tol in tols:
         driver = GapMergePolicy(min_front=2.0, min_rear=2.5, align_tolerance=tol)
         rows = run_episodes(lambda obs, env, d=driver: d(env), density, episodes, seed_base, progress=progress)
-        c_h = [costs.tight_merge_cost(r["merge_headway"], p) if r["merge_headway"] is not None else 0.0
-               for r in rows]
-        total = [r["cost"] + c for r, c in zip(rows, c_h)]
+        total = [r["cost"] for r in as_trained(rows, p)]
         succ = [r for r in rows if r["success"]]
         ttm = [r["time_to_merge"] for r in succ]
         heads = [r["merge_headway"] for r in succ if r["merge_headway"] is not None]

@@ -76,8 +76,6 @@ def check_resamples(resamples) -> int:
     return int(resamples)
 
 
-# ---------------------------------------------------------------- reading the runs: mergelab.run.dial_data
-
 # ---------------------------------------------------------------- cells
 def mean_cell(arrays: list[dict], metric: str, confidence: float, resamples: int, seed: int) -> dict:
     """Mean over seeds of the per-seed means of ``metric``, with its hierarchical bootstrap interval."""
@@ -213,8 +211,8 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
     Returns
     -------
     dict
-        ``{"root", "group", "cost_counted", "density", "confidence", "resamples", "seed", "risks", "kinds": {kind: {"levels": [level],
-        "differences": {name: difference}, "missing": [where], "wheres": [where per risk]}}, "missing": [where]}``.
+        ``{"root", "group", "cost_counted", "density", "confidence", "resamples", "seed", "risks",
+        "kinds": {kind: {"levels": [level], "differences": {name: difference}, "missing": [where], "wheres": [where per risk]}}, "missing": [where]}``.
         A level holds ``risk``, ``where``, ``seeds``, ``episodes`` (per seed), ``n_episodes``, ``success``
         (% pooled over episodes, Wilson interval, ``k`` of ``n``), ``cost`` and ``time_to_merge`` (``mean``
         over seeds of the per-seed means, ``lo``/``hi`` of the hierarchical bootstrap, ``per_seed``,
@@ -255,8 +253,9 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         for lv in k["levels"]:
             if lv is not None:
                 lv.pop("_arrays")
-    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "density": density, "confidence": confidence, "resamples": resamples, "seed": seed,
-            "risks": list(DIAL_RISKS), "kinds": kinds, "missing": missing}
+    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "density": density,
+            "confidence": confidence, "resamples": resamples, "seed": seed, "risks": list(DIAL_RISKS), "kinds": kinds,
+            "missing": missing}
 
 
 # ---------------------------------------------------------------- the dial's goals
@@ -437,7 +436,8 @@ def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str =
     lines += ["", f"Cost counted: {table.get('cost_counted', GROUPS['dial'])}. "
               f"Success % pools every episode of every seed with the Wilson score interval. Cost (per episode), "
               f"merge s (time to merge, successful episodes) and headway s (the smaller time headway of the "
-              f"merge, successful episodes; — where the evaluations did not record it) are means over seeds of per-seed means with a "
+              f"merge, successful episodes; — where the evaluations did not record it) are means over seeds of "
+              f"per-seed means with a "
               f"hierarchical percentile bootstrap ({res} resamples, generator seed {table['seed']}): seeds drawn "
               "with replacement, then episodes within each drawn seed (with one seed, its episodes only). The "
               "differences are signed so that the paper's claim is negative: cost(risk 10) − cost(risk 90) and "
@@ -491,6 +491,8 @@ def write_report(out: Path, stem: str, table: dict, goals: list[dict], markdown)
     return paths
 
 
-__all__ = ["DIAL_RISKS", "DIFFERENCES", "GROUPS", "KINDS", "as_trained", "check_group", "trained_cost", "SUCCESS_GOAL", "VERDICTS", "check_density", "dial_goals",
-           "dial_markdown", "dial_sources", "dial_table", "episode_arrays", "hierarchical_bootstrap", "interval_text",
-           "mean_cell", "number_text", "rate_cell", "read_group", "write_dial_report", "write_report"]
+__all__ = ["DIAL_RISKS", "DIFFERENCES", "GROUPS", "KINDS", "SUCCESS_GOAL", "VERDICTS", "as_trained", "check_density",
+           "check_group", "dial_goals", "dial_markdown", "dial_sources", "dial_table", "episode_arrays",
+           "hierarchical_bootstrap", "interval_text",
+           "mean_cell", "number_text", "rate_cell", "read_group", "trained_cost", "write_dial_report",
+           "write_report"]

@@ -9,9 +9,9 @@ from pathlib import Path
 from mergelab.ui.commands import _checks as C
 
 DENSITIES = ("high", "medium", "low")
+"""The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
 TIGHT_BLOCK = "dial-tight/dial.md"
 """The README block quoting the dial trained with the tight-merge cost, filled where the README has one."""
-"""The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
 
 
 def register(subparsers) -> None:
@@ -77,7 +77,7 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    check(args)
+    paths = check(args)
     from mergelab.run import dial as D
     from mergelab.run import eta as E
 
@@ -85,12 +85,14 @@ def run(args: argparse.Namespace) -> int:
     dial = D.write_dial_report(args.root, args.out, density=args.density, confidence=args.confidence)
     eta = E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)
     written = [dial, eta]
-    paths = check(args)
-    if any(D.read_group(*D.dial_sources(Path(args.root), kind, r, args.density, "dial-tight")[:2])
-           for kind in D.KINDS for r in D.DIAL_RISKS):
+    try:
         table = D.dial_table(args.root, args.density, args.confidence, group="dial-tight")
-        written.append(D.write_report(paths["tight_md"].parent, paths["tight_md"].stem, table, D.dial_goals(table),
-                                      D.dial_markdown))
+    except ValueError:  # no dial-tight runs (every argument was checked above)
+        tight = None
+    else:
+        tight = D.write_report(paths["tight_md"].parent, paths["tight_md"].stem, table, D.dial_goals(table),
+                               D.dial_markdown)
+        written.append(tight)
     if args.frontier is not None:
         from mergelab.run import anatomy
 
@@ -103,7 +105,6 @@ def run(args: argparse.Namespace) -> int:
 
         blocks = {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
                   "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))}
-        tight = next((w for w in written if w["md"] == paths["tight_md"]), None)
         try:  # the dial-tight block is optional: a README may quote the paper's dial only
             check_file(args.readme, (TIGHT_BLOCK,))
         except ValueError:

@@ -22,8 +22,8 @@ import numpy as np
 
 LABEL_OFFSET = {"per-level": (6, 6), "conditioned": (6, -13)}
 """Where each kind's risk labels sit beside its points (points pt), so that close points keep readable labels."""
-STYLE = {"per-level": ("C0", "o", "one policy per level (dial/risk<r>)"),
-         "conditioned": ("C3", "s", "one risk-conditioned policy (dial/conditioned)"),
+STYLE = {"per-level": ("C0", "o", "one policy per level ({group}/risk<r>)"),
+         "conditioned": ("C3", "s", "one risk-conditioned policy ({group}/conditioned)"),
          "sensitivity": ("C0", "o", "the paper's multiplier (sensitivity/)"),
          "binding": ("C3", "s", "episode-cost multiplier (binding/)")}
 """Colour, marker and legend words of each policy kind and multiplier."""
@@ -55,6 +55,7 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
     import matplotlib.pyplot as plt
 
     confidence = table["confidence"] if confidence is None else confidence
+    group = table.get("group", "dial")
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     episodes = set()
     for kind, k in table["kinds"].items():
@@ -63,7 +64,7 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
         if not levels:
             continue
         colour, marker, words = STYLE[kind]
-        words = words.replace("(dial/", f"({table.get('group', 'dial')}/")
+        words = words.format(group=group)
         seeds = sorted({len(lv["seeds"]) for lv in levels})
         x = [lv["cost"]["mean"] for lv in levels]
         y = [lv["time_to_merge"]["mean"] for lv in levels]
@@ -76,13 +77,13 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
                         textcoords="offset points", xytext=LABEL_OFFSET[kind], fontsize=9, color=colour)
         ax.plot([], [], marker, color=colour, label=f"{words}, {'/'.join(map(str, seeds))} "
                 f"seed{'s' * (seeds != [1])}")
-    ax.set_xlabel("average cost per episode" + ("" if table.get("group", "dial") == "dial" else " (with c_h)"))
+    ax.set_xlabel("average cost per episode" + ("" if group == "dial" else " (with c_h)"))
     ax.set_ylabel("average time to merge (s, successful episodes)")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     eps = "/".join(str(e) for e in sorted(episodes)) or "no"
-    trained = "" if table.get("group", "dial") == "dial" else ", trained with the tight-merge cost"
+    trained = "" if group == "dial" else ", trained with the tight-merge cost"
     ax.set_title(f"risk dial{trained} at {table['density']} density, {eps} episodes per seed and level\n"
                  f"mean over seeds, {round(confidence * 100)} % hierarchical bootstrap (seeds, episodes); "
                  "label: risk %", fontsize=9)
