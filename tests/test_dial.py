@@ -278,6 +278,7 @@ def test_figures_are_drawn(tmp_path):
     plt.close(fig)
     drawn = P.dial_figures(tmp_path)
     assert drawn["dial_pareto"] == tmp_path / "figures" / "dial_pareto.png" and drawn["eta_cost"] is None
+    assert drawn["dial_tight_pareto"] is None and not (tmp_path / "figures" / "dial_tight_pareto.png").exists()
     assert drawn["dial_pareto"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     _eta(tmp_path, "sensitivity", {0.001: 0.0005, 0.01: 0.004, 0.1: 0.05})
     _eta(tmp_path, "binding", {0.001: 0.002, 0.1: 0.03})

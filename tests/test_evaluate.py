@@ -108,6 +108,7 @@ def test_load_policy_fn_acts_on_the_unwrapped_env(trained):
     assert isinstance(a, int) and 0 <= a < 5
     logits = loaded.network(torch.as_tensor(obs).reshape(1, -1))
     assert a == int(logits.argmax())
+    assert load_policy_fn(loaded)(env.unwrapped) == a  # an already loaded policy is not read again
 
 
 def test_bad_policy_files_are_clear_errors(trained, tmp_path, capsys):

@@ -3,6 +3,7 @@ the picture of where the choice sits on the measured dial."""
 
 import pytest
 
+from mergelab.run import evaluate as E
 from mergelab.ui.widgets import risk as W
 
 
@@ -45,7 +46,7 @@ def test_the_picture_rings_the_chosen_level_and_marks_the_episode():
     assert W.pareto_png(TABLE, "conditioned", 80, {"cost": 0.0, "time_to_merge": None})[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_a_policy_trained_with_the_tight_merge_cost_is_driven_with_it():
+def test_a_policy_trained_with_the_tight_merge_cost_is_driven_with_it(monkeypatch):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "data"
@@ -53,7 +54,11 @@ def test_a_policy_trained_with_the_tight_merge_cost_is_driven_with_it():
     paper = root / "dial" / "risk10" / "seed0" / "policy.pt"
     if not (tight.exists() and paper.exists()):
         pytest.skip("the committed dial policies are not in this checkout")
+    reads, load = [], E.load_policy_file
+    for module in (W, E):
+        monkeypatch.setattr(module, "load_policy_file", lambda p: reads.append(p) or load(p))
     with_c_h = W.run_merge(10, seed=3, per_level={10: tight}, render=False)["summary"]
+    assert reads == [tight]  # the file is read once, for both the policy and what it was trained with
     without = W.run_merge(10, seed=3, per_level={10: paper}, render=False)["summary"]
     assert with_c_h["merged"] and without["merged"]
     assert any("c_h" in i["cost_terms"] for i in with_c_h["infos"])

@@ -185,9 +185,10 @@ def conditioning_for(loaded: LoadedPolicy, risk: float | None) -> dict | None:
     return {"risk": float(risk), "eta_scale": scale}
 
 
-def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
+def load_policy_fn(path: str | os.PathLike | LoadedPolicy, greedy: bool = True, seed: int = 0,
                    risk: float | None = None) -> Callable:
-    """``policy(unwrapped_env) -> action`` for a trained policy file (used by ``mergelab render``).
+    """``policy(unwrapped_env) -> action`` for a trained policy file, or for one already loaded with
+    :func:`load_policy_file` (used by ``mergelab render`` and the risk dial).
 
     The observation is computed from the environment (``env.observation_type.observe()``); a
     risk-conditioned policy gets ``eta / 0.1`` appended, eta = ``cost_limit(env.rho, risk)``.
@@ -197,7 +198,7 @@ def load_policy_fn(path: str | os.PathLike, greedy: bool = True, seed: int = 0,
     look-ahead); pass it into the environment's config, as ``mergelab render`` and the risk dial do, to
     drive the policy behind the shield it was trained behind.
     """
-    loaded = load_policy_file(path)
+    loaded = path if isinstance(path, LoadedPolicy) else load_policy_file(path)
     cond = conditioning_for(loaded, risk)
     gen = torch.Generator().manual_seed(int(seed))
 

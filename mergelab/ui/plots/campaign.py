@@ -44,6 +44,7 @@ import numpy as np
 from mergelab.run import curves as C
 from mergelab.run import results as R
 from mergelab.ui.plots import results as PR
+from mergelab.ui.plots.dial import FIGURES as DIAL_FIGURES
 
 TRAINING_COLUMNS = ("return", "cost", "success", "crash")
 """``log.csv`` columns of the paper's training-curve figure."""
@@ -436,32 +437,9 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     save("shield_collisions", plot_collision_bands(
         curves, confidence, f"cumulative training collisions per shield: {_interval_words(confidence)}")
         if curves else None)
-    save("dial_pareto", _dial(root, density, confidence))
-    save("dial_tight_pareto", _dial(root, density, confidence, "dial-tight"))
-    save("eta_cost", _eta_cost(root, density, confidence))
+    for name, draw in DIAL_FIGURES.items():
+        save(name, draw(root, density, confidence))
     return drawn
-
-
-def _dial(root: Path, density: str, confidence: float, group: str = "dial"):
-    """The risk dial's cost against time to merge (:func:`mergelab.ui.plots.dial.plot_dial_pareto`) of a dial
-    group (:data:`mergelab.run.dial.GROUPS`), or None."""
-    from mergelab.run import dial as D
-    from mergelab.ui.plots.dial import plot_dial_pareto
-
-    try:
-        table = D.dial_table(root, density, confidence, group=group)
-    except ValueError:  # no dial runs
-        return None
-    return plot_dial_pareto(table, confidence)
-
-
-def _eta_cost(root: Path, density: str, confidence: float):
-    """Achieved cost against the limit eta (:func:`mergelab.ui.plots.dial.plot_eta`), or None."""
-    from mergelab.run import eta as E
-    from mergelab.ui.plots.dial import plot_eta
-
-    table = E.eta_table(root, density, confidence)
-    return plot_eta(table) if any(v["rows"] for v in table["variants"]) else None
 
 
 __all__ = ["BOUNDS", "Drawn", "EVAL_COLUMNS", "FIGURES", "TRAINING_COLUMNS", "figure_paths", "plot_campaign",

@@ -9,7 +9,8 @@
   where a limit lies right of a method's cost, it has nothing to bind.
 
 ``mergelab plot --all`` (:func:`mergelab.ui.plots.campaign.plot_campaign`) draws the first two as
-``dial_pareto.png`` and ``eta_cost.png``; :func:`dial_figures` draws the same two into any folder. The third
+``dial_pareto.png``, ``dial_tight_pareto.png`` (the dial trained with the tight-merge cost) and
+``eta_cost.png``, through :data:`FIGURES`; :func:`dial_figures` draws the same files into any folder. The third
 reads ``data/results/table.json`` and is drawn by lesson 07.
 """
 
@@ -201,37 +202,58 @@ def plot_limits_beside_methods(results_table: dict, users: dict[str, float], den
     return fig, {"limits": limits, "methods": drawn}
 
 
+def dial_figure(root: str | os.PathLike, density: str = "medium", confidence: float = 0.95, group: str = "dial"):
+    """:func:`plot_dial_pareto` of one dial group (:data:`mergelab.run.dial.GROUPS`) under ``root``, or None
+    where the group has no evaluated run."""
+    from mergelab.run import dial as D
+
+    try:
+        table = D.dial_table(root, density, confidence, group=group)
+    except ValueError:  # no dial runs
+        return None
+    return plot_dial_pareto(table, confidence)
+
+
+def eta_figure(root: str | os.PathLike, density: str = "medium", confidence: float = 0.95):
+    """:func:`plot_eta` of the cost-limit study under ``root``, or None where no eta group is evaluated."""
+    from mergelab.run import eta as E
+
+    table = E.eta_table(root, density, confidence)
+    return plot_eta(table) if any(v["rows"] for v in table["variants"]) else None
+
+
+FIGURES = {"dial_pareto": lambda root, d, c: dial_figure(root, d, c, "dial"),
+           "dial_tight_pareto": lambda root, d, c: dial_figure(root, d, c, "dial-tight"),
+           "eta_cost": eta_figure}
+"""File stem -> how to draw it from ``(root, density, confidence)``; shared by :func:`dial_figures` and
+``mergelab plot --all``."""
+
+
 def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = None, density: str = "medium",
                  confidence: float = 0.95, dpi: int = 100) -> dict[str, Path | None]:
-    """Draw ``dial_pareto.png`` and ``eta_cost.png`` of ``root`` into ``out_dir`` (default ``root/figures``).
+    """Draw ``dial_pareto.png``, ``dial_tight_pareto.png`` and ``eta_cost.png`` of ``root`` into ``out_dir``
+    (default ``root/figures``).
 
     Returns
     -------
     dict
-        ``name -> path``, or None where the runs it needs are missing (no dial run; no eta group evaluated).
+        ``name -> path``, or None where the runs it needs are missing (no run of the group; no eta group
+        evaluated).
     """
     import matplotlib.pyplot as plt
 
-    from mergelab.run import dial as D
-    from mergelab.run import eta as E
     from mergelab.ui.plots.results import save_figure
 
     root = Path(root)
     out_dir = root / "figures" if out_dir is None else Path(out_dir)
-    drawn: dict[str, Path | None] = {"dial_pareto": None, "eta_cost": None}
-    try:
-        fig = plot_dial_pareto(D.dial_table(root, density, confidence), confidence)
-    except ValueError:  # no dial runs
-        fig = None
-    if fig is not None:
-        drawn["dial_pareto"] = save_figure(fig, out_dir / "dial_pareto.png", dpi=dpi)
-        plt.close(fig)
-    eta = E.eta_table(root, density, confidence)
-    if any(v["rows"] for v in eta["variants"]):
-        fig = plot_eta(eta)
-        drawn["eta_cost"] = save_figure(fig, out_dir / "eta_cost.png", dpi=dpi)
-        plt.close(fig)
+    drawn: dict[str, Path | None] = {}
+    for name, draw in FIGURES.items():
+        fig = draw(root, density, confidence)
+        drawn[name] = None if fig is None else save_figure(fig, out_dir / f"{name}.png", dpi=dpi)
+        if fig is not None:
+            plt.close(fig)
     return drawn
 
 
-__all__ = ["dial_figures", "plot_dial_pareto", "plot_eta", "plot_limits_beside_methods"]
+__all__ = ["FIGURES", "dial_figure", "dial_figures", "eta_figure", "plot_dial_pareto", "plot_eta",
+           "plot_limits_beside_methods"]

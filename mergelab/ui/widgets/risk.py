@@ -45,7 +45,7 @@ def run_merge(risk: float, density="medium", seed: int = 0, conditioned=None, pe
     """
     path, how = choose_policy(risk, conditioned, per_level)
     loaded = load_policy_file(path)
-    policy = load_policy_fn(path, risk=risk if loaded.meta.get("risk_conditioned") else None)
+    policy = load_policy_fn(loaded, risk=risk if loaded.meta.get("risk_conditioned") else None)
     # the shield look-ahead it learned behind, and the cost it learned to keep (e.g. with the tight-merge
     # term), so that the episode's cost is counted as the dial's report counts it
     trained = {"cost": loaded.meta["trained_cost"]} if "trained_cost" in loaded.meta else {}
