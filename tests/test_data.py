@@ -30,6 +30,25 @@ def test_committed_run_has_policy_log_config_and_provenance(run):
     assert run in (DATA / "README.md").read_text()
 
 
+def test_no_committed_training_episode_took_a_report_seed():
+    """Every committed run's training episodes (counted from its log) were reset outside the report seeds'
+    bands, so no evaluation or figure is measured on a scene a policy trained on. Most runs were trained
+    before ``episode_seed`` redrew a hash in a band, so this checks the plain hash they used."""
+    import csv
+
+    from mergelab.run.harness import REPORT_SEEDS
+
+    runs, hits = 0, []
+    for cfg in sorted(DATA.rglob("config.json")):
+        rows = list(csv.DictReader((cfg.parent / "log.csv").open()))
+        seed = json.loads(cfg.read_text())["train"]["seed"]
+        for k in range(int(rows[-1]["episodes"]) + 2):  # + the episode running at the last row, and one more
+            s = int(np.random.SeedSequence([seed, k]).generate_state(1, dtype=np.uint32)[0])
+            hits += [(cfg.parent, k, s)] * any(lo <= s < hi for lo, hi in REPORT_SEEDS)
+        runs += 1
+    assert runs >= 60 and not hits
+
+
 @pytest.mark.parametrize("name", list(PER_LEVEL))
 def test_per_level_policies_load_and_evaluate(name):
     path = DATA / RUN_DIRS[name] / "policy.pt"

@@ -119,6 +119,19 @@ def test_same_seed_same_first_1000_steps_and_another_seed_differs(runs, tmp_path
     assert episode_seed(SEED, 0) != episode_seed(SEED + 1, 0) and episode_seed(SEED, 0) != episode_seed(SEED, 1)
 
 
+def test_a_training_seed_is_never_a_report_seed(monkeypatch):
+    from mergelab.run import anatomy, evaluate, harness
+
+    bases = [evaluate.DEFAULT_SEED_BASE, anatomy.GAP_SEED_BASE, anatomy.FRONTIER_SEED_BASE, 0]
+    assert all(any(lo <= b < hi for lo, hi in harness.REPORT_SEEDS) for b in bases)
+    plain = [episode_seed(SEED, k) for k in range(3)]
+    monkeypatch.setattr(harness, "REPORT_SEEDS", ((plain[1], plain[1] + 1),))  # episode 1's hash is reserved
+    again = [episode_seed(SEED, k) for k in range(3)]
+    assert again[0] == plain[0] and again[2] == plain[2]  # the other episodes keep their seeds
+    assert again[1] != plain[1] and again[1] == episode_seed(SEED, 1)  # drawn again, deterministically
+    assert 0 <= again[1] < 2**32
+
+
 def test_buffer_holds_the_executed_actions_not_the_raw_ones(runs):
     steps, buf = runs["steps"], runs["straight"].buffer
     raw = np.array([s[0] for s in steps])

@@ -7,7 +7,8 @@ agent learns, and what of it goes into a checkpoint. Everything else is here,
 once, for every method:
 
 * **Episodes.** Episode ``k`` of a run seeded ``s`` is reset with
-  :func:`episode_seed` ``(s, k)``; its cost limit eta comes from the run's
+  :func:`episode_seed` ``(s, k)``, a 32-bit hash that never lands in the report
+  seeds' bands (:data:`REPORT_SEEDS`); its cost limit eta comes from the run's
   :class:`~mergelab.core.eta.CostLimitRule` at the episode's density (or from the
   observation of a risk-conditioned run).
 * **Logs.** Every ``epoch_steps`` environment steps one row of :data:`LOG_COLUMNS`
@@ -34,6 +35,7 @@ once, for every method:
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -72,6 +74,10 @@ EVAL_COLUMNS = (
 ``env_steps`` training steps; ``wall_time`` is the evaluation's own time [s]."""
 EVAL_SEED_BASE = 2**32
 """First seed of evaluation during training: above every training seed (< 2**32) and every report seed."""
+REPORT_SEEDS = ((0, 10_000), (100_000, 110_000), (300_000, 310_000), (500_000, 510_000))
+"""Half-open bands ``[lo, hi)`` of the seeds reports use, which no training episode takes: small seeds (the
+lessons' and tests' scenes), the evaluations (:data:`mergelab.run.evaluate.DEFAULT_SEED_BASE` + i), the gap
+driver's and the tight-merge frontier's scenes (:mod:`mergelab.run.anatomy`)."""
 RECENT = 100
 """Episodes in the progress bar's running means."""
 EVAL_RISK = 50.0
@@ -93,8 +99,17 @@ class TrainingInterrupted(RuntimeError):
 
 
 def episode_seed(seed: int, episode: int) -> int:
-    """The environment seed of episode ``episode`` of a run seeded ``seed`` (deterministic, 32 bits)."""
-    return int(np.random.SeedSequence([int(seed), int(episode)]).generate_state(1, dtype=np.uint32)[0])
+    """The environment seed of episode ``episode`` of a run seeded ``seed`` (deterministic, 32 bits).
+
+    It hashes ``(seed, episode)``; a hash that lands in a band of :data:`REPORT_SEEDS` (about 1 in 100 000)
+    is drawn again from ``(seed, episode, 1)``, ``(seed, episode, 2)``, ..., so training never sees a scene
+    a report is measured on. No committed run had such a hash, so their seeds are the plain hashes.
+    """
+    for redraw in itertools.count():
+        words = [int(seed), int(episode)] + ([redraw] if redraw else [])
+        s = int(np.random.SeedSequence(words).generate_state(1, dtype=np.uint32)[0])
+        if not any(lo <= s < hi for lo, hi in REPORT_SEEDS):
+            return s
 
 
 @contextmanager
@@ -413,7 +428,8 @@ class Harness:
                         **provenance(self.config.threads)})
         doc = {"method": self.method.name, "label": self.method.label, "shield": self.shield,
                "train": asdict(self.config), **self._agent_description(), "eta_rule": self.config.eta_rule(),
-               "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32)",
+               "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32), drawn again "
+                                "outside the report seeds' bands",
                "eval_seeds": f"{EVAL_SEED_BASE} + i" if self.config.eval_every else None,
                "eval_wall_time": self.eval_wall_time, "log_columns": list(LOG_COLUMNS),
                **provenance(self.config.threads), "segments": history}
