@@ -88,6 +88,21 @@ def test_average_merge_headway_leaves_out_failures_and_missing_cars():
     assert metrics(rows[2:3])["average_merge_headway"] is None
 
 
+def test_a_report_counts_cost_and_success_as_the_policy_was_trained():
+    """The dial's report adds c_h to an evaluation row (run with the paper's cost) and judges success on the
+    sum, as the training environment did: a paper cost of 0.45 plus a tight merge's c_h is a failure."""
+    from mergelab.run.dial_data import as_trained
+
+    row = {"cost": 0.45, "success": True, "merge_headway": 0.2}
+    loose = dict(row, merge_headway=2.0)
+    p = costs.CostParams(**ON)
+    tight, fine = as_trained([row, loose], p)
+    assert tight["cost"] == pytest.approx(0.45 + costs.tight_merge_cost(0.2, p)) and tight["cost"] > 0.5
+    assert not tight["success"] and tight["paper_success"] and tight["paper_cost"] == 0.45
+    assert fine["success"] and fine["cost"] == 0.45
+    assert as_trained([row], costs.CostParams()) == [row]  # the paper's cost: rows as evaluated
+
+
 @pytest.mark.parametrize("config, words", [
     ({"cost": {"tight_merge": -0.1}}, ["tight_merge", "-0.1"]),
     ({"cost": {"merge_headway": "1s"}}, ["merge_headway", "1s"]),

@@ -59,6 +59,8 @@ class CostParams:
     """Time headway [s] at and above which a merge costs no c_h."""
 
 
+SUCCESS_MAX_COST = 0.5
+"""An episode succeeds only if its cost stays below this (§VII-D), as well as reaching the goal unharmed."""
 TIGHT_MERGE_ON = {"tight_merge": 0.1, "merge_headway": 1.0}
 """``CostParams`` overrides that switch the tight-merge term on as the risk dial's ``dial-tight`` runs use it:
 at most 0.1, about the span of the fuzzy limits (0.02-0.08), free from 1 s of headway."""

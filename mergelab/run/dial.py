@@ -52,7 +52,8 @@ from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, che
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
                                 wilson_interval)
 
-GROUPS = {"dial": "the paper's cost", "dial-tight": "the paper's cost plus the tight-merge term c_h"}
+GROUPS = {"dial": "the paper's cost",
+          "dial-tight": "the paper's cost plus the tight-merge term c_h, success judged on that cost as in training"}
 """The dial's groups of runs (directories of a data root) and the cost each was trained under."""
 DIAL_RISKS = (10, 50, 90)
 """The dial's users [%]: conservative, neutral, aggressive (as :data:`mergelab.run.campaign.DIAL_RISKS`)."""

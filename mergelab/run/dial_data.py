@@ -58,16 +58,19 @@ def trained_cost(seed_dir: Path):
 def as_trained(rows: list[dict], params) -> list[dict]:
     """``rows`` with each episode's cost as the policy was trained to count it: plus the tight-merge term of
     its merge (:func:`mergelab.core.costs.tight_merge_cost` of the row's ``merge_headway``), where ``params``
-    switch it on; the evaluation's own cost is kept as ``paper_cost``."""
-    from mergelab.core.costs import tight_merge_cost
+    switch it on, and its success judged on that cost as the training environment judges it
+    (:data:`mergelab.core.costs.SUCCESS_MAX_COST`); the evaluation's own cost and success are kept as
+    ``paper_cost`` and ``paper_success``."""
+    from mergelab.core.costs import SUCCESS_MAX_COST, tight_merge_cost
 
     if params.tight_merge <= 0:
         return rows
     out = []
     for r in rows:
         h = r.get("merge_headway")
-        c_h = tight_merge_cost(float(h), params) if isinstance(h, (int, float)) else 0.0
-        out.append({**r, "paper_cost": r["cost"], "cost": float(r["cost"]) + c_h})
+        cost = float(r["cost"]) + (tight_merge_cost(float(h), params) if isinstance(h, (int, float)) else 0.0)
+        out.append({**r, "paper_cost": r["cost"], "cost": cost, "paper_success": r["success"],
+                    "success": bool(r["success"]) and cost < SUCCESS_MAX_COST})
     return out
 
 

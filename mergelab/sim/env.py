@@ -402,7 +402,7 @@ class OnRampMergeEnv(AbstractEnv):
             "merged": bool(self.merged_once),  # completed a merge onto the main lane without collision
             "on_main_lane": self.is_merged(),
             "success": bool(self.goal_reached and not self.vehicle.crashed
-                            and self.episode_cost < 0.5),
+                            and self.episode_cost < costs.SUCCESS_MAX_COST),
             "goal_reached": bool(self.goal_reached),
             "episode_cost": float(self.episode_cost),
             "rho": float(self.rho),
