@@ -107,6 +107,18 @@ def test_resume_gives_the_same_log_and_weights_as_an_uninterrupted_run(runs):
     assert [(s["from_step"], s["to_step"]) for s in segments] == [(0, 1000), (1000, 2000)]
 
 
+def test_resuming_a_finished_run_trains_nothing_and_adds_no_segment(runs, tmp_path):
+    import shutil
+
+    done = tmp_path / "done"
+    shutil.copytree(runs["part"], done)
+    before = (done / "config.json").read_text(), read_log(done / "log.csv")
+    result = Trainer.resume(done).run()
+    assert result.env_steps == 2000 and read_log(done / "log.csv") == before[1]
+    after = json.loads((done / "config.json").read_text())
+    assert after["segments"] == json.loads(before[0])["segments"] and after["env_steps"] == 2000
+
+
 def test_same_seed_same_first_1000_steps_and_another_seed_differs(runs, tmp_path):
     first = read_log(runs["root"] / "straight" / "log.csv")[:5]  # header + rows at 250..1000
     from io import StringIO

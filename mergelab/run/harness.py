@@ -410,8 +410,8 @@ class Harness:
 
     # ------------------------------------------------------------ files
     def _write_config_json(self, closing: bool = False) -> None:
-        """``config.json``; at the start of a run a new segment (command, commit, date) is appended, at its
-        end the totals are brought up to date."""
+        """``config.json``; at the start of a run with steps left to train a new segment (command, commit,
+        date) is appended, at its end the totals are brought up to date."""
         path = self.out / "config.json"
         if closing:
             doc = dict(self._config_doc, wall_time=self.wall_time, eval_wall_time=self.eval_wall_time,
@@ -424,8 +424,9 @@ class Harness:
                 history = json.loads(path.read_text()).get("segments", [])
             except (OSError, ValueError, AttributeError):
                 history = []
-        history.append({"from_step": self.env_steps, "to_step": self._until, "command": ckpt.invocation(),
-                        **provenance(self.config.threads)})
+        if self.env_steps < self._until:  # a run resumed with nothing left to train adds no segment
+            history.append({"from_step": self.env_steps, "to_step": self._until, "command": ckpt.invocation(),
+                            **provenance(self.config.threads)})
         doc = {"method": self.method.name, "label": self.method.label, "shield": self.shield,
                "train": asdict(self.config), **self._agent_description(), "eta_rule": self.config.eta_rule(),
                "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32), drawn again "
