@@ -220,3 +220,102 @@ def test_claims_match_an_evaluation_to_its_policy_by_metadata_not_file_times(tmp
     (run_dir / "eval_medium.json").write_text(json.dumps(rep))
     os.utime(run_dir / "eval_medium.json", (3e9, 3e9))
     assert sorted(k[2] for k in K.fresh_reports(runs)) == sorted(d for d in DENSITIES if d != "medium")
+
+
+# ---------------------------------------------------------------- the sigma and generalisation studies
+def _train_log(run_dir, ret: float, cost: float, success: list[float], steps: int = 50000) -> None:
+    """A training log (return and cost flat at ``ret`` / ``cost``) and an eval log of ``success`` (%)."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    rows = [f"{s},{s // 100},{ret},{cost}" for s in range(1000, steps + 1, 1000)]
+    (run_dir / "log.csv").write_text("env_steps,episodes,return,cost\n" + "\n".join(rows) + "\n")
+    pts = np.linspace(2500, steps, len(success))
+    (run_dir / "eval_log.csv").write_text("env_steps,success_rate\n" + "\n".join(
+        f"{int(s)},{v}" for s, v in zip(pts, success)) + "\n")
+
+
+def test_sigma_claims_from_the_training_logs(tmp_path):
+    from mergelab.run.claims_studies import check_study_claims
+
+    base = {"sigma5": tmp_path / "results" / "sacd-lag-tm", "sigma1": tmp_path / "sensitivity" / "sigma1",
+            "sigma10": tmp_path / "sensitivity" / "sigma10"}
+    for k in range(3):  # sigma 5 best and steady; sigma 1 slow; sigma 10 fast and spread
+        _train_log(base["sigma5"] / f"seed{k}", 16.0 + 0.01 * k, 0.010 + 0.001 * k, [80, 90, 95])
+        _train_log(base["sigma1"] / f"seed{k}", 15.0 + 0.01 * k, 0.050 + 0.001 * k, [40, 50, 60])
+        _train_log(base["sigma10"] / f"seed{k}", (12.0, 13.0, 11.0)[k], 0.011 + 0.001 * k, [95, 97, 99 - k])
+    c = _by_id(check_study_claims({"methods": []}, tmp_path / "results", tmp_path))
+    assert c["sigma-faster-sigma1"].verdict == "holds" and c["sigma-faster-sigma10"].verdict == "holds"
+    assert c["sigma-best-return-sigma1"].verdict == "holds" and c["sigma-best-return-sigma10"].verdict == "holds"
+    assert c["sigma-best-cost-sigma1"].verdict == "holds"
+    assert c["sigma-best-cost-sigma10"].verdict == "undecided"  # 0.011 against 0.010 on 3 seeds each
+    assert c["sigma-spread-sigma10"].verdict == "holds" and "ratio 10000.00" in c["sigma-spread-sigma10"].numbers
+    assert "16.01 [" in c["sigma-best-return-sigma1"].numbers and "3 seeds" in c["sigma-best-return-sigma1"].numbers
+    assert c["sigma-eval-cost-sigma1-medium"].verdict == "no data"  # nothing evaluated
+    # sigma 1 learns faster than the main runs: the claim now fails; a longer run is cut at the common budget
+    _train_log(base["sigma1"] / "seed0", 15.0, 0.05, [99, 99, 99], steps=60000)
+    for k in (1, 2):
+        _train_log(base["sigma1"] / f"seed{k}", 15.0, 0.05, [99, 100, 99])
+    c = _by_id(check_study_claims({"methods": []}, tmp_path / "results", tmp_path))
+    assert c["sigma-faster-sigma1"].verdict == "fails" and "first 50 000 env steps" in c["sigma-faster-sigma1"].where
+    # without the sigma 10 runs: no data, never a verdict
+    import shutil
+
+    shutil.rmtree(base["sigma10"])
+    c = _by_id(check_study_claims({"methods": []}, tmp_path / "results", tmp_path))
+    assert c["sigma-spread-sigma10"].verdict == "no data" and c["sigma-faster-sigma10"].verdict == "no data"
+
+
+def test_variance_ratio_interval():
+    from scipy import stats
+
+    from mergelab.run.claims_studies import variance_ratio_interval
+
+    a, b = [1.0, 3.0, 2.0, 5.0], [1.0, 1.5, 2.0, 1.2, 1.1]
+    r, lo, hi = variance_ratio_interval(a, b)
+    assert r == pytest.approx(np.var(a, ddof=1) / np.var(b, ddof=1))
+    assert lo == pytest.approx(r / stats.f.ppf(0.975, 3, 4)) and hi == pytest.approx(r / stats.f.ppf(0.025, 3, 4))
+    assert lo < r < hi
+    with pytest.raises(ValueError, match="at least 2"):
+        variance_ratio_interval([1.0], b)
+    with pytest.raises(ValueError, match="no spread"):
+        variance_ratio_interval(a, [2.0, 2.0])
+
+
+def _write_by_density(root, part: str, method: str, seeds, successes: dict) -> None:
+    """``root/part/method/seed<k>/`` with a report of ``successes[density]`` successes out of 400 per density."""
+    for k in seeds:
+        d = root / part / method / f"seed{k}"
+        d.mkdir(parents=True)
+        (d / "policy.pt").write_bytes(b"weights")
+        (d / "config.json").write_text(json.dumps({"method": method}))
+        for dens, n in successes.items():
+            (d / f"eval_{dens}.json").write_text(json.dumps(_report(n)))
+
+
+def test_generalisation_claims(tmp_path):
+    from mergelab.run.claims_studies import check_study_claims
+
+    _write_by_density(tmp_path, "results", "sacd-lag-tm", range(3), {"low": 396, "medium": 396, "high": 396})
+    _write_by_density(tmp_path, "generalisation", "train-low", range(2), {"low": 398, "medium": 393, "high": 360})
+    table, _ = K.cached_table(tmp_path / "results")
+    c = _by_id(check_study_claims(table, tmp_path / "results", tmp_path))
+    assert c["gen-low-high"].verdict == "holds" and c["gen-low-medium"].verdict == "undecided"
+    assert c["gen-low-paper"].verdict == "holds" and "paper 99.5" in c["gen-low-paper"].numbers  # 99.5 % of 800
+    assert c["gen-medium-success-train-low-high"].verdict == "holds"  # 99.0 % against 90.0 %
+    assert c["gen-medium-success-train-low-low"].verdict == "undecided"
+    assert c["gen-medium-success-train-high-medium"].verdict == "no data"
+    assert "generalisation/train-high/seed<k>/" in c["gen-medium-success-train-high-medium"].why
+    _write_by_density(tmp_path, "generalisation", "train-high", range(2), {"low": 400, "medium": 400, "high": 400})
+    c = _by_id(check_study_claims(table, tmp_path / "results", tmp_path))
+    assert c["gen-medium-success-train-high-medium"].verdict == "fails"  # trained at high merges every time
+    shutil_low = tmp_path / "generalisation" / "train-low"
+    for k in range(2):  # 90 % at low: the paper's 99.5 % lies outside
+        (shutil_low / f"seed{k}" / "eval_low.json").write_text(json.dumps(_report(360)))
+    c = _by_id(check_study_claims(table, tmp_path / "results", tmp_path))
+    assert c["gen-low-paper"].verdict == "fails" and c["gen-low-high"].verdict == "undecided"
+
+
+def test_the_studies_join_the_claims(campaign):
+    c = _checked(campaign)
+    assert {"sigma-faster-sigma10", "sigma-eval-cost-sigma1-medium", "gen-low-paper",
+            "gen-medium-success-train-high-high"} <= set(c)
+    assert c["gen-low-paper"].verdict == "no data" and c["sigma-spread-sigma10"].verdict == "no data"
