@@ -224,8 +224,10 @@ def test_claims_match_an_evaluation_to_its_policy_by_metadata_not_file_times(tmp
 
 # ---------------------------------------------------------------- the sigma and generalisation studies
 def _train_log(run_dir, ret: float, cost: float, success: list[float], steps: int = 50000) -> None:
-    """A training log (return and cost flat at ``ret`` / ``cost``) and an eval log of ``success`` (%)."""
+    """A trained run: a training log (return and cost flat at ``ret`` / ``cost``) and an eval log of
+    ``success`` (%)."""
     run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "policy.pt").write_bytes(b"weights")
     rows = [f"{s},{s // 100},{ret},{cost}" for s in range(1000, steps + 1, 1000)]
     (run_dir / "log.csv").write_text("env_steps,episodes,return,cost\n" + "\n".join(rows) + "\n")
     pts = np.linspace(2500, steps, len(success))
@@ -242,7 +244,7 @@ def test_sigma_claims_from_the_training_logs(tmp_path):
         _train_log(base["sigma5"] / f"seed{k}", 16.0 + 0.01 * k, 0.010 + 0.001 * k, [80, 90, 95])
         _train_log(base["sigma1"] / f"seed{k}", 15.0 + 0.01 * k, 0.050 + 0.001 * k, [40, 50, 60])
         _train_log(base["sigma10"] / f"seed{k}", (12.0, 13.0, 11.0)[k], 0.011 + 0.001 * k, [95, 97, 99 - k])
-    c = _by_id(check_study_claims({"methods": []}, tmp_path / "results", tmp_path))
+    c = _by_id(check_study_claims({"methods": []}, tmp_path))
     assert c["sigma-faster-sigma1"].verdict == "holds" and c["sigma-faster-sigma10"].verdict == "holds"
     assert c["sigma-best-return-sigma1"].verdict == "holds" and c["sigma-best-return-sigma10"].verdict == "holds"
     assert c["sigma-best-cost-sigma1"].verdict == "holds"
@@ -254,13 +256,13 @@ def test_sigma_claims_from_the_training_logs(tmp_path):
     _train_log(base["sigma1"] / "seed0", 15.0, 0.05, [99, 99, 99], steps=60000)
     for k in (1, 2):
         _train_log(base["sigma1"] / f"seed{k}", 15.0, 0.05, [99, 100, 99])
-    c = _by_id(check_study_claims({"methods": []}, tmp_path / "results", tmp_path))
+    c = _by_id(check_study_claims({"methods": []}, tmp_path))
     assert c["sigma-faster-sigma1"].verdict == "fails" and "first 50 000 env steps" in c["sigma-faster-sigma1"].where
     # without the sigma 10 runs: no data, never a verdict
     import shutil
 
     shutil.rmtree(base["sigma10"])
-    c = _by_id(check_study_claims({"methods": []}, tmp_path / "results", tmp_path))
+    c = _by_id(check_study_claims({"methods": []}, tmp_path))
     assert c["sigma-spread-sigma10"].verdict == "no data" and c["sigma-faster-sigma10"].verdict == "no data"
 
 
@@ -297,7 +299,7 @@ def test_generalisation_claims(tmp_path):
     _write_by_density(tmp_path, "results", "sacd-lag-tm", range(3), {"low": 396, "medium": 396, "high": 396})
     _write_by_density(tmp_path, "generalisation", "train-low", range(2), {"low": 398, "medium": 393, "high": 360})
     table, _ = K.cached_table(tmp_path / "results")
-    c = _by_id(check_study_claims(table, tmp_path / "results", tmp_path))
+    c = _by_id(check_study_claims(table, tmp_path))
     assert c["gen-low-high"].verdict == "holds" and c["gen-low-medium"].verdict == "undecided"
     assert c["gen-low-paper"].verdict == "holds" and "paper 99.5" in c["gen-low-paper"].numbers  # 99.5 % of 800
     assert c["gen-medium-success-train-low-high"].verdict == "holds"  # 99.0 % against 90.0 %
@@ -305,12 +307,12 @@ def test_generalisation_claims(tmp_path):
     assert c["gen-medium-success-train-high-medium"].verdict == "no data"
     assert "generalisation/train-high/seed<k>/" in c["gen-medium-success-train-high-medium"].why
     _write_by_density(tmp_path, "generalisation", "train-high", range(2), {"low": 400, "medium": 400, "high": 400})
-    c = _by_id(check_study_claims(table, tmp_path / "results", tmp_path))
+    c = _by_id(check_study_claims(table, tmp_path))
     assert c["gen-medium-success-train-high-medium"].verdict == "fails"  # trained at high merges every time
-    shutil_low = tmp_path / "generalisation" / "train-low"
+    low_dir = tmp_path / "generalisation" / "train-low"
     for k in range(2):  # 90 % at low: the paper's 99.5 % lies outside
-        (shutil_low / f"seed{k}" / "eval_low.json").write_text(json.dumps(_report(360)))
-    c = _by_id(check_study_claims(table, tmp_path / "results", tmp_path))
+        (low_dir / f"seed{k}" / "eval_low.json").write_text(json.dumps(_report(360)))
+    c = _by_id(check_study_claims(table, tmp_path))
     assert c["gen-low-paper"].verdict == "fails" and c["gen-low-high"].verdict == "undecided"
 
 

@@ -220,7 +220,7 @@ def check_claims(table: dict, results_dir: str | os.PathLike, root: str | os.Pat
                 out += [_order(spec, tables[spec.part], b, metric, higher, d) for d in spec.densities]
     for goal in GOALS[1:]:
         out += _goal(goal, tables[goal[3]])
-    return out + _training(results_dir, root, confidence) + check_study_claims(table, results_dir, root, confidence)
+    return out + _training(results_dir, root, confidence) + check_study_claims(table, root, confidence)
 
 
 def claims_markdown(claims: list[Claim], detail: bool = True, confidence: float = 0.95, header: bool = True) -> str:

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import stats as sps
 
 from mergelab.run import verdicts as V
-from mergelab.run.curves import read_log, t_interval
+from mergelab.run.curves import parameter_groups, read_log, t_interval
 from mergelab.run.stats import check_confidence
 
 MAIN = "sacd-lag-tm"
@@ -68,13 +68,11 @@ def _with_main(part: dict, results: dict, key: str, label: str, labels: dict) ->
     return {**part, "methods": rows}
 
 
-def _sigma_dirs(results_dir: Path, root: Path) -> dict[str, list[Path]]:
-    """``sigma<value> -> seed directories with a training log`` (σ = 5: the main runs)."""
-    out = {"sigma5": sorted(p for p in (results_dir / MAIN).glob("seed*") if (p / "log.csv").exists())}
-    for d in sorted((root / "sensitivity").glob("sigma*")):
-        if d.name != "sigma5" or not out["sigma5"]:
-            out[d.name] = sorted(p for p in d.glob("seed*") if (p / "log.csv").exists())
-    return out
+def _sigma_dirs(root: Path) -> dict[str, list[Path]]:
+    """``sigma<value> -> seed directories with a training log``, from :func:`mergelab.run.curves.parameter_groups`
+    (σ = 5: the main runs)."""
+    return {key: [r.path for r in runs if (r.path / "log.csv").exists()]
+            for _, key, runs in parameter_groups(root, "sigma")}
 
 
 # ---------------------------------------------------------------- from the training logs
@@ -149,8 +147,8 @@ def _log_claim(cid: str, compare: str, where: str, a: tuple, b: tuple, higher: b
     return V.Claim(**head, verdict=verdict, numbers=f"{ta}; {tb}", why=why)
 
 
-def _sigma_logs(results_dir: Path, root: Path, confidence: float) -> list[V.Claim]:
-    dirs = _sigma_dirs(results_dir, root)
+def _sigma_logs(root: Path, confidence: float) -> list[V.Claim]:
+    dirs = _sigma_dirs(root)
     budget = _budget(dirs)
     steps = f"{budget:,.0f}".replace(",", " ") if budget else ""
     where = f"training, first {steps} env steps" if budget else "training"
@@ -186,9 +184,7 @@ def _spread(a: dict, b: dict, where: str, window: str, confidence: float) -> V.C
         r, lo, hi = variance_ratio_interval(list(a.values()), list(b.values()), confidence)
     except ValueError as err:
         return V.Claim(**head, verdict="undecided", numbers="—", why=str(err))
-    verdict, why = V.versus((lo, hi), (1.0, 1.0), True, f"{len(a)} against {len(b)} seeds; F interval")
-    why = why.replace("the intervals overlap", "the interval of the ratio holds 1").replace(
-        "the intervals separate", "the interval of the ratio lies beyond 1")
+    verdict, why = V.goal_verdict(lo, hi, ">=", 1.0, f"{len(a)} against {len(b)} seeds; F interval of the ratio")
     return V.Claim(**head, verdict=verdict, numbers=f"ratio {r:.2f} [{lo:.2f}, {hi:.2f}]; standard deviation σ = 10 "
                    f"{sd(a):.2f} ({len(a)} seeds), σ = 5 {sd(b):.2f} ({len(b)} seeds)", why=why)
 
@@ -235,17 +231,17 @@ def _generalisation(results: dict, root: Path, confidence: float) -> list[V.Clai
     return out
 
 
-def check_study_claims(results: dict, results_dir: str | Path, root: str | Path, confidence: float = 0.95
-                       ) -> list[V.Claim]:
+def check_study_claims(results: dict, root: str | Path, confidence: float = 0.95) -> list[V.Claim]:
     """Every check of the σ study (training logs, then final evaluations) and of the generalisation study.
 
     Parameters
     ----------
-    results : the results table of ``results_dir`` (its ``sacd-lag-tm`` row is σ = 5 and trained at medium).
-    root : the data root holding ``sensitivity/`` and ``generalisation/`` (missing runs give *no data*).
+    results : the results table of ``root/results`` (its ``sacd-lag-tm`` row is σ = 5 and trained at medium).
+    root : the data root holding ``results/``, ``sensitivity/`` and ``generalisation/`` (missing runs give
+        *no data*).
     """
-    results_dir, root = Path(results_dir), Path(root)
-    return (_sigma_logs(results_dir, root, confidence) + _sigma_eval(results, root, confidence)
+    root = Path(root)
+    return (_sigma_logs(root, confidence) + _sigma_eval(results, root, confidence)
             + _generalisation(results, root, confidence))
 
 
