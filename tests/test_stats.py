@@ -218,12 +218,12 @@ def test_markdown_csv_and_the_command(tmp_path, capsys):
     assert "merge s medium" in md and "| 11.87 | 11.46 | 10.96 | — | — | — |" in md
     for text in ("(the pooled rate, equal to the mean over seeds", "bootstrap over seeds (10 000 resamples)", "for SACD (one seed or one run)",
                  "\\* the paper's number lies outside our interval", "match start to goal, not the time to merge",
-                 "5.8–5.8 s here", "2 collisions in 400 episodes", "[0.001, 0.018]",
+                 "(start to the first step on the main lane, 5.8 s here)", "2 collisions in 400 episodes", "[0.001, 0.018]",
                  "### What these seeds and episodes can separate",
                  "SACD against SACD-LAG-TM at medium density: separated: success % (SACD-LAG-TM lower), cost "
                  "(SACD-LAG-TM lower), time s (SACD lower); not separated: collision, merge s."):
         assert text in md, text
-    assert "±" not in md
+    assert "±" not in md and "5.8–5.8" not in md  # one value is printed once, not as a range
     rows = list(csv.DictReader(io.StringIO(R.table_csv(table))))
     ours = next(r for r in rows if r["method"] == "sacd-lag-tm" and r["source"] == "ours")
     assert float(ours["success_rate_high_lo"]) == pytest.approx(100 * S.wilson_interval(720, 800)[0])
