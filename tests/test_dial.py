@@ -12,6 +12,7 @@ import pytest
 
 from mergelab.run import dial as D
 from mergelab.run import eta as E
+from mergelab.run import stats as S
 from mergelab.run.stats import wilson_interval
 from mergelab.ui import cli
 
@@ -125,6 +126,35 @@ def test_overlapping_intervals_are_undecided(tmp_path):
     assert "contains 0" in a["reading"]
     assert c["verdict"] == "undecided"
     assert _goal(goals, "conditioned", "c")["verdict"] == "no data"
+    # would more seeds decide it? the seeds needed at the spread between seeds measured here
+    lv = {x["risk"]: x for x in table["kinds"]["per-level"]["levels"]}
+    for name, (metric, ra, rb, _) in D.DIFFERENCES.items():
+        d = table["kinds"]["per-level"]["differences"][name]
+        n = S.seeds_to_separate(lv[ra][metric]["per_seed"], lv[rb][metric]["per_seed"])
+        assert d["seeds_needed"] == n and n is not None and n > 3, (name, n)
+        assert f"needs about {n} training seeds per level to clear a Student-t interval" in c["reading"]
+
+
+def test_seeds_needed_grow_with_the_spread_between_seeds_and_need_two_seeds(tmp_path):
+    cost = {10: 0.05, 50: 0.06, 90: 0.07}
+    needed = []
+    for spread in (0.0, 0.01):
+        root = _dial(tmp_path / str(spread), cost, FALLING_TTM, noise_cost=0.02, kinds=("per-level",))
+        for k, offset in enumerate((-spread, 0.0, spread)):  # the seeds of a level differ by ``spread``
+            for r in D.DIAL_RISKS:
+                path = root / "dial" / f"risk{r}" / f"seed{k}" / "eval_medium.json"
+                rep = json.loads(path.read_text())
+                for row in rep["per_episode"]:
+                    row["cost"] = max(0.0, row["cost"] + offset)
+                path.write_text(json.dumps(rep))
+        needed.append(D.dial_table(root, resamples=FAST)["kinds"]["per-level"]["differences"]["cost"]["seeds_needed"])
+    assert needed[0] < needed[1], needed
+    one = _dial(tmp_path / "one", cost, FALLING_TTM, kinds=("per-level",))
+    for k in (1, 2):
+        for r in D.DIAL_RISKS:
+            (one / "dial" / f"risk{r}" / f"seed{k}" / "eval_medium.json").unlink()
+    d = D.dial_table(one, resamples=FAST)["kinds"]["per-level"]["differences"]["cost"]
+    assert "seeds_needed" not in d  # one seed per level: no spread between seeds to measure
 
 
 def test_paired_differences_are_much_narrower_than_independent_ones(tmp_path):

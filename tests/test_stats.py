@@ -238,3 +238,40 @@ def test_markdown_csv_and_the_command(tmp_path, capsys):
     c95 = table["methods"][1]["cells"]["success_rate"]["high"]
     assert saved["confidence"] == 0.8 and c95["lo"] < c80["lo"] < c80["hi"] < c95["hi"]
     assert "80 % interval" in capsys.readouterr().out
+
+
+def test_seeds_to_separate_against_a_direct_search():
+    from scipy.stats import t as student_t
+
+    a, b = [5.73, 5.85, 5.68, 5.80], [5.62, 5.77, 5.87]
+    sp = np.sqrt((3 * np.var(a, ddof=1) + 2 * np.var(b, ddof=1)) / 5)
+
+    def half(n):
+        return student_t.ppf(0.975, 2 * n - 2) * sp * np.sqrt(2 / n)
+
+    for delta in (0.05, 0.10, 0.30):
+        n = S.seeds_to_separate(a, b, difference=delta)
+        assert half(n) < delta and (n == 2 or half(n - 1) >= delta), (delta, n)
+    assert S.seeds_to_separate(a, b, difference=0.05) > S.seeds_to_separate(a, b, difference=0.10)
+    assert S.seeds_to_separate(a, b, difference=-0.10) == S.seeds_to_separate(a, b, difference=0.10)
+    assert S.seeds_to_separate(a, b) == S.seeds_to_separate(a, b, difference=np.mean(a) - np.mean(b))
+    assert S.seeds_to_separate(a, b, difference=0.10, confidence=0.8) < S.seeds_to_separate(a, b, difference=0.10)
+
+
+def test_seeds_to_separate_paired_none_and_bad_input():
+    a = np.array([5.6, 5.9, 5.7, 6.0])
+    # the same seeds, shifted alike: the pairing removes the seeds' spread, which the independent reading keeps
+    assert S.seeds_to_separate(a + 0.05, a, paired=True) == 2
+    assert S.seeds_to_separate(a + 0.05, a) > 20
+    noisy = a + np.array([0.1, -0.1, 0.0, 0.05])
+    n = S.seeds_to_separate(noisy, a, difference=0.05, paired=True)
+    from scipy.stats import t as student_t
+    sd = np.std(noisy - a, ddof=1)
+    assert student_t.ppf(0.975, n - 1) * sd / np.sqrt(n) < 0.05 <= student_t.ppf(0.975, n - 2) * sd / np.sqrt(n - 1)
+    assert S.seeds_to_separate(a, a) is None  # no difference: no number of seeds
+    assert S.seeds_to_separate(a, a + 1e-4, most=100) is None  # beyond the search
+    for args, kw, match in [(([1.0], [1.0, 2.0]), {}, "two or more"), ((a, a[:3]), {"paired": True}, "as many seeds"),
+                            ((a, a), {"most": 1}, "most=1"), ((a, a), {"difference": float("nan")}, "difference=nan"),
+                            ((a, a), {"confidence": 1.0}, "confidence")]:
+        with pytest.raises(ValueError, match=match):
+            S.seeds_to_separate(*args, **kw)

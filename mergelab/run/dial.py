@@ -30,7 +30,10 @@ moves the policy, both signed so that the paper's claim is a **negative** number
 The conditioned policy's levels share seeds and scenes, so their difference is resampled **paired** (the
 same seeds and episode indices for both levels: what is left is the dial's effect, not the scenes'); the
 per-level policies are independent runs, resampled independently. :func:`dial_goals` turns the table into
-verdicts (holds / fails / undecided / no data, as :mod:`mergelab.run.claims`).
+verdicts (holds / fails / undecided / no data, as :mod:`mergelab.run.claims`). Where a difference's
+interval holds 0, goal (c)'s reading says how many training seeds per level a difference of that size
+would need, at the spread between seeds measured here (:func:`mergelab.run.stats.seeds_to_separate`):
+the answer to "would more seeds decide it?".
 
 :func:`write_dial_report` writes them as Markdown and JSON. The cost-limit study reads its runs the same way
 (:mod:`mergelab.run.eta`). Nothing here evaluates a policy: every number is read from the files the campaign
@@ -50,7 +53,7 @@ from mergelab.run.dial_data import _point, _values, as_trained, episode_arrays, 
 from mergelab.run.provenance import invocation
 from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check_confidence,
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
-                                wilson_interval)
+                                seeds_to_separate, wilson_interval)
 
 GROUPS = {"dial": "the paper's cost",
           "dial-tight": "the paper's cost plus the tight-merge term c_h, success judged on that cost as in training"}
@@ -146,6 +149,7 @@ def _difference(name: str, a: dict, b: dict, paired: bool, confidence: float, re
             return out
         out.update(n_seeds=len(series), n_episodes=int(sum(v.shape[1] for v, _ in series)),
                    mean=float(np.mean(means[0]) - np.mean(means[1])))
+        per_seed = means if len(means[0]) == len(means[1]) else None  # a seed without weight on one side
         draws = hierarchical_resamples(series, resamples, rng)
         draws = draws[:, 0] - draws[:, 1]
     else:
@@ -159,10 +163,13 @@ def _difference(name: str, a: dict, b: dict, paired: bool, confidence: float, re
             sides.append(hierarchical_resamples(kept, resamples, rng)[:, 0])  # one generator: independent streams
         out.update(n_seeds=len(a["seeds"]) + len(b["seeds"]), n_episodes=ca["n_episodes"] + cb["n_episodes"],
                    mean=ca["mean"] - cb["mean"])
+        per_seed = (ca["per_seed"], cb["per_seed"])
         draws = sides[0] - sides[1]
     out["lo"], out["hi"] = percentile_interval(draws, confidence)
     out["direction"] = _direction(out["lo"], out["hi"])
     out["excludes_zero"] = out["direction"] is not None
+    if per_seed is not None and min(len(per_seed[0]), len(per_seed[1])) >= 2:
+        out["seeds_needed"] = seeds_to_separate(per_seed[0], per_seed[1], confidence=confidence, paired=paired)
     return out
 
 
@@ -220,7 +227,10 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         ``n_episodes`` counted,
         ``interval``); a level without runs is ``None`` and named in ``missing``. A difference (of
         :data:`DIFFERENCES`, claimed negative) holds ``mean``, ``lo``, ``hi``, ``paired``, ``direction``
-        (``"claimed"``, ``"opposite"`` or None: its interval holds 0), ``excludes_zero``.
+        (``"claimed"``, ``"opposite"`` or None: its interval holds 0), ``excludes_zero`` and, where both
+        sides have two or more seeds, ``seeds_needed``: the training seeds per level at which a difference
+        of that size would clear a Student-t interval at the spread between seeds measured here
+        (:func:`mergelab.run.stats.seeds_to_separate`; None: no practical number).
 
     Raises
     ------
@@ -331,8 +341,21 @@ def _differences_goal(kind: str, k: dict) -> dict:
     how = "paired (same seeds and scenes)" if diffs[0]["paired"] else "independent runs"
     numbers = "; ".join(f"{d['definition']} = {interval_text(d, DIGITS[d['name']])}" for d in diffs) + f" ({how})"
     words = {"claimed": "below 0 (as claimed)", "opposite": "above 0 (the other way)", None: "contains 0"}
-    reading = "; ".join(f"{d['name'].replace('_', ' ')}: the interval {words[d['direction']]}" for d in diffs)
+    reading = "; ".join(f"{d['name'].replace('_', ' ')}: the interval {words[d['direction']]}"
+                        + ("" if d["direction"] else _seeds_text(d)) for d in diffs)
     return {**head, "verdict": verdict, "numbers": numbers, "reading": reading}
+
+
+def _seeds_text(d: dict) -> str:
+    """How many training seeds per level the difference ``d`` would need to clear its interval, in words."""
+    if "seeds_needed" not in d:  # one seed on a side, or no difference
+        return ""
+    size = number_text(abs(d["mean"]), DIGITS[d["name"]] + 1) + (" s" if d["name"] == "time_to_merge" else "")
+    if d["seeds_needed"] is None:
+        return f" (a difference of {size}: no practical number of seeds tells it from 0 at this spread between seeds)"
+    seeds = "training seeds" if d["paired"] else "training seeds per level"
+    return (f" (a difference of {size} needs about {d['seeds_needed']} {seeds} to clear a Student-t interval at "
+            f"this spread between seeds)")
 
 
 def _success_goal(kind: str, k: dict) -> dict:

@@ -320,6 +320,80 @@ def hierarchical_bootstrap(groups: Sequence[Sequence[float]], confidence: float 
     return float(lo), float(hi)
 
 
+def seeds_to_separate(a: Sequence[float], b: Sequence[float], difference: float | None = None,
+                      confidence: float = 0.95, paired: bool = False, most: int = 10_000) -> int | None:
+    """Training seeds per level for a difference between two levels' means over seeds to clear its interval.
+
+    ``a`` and ``b`` are two levels' per-seed means (e.g. each seed's mean time to merge). Their spread
+    between seeds is taken as it is measured here, and the answer is the smallest ``n`` for which the
+    Student-t ``confidence`` half-width of a difference of means over ``n`` seeds per level falls below
+    ``|difference|`` (default: the observed difference of the means). Independent levels use the pooled
+    standard deviation, ``t(2n - 2) s sqrt(2 / n)``; ``paired`` levels (the same seeds, e.g. one
+    risk-conditioned policy asked at two risks) the spread of the per-seed differences,
+    ``t(n - 1) s_d / sqrt(n)``. At that ``n`` a true difference of that size lies outside 0's side of
+    its interval about half the time; 80 % power needs about twice as many seeds.
+
+    Parameters
+    ----------
+    a, b : sequences of float
+        Per-seed values of the two levels, two or more each (equally many and in seed order if paired).
+    difference : float, optional
+        The difference to resolve; default ``mean(a) - mean(b)``.
+    confidence : float
+        Coverage, in (0, 1).
+    paired : bool
+        Whether ``a[i]`` and ``b[i]`` come from the same seed.
+    most : int
+        Largest answer searched; beyond it ``None`` (no practical number of seeds).
+
+    Returns
+    -------
+    int or None
+        Seeds per level (at least 2), or ``None`` when more than ``most`` would be needed or the
+        difference is 0.
+
+    Raises
+    ------
+    ValueError
+        If a level has fewer than two values, paired levels differ in length, or an argument is out of range.
+
+    Examples
+    --------
+    >>> seeds_to_separate([5.73, 5.85, 5.68], [5.62, 5.77, 5.87], difference=0.10)
+    11
+    """
+    from scipy.stats import t as student_t
+
+    confidence = check_confidence(confidence)
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if xa.ndim != 1 or xb.ndim != 1 or len(xa) < 2 or len(xb) < 2:
+        raise ValueError(f"seeds_to_separate: each level needs two or more per-seed values, got {len(xa)} and "
+                         f"{len(xb)}")
+    if paired and len(xa) != len(xb):
+        raise ValueError(f"seeds_to_separate: paired levels need as many seeds, got {len(xa)} and {len(xb)}")
+    if isinstance(most, bool) or not isinstance(most, (int, np.integer)) or most < 2:
+        raise ValueError(f"most={most!r}; expected an integer >= 2")
+    delta = abs(float(np.mean(xa) - np.mean(xb)) if difference is None else float(difference))
+    if not math.isfinite(delta):
+        raise ValueError(f"difference={difference!r}; expected a finite number")
+    if paired:
+        spread = float(np.std(xa - xb, ddof=1))
+        half = lambda n: student_t.ppf(0.5 + confidence / 2, n - 1) * spread / math.sqrt(n)  # noqa: E731
+    else:
+        spread = math.sqrt(((len(xa) - 1) * np.var(xa, ddof=1) + (len(xb) - 1) * np.var(xb, ddof=1))
+                           / (len(xa) + len(xb) - 2))
+        half = lambda n: student_t.ppf(0.5 + confidence / 2, 2 * n - 2) * spread * math.sqrt(2 / n)  # noqa: E731
+    if delta == 0.0:
+        return None
+    if half(most) >= delta:
+        return None
+    lo, hi = 2, most  # half(n) falls with n: bisect for the first n with half(n) < delta
+    while lo < hi:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if half(mid) < delta else (mid + 1, hi)
+    return lo
+
+
 __all__ = ["BOOTSTRAP_RESAMPLES", "HIERARCHICAL", "ONE_SEED", "bootstrap_mean_interval", "check_confidence",
-           "hierarchical_bootstrap", "hierarchical_resamples", "percentile_interval", "separability", "separated",
+           "hierarchical_bootstrap", "hierarchical_resamples", "percentile_interval", "seeds_to_separate", "separability", "separated",
            "wilson_interval"]
