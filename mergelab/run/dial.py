@@ -348,7 +348,7 @@ def _differences_goal(kind: str, k: dict) -> dict:
 
 def _seeds_text(d: dict) -> str:
     """How many training seeds per level the difference ``d`` would need to clear its interval, in words."""
-    if "seeds_needed" not in d:  # one seed on a side, or no difference
+    if "seeds_needed" not in d:  # a side with one seed: no spread between seeds to measure
         return ""
     size = number_text(abs(d["mean"]), DIGITS[d["name"]] + 1) + (" s" if d["name"] == "time_to_merge" else "")
     if d["seeds_needed"] is None:

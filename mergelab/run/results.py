@@ -405,8 +405,8 @@ def _footnote(table: dict) -> list[str]:
            if any(c["interval"] == OVER_EPISODES for cs in r["cells"].values() for c in cs.values())]
     ttm = [c["mean"] for r in table["methods"] for c in r["cells"].get("average_time_to_merge", {}).values()
            if c["mean"] is not None]
-    span = sorted({f"{v:.1f}" for v in (min(ttm), max(ttm))}, key=float) if ttm else []
-    ttm_txt = f"{'–'.join(span)} s here" if ttm else "not in these evaluations"
+    lo, hi = (f"{min(ttm):.1f}", f"{max(ttm):.1f}") if ttm else ("", "")
+    ttm_txt = (f"{lo} s here" if lo == hi else f"{lo}–{hi} s here") if ttm else "not in these evaluations"
     resamples = f"{table['resamples']:,}".replace(",", " ")
     return [
         f"Ours: {seeds}; {'/'.join(map(str, eps))} evaluation episodes per density and seed (the same scenes for "

@@ -395,5 +395,5 @@ def seeds_to_separate(a: Sequence[float], b: Sequence[float], difference: float 
 
 
 __all__ = ["BOOTSTRAP_RESAMPLES", "HIERARCHICAL", "ONE_SEED", "bootstrap_mean_interval", "check_confidence",
-           "hierarchical_bootstrap", "hierarchical_resamples", "percentile_interval", "seeds_to_separate", "separability", "separated",
-           "wilson_interval"]
+           "hierarchical_bootstrap", "hierarchical_resamples", "percentile_interval", "seeds_to_separate",
+           "separability", "separated", "wilson_interval"]
