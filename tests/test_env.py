@@ -214,3 +214,33 @@ def test_mpc_switches_take_booleans_only():
     for key in ("reuse_solutions", "polish"):
         with pytest.raises(ValueError, match=f"mpc.{key}=3; expected True or False"):
             gym.make("mergelab/OnRampMerge-v0", config={"mpc": {key: 3}})
+
+
+def test_waiting_reward_is_off_by_default_and_charged_only_before_the_merge():
+    paper = run_episode(make(density="low"), GapMergePolicy(), seed=0)
+    timed = run_episode(make(density="low", reward={"waiting": -0.25}), GapMergePolicy(), seed=0)
+    assert all(i["rewards"]["r_t"] == 0.0 for i in paper["infos"])
+    # the reward changes nothing that happens: the same decisions, the same scene
+    assert [i["time"] for i in timed["infos"]] == [i["time"] for i in paper["infos"]]
+    assert [i["merged"] for i in timed["infos"]] == [i["merged"] for i in paper["infos"]]
+    merged = [i["merged"] for i in timed["infos"]]
+    first = merged.index(True)
+    r_t = [i["rewards"]["r_t"] for i in timed["infos"]]
+    assert first > 0 and r_t[:first] == [-0.25] * first and not any(r_t[first:])
+    assert np.isclose(timed["return"] - paper["return"], -0.25 * first)
+
+
+def test_gap_spread_zero_is_the_papers_scene_and_a_spread_varies_the_gaps_within_it():
+    paper, even, spread = make(density=0.6).unwrapped, make(density=0.6, gap_spread=0.0).unwrapped, \
+        make(density=0.6, gap_spread=0.5).unwrapped
+    ratios = []
+    for seed in range(10):
+        for env in (paper, even, spread):
+            env.reset(seed=seed)
+        assert [v.position[0] for v in even.traffic()] == [v.position[0] for v in paper.traffic()]
+        traffic = sorted(spread.traffic(), key=lambda v: -v.position[0])
+        for front, rear in zip(traffic[:-1], traffic[1:]):
+            ratios.append((front.position[0] - rear.position[0] - 12.0) / (rear.speed / 0.6))
+    assert 0.5 <= min(ratios) < 0.7 and 1.3 < max(ratios) <= 1.5  # U[1 - s, 1 + s] of v_rear / rho
+    with pytest.raises(ValueError, match="gap_spread"):
+        OnRampMergeEnv(config={"gap_spread": 1.0})

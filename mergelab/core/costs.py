@@ -28,6 +28,10 @@ class RewardParams:
     """r_v otherwise."""
     kappa: float = 0.2
     """Relative speed band around the traffic's average speed."""
+    waiting: float = 0.0
+    """r_t, not in the paper (0 turns it off): added at each decision that ends with the ego not yet
+    merged. The paper's reward holds no price for time: a negative value makes an earlier merge worth
+    reward (docs/modelling.md#time-to-merge)."""
 
 
 @dataclass(frozen=True)

@@ -141,6 +141,7 @@ class OnRampMergeEnv(AbstractEnv):
             "safe_distance": 12.0,  # d_s [m] of the spacing d = d_s + v_rear / rho
             "initial_speed": [17.0, 27.0],  # [m/s], every vehicle including the ego
             "leader_jitter": 1.0,  # leader placed within +- jitter/2 gaps of the merge-zone end
+            "gap_spread": 0.0,  # each gap's v_rear / rho scaled by U[1 - s, 1 + s]; 0: the paper's even gaps
             "controller": "mpc",  # ego low-level control: "mpc" or "highway" (highway-env's PID)
             "predictor": "mpc",  # predictor of the cost term c_r: "mpc" or "simple"
             "mpc": {},  # overrides of mergelab.sim.mpc.MPCConfig
@@ -198,7 +199,7 @@ class OnRampMergeEnv(AbstractEnv):
         self.goal_reached = False
         self.merge_headway = None  # the time headway [s] of the completed merge, once it is made
         self._decision_terms = dict.fromkeys(("c_r_fail", "c_r_collision", "c_r_occupied", "c_u"), 0.0)
-        self._last_reward_terms = {"r_s": 0.0, "r_g": 0.0, "r_v": 0.0}
+        self._last_reward_terms = {"r_s": 0.0, "r_g": 0.0, "r_v": 0.0, "r_t": 0.0}
 
     def _make_road(self) -> None:
         g = self.geometry
@@ -242,10 +243,12 @@ class OnRampMergeEnv(AbstractEnv):
         speeds = rng.uniform(v_lo, v_hi, size=cfg["vehicles_count"])
         gap0 = cfg["safe_distance"] + speeds[0] / self.rho
         x = g.merge_end + (rng.uniform() - 0.5) * cfg["leader_jitter"] * gap0
+        spread = float(cfg["gap_spread"])  # drawn only when on, so the paper's scenes keep their draws
+        scale = rng.uniform(1.0 - spread, 1.0 + spread, size=len(speeds)) if spread > 0 else np.ones(len(speeds))
         self.initial_gaps = []
         for i, v in enumerate(speeds):
             if i > 0:
-                gap = cfg["safe_distance"] + v / self.rho  # d = d_s + v_rear / rho
+                gap = cfg["safe_distance"] + scale[i] * v / self.rho  # d = d_s + v_rear / rho (scale 1: paper)
                 self.initial_gaps.append(gap)
                 x -= gap
             vehicle = other_cls(road, main.position(x, 0.0), heading=0.0, speed=float(v))
@@ -349,6 +352,7 @@ class OnRampMergeEnv(AbstractEnv):
         if not crashed and not self.goal_reached and self.is_merged() and self.vehicle.position[0] >= self.geometry.goal_x:
             self.goal_reached = True
             r["r_g"] = p.goal_reward
+        r["r_t"] = 0.0 if self.merged_once else float(p.waiting)  # 0 unless switched on
         self._last_reward_terms = r
         return r
 
