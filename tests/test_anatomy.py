@@ -81,3 +81,20 @@ def test_gap_spread_reports_each_step_and_refuses_bad_input():
                    {"seed_base": -5}, {"density": "dense"}):
         with pytest.raises(ValueError):
             gap_spread(**{"scenes": 1, **kwargs})
+
+
+def test_the_frontier_drives_the_scene_it_is_given_and_names_its_files(tmp_path):
+    from mergelab.run.anatomy import cut_in_frontier, frontier_name, write_frontier
+
+    paper = cut_in_frontier(tolerances=[4.0], episodes=4)
+    jittered = cut_in_frontier(tolerances=[4.0], episodes=4, env_config={"gap_jitter": 0.6})
+    assert paper[0]["episodes"] == jittered[0]["episodes"] == 4
+    # the same seeds in other scenes: the merges differ
+    assert (paper[0]["time_to_merge_s"], paper[0]["headway_mean_s"]) != \
+        (jittered[0]["time_to_merge_s"], jittered[0]["headway_mean_s"])
+    assert frontier_name() == "frontier" and frontier_name(0.6) == "frontier-gaps0.6"
+    paths = write_frontier(tmp_path, episodes=2, gap_jitter=0.3)
+    assert paths["md"].name == "frontier-gaps0.3.md" and json.loads(paths["json"].read_text())["gap_jitter"] == 0.3
+    assert "U[0.7, 1.3]" in paths["md"].read_text()
+    with pytest.raises(ValueError, match="gap_jitter"):
+        cut_in_frontier(tolerances=[4.0], episodes=2, env_config={"gap_jitter": 2.0})

@@ -273,6 +273,8 @@ def test_command(tmp_path, capsys):
     _refused(["dial", str(tmp_path / "nope")], capsys, "ROOT")
     _refused(["dial", str(tmp_path), "--density", "dense"], capsys, "--density 'dense'")
     _refused(["dial", str(tmp_path), "--confidence", "1.5"], capsys, "--confidence 1.5")
+    _refused(["dial", str(tmp_path), "--frontier", "5", "--gap-jitter", "0.95"], capsys, "--gap-jitter 0.95")
+    _refused(["dial", str(tmp_path), "--gap-jitter", "0.5"], capsys, "only with --frontier")
     (tmp_path / "afile").write_text("")
     _refused(["dial", str(tmp_path), "--out", str(tmp_path / "afile")], capsys, "--out")
     (tmp_path / "bare").mkdir()

@@ -230,9 +230,9 @@ def test_waiting_reward_is_off_by_default_and_charged_only_before_the_merge():
     assert np.isclose(timed["return"] - paper["return"], -0.25 * first)
 
 
-def test_gap_spread_zero_is_the_papers_scene_and_a_spread_varies_the_gaps_within_it():
-    paper, even, spread = make(density=0.6).unwrapped, make(density=0.6, gap_spread=0.0).unwrapped, \
-        make(density=0.6, gap_spread=0.5).unwrapped
+def test_gap_jitter_zero_is_the_papers_scene_and_a_jitter_varies_the_gaps_within_it():
+    paper, even, spread = make(density=0.6).unwrapped, make(density=0.6, gap_jitter=0.0).unwrapped, \
+        make(density=0.6, gap_jitter=0.5).unwrapped
     ratios = []
     for seed in range(10):
         for env in (paper, even, spread):
@@ -242,5 +242,5 @@ def test_gap_spread_zero_is_the_papers_scene_and_a_spread_varies_the_gaps_within
         for front, rear in zip(traffic[:-1], traffic[1:]):
             ratios.append((front.position[0] - rear.position[0] - 12.0) / (rear.speed / 0.6))
     assert 0.5 <= min(ratios) < 0.7 and 1.3 < max(ratios) <= 1.5  # U[1 - s, 1 + s] of v_rear / rho
-    with pytest.raises(ValueError, match="gap_spread"):
-        OnRampMergeEnv(config={"gap_spread": 1.0})
+    with pytest.raises(ValueError, match="gap_jitter"):
+        OnRampMergeEnv(config={"gap_jitter": 1.0})

@@ -158,7 +158,7 @@ def _spread_row(step: int, time_s: float, r: np.ndarray) -> dict:
 
 def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: int = 100,
                     seed_base: int = FRONTIER_SEED_BASE, tight_merge: dict | None = None,
-                    progress: bool = False) -> list[dict]:
+                    progress: bool = False, env_config: dict | None = None) -> list[dict]:
     """Time to merge against the closeness of the merge, for the scripted gap driver.
 
     For each alignment tolerance, :class:`mergelab.agents.policies.GapMergePolicy` (bumper gaps of at
@@ -169,7 +169,8 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     :data:`mergelab.core.costs.TIGHT_MERGE_ON`). Returns one dict per tolerance: ``{"align_tolerance_m", "episodes",
     "success_rate", "paper_cost", "cost_with_c_h", "cost_with_c_h_ci", "time_to_merge_s",
     "time_to_merge_ci", "headway_mean_s", "headway_p10_s"}``, the costs over every episode, times and
-    headways over the successful ones, intervals 95 % bootstrap over episodes.
+    headways over the successful ones, intervals 95 % bootstrap over episodes. ``env_config`` overrides
+    the scenario (for instance ``{"gap_jitter": 0.6}``, gaps that differ within a scene).
 
     Raises
     ------
@@ -198,7 +199,8 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     out = []
     for tol in tols:
         driver = GapMergePolicy(min_front=2.0, min_rear=2.5, align_tolerance=tol)
-        rows = run_episodes(lambda obs, env, d=driver: d(env), density, episodes, seed_base, progress=progress)
+        rows = run_episodes(lambda obs, env, d=driver: d(env), density, episodes, seed_base, progress=progress,
+                            env_config=env_config)
         total = [r["cost"] for r in as_trained(rows, p)]
         succ = [r for r in rows if r["success"]]
         ttm = [r["time_to_merge"] for r in succ]
@@ -214,7 +216,8 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     return out
 
 
-def frontier_markdown(rows: list[dict], command: str = "", date: str = "", wall_s: float | None = None) -> str:
+def frontier_markdown(rows: list[dict], command: str = "", date: str = "", wall_s: float | None = None,
+                      gap_jitter: float = 0.0) -> str:
     """:func:`cut_in_frontier`'s rows as a Markdown table."""
     def ci(c, digits=3):
         return f"[{c[0]:.{digits}f}, {c[1]:.{digits}f}]" if c else ""
@@ -230,16 +233,24 @@ def frontier_markdown(rows: list[dict], command: str = "", date: str = "", wall_
         lines.append(f"| {r['align_tolerance_m']:g} | {r['episodes']} | {r['success_rate']:.1f} | {r['paper_cost']:.3f} | "
                      f"{r['cost_with_c_h']:.3f} {ci(r['cost_with_c_h_ci'])} | {ttm} | {head} |")
     lines += ["", "The scripted gap driver (bumper gaps of at least 2 m ahead and 2.5 m behind) lines up with its gap's "
-              "centre to within the alignment before it holds speed; medium density, seeds 500000 + i, no shield. "
+              "centre to within the alignment before it holds speed; medium density, seeds 500000 + i, no shield"
+              + (f", gaps that differ within a scene (gap_jitter {gap_jitter:g}: each gap's v_rear / rho scaled by "
+                 f"U[{1 - gap_jitter:g}, {1 + gap_jitter:g}])" if gap_jitter else ", the paper's spacing") + ". "
               "The cost with c_h adds, per episode, the tight-merge term of its merge (0.1 at most, 0 from 1 s of "
               "headway); intervals are 95 % bootstraps over episodes."]
     return "\n".join(lines) + "\n"
 
 
-def write_frontier(out_dir, episodes: int = 300, progress: bool = False) -> dict:
-    """Run :func:`cut_in_frontier` at medium density and write ``frontier.md`` and ``frontier.json`` (the rows,
-    the command, the commit, the date, the wall time, the cores) into ``out_dir`` atomically; returns
-    ``{"md", "json"} -> path``."""
+def frontier_name(gap_jitter: float = 0.0) -> str:
+    """The stem of :func:`write_frontier`'s files: ``frontier``, or ``frontier-gaps<s>`` for a ``gap_jitter``."""
+    return "frontier" if not gap_jitter else f"frontier-gaps{gap_jitter:g}"
+
+
+def write_frontier(out_dir, episodes: int = 300, progress: bool = False, gap_jitter: float = 0.0) -> dict:
+    """Run :func:`cut_in_frontier` at medium density and write ``<stem>.md`` and ``<stem>.json`` (the rows,
+    the command, the commit, the date, the wall time, the cores; stem :func:`frontier_name`) into ``out_dir``
+    atomically; returns ``{"md", "json"} -> path``. ``gap_jitter`` > 0 drives scenes whose gaps differ
+    (the environment's ``gap_jitter``); 0 is the paper's traffic."""
     import os
     import time
     from datetime import datetime, timezone
@@ -249,14 +260,17 @@ def write_frontier(out_dir, episodes: int = 300, progress: bool = False) -> dict
     from mergelab.run.provenance import invocation
 
     t0 = time.perf_counter()
-    rows = cut_in_frontier(episodes=episodes, progress=progress)
+    env_config = {"gap_jitter": float(gap_jitter)} if gap_jitter else None
+    rows = cut_in_frontier(episodes=episodes, progress=progress, env_config=env_config)
     wall = time.perf_counter() - t0
     command, date = invocation(), datetime.now(timezone.utc).isoformat(timespec="seconds")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"md": out / "frontier.md", "json": out / "frontier.json"}
-    atomic_write_text(paths["md"], frontier_markdown(rows, command, date, wall))
+    stem = frontier_name(gap_jitter)
+    paths = {"md": out / f"{stem}.md", "json": out / f"{stem}.json"}
+    atomic_write_text(paths["md"], frontier_markdown(rows, command, date, wall, gap_jitter))
     atomic_write_json(paths["json"], {"rows": rows, "density": "medium", "seed_base": FRONTIER_SEED_BASE,
+                                      "gap_jitter": float(gap_jitter),
                                       "command": command, "commit": git_commit(), "date": date, "wall_time_s": wall,
                                       "cores": os.cpu_count()})
     return paths

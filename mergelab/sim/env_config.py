@@ -89,7 +89,7 @@ def _check_scene(cfg: dict) -> None:
     _integer("vehicles_count", cfg["vehicles_count"], 1, MAX_VEHICLES)
     _number("safe_distance", cfg["safe_distance"], 0.0, 1000.0)
     _number("leader_jitter", cfg["leader_jitter"], 0.0, 10.0)
-    _number("gap_spread", cfg["gap_spread"], 0.0, 0.9)
+    _number("gap_jitter", cfg["gap_jitter"], 0.0, 0.9)
     speed = cfg["initial_speed"]
     if not isinstance(speed, (list, tuple, np.ndarray)) or len(speed) != 2:
         _fail("initial_speed", speed, f"[low, high] with 0 <= low <= high <= {MAX_SPEED:g} m/s")

@@ -38,6 +38,9 @@ def register(subparsers) -> None:
                    help="also drive the scripted gap driver, careful to loose, EPISODES medium scenes each (seeds "
                    "500000 + i), and write its time to merge against its cost with and without c_h to "
                    "ROOT/dial-tight/frontier.md, frontier.json (--out: frontier.md, frontier.json)")
+    p.add_argument("--gap-jitter", type=float, default=0.0, metavar="S",
+                   help="with --frontier: drive scenes whose gaps differ, each gap's v_rear / rho scaled by U[1 - S, "
+                   "1 + S], S in [0, 0.9] (default 0, the paper's even gaps), into frontier-gaps<S>.md, .json instead")
     p.add_argument("--readme", metavar="FILE",
                    help="also replace FILE's blocks generated from dial.md and eta.md (between '<!-- generated ... "
                    "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md), and its block from "
@@ -57,17 +60,23 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
             raise ValueError(f"--out {args.out!r}: expected a directory, not a file")
         dial_dir = eta_dir = out
         tight = {"md": out / "dial-tight.md", "json": out / "dial-tight.json"}
-        front = {"md": out / "frontier.md", "json": out / "frontier.json"}
+        front_dir = out
     else:
         dial_dir, eta_dir = root / "dial", root / "sensitivity"
         tight = {"md": root / "dial-tight" / "dial.md", "json": root / "dial-tight" / "dial.json"}
-        front = {"md": root / "dial-tight" / "frontier.md", "json": root / "dial-tight" / "frontier.json"}
+        front_dir = root / "dial-tight"
     paths = {"dial_md": dial_dir / "dial.md", "dial_json": dial_dir / "dial.json", "eta_md": eta_dir / "eta.md",
              "eta_json": eta_dir / "eta.json", "tight_md": tight["md"], "tight_json": tight["json"]}
+    C.number("--gap-jitter", args.gap_jitter, 0.0, 0.9)
+    if args.gap_jitter and args.frontier is None:
+        raise ValueError(f"--gap-jitter {args.gap_jitter!r}: only with --frontier (it sets the frontier's scenes)")
     if args.frontier is not None:
         if isinstance(args.frontier, bool) or args.frontier < 2:
             raise ValueError(f"--frontier {args.frontier!r}: expected a number of episodes >= 2")
-        paths.update(frontier_md=front["md"], frontier_json=front["json"])
+        from mergelab.run.anatomy import frontier_name
+
+        stem = frontier_name(args.gap_jitter)
+        paths.update(frontier_md=front_dir / f"{stem}.md", frontier_json=front_dir / f"{stem}.json")
     C.output_files("--out" if args.out is not None else "ROOT", paths.values())
     if args.readme is not None:
         from mergelab.run.readme import check_file
@@ -96,7 +105,8 @@ def run(args: argparse.Namespace) -> int:
     if args.frontier is not None:
         from mergelab.run import anatomy
 
-        written.append(anatomy.write_frontier(paths["frontier_md"].parent, args.frontier, progress=True))
+        written.append(anatomy.write_frontier(paths["frontier_md"].parent, args.frontier, progress=True,
+                                              gap_jitter=args.gap_jitter))
     for p in written:
         print(p["md"].read_text())
     print("wrote " + ", ".join(str(p) for w in written for p in w.values()))
