@@ -31,7 +31,7 @@ class RewardParams:
     waiting: float = 0.0
     """r_t, not in the paper (0 turns it off): added at each decision that ends with the ego not yet
     merged. The paper's reward holds no price for time: a negative value makes an earlier merge worth
-    reward (docs/modelling.md#time-to-merge)."""
+    reward (docs/modelling.md#a-price-on-time)."""
 
 
 @dataclass(frozen=True)
