@@ -49,7 +49,8 @@ from pathlib import Path
 import numpy as np
 
 from mergelab.run.checkpoint import atomic_write_json, atomic_write_text, git_commit
-from mergelab.run.dial_data import _point, _values, as_trained, episode_arrays, read_group, trained_cost
+from mergelab.run.dial_data import (_point, _values, as_trained, episode_arrays, group_rewards, read_group,
+                                    trained_cost)
 from mergelab.run.provenance import invocation
 from mergelab.run.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check_confidence,
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
@@ -219,13 +220,14 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
     Returns
     -------
     dict
-        ``{"root", "group", "cost_counted", "density", "confidence", "resamples", "seed", "risks",
+        ``{"root", "group", "cost_counted", "reward", "density", "confidence", "resamples", "seed", "risks",
         "kinds": {kind: {"levels": [level], "differences": {name: difference}, "missing": [where], "wheres": [where per risk]}}, "missing": [where]}``.
         A level holds ``risk``, ``where``, ``seeds``, ``episodes`` (per seed), ``n_episodes``, ``success``
         (% pooled over episodes, Wilson interval, ``k`` of ``n``), ``cost`` and ``time_to_merge`` (``mean``
         over seeds of the per-seed means, ``lo``/``hi`` of the hierarchical bootstrap, ``per_seed``,
         ``n_episodes`` counted,
-        ``interval``); a level without runs is ``None`` and named in ``missing``. A difference (of
+        ``interval``); a level without runs is ``None`` and named in ``missing``. ``reward`` lists the distinct
+        reward overrides the runs trained under (``[{}]``: the paper's reward). A difference (of
         :data:`DIFFERENCES`, claimed negative) holds ``mean``, ``lo``, ``hi``, ``paired``, ``direction``
         (``"claimed"``, ``"opposite"`` or None: its interval holds 0), ``excludes_zero`` and, where both
         sides have two or more seeds, ``seeds_needed``: the training seeds per level at which a difference
@@ -239,13 +241,14 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
     """
     root, density, group = Path(root), check_density(density), check_group(group)
     confidence, resamples = check_confidence(confidence), check_resamples(resamples)
-    kinds, missing = {}, []
+    kinds, missing, rewards = {}, [], []
     for kind in KINDS:
         levels, lost, wheres = [], [], []
         for risk in DIAL_RISKS:
             directory, file, where = dial_sources(root, kind, risk, density, group)
             wheres.append(where)
             found = read_group(directory, file)
+            rewards += [r for r in (group_rewards(directory) if found else []) if r not in rewards]
             levels.append(_level(risk, where, found, confidence, resamples, seed) if found else None)
             if not found:
                 lost.append(where)
@@ -264,9 +267,9 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         for lv in k["levels"]:
             if lv is not None:
                 lv.pop("_arrays")
-    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "density": density,
-            "confidence": confidence, "resamples": resamples, "seed": seed, "risks": list(DIAL_RISKS), "kinds": kinds,
-            "missing": missing}
+    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "reward": rewards or [{}],
+            "density": density, "confidence": confidence, "resamples": resamples, "seed": seed,
+            "risks": list(DIAL_RISKS), "kinds": kinds, "missing": missing}
 
 
 # ---------------------------------------------------------------- the dial's goals
@@ -422,11 +425,24 @@ def pct(confidence: float) -> str:
     return f"{100 * confidence:g} %"
 
 
+def reward_text(table: dict) -> str:
+    """The reward the table's runs trained under, as a sentence (none for the paper's reward alone)."""
+    over = [r for r in table.get("reward", [{}]) if r]
+    if not over:
+        return ""
+    said = "; ".join(", ".join(f"{k} = {v:g}" if isinstance(v, (int, float)) else f"{k} = {v!r}"
+                               for k, v in sorted(r.items())) for r in over)
+    mixed = " (the runs differ: " + str(len(table["reward"])) + " settings)" if len(table["reward"]) > 1 else ""
+    return f"Reward: the paper's, with {said}{mixed} (docs/modelling.md#a-price-on-time). "
+
+
 def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str = "") -> str:
     """The dial's table, differences and goals as Markdown (``table.md``'s style: ``mean [interval]``)."""
     cov = pct(table["confidence"])
     group = table.get("group", "dial")
     title = "" if group == "dial" else f", trained with the tight-merge cost (`{group}/`)"
+    if any(table.get("reward", [{}])):
+        title += " and a reward changed from the paper's"
     lines = [f"### The risk dial at {table['density']} density{title}", ""]
     if command or date:
         lines += [f"Written by `{command}` on {date}." if command else f"Written on {date}.", ""]
@@ -457,7 +473,7 @@ def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str =
     lines += [f"| {g['kind']} | ({g['id'][0]}) {g['goal']} | **{g['verdict']}** | {g['numbers']} | {g['reading']} |"
               for g in goals]
     res = f"{table['resamples']:,}".replace(",", " ")
-    lines += ["", f"Cost counted: {table.get('cost_counted', GROUPS['dial'])}. "
+    lines += ["", f"Cost counted: {table.get('cost_counted', GROUPS['dial'])}. {reward_text(table)}"
               f"Success % pools every episode of every seed with the Wilson score interval. Cost (per episode), "
               f"merge s (time to merge, successful episodes) and headway s (the smaller time headway of the "
               f"merge, successful episodes; — where the evaluations did not record it) are means over seeds of "

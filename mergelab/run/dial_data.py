@@ -55,6 +55,24 @@ def trained_cost(seed_dir: Path):
         raise ValueError(f"{seed_dir / 'config.json'}: train.env.cost={over!r} is not a cost: {err}") from None
 
 
+def trained_reward(seed_dir: Path) -> dict:
+    """The reward overrides a run trained under, from its ``config.json`` (``train.env.reward``, for instance
+    ``{"waiting": -0.25}``); ``{}`` for the paper's reward or where there is no config."""
+    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
+    over = ((cfg or {}).get("train") or {}).get("env", {}).get("reward", {}) if isinstance(cfg, dict) else {}
+    return dict(over) if isinstance(over, dict) else {}
+
+
+def group_rewards(group: Path) -> list[dict]:
+    """The distinct reward overrides (:func:`trained_reward`) of the seed directories of ``group``, in seed order."""
+    out = []
+    for _, d in _seed_dirs(group):
+        r = trained_reward(d)
+        if r not in out:
+            out.append(r)
+    return out
+
+
 def as_trained(rows: list[dict], params) -> list[dict]:
     """``rows`` with each episode's cost as the policy was trained to count it: plus the tight-merge term of
     its merge (:func:`mergelab.core.costs.tight_merge_cost` of the row's ``merge_headway``), where ``params``

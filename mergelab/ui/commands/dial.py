@@ -26,8 +26,8 @@ def register(subparsers) -> None:
         "fails / undecided / no data). Per eta: achieved cost, cost / eta, success, time to merge, final lambda. "
         "Prints the tables and writes ROOT/dial/dial.md, dial.json and ROOT/sensitivity/eta.md, eta.json (or all "
         "four into --out); where ROOT/dial-tight/ holds runs (the dial trained with the tight-merge cost c_h), also "
-        "ROOT/dial-tight/dial.md, dial.json (--out: dial-tight.md, dial-tight.json). Nothing is evaluated, except "
-        "with --frontier.")
+        "ROOT/dial-tight/dial.md, dial.json (--out: dial-tight.md, dial-tight.json); a ROOT of dial-tight/ runs "
+        "alone (data/dial-time/) gets that report only. Nothing is evaluated, except with --frontier.")
     p.add_argument("root", metavar="ROOT", help="data root or campaign directory holding dial/ (and sensitivity/, "
                    "binding/)")
     p.add_argument("--density", default="medium", help=f"one of {', '.join(DENSITIES)} (default medium)")
@@ -90,13 +90,25 @@ def run(args: argparse.Namespace) -> int:
     from mergelab.run import dial as D
     from mergelab.run import eta as E
 
-    # the dial first: without dial runs it refuses before anything is written
-    dial = D.write_dial_report(args.root, args.out, density=args.density, confidence=args.confidence)
-    eta = E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)
-    written = [dial, eta]
+    # the tables first: with neither dial/ nor dial-tight/ runs it refuses before anything is written
     try:
         table = D.dial_table(args.root, args.density, args.confidence, group="dial-tight")
     except ValueError:  # no dial-tight runs (every argument was checked above)
+        table = None
+    try:
+        dial_table = D.dial_table(args.root, args.density, args.confidence)
+    except ValueError:
+        if table is None:
+            raise
+        dial_table = None  # a root of dial-tight/ runs alone (such as data/dial-time/): their report only
+        if args.readme is not None:
+            raise ValueError(f"--readme {args.readme!r}: {args.root} holds no dial/ runs, so there is no dial.md "
+                             "block to fill") from None
+    written, dial = [], None
+    if dial_table is not None:
+        dial = D.write_report(paths["dial_md"].parent, "dial", dial_table, D.dial_goals(dial_table), D.dial_markdown)
+        written += [dial, E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)]
+    if table is None:
         tight = None
     else:
         tight = D.write_report(paths["tight_md"].parent, paths["tight_md"].stem, table, D.dial_goals(table),
@@ -113,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     if args.readme is not None:
         from mergelab.run.readme import check_file, report_body, update_file
 
+        eta = written[1]
         blocks = {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
                   "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))}
         try:  # the dial-tight block is optional: a README may quote the paper's dial only
