@@ -241,14 +241,15 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
     """
     root, density, group = Path(root), check_density(density), check_group(group)
     confidence, resamples = check_confidence(confidence), check_resamples(resamples)
-    kinds, missing, rewards = {}, [], []
+    kinds, missing, read = {}, [], []
     for kind in KINDS:
         levels, lost, wheres = [], [], []
         for risk in DIAL_RISKS:
             directory, file, where = dial_sources(root, kind, risk, density, group)
             wheres.append(where)
             found = read_group(directory, file)
-            rewards += [r for r in (group_rewards(directory) if found else []) if r not in rewards]
+            if found and directory not in read:
+                read.append(directory)
             levels.append(_level(risk, where, found, confidence, resamples, seed) if found else None)
             if not found:
                 lost.append(where)
@@ -267,7 +268,7 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         for lv in k["levels"]:
             if lv is not None:
                 lv.pop("_arrays")
-    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "reward": rewards or [{}],
+    return {"root": str(root), "group": group, "cost_counted": GROUPS[group], "reward": group_rewards(*read) or [{}],
             "density": density, "confidence": confidence, "resamples": resamples, "seed": seed,
             "risks": list(DIAL_RISKS), "kinds": kinds, "missing": missing}
 

@@ -42,13 +42,18 @@ def _seed_dirs(group: Path) -> list[tuple[int, Path]]:
     return sorted(found)
 
 
+def _env_override(seed_dir: Path, key: str):
+    """``train.env.<key>`` of a run's ``config.json`` as written (``{}`` where there is none)."""
+    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
+    return ((cfg or {}).get("train") or {}).get("env", {}).get(key, {}) if isinstance(cfg, dict) else {}
+
+
 def trained_cost(seed_dir: Path):
     """The :class:`mergelab.core.costs.CostParams` a run trained under, from its ``config.json``
     (``train.env.cost``; the defaults, the paper's cost, when there is none)."""
     from mergelab.core.costs import CostParams
 
-    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
-    over = ((cfg or {}).get("train") or {}).get("env", {}).get("cost", {}) if isinstance(cfg, dict) else {}
+    over = _env_override(seed_dir, "cost")
     try:
         return CostParams(**(over if isinstance(over, dict) else {}))
     except TypeError as err:
@@ -58,18 +63,18 @@ def trained_cost(seed_dir: Path):
 def trained_reward(seed_dir: Path) -> dict:
     """The reward overrides a run trained under, from its ``config.json`` (``train.env.reward``, for instance
     ``{"waiting": -0.25}``); ``{}`` for the paper's reward or where there is no config."""
-    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
-    over = ((cfg or {}).get("train") or {}).get("env", {}).get("reward", {}) if isinstance(cfg, dict) else {}
+    over = _env_override(seed_dir, "reward")
     return dict(over) if isinstance(over, dict) else {}
 
 
-def group_rewards(group: Path) -> list[dict]:
-    """The distinct reward overrides (:func:`trained_reward`) of the seed directories of ``group``, in seed order."""
+def group_rewards(*groups: Path) -> list[dict]:
+    """The distinct reward overrides (:func:`trained_reward`) of the seed directories of ``groups``, in order."""
     out = []
-    for _, d in _seed_dirs(group):
-        r = trained_reward(d)
-        if r not in out:
-            out.append(r)
+    for group in groups:
+        for _, d in _seed_dirs(group):
+            r = trained_reward(d)
+            if r not in out:
+                out.append(r)
     return out
 
 

@@ -141,7 +141,7 @@ class OnRampMergeEnv(AbstractEnv):
             "safe_distance": 12.0,  # d_s [m] of the spacing d = d_s + v_rear / rho
             "initial_speed": [17.0, 27.0],  # [m/s], every vehicle including the ego
             "leader_jitter": 1.0,  # leader placed within +- jitter/2 gaps of the merge-zone end
-            "gap_jitter": 0.0,  # each gap's v_rear / rho scaled by U[1 - s, 1 + s]; 0: the paper's even gaps
+            "gap_jitter": 0.0,  # each gap's v_rear / rho scaled by U[1 - s, 1 + s]; 0: the paper's spacing
             "controller": "mpc",  # ego low-level control: "mpc" or "highway" (highway-env's PID)
             "predictor": "mpc",  # predictor of the cost term c_r: "mpc" or "simple"
             "mpc": {},  # overrides of mergelab.sim.mpc.MPCConfig
@@ -243,8 +243,8 @@ class OnRampMergeEnv(AbstractEnv):
         speeds = rng.uniform(v_lo, v_hi, size=cfg["vehicles_count"])
         gap0 = cfg["safe_distance"] + speeds[0] / self.rho
         x = g.merge_end + (rng.uniform() - 0.5) * cfg["leader_jitter"] * gap0
-        spread = float(cfg["gap_jitter"])  # drawn only when on, so the paper's scenes keep their draws
-        scale = rng.uniform(1.0 - spread, 1.0 + spread, size=len(speeds)) if spread > 0 else np.ones(len(speeds))
+        jitter = float(cfg["gap_jitter"])  # drawn only when on, so the paper's scenes keep their draws
+        scale = rng.uniform(1.0 - jitter, 1.0 + jitter, size=len(speeds)) if jitter > 0 else np.ones(len(speeds))
         self.initial_gaps = []
         for i, v in enumerate(speeds):
             if i > 0:

@@ -40,7 +40,7 @@ def register(subparsers) -> None:
                    "ROOT/dial-tight/frontier.md, frontier.json (--out: frontier.md, frontier.json)")
     p.add_argument("--gap-jitter", type=float, default=0.0, metavar="S",
                    help="with --frontier: drive scenes whose gaps differ, each gap's v_rear / rho scaled by U[1 - S, "
-                   "1 + S], S in [0, 0.9] (default 0, the paper's even gaps), into frontier-gaps<S>.md, .json instead")
+                   "1 + S], S in [0, 0.9] (default 0, the paper's spacing), into frontier-gaps<S>.md, .json instead")
     p.add_argument("--readme", metavar="FILE",
                    help="also replace FILE's blocks generated from dial.md and eta.md (between '<!-- generated ... "
                    "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md), and its block from "
@@ -104,10 +104,11 @@ def run(args: argparse.Namespace) -> int:
         if args.readme is not None:
             raise ValueError(f"--readme {args.readme!r}: {args.root} holds no dial/ runs, so there is no dial.md "
                              "block to fill") from None
-    written, dial = [], None
+    written, dial, eta = [], None, None
     if dial_table is not None:
         dial = D.write_report(paths["dial_md"].parent, "dial", dial_table, D.dial_goals(dial_table), D.dial_markdown)
-        written += [dial, E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)]
+        eta = E.write_eta_report(args.root, args.out, density=args.density, confidence=args.confidence)
+        written += [dial, eta]
     if table is None:
         tight = None
     else:
@@ -125,7 +126,6 @@ def run(args: argparse.Namespace) -> int:
     if args.readme is not None:
         from mergelab.run.readme import check_file, report_body, update_file
 
-        eta = written[1]
         blocks = {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
                   "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))}
         try:  # the dial-tight block is optional: a README may quote the paper's dial only
