@@ -1,7 +1,9 @@
 """mergelab: human-aligned safe RL for highway on-ramp merging.
 
-The package is built in five layers, lowest first; each imports only the
-layers below it:
+This package is the method; the evidence made with it (sweeps, the campaign,
+statistics, tables, claims, studies, reports) lives beside it in ``mergestudy``,
+which imports ``mergelab`` and never the other way round. The method is built in
+layers, lowest first; each imports only the layers below it:
 
 ========== =========================================== =============================
 folder     what                                         uses
@@ -12,8 +14,9 @@ folder     what                                         uses
            the action shield, observation wrappers
 ``agents`` decision makers: SACD, Dueling DQN, PPO's    torch (the learners)
            actor, the Lattice planner, scripted drivers
-``run``    training, evaluation, sweeps, checkpoints,   everything below
-           benchmarks, the Theorem 1 check
+``training`` the method registry, training and resuming   everything below
+           one run, evaluation, checkpoints, logs
+``bench``  the method's speed (``mergelab bench``)       everything below
 ``ui``     the ``mergelab`` command, plots, widgets     everything below
 ========== =========================================== =============================
 
@@ -43,9 +46,8 @@ SHORT_NAMES = {
     "mpc": "mergelab.sim.mpc",
     "shield": "mergelab.sim.shield",
     "policies": "mergelab.agents.policies",
-    "train": "mergelab.run.train",
-    "evaluate": "mergelab.run.evaluate",
-    "sweep": "mergelab.run.sweep",
+    "train": "mergelab.training.trainer",
+    "evaluate": "mergelab.training.evaluation",
     "plots": "mergelab.ui.plots.road",
 }
 """``from mergelab import NAME`` -> the module it stands for."""

@@ -11,7 +11,7 @@ def local_ray():
     when Ray is not installed or cannot start on this machine. Yields the ``ray`` module."""
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'mergelab[ray]')")
     try:
-        from mergelab.run.ray_backend import start_local_ray
+        from mergestudy.experiments.ray_backend import start_local_ray
 
         start_local_ray(num_cpus=2)
     except Exception as err:  # pragma: no cover - depends on the machine

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mergelab.run.anatomy import cost_anatomy, gap_spread, main_lane_gaps
+from mergestudy.studies.dial_scenes import cost_anatomy, gap_spread, main_lane_gaps
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -84,7 +84,7 @@ def test_gap_spread_reports_each_step_and_refuses_bad_input():
 
 
 def test_the_frontier_drives_the_scene_it_is_given_and_names_its_files(tmp_path):
-    from mergelab.run.anatomy import cut_in_frontier, frontier_name, write_frontier
+    from mergestudy.studies.dial_scenes import cut_in_frontier, frontier_name, write_frontier
 
     paper = cut_in_frontier(tolerances=[4.0], episodes=4)
     jittered = cut_in_frontier(tolerances=[4.0], episodes=4, env_config={"gap_jitter": 0.6})

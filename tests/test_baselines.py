@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import torch
 
-from mergelab.run import checkpoint as ckpt
+from mergelab.training import checkpoint as ckpt
 from mergelab.ui.cli import main
-from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
-from mergelab.run.train import LOG_COLUMNS, METHODS, TrainConfig, resume_trainer
+from mergelab.training.offpolicy import OffPolicyTrainer as Trainer
+from mergelab.training.trainer import LOG_COLUMNS, METHODS, TrainConfig, resume_trainer
 
 STEPS, EPOCH, EPISODES = 120, 60, 2
 OFF_POLICY = ["hidden_sizes=16,16", "batch_size=16", "learning_starts=60", "update_every=4", "buffer_size=2000"]
@@ -111,7 +111,7 @@ def check_evaluation(out, algo: str, shield, tmp_path, capsys):
 
 
 def test_ppo_policy_file_reproduces_the_sb3_actor_restored_from_the_tensor_checkpoint(runs):
-    from mergelab.run.evaluate import load_policy_file
+    from mergelab.training.evaluation import load_policy_file
 
     model = resume_trainer(runs / "ppo").model  # SB3's PPO rebuilt from tensors, never unpickled
     loaded = load_policy_file(runs / "ppo" / "policy.pt", method="ppo")
@@ -128,8 +128,8 @@ def test_ppo_trains_on_reward_minus_cost_and_logs_the_reward():
     import gymnasium as gym
 
     import mergelab  # noqa: F401
-    from mergelab.run.ppo import RewardMinusCost, SeededEpisodes
-    from mergelab.run.train import episode_seed
+    from mergelab.training.sb3_ppo import RewardMinusCost, SeededEpisodes
+    from mergelab.training.trainer import episode_seed
 
     bare, wrapped = gym.make("mergelab/OnRampMerge-v0"), SeededEpisodes(RewardMinusCost(
         gym.make("mergelab/OnRampMerge-v0")), seed=5, first_episode=3)
@@ -170,7 +170,7 @@ def test_ppo_with_the_shield_the_authors_left_out(tmp_path):
     assert ckpt.load(out / "policy.pt")["shield"] == "mpc"
     _, rows = read_log(out / "log.csv")
     assert rows[0]["interventions"] >= 0  # counted (not nan) when the shield is in the loop
-    from mergelab.run.evaluate import evaluate
+    from mergelab.training.evaluation import evaluate
 
     assert evaluate(policy=out, episodes=1)["shield"] == "mpc"  # its own shield by default
 
@@ -201,7 +201,7 @@ def test_a_checkpoint_from_another_method_is_refused(runs, tmp_path, capsys):
     assert "holds method 'dueling-dqn'; expected 'sacd-lag-tm'" in capsys.readouterr().err
     assert main(["evaluate", "--policy", str(ppo), "--algo", "dueling-dqn", "--episodes", "1"]) == 2
     assert "holds method 'ppo'; expected 'dueling-dqn'" in capsys.readouterr().err
-    from mergelab.run.ppo import PPOTrainer
+    from mergelab.training.sb3_ppo import PPOTrainer
 
     with pytest.raises(ValueError, match=r"dueling-dqn/checkpoint.pt lacks \['ppo'\]"):
         PPOTrainer.resume(dqn)
@@ -229,8 +229,8 @@ def test_lattice_evaluates_through_the_cli_with_its_planning_time(tmp_path, caps
 def test_a_non_finite_ppo_loss_stops_training_and_keeps_the_last_checkpoint(tmp_path, monkeypatch):
     from stable_baselines3 import PPO
 
-    from mergelab.run.ppo import PPOTrainer
-    from mergelab.run.train import TrainingDiverged
+    from mergelab.training.sb3_ppo import PPOTrainer
+    from mergelab.training.trainer import TrainingDiverged
 
     real = PPO.train
 

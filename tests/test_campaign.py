@@ -1,4 +1,4 @@
-"""Tests for mergelab.run.campaign and ``mergelab sweep --preset``.
+"""Tests for mergestudy.experiments.campaign and ``mergelab sweep --preset``.
 
 The paper's campaign is checked as data (its groups, the seed-major order, that its
 ``results`` runs are the runs of the equivalent hand-typed sweep) and through
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from mergelab.run import campaign as C
-from mergelab.run import campaign_report as CR
-from mergelab.run import sweep as S
-from mergelab.run.worker import missing_evaluations
+from mergestudy.experiments import campaign as C
+from mergestudy.experiments import campaign_plan as CR
+from mergestudy.experiments import sweep as S
+from mergestudy.experiments.worker import missing_evaluations
 from mergelab.ui import cli
 
 HAND_RUN = ["sweep", "--algos", "sacd-lag,sacd,sacd-lag-m,ppo,sacd-lag-simple,dueling-dqn", "--seeds", "0-2",
@@ -87,7 +87,7 @@ def test_paper_groups_are_the_experiments():
     assert (ev["episodes"], ev["risk"], ev["extra_risks"]) == (1000, 50.0, [10.0, 90.0])
     assert C.PAPER.evaluation(groups["results"])["episodes"] == 400
     assert (C.PAPER.steps, C.PAPER.densities, C.PAPER.eval_episodes) == (50_000, ("high", "medium", "low"), 400)
-    from mergelab.run.evaluate import DEFAULT_SEED_BASE
+    from mergelab.training.evaluation import DEFAULT_SEED_BASE
 
     assert C.PAPER.seed_base == DEFAULT_SEED_BASE  # the seeds `mergelab evaluate` uses by default
 
@@ -120,7 +120,7 @@ def test_results_runs_are_the_hand_typed_sweeps_runs(tmp_path):
     """The results group's runs train exactly what the equivalent `mergelab sweep` trains, so the runs that
     sweep finished are finished for the campaign (and the interrupted ones resume)."""
     args = cli.build_parser().parse_args([a.format(out=tmp_path) for a in HAND_RUN])
-    from mergelab.ui.commands.sweep import method_fields, train_fields
+    from mergestudy.commands.sweep import method_fields, train_fields
 
     hand = S.SweepConfig(algos=args.algos, seeds=args.seeds, steps=args.steps, out=args.out, density=args.density,
                          train=train_fields(args.extra, "--"), method_train=method_fields(args.method_extra)).runs()
@@ -186,7 +186,7 @@ def test_missing_evaluations_follow_seeds_length_age_and_risk(tmp_path):
 
 
 def test_extra_risks_are_their_own_files_and_must_match_their_risk(tmp_path):
-    from mergelab.run.worker import evaluation_targets
+    from mergestudy.experiments.worker import evaluation_targets
 
     ev = {"densities": ["medium"], "episodes": 10, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
           "extra_risks": [10.0, 90.0]}
@@ -315,7 +315,7 @@ def test_help_lists_the_campaign(capsys):
 def test_evaluate_run_writes_each_extra_risk_at_its_risk(tmp_path):
     import shutil
 
-    from mergelab.run.worker import evaluate_run
+    from mergestudy.experiments.worker import evaluate_run
 
     shutil.copy(Path(__file__).parents[1] / "data/risk/risk-conditioned/policy.pt", tmp_path / "policy.pt")
     ev = {"densities": ["medium"], "episodes": 2, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,

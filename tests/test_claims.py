@@ -1,4 +1,4 @@
-"""Tests for mergelab.run.claims: each verdict (holds, fails, undecided, no data) on constructed sweep
+"""Tests for mergestudy.claims.paper_claims: each verdict (holds, fails, undecided, no data) on constructed sweep
 directories, the collisions-during-training claims from small logs, and `mergelab table --claims`."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mergelab.run import claims as K
-from mergelab.run import results as R
-from mergelab.run.evaluate import DEFAULT_SEED_BASE as SEED_BASE
+from mergestudy.claims import paper_claims as K
+from mergestudy.tables import results_table as R
+from mergelab.training.evaluation import DEFAULT_SEED_BASE as SEED_BASE
 
 DENSITIES = ("high", "medium", "low")
 
@@ -236,7 +236,7 @@ def _train_log(run_dir, ret: float, cost: float, success: list[float], steps: in
 
 
 def test_sigma_claims_from_the_training_logs(tmp_path):
-    from mergelab.run.claims_studies import check_study_claims
+    from mergestudy.claims.study_claims import check_study_claims
 
     base = {"sigma5": tmp_path / "results" / "sacd-lag-tm", "sigma1": tmp_path / "sensitivity" / "sigma1",
             "sigma10": tmp_path / "sensitivity" / "sigma10"}
@@ -269,7 +269,7 @@ def test_sigma_claims_from_the_training_logs(tmp_path):
 def test_variance_ratio_interval():
     from scipy import stats
 
-    from mergelab.run.claims_studies import variance_ratio_interval
+    from mergestudy.claims.study_claims import variance_ratio_interval
 
     a, b = [1.0, 3.0, 2.0, 5.0], [1.0, 1.5, 2.0, 1.2, 1.1]
     r, lo, hi = variance_ratio_interval(a, b)
@@ -294,7 +294,7 @@ def _write_by_density(root, part: str, method: str, seeds, successes: dict) -> N
 
 
 def test_generalisation_claims(tmp_path):
-    from mergelab.run.claims_studies import check_study_claims
+    from mergestudy.claims.study_claims import check_study_claims
 
     _write_by_density(tmp_path, "results", "sacd-lag-tm", range(3), {"low": 396, "medium": 396, "high": 396})
     _write_by_density(tmp_path, "generalisation", "train-low", range(2), {"low": 398, "medium": 393, "high": 360})

@@ -37,7 +37,7 @@ def test_bad_input_is_a_clean_error(argv, text, capsys):
 # --------------------------------------------------------------------------- the widget panel (lesson 02)
 def test_panel_builds_headless_and_follows_the_library():
     from mergelab.core import fuzzy
-    from mergelab.ui.widgets.fuzzy import FuzzyPanel
+    from mergelab.ui.widgets.fuzzy_panel import FuzzyPanel
 
     panel = FuzzyPanel(surface_n=11)
     assert panel.eta == pytest.approx(fuzzy.cost_limit(0.57, 45))
@@ -55,7 +55,7 @@ def test_panel_builds_headless_and_follows_the_library():
 
 def test_panel_reports_when_no_rule_fires():
     from mergelab.core.fuzzy import FuzzyCostLimit
-    from mergelab.ui.widgets.fuzzy import FuzzyPanel
+    from mergelab.ui.widgets.fuzzy_panel import FuzzyPanel
 
     panel = FuzzyPanel(surface_n=11)
     panel.set_system(FuzzyCostLimit(rules={("aggressive", "low"): "large"}))

@@ -34,11 +34,11 @@ def test_subcommand_help_lists_the_deferred_choices(argv, capsys):
     assert exit_.value.code == 0
     text = "".join(capsys.readouterr().out.split())  # argparse wraps lines, also at hyphens
     if argv[0] == "train":
-        from mergelab.run.methods import METHODS
+        from mergelab.training.methods import METHODS
 
         assert all(f"{name}:" in text for name in METHODS) and "methods:" in text
     else:
-        from mergelab.run.evaluate import AGENTS, DEFAULT_SEED_BASE
+        from mergelab.training.evaluation import AGENTS, DEFAULT_SEED_BASE
 
         assert all(name in text for name in AGENTS) and f"default{DEFAULT_SEED_BASE}" in text
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 import mergelab
-from mergelab.run import collect as K
-from mergelab.run import sweep as S
+from mergestudy.experiments import collect as K
+from mergestudy.experiments import sweep as S
 from mergelab.ui import cli
 
 ROOT = Path(mergelab.__file__).resolve().parents[1]

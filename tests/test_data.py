@@ -9,7 +9,7 @@ import torch
 
 import mergelab
 from mergelab.core import fuzzy
-from mergelab.run.evaluate import evaluate, load_policy_file
+from mergelab.training.evaluation import evaluate, load_policy_file
 
 DATA = Path(mergelab.__file__).resolve().parents[1] / "data"
 PER_LEVEL = {"conservative": 10, "neutral": 50, "aggressive": 90}
@@ -36,7 +36,7 @@ def test_no_committed_training_episode_took_a_report_seed():
     before ``episode_seed`` redrew a hash in a band, so this checks the plain hash they used."""
     import csv
 
-    from mergelab.run.harness import REPORT_SEEDS
+    from mergelab.training.harness import REPORT_SEEDS
 
     runs, hits = 0, []
     for cfg in sorted(DATA.rglob("config.json")):
@@ -78,7 +78,7 @@ def test_risk_conditioned_policy_evaluates_and_uses_the_risk():
     # on some committed-evaluation state the two risk levels give different greedy actions
     import gymnasium as gym
 
-    from mergelab.sim.conditioning import EtaObservation
+    from mergelab.sim.eta_observation import EtaObservation
     from mergelab.agents.policies import GapMergePolicy
 
     env = EtaObservation(gym.make("mergelab/OnRampMerge-v0", config={"density": "high"}), risk=50)

@@ -1,4 +1,4 @@
-"""The risk dial's table, goals, reports, command and figures (mergelab.run.dial), on synthetic run directories."""
+"""The risk dial's table, goals, reports, command and figures (mergestudy.studies.risk_dial), on synthetic run directories."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mergelab.run import dial as D
-from mergelab.run import eta as E
-from mergelab.run import stats as S
-from mergelab.run.stats import wilson_interval
+from mergestudy.studies import risk_dial as D
+from mergestudy.studies import eta_sensitivity as E
+from mergestudy import stats as S
+from mergestudy.stats import wilson_interval
 from mergelab.ui import cli
 
 N = 50
@@ -322,7 +322,7 @@ def test_building_the_parser_imports_no_torch():
 def test_figures_are_drawn(tmp_path):
     import matplotlib.pyplot as plt
 
-    from mergelab.ui.plots import dial as P
+    from mergestudy.figures import dial_figures as P
 
     _dial(tmp_path, RISING, FALLING_TTM)
     table = D.dial_table(tmp_path, resamples=FAST)
@@ -347,13 +347,13 @@ def test_figures_are_drawn(tmp_path):
 
 
 def test_constants_match_the_campaign():
-    from mergelab.run import campaign
+    from mergestudy.experiments import campaign
 
     assert D.DIAL_RISKS == campaign.DIAL_RISKS and E.ETAS == campaign.ETAS
 
 
 def test_plot_all_draws_the_dial_and_eta_figures_once_their_runs_exist(tmp_path):
-    from mergelab.ui.plots import campaign as K
+    from mergestudy.figures import campaign_figures as K
 
     _dial(tmp_path, RISING, FALLING_TTM)
     _eta(tmp_path, "sensitivity", {0.001: 0.0005, 0.01: 0.004, 0.1: 0.05})
@@ -396,7 +396,7 @@ def test_the_users_limits_are_drawn_beside_every_method_and_say_which_they_bind(
 
     from mergelab.core import fuzzy
     from mergelab.sim.density import mean_cost_limit
-    from mergelab.ui.plots import dial as P
+    from mergestudy.figures import dial_figures as P
 
     assert mean_cost_limit(50, 0.75) == pytest.approx(float(fuzzy.cost_limit(0.75, 50)))
     low = np.linspace(0.5, 0.7, 501)

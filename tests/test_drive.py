@@ -6,9 +6,9 @@ import pytest
 
 import mergelab  # noqa: F401
 from mergelab.core import actions as A
-from mergelab.run.drive import DriveSession, drive
+from mergelab.sim.human_driver import DriveSession, drive
 from mergelab.agents.policies import GapMergePolicy
-from mergelab.ui.widgets.drive import DrivePanel
+from mergelab.ui.widgets.drive_panel import DrivePanel
 
 
 def test_panel_step_gives_the_same_trajectory_as_stepping_the_env():

@@ -11,11 +11,11 @@ import pytest
 import torch
 
 import mergelab  # noqa: F401
-from mergelab.run import checkpoint as ckpt
+from mergelab.training import checkpoint as ckpt
 from mergelab.ui.cli import main
-from mergelab.run.evaluate import METRICS, evaluate, load_policy_file, load_policy_fn, metrics
-from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
-from mergelab.run.train import TrainConfig
+from mergelab.training.evaluation import METRICS, evaluate, load_policy_file, load_policy_fn, metrics
+from mergelab.training.offpolicy import OffPolicyTrainer as Trainer
+from mergelab.training.trainer import TrainConfig
 
 EPISODES = 4
 
@@ -170,7 +170,7 @@ def test_render_and_the_risk_dial_drive_a_policy_behind_its_own_look_ahead(train
     """``load_policy_fn`` carries the method's environment settings, and the two callers that build their
     own environment (``mergelab render``, the risk dial) pass them into it; a policy without them builds the
     default environment."""
-    from mergelab.ui.widgets import risk as W
+    from mergestudy.figures import risk_dial_widget as W
 
     state = torch.load(trained / "policy.pt", weights_only=True)
     state["env"] = {"shield_sigma": 1, "sigma": 3}

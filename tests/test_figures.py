@@ -1,5 +1,5 @@
-"""The campaign's figures (mergelab.ui.plots.campaign, `mergelab plot DIR --all`) and the numbers under them
-(mergelab.run.curves), on a tiny synthetic campaign directory."""
+"""The campaign's figures (mergestudy.figures.campaign_figures, `mergelab plot DIR --all`) and the numbers under them
+(mergestudy.tables.curves), on a tiny synthetic campaign directory."""
 
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ import pytest
 from PIL import Image
 from scipy import stats
 
-from mergelab.run import curves as C
-from mergelab.run import results as R
+from mergestudy.tables import curves as C
+from mergestudy.tables import results_table as R
 from mergelab.ui import cli
-from mergelab.ui.plots import campaign as K
+from mergestudy.figures import campaign_figures as K
 
 matplotlib.use("Agg")
 T1 = stats.t.ppf(0.975, 1)  # Student-t quantiles of two and three seeds

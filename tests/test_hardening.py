@@ -43,14 +43,14 @@ def _started(*args, **kwargs):
     raise WorkStarted()
 
 
-WORK = [("mergelab.run.evaluate", "run_episodes"), ("mergelab.ui.plots.road", "record_episode"),
-        ("mergelab.ui.plots.results", "plot_sweep"), ("mergelab.ui.plots.fuzzy", "plot_aggregation"),
-        ("mergelab.run.bench.env", "measure"), ("mergelab.run.bench.lattice", "measure"),
-        ("mergelab.run.bench.train", "measure"), ("mergelab.run.bench.mpc", "collect_problems"),
-        ("mergelab.run.bench.mpc", "time_decisions"), ("mergelab.run.results", "_evaluate_task"),
-        ("mergelab.run.sweep", "_evaluate_task"), ("concurrent.futures", "ProcessPoolExecutor"),
-        ("mergelab.run.sweep", "_run_local"), ("mergelab.run.sweep", "_run_ray"),
-        ("mergelab.run.train", "make_trainer"), ("mergelab.run.train", "resume_trainer")]
+WORK = [("mergelab.training.evaluation", "run_episodes"), ("mergelab.ui.plots.road", "record_episode"),
+        ("mergestudy.figures.sweep_figures", "plot_sweep"), ("mergelab.ui.plots.fuzzy_plots", "plot_aggregation"),
+        ("mergelab.bench.env_speed", "measure"), ("mergelab.bench.lattice_speed", "measure"),
+        ("mergelab.bench.train_speed", "measure"), ("mergelab.bench.mpc_speed", "collect_problems"),
+        ("mergelab.bench.mpc_speed", "time_decisions"), ("mergestudy.tables.results_table", "_evaluate_task"),
+        ("mergestudy.experiments.sweep", "_evaluate_task"), ("concurrent.futures", "ProcessPoolExecutor"),
+        ("mergestudy.experiments.sweep", "_run_local"), ("mergestudy.experiments.sweep", "_run_ray"),
+        ("mergelab.training.trainer", "make_trainer"), ("mergelab.training.trainer", "resume_trainer")]
 """Where each subcommand's work begins (those of them that exist)."""
 
 
@@ -71,9 +71,9 @@ def no_work(monkeypatch):
 def results_module():
     """The module with the sweep's evaluation cache (``cached_evaluation``, ``discover_runs``)."""
     try:
-        from mergelab.run import results
+        from mergestudy.tables import results_table as results
     except ImportError:
-        from mergelab.run import sweep as results
+        from mergestudy.experiments import sweep as results
     return results
 
 
@@ -376,7 +376,7 @@ def test_a_policy_whose_state_dict_is_an_int_is_refused(tmp_path, no_work):
 
 
 def test_ctrl_c_is_one_line_and_exit_code_130(monkeypatch):
-    from mergelab.run import evaluate
+    from mergelab.training import evaluation as evaluate
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -395,7 +395,7 @@ def test_render_help_and_risk(capsys):
 
 # ---------------------------------------------------------------- the evaluation cache of `table`
 def test_table_reads_a_longer_cache_and_never_replaces_it_with_a_shorter_one(tmp_path):
-    from mergelab.run.evaluate import evaluate
+    from mergelab.training.evaluation import evaluate
 
     sweep = tmp_path / "sweep"
     sweep.mkdir()

@@ -11,10 +11,10 @@ import signal
 import pytest
 import torch
 
-from mergelab.run import checkpoint as ckpt
-from mergelab.run.harness import EVAL_COLUMNS, EVAL_SEED_BASE
-from mergelab.run.offpolicy import OffPolicyTrainer
-from mergelab.run.train import TrainConfig, TrainingInterrupted, resume, train
+from mergelab.training import checkpoint as ckpt
+from mergelab.training.harness import EVAL_COLUMNS, EVAL_SEED_BASE
+from mergelab.training.offpolicy import OffPolicyTrainer
+from mergelab.training.trainer import TrainConfig, TrainingInterrupted, resume, train
 from mergelab.ui.cli import main
 
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 50}

@@ -11,10 +11,10 @@ from gymnasium.utils.env_checker import check_env
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.agents.policies import random_policy
 from mergelab.core import actions as A
-from mergelab.sim.horizon import (SITUATIONS, Assessment, HorizonOptions, HorizonShield, HorizonShieldWrapper,
+from mergelab.sim.horizon_shield import (SITUATIONS, Assessment, HorizonOptions, HorizonShield, HorizonShieldWrapper,
                                   braking_room, choose, rectangle_clearance, wrap_shield)
 from mergelab.sim.shield import ShieldWrapper
-from mergelab.ui.widgets.shield import stage
+from mergelab.ui.widgets.shield_panel import stage
 
 CAR = (5.0, 2.0)
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 import mergelab
-from mergelab.run import readme as M
+from mergestudy.reports import markdown_blocks as M
 from mergelab.ui import cli
 
 ROOT = Path(mergelab.__file__).resolve().parents[1]

@@ -1,5 +1,5 @@
-"""Tests for the paper's numbers (mergelab.run.paper_results), the table and curve aggregation of
-mergelab.run.results, mergelab.run.curves and the pictures of mergelab.ui.plots.results, on small synthetic run directories."""
+"""Tests for the paper's numbers (mergestudy.paper.tables), the table and curve aggregation of
+mergestudy.tables.results_table, mergestudy.tables.curves and the pictures of mergestudy.figures.sweep_figures, on small synthetic run directories."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mergelab.run import paper_results as P
-from mergelab.ui.plots import results as PR
-from mergelab.run import curves as C
-from mergelab.run import results as R
+from mergestudy.paper import tables as P
+from mergestudy.figures import sweep_figures as PR
+from mergestudy.tables import curves as C
+from mergestudy.tables import results_table as R
 PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper" / "paper.tex"
 TEX_NAMES = {"Dueling DQN": "dueling-dqn", "SACD": "sacd", "PPO": "ppo", "Lattice": "lattice",
              "SACD-$\\lambda$": "sacd-lag", "SACD-$\\lambda$-M": "sacd-lag-m",
@@ -151,7 +151,7 @@ def test_cached_evaluation_is_invalidated_by_a_newer_policy(sweep_dir):
 
 
 def test_results_table_intervals_and_paper_numbers(sweep_dir):
-    from mergelab.run.stats import wilson_interval
+    from mergestudy.stats import wilson_interval
 
     runs = R.discover_runs(sweep_dir)
     reports = R.load_evaluations(runs)

@@ -11,7 +11,7 @@ from mergelab.core import fuzzy
 from mergelab.agents.replay import Batch
 from mergelab.agents.risk import RiskConditionedSACD, RiskConditioning
 from mergelab.agents.sacd import SACDConfig
-from mergelab.sim.conditioning import EtaObservation
+from mergelab.sim.eta_observation import EtaObservation
 
 SMALL = SACDConfig(hidden_sizes=(16, 16), batch_size=8, buffer_size=100, constrained=True, lr_lambda=0.05)
 
@@ -100,7 +100,7 @@ def test_risk_conditioned_training_and_evaluation_use_the_risk(tmp_path, capsys)
     import json
 
     from mergelab.ui.cli import main
-    from mergelab.run.evaluate import load_policy_file
+    from mergelab.training.evaluation import load_policy_file
 
     out = tmp_path / "rc"
     assert main(["train", "--algo", "sacd-lag-tm", "--risk-conditioned", "--steps", "300", "--epoch-steps", "100",
@@ -144,7 +144,7 @@ def test_risk_conditioned_training_and_evaluation_use_the_risk(tmp_path, capsys)
 
 
 def test_risk_conditioning_needs_a_constrained_method():
-    from mergelab.run.train import TrainConfig
+    from mergelab.training.trainer import TrainConfig
 
     with pytest.raises(ValueError, match="constrained"):
         TrainConfig(algo="sacd", risk_conditioned=True)

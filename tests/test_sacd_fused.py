@@ -134,7 +134,7 @@ def test_non_finite_loss_changes_nothing():
 
 
 def test_update_passes_count_the_flop_of_every_linear_layer():
-    from mergelab.run.bench._update_cost import update_passes
+    from mergelab.bench.update_cost import update_passes
 
     ref, _ = pair()
     linears = [m for m in ref.q1.modules() if isinstance(m, torch.nn.Linear)]

@@ -12,7 +12,7 @@ from mergelab.core import actions as A
 from mergelab.agents.policies import random_policy, run_episode
 from mergelab.sim.shield import (REPLACEMENT, TRIGGERS, ActionShield, ShieldParams, ShieldWrapper, first_situation,
                              shield_action, situation_1, situation_2, situation_3, target_lane_x)
-from mergelab.ui.widgets.shield import stage
+from mergelab.ui.widgets.shield_panel import stage
 
 P = ShieldParams()
 
@@ -227,7 +227,7 @@ def test_shield_reduces_random_policy_collisions_at_medium_density():
 
 
 def test_stage_rejects_bad_input_and_the_explorer_builds_headless():
-    from mergelab.ui.widgets.shield import ShieldExplorer
+    from mergelab.ui.widgets.shield_panel import ShieldExplorer
 
     e = make()
     with pytest.raises(ValueError, match="ego_lane='shoulder'"):

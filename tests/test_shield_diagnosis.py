@@ -6,10 +6,10 @@ import pytest
 
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.core import actions as A
-from mergelab.sim.diagnosis import diagnose_situation_1, situation_1_conditions
-from mergelab.sim.horizon import HorizonShield
+from mergelab.sim.situation1 import diagnose_situation_1, situation_1_conditions
+from mergelab.sim.horizon_shield import HorizonShield
 from mergelab.sim.shield import ActionShield, ShieldParams
-from mergelab.ui.widgets.shield import stage
+from mergelab.ui.widgets.shield_panel import stage
 
 # The ego on the acceleration lane at 702 m, 20 m/s; a main-lane car right beside it at the same speed.
 BESIDE = dict(ego_x=702.0, ego_lane="merge", ego_speed=20.0, others=[(702.0, 20.0), (640.0, 20.0)])

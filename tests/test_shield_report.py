@@ -2,7 +2,7 @@
 
 import pytest
 
-from mergelab.run import shield_report as R
+from mergestudy.studies import shields_compared as R
 
 
 def test_collision_table_rows():

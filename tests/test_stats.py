@@ -1,5 +1,5 @@
-"""Tests for the intervals of mergelab.run.stats and the table cells, markers and separability that
-mergelab.run.results builds from them, on small synthetic evaluation reports (no policy is evaluated)."""
+"""Tests for the intervals of mergestudy.stats and the table cells, markers and separability that
+mergestudy.tables.results_table builds from them, on small synthetic evaluation reports (no policy is evaluated)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from mergelab.run import results as R
-from mergelab.run import stats as S
+from mergestudy.tables import results_table as R
+from mergestudy import stats as S
 
 SEED_BASE = 100_000
 

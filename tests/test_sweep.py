@@ -1,4 +1,4 @@
-"""Tests for mergelab.run.sweep and the sweep / table / plot commands, with tiny budgets.
+"""Tests for mergestudy.experiments.sweep and the sweep / table / plot commands, with tiny budgets.
 
 One module-scoped sweep (2 methods x 2 seeds, 200 steps, small networks, one run
 with a corrupt checkpoint) is shared by the tests below: it completes, one of its
@@ -17,8 +17,8 @@ import sys
 import pytest
 
 from mergelab.ui import cli
-from mergelab.run import sweep as S
-from mergelab.run.train import TrainConfig, train
+from mergestudy.experiments import sweep as S
+from mergelab.training.trainer import TrainConfig, train
 
 STEPS = 200
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 50}
@@ -73,7 +73,7 @@ def test_sweep_completes_every_run_in_its_own_directory(swept):
 def test_interrupted_run_is_resumed_not_restarted(swept):
     rec = swept["first"].records["sacd/seed1"]
     assert rec["action"] == "resumed" and json.loads(rec["command"][-1])["resume"] is True
-    assert rec["command"][1:4] == ["-P", "-m", "mergelab.run.worker"]  # the working directory is not importable
+    assert rec["command"][1:4] == ["-P", "-m", "mergestudy.experiments.worker"]  # the working directory is not importable
     assert all(r["action"] == "fresh" for n, r in swept["first"].records.items() if n not in ("sacd/seed1", BROKEN))
     segments = json.loads((swept["out"] / "sacd" / "seed1" / "config.json").read_text())["segments"]
     assert [s["from_step"] for s in segments] == [0, 100]
@@ -184,7 +184,7 @@ def test_run_state_and_commands(tmp_path):
     assert S.run_state(spec.out, 50) == "new"
     cmd = S.train_command(spec, resume=False)
     doc = json.loads(cmd[-1])
-    assert cmd[1:4] == ["-P", "-m", "mergelab.run.worker"] and doc["resume"] is False
+    assert cmd[1:4] == ["-P", "-m", "mergestudy.experiments.worker"] and doc["resume"] is False
     assert doc["config"] == {"algo": "sacd", "seed": 3, "steps": 50, "density": "medium", "threads": 1, "risk": 20}
     assert json.loads(S.train_command(spec, resume=True)[-1])["resume"] is True
     d = tmp_path / "sacd" / "seed3"
@@ -236,7 +236,7 @@ def test_per_method_arguments_and_merged_config(tmp_path):
     args = cli.build_parser().parse_args(["sweep", "--algos", "sacd,ppo", "--steps", "10", "--out", str(tmp_path),
                                           "--for", "ppo", "--config n_steps=64", "--for", "ppo", "--risk 20",
                                           "--", "--epoch-steps", "5"])
-    from mergelab.ui.commands.sweep import method_fields, train_fields
+    from mergestudy.commands.sweep import method_fields, train_fields
 
     assert method_fields(args.method_extra) == {"ppo": {"agent": {"n_steps": 64}, "risk": 20.0}}
     assert train_fields(args.extra, "--") == {"epoch_steps": 5}

@@ -7,7 +7,7 @@ import pytest
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.agents.policies import GapMergePolicy, run_episode
 from mergelab.core import costs
-from mergelab.run.evaluate import metrics, run_episodes
+from mergelab.training.evaluation import metrics, run_episodes
 from mergelab.sim.env import OnRampMergeEnv
 
 ON = {"tight_merge": 0.1, "merge_headway": 1.0}
@@ -91,7 +91,7 @@ def test_average_merge_headway_leaves_out_failures_and_missing_cars():
 def test_a_report_counts_cost_and_success_as_the_policy_was_trained():
     """The dial's report adds c_h to an evaluation row (run with the paper's cost) and judges success on the
     sum, as the training environment did: a paper cost of 0.45 plus a tight merge's c_h is a failure."""
-    from mergelab.run.dial_data import as_trained
+    from mergestudy.studies.dial_records import as_trained
 
     row = {"cost": 0.45, "success": True, "merge_headway": 0.2}
     loose = dict(row, merge_headway=2.0)

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-from mergelab.run import checkpoint as ckpt
+from mergelab.training import checkpoint as ckpt
 from mergelab.core import fuzzy
 from mergelab.agents import NonFiniteLossError, SACD
 from mergelab.ui.cli import main
-from mergelab.run.offpolicy import OffPolicyTrainer as Trainer
-from mergelab.run.train import LOG_COLUMNS, TrainConfig, TrainingDiverged, episode_seed, parse_overrides
+from mergelab.training.offpolicy import OffPolicyTrainer as Trainer
+from mergelab.training.trainer import LOG_COLUMNS, TrainConfig, TrainingDiverged, episode_seed, parse_overrides
 
 # tiny budgets: small networks, small batches, an update every 4th step
 SMALL = {"hidden_sizes": (16, 16), "batch_size": 32, "learning_starts": 300, "update_every": 4,
@@ -132,7 +132,9 @@ def test_same_seed_same_first_1000_steps_and_another_seed_differs(runs, tmp_path
 
 
 def test_a_training_seed_is_never_a_report_seed(monkeypatch):
-    from mergelab.run import anatomy, evaluate, harness
+    from mergestudy.studies import dial_scenes as anatomy
+    from mergelab.training import evaluation as evaluate
+    from mergelab.training import harness
 
     bases = [evaluate.DEFAULT_SEED_BASE, anatomy.GAP_SEED_BASE, anatomy.FRONTIER_SEED_BASE, 0]
     assert all(any(lo <= b < hi for lo, hi in harness.REPORT_SEEDS) for b in bases)

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mergelab.run import curves as C
-from mergelab.ui.plots import results as PR
+from mergestudy.tables import curves as C
+from mergestudy.figures import sweep_figures as PR
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 

@@ -3,8 +3,8 @@ the picture of where the choice sits on the measured dial."""
 
 import pytest
 
-from mergelab.run import evaluate as E
-from mergelab.ui.widgets import risk as W
+from mergelab.training import evaluation as E
+from mergestudy.figures import risk_dial_widget as W
 
 
 def _level(risk, cost, ttm, seeds=(0, 1, 2)):

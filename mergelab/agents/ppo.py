@@ -1,6 +1,6 @@
 """PPO's hyperparameters and its policy network as a plain torch module (the paper's on-policy baseline).
 
-PPO itself is Stable-Baselines3's (:mod:`mergelab.run.baselines_ppo` drives it);
+PPO itself is Stable-Baselines3's (:mod:`mergelab.training.sb3_ppo` drives it);
 this module holds the two pieces that do not need SB3:
 
 * :class:`PPOConfig`: the hyperparameters, SB3's defaults (the paper gives none);

@@ -3,7 +3,7 @@
 The paper trains one policy per risk preference, because the cost limit eta
 enters only the multiplier's loss. Here eta is part of the input instead: the
 observation carries ``eta / eta_scale`` as its last feature (see
-:class:`mergelab.sim.conditioning.EtaObservation`), so the policy and the critics
+:class:`mergelab.sim.eta_observation.EtaObservation`), so the policy and the critics
 see the limit they are to respect, and during training eta is drawn per episode
 over the fuzzy module's range.
 

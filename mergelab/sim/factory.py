@@ -10,7 +10,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 from mergelab.sim.density import parse_density
-from mergelab.sim.horizon import SHIELDS, wrap_shield
+from mergelab.sim.horizon_shield import SHIELDS, wrap_shield
 
 ENV_ID = "mergelab/OnRampMerge-v0"
 
@@ -25,7 +25,7 @@ def make_env(density="medium", env_overrides: dict | None = None, shield: str | 
     env_overrides : further keys of the environment's config (e.g. ``{"controller": "highway"}``).
     shield : None, or one of :data:`SHIELDS`.
     conditioning : None, or the keyword arguments of
-        :class:`~mergelab.sim.conditioning.EtaObservation` (a risk-conditioned policy's input).
+        :class:`~mergelab.sim.eta_observation.EtaObservation` (a risk-conditioned policy's input).
     make_kwargs : passed to ``gymnasium.make`` (e.g. ``render_mode="rgb_array"``).
 
     Raises
@@ -41,7 +41,7 @@ def make_env(density="medium", env_overrides: dict | None = None, shield: str | 
     if shield is not None:
         env = wrap_shield(env, shield)
     if conditioning is not None:
-        from mergelab.sim.conditioning import EtaObservation
+        from mergelab.sim.eta_observation import EtaObservation
 
         env = EtaObservation(env, **conditioning)
     return env

@@ -38,7 +38,7 @@ class EgoVehicle(ControlledVehicle):
         self.last_decision: int = A.IDLE
         self.trace: list[tuple[float, ...]] | None = None
         """When a list, every simulation step appends ``(x, y, v, phi, a, delta)``: the state and the
-        control applied from it (see :mod:`mergelab.run.drive`)."""
+        control applied from it (see :mod:`mergelab.sim.human_driver`)."""
 
     def state(self) -> np.ndarray:
         """The bicycle-model state ``[x, y, v, phi]``."""

@@ -2,7 +2,10 @@
 
 Every module in :mod:`mergelab.ui.commands` is one subcommand: it defines
 ``register(subparsers)``, which adds its parser and sets ``func`` to the
-function that runs it. New subcommands are new files; this module does not
+function that runs it. Other installed packages add subcommands through the
+entry-point group ``mergelab.commands`` (each entry names such a module; the
+study package registers ``sweep``, ``table``, ``plot``, ``dial`` and
+``collect`` there). New subcommands are new files; this module does not
 change.
 """
 
@@ -12,14 +15,28 @@ import argparse
 import importlib
 import pkgutil
 import sys
+from importlib.metadata import entry_points
 
 import mergelab
 from mergelab.ui import commands
-from mergelab.run.provenance import record_invocation
+from mergelab.training.provenance import record_invocation
+
+
+ENTRY_POINT_GROUP = "mergelab.commands"
+"""Entry-point group through which other packages add ``mergelab`` subcommands (name -> module)."""
+
+
+def command_modules() -> dict[str, str]:
+    """Subcommand name -> the module that registers it: this package's, then the entry points'."""
+    found = {m.name: f"mergelab.ui.commands.{m.name}"
+             for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_")}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        found.setdefault(ep.name, ep.value)
+    return dict(sorted(found.items()))
 
 
 def command_names() -> list[str]:
-    return sorted(m.name for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_"))
+    return list(command_modules())
 
 
 class Parser(argparse.ArgumentParser):
@@ -38,9 +55,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"mergelab {mergelab.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in command_names():
+    for name, module in command_modules().items():
         if only is None or name == only:
-            importlib.import_module(f"mergelab.ui.commands.{name}").register(sub)
+            importlib.import_module(module).register(sub)
     return parser
 
 

@@ -21,7 +21,7 @@ FIELDS = ("return", "cost", "success", "crashed", "merged", "steps", "time")
 
 def reevaluate(path: Path, episodes: int | None = None) -> tuple[list[dict], list[dict]]:
     """(committed rows, fresh rows) of the first ``episodes`` episodes of the evaluation in ``path``."""
-    from mergelab.run.evaluate import evaluate
+    from mergelab.training.evaluation import evaluate
 
     doc = json.loads(path.read_text())
     n = doc["episodes"] if episodes is None else min(episodes, doc["episodes"])

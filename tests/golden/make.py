@@ -35,7 +35,7 @@ CASES = {
 
 
 def config(case: str):
-    from mergelab.run.train import TrainConfig
+    from mergelab.training.trainer import TrainConfig
 
     return TrainConfig(steps=STEPS, seed=0, epoch_steps=150, checkpoint_every=STEPS, threads=1,
                        agent={"learning_starts": 200, "hidden_sizes": (64, 64)}, **CASES[case])
@@ -89,7 +89,7 @@ def machine() -> dict:
 
 def run_case(case: str, out: Path) -> dict:
     """Train ``case`` into ``out``; its log (no wall time), weights hash and weight sums."""
-    from mergelab.run.train import train
+    from mergelab.training.trainer import train
 
     train(config(case), out)
     with open(out / "log.csv", newline="") as f:

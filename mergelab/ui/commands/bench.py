@@ -7,13 +7,17 @@ import functools
 import importlib
 import pkgutil
 
-from mergelab.run import bench
-from mergelab.ui.commands import _checks as C
+from mergelab import bench
+from mergelab.ui import arguments as C
 
 COUNTS = {"decisions": C.MAX_COUNT, "rounds": 1000, "updates": C.MAX_COUNT, "problems": C.MAX_COUNT,
           "episodes": C.MAX_EPISODES, "batch_size": 65_536, "threads": 256}
 """Upper bounds of the targets' count arguments (each at least 1), by argument name."""
 MAX_LAYERS = 16
+
+
+TARGET_SUFFIX = "_speed"
+"""A module ``mergelab/bench/<target>_speed.py`` is the benchmark ``mergelab bench <target>``."""
 
 
 def register(subparsers) -> None:
@@ -24,8 +28,8 @@ def register(subparsers) -> None:
     )
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     for info in sorted(pkgutil.iter_modules(bench.__path__), key=lambda m: m.name):
-        if not info.name.startswith("_"):
-            importlib.import_module(f"mergelab.run.bench.{info.name}").register(targets)
+        if info.name.endswith(TARGET_SUFFIX):  # mergelab/bench/<target>_speed.py is `mergelab bench <target>`
+            importlib.import_module(f"mergelab.bench.{info.name}").register(targets)
     for target in targets.choices.values():  # every target's arguments are checked before it runs
         target.set_defaults(func=_checked(target.get_default("func")))
 

@@ -1,15 +1,15 @@
-"""``mergelab evaluate``: the evaluation metrics of a trained or hand-written policy (see :mod:`mergelab.run.evaluate`)."""
+"""``mergelab evaluate``: the evaluation metrics of a trained or hand-written policy (see :mod:`mergelab.training.evaluation`)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from mergelab.run.deferred import DeferredChoices
-from mergelab.ui.commands import _checks as C
+from mergelab.ui.deferred import DeferredChoices
+from mergelab.ui import arguments as C
 
-# mergelab.run.evaluate imports torch: its names are read only when a choice is checked or shown
-_EVALUATE = "mergelab.run.evaluate"
+# mergelab.training.evaluation imports torch: its names are read only when a choice is checked or shown
+_EVALUATE = "mergelab.training.evaluation"
 
 
 def register(subparsers) -> None:
@@ -38,7 +38,7 @@ def register(subparsers) -> None:
 
 
 def check(args: argparse.Namespace) -> None:
-    """Every argument, before anything runs (see :mod:`mergelab.ui.commands._checks`)."""
+    """Every argument, before anything runs (see :mod:`mergelab.ui.arguments`)."""
     policy = None if args.policy is None else Path(args.policy)
     if policy is not None:
         policy = C.existing_file("--policy", policy / "policy.pt" if policy.is_dir() else policy)
@@ -54,8 +54,8 @@ def check(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check(args)
-    from mergelab.run import checkpoint as ckpt
-    from mergelab.run.evaluate import DEFAULT_SEED_BASE, evaluate, format_report
+    from mergelab.training import checkpoint as ckpt
+    from mergelab.training.evaluation import DEFAULT_SEED_BASE, evaluate, format_report
 
     seed_base = DEFAULT_SEED_BASE if args.seed_base is None else args.seed_base
     report = evaluate(policy=args.policy, agent=args.agent, density=args.density, episodes=args.episodes,

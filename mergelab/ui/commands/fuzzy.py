@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from mergelab.core import fuzzy
-from mergelab.ui.commands import _checks as C
+from mergelab.ui import arguments as C
 
 MAX_RESOLUTION = 1_000_000
 PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg")
@@ -58,8 +58,8 @@ def run(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         import io
 
-        from mergelab.run.checkpoint import atomic_write_bytes
-        from mergelab.ui.plots.fuzzy import plot_aggregation
+        from mergelab.training.checkpoint import atomic_write_bytes
+        from mergelab.ui.plots.fuzzy_plots import plot_aggregation
 
         buf = io.BytesIO()
         plot_aggregation(args.density, args.risk, system).savefig(buf, format=args.plot.rsplit(".", 1)[-1].lower(),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from mergelab.ui.commands import _checks as C
+from mergelab.ui import arguments as C
 
 POLICIES = ("idle", "random", "gap")
 MAX_FPS = 100
@@ -41,7 +41,7 @@ def make_policy(name: str, seed: int, risk: float | None = None):
     if name == "gap":
         return GapMergePolicy()
     if os.path.exists(name):
-        from mergelab.run.evaluate import load_policy_fn
+        from mergelab.training.evaluation import load_policy_fn
 
         return load_policy_fn(name, risk=risk)
     raise ValueError(f"--policy {name!r} is neither one of {list(POLICIES)} nor an existing checkpoint path")

@@ -1,4 +1,4 @@
-"""``mergelab train``: train one method of the comparison (see :mod:`mergelab.run.train`)."""
+"""``mergelab train``: train one method of the comparison (see :mod:`mergelab.training.trainer`)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from mergelab.run.deferred import DeferredChoices, deferred_epilog
+from mergelab.ui.deferred import DeferredChoices, deferred_epilog
 
 
 def _methods_epilog() -> str:
-    from mergelab.run.methods import METHODS
+    from mergelab.training.methods import METHODS
 
     return "methods: " + "; ".join(f"{m.name}: {m.description}" for m in METHODS.values())
 
@@ -27,7 +27,7 @@ def register(subparsers) -> None:
         "given seed and --threads and resume exactly; ppo is Stable-Baselines3's (installed with the test "
         "extra) and its resume continues from the saved model but is not bit-exact.",
         formatter_class=deferred_epilog(_methods_epilog))
-    p.add_argument("--algo", choices=DeferredChoices("mergelab.run.methods", "METHODS"), metavar="METHOD",
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.training.methods", "METHODS"), metavar="METHOD",
                    help="method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--density", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
     p.add_argument("--steps", type=int, help="environment steps in total (default 100000)")
@@ -44,7 +44,7 @@ def register(subparsers) -> None:
                    help="the method's hyperparameters (SACDConfig, DQNConfig or PPOConfig fields: "
                    "hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield=mpc|simple|none "
                    "for dueling-dqn and ppo, or env.KEY=VALUE environment overrides")
-    p.add_argument("--shield", choices=DeferredChoices("mergelab.run.config", "SHIELD_CHOICES"), metavar="SHIELD",
+    p.add_argument("--shield", choices=DeferredChoices("mergelab.training.config", "SHIELD_CHOICES"), metavar="SHIELD",
                    help="the method's own shield (auto, default) or, for dueling-dqn and ppo, none or a shield")
     p.add_argument("--eval-every", type=int, metavar="N",
                    help="greedy evaluation every N environment steps into eval_log.csv (default: never)")
@@ -59,8 +59,8 @@ def register(subparsers) -> None:
 
 
 def config_from_args(args: argparse.Namespace):
-    """The :class:`~mergelab.run.config.TrainConfig` of a fresh run's arguments (validated)."""
-    from mergelab.run.config import TrainConfig, parse_overrides
+    """The :class:`~mergelab.training.config.TrainConfig` of a fresh run's arguments (validated)."""
+    from mergelab.training.config import TrainConfig, parse_overrides
 
     agent, env = parse_overrides(args.config)
     given = {"algo": args.algo, "density": args.density, "steps": args.steps, "seed": args.seed,
@@ -77,7 +77,7 @@ RESUME_KEEPS = ("algo", "density", "seed", "cost_limit", "risk", "epoch_steps", 
 
 
 def run(args: argparse.Namespace) -> int:
-    from mergelab.run import train as T
+    from mergelab.training import trainer as T
 
     if args.resume:
         given = sorted(k for k in RESUME_KEEPS if getattr(args, k) is not None)

@@ -308,7 +308,7 @@ def save_gif(frames, path: str | os.PathLike, fps: int = 10) -> Path:
 
 def compare_trajectories(trajectories: dict, bounds: dict | None = None):
     """Speed, acceleration, steering and yaw against time for several recorded trajectories
-    (:class:`mergelab.run.drive.Trajectory`), with each one's merge time marked (the paper's
+    (:class:`mergelab.sim.human_driver.Trajectory`), with each one's merge time marked (the paper's
     human-versus-policy figure)."""
     import matplotlib.pyplot as plt
 

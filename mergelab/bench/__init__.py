@@ -1,0 +1,2 @@
+"""The method's speed: one module per ``mergelab bench TARGET``, each printing ratios against a baseline
+measured in the same run."""

@@ -1,0 +1,217 @@
+"""What to train and how: :class:`TrainConfig`, the options of ``mergelab train``.
+
+Validated when made, so a bad value is refused (with its name, its value and what was
+expected) before any file is written or any environment is built.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from mergelab.core.eta import CostLimitRule
+from mergelab.training.methods import METHODS, Method, get_method
+from mergelab.sim.density import parse_density
+from mergelab.sim.factory import SHIELDS
+
+MAX_STEPS = 10**9
+"""Largest training budget accepted (a billion decisions: years on one core)."""
+RISK_RANGE = (0.0, 100.0)
+"""Risk preferences [%] a risk-conditioned policy is trained over (drawn uniformly per episode)."""
+SHIELD_CHOICES = ("auto", "none", *SHIELDS)
+"""``TrainConfig.shield``: the method's own (``auto``), none, or a shield by name."""
+
+
+def positive_int(name: str, value, maximum: int | None = None) -> int:
+    """``value`` if it is an integer in [1, maximum]; else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1 \
+            or (maximum is not None and value > maximum):
+        bound = f" and <= {maximum}" if maximum is not None else ""
+        raise ValueError(f"{name}={value!r}; expected an integer >= 1{bound}")
+    return int(value)
+
+
+@dataclass
+class TrainConfig:
+    """What to train and how.
+
+    Attributes
+    ----------
+    algo : str
+        Method (:func:`~mergelab.training.methods.method_names`), default the paper's ``sacd-lag-tm``.
+    density : str or float
+        ``"low"``, ``"medium"``, ``"high"`` (see :func:`~mergelab.sim.density.parse_density`) or a rho.
+    steps : int
+        Environment steps (decisions) to train for, in total.
+    seed : int
+        Seeds the agent, the buffer, the warm-up actions and the episode seeds (>= 0).
+    cost_limit : float, optional
+        A fixed eta; excludes ``risk``.
+    risk : float, optional
+        Risk preference [%] for the fuzzy cost limit of each episode's density; a neutral user (50 %)
+        when neither is given.
+    epoch_steps : int
+        Environment steps per CSV row.
+    checkpoint_every : int
+        Environment steps between checkpoints (one is always written at the end).
+    threads : int
+        ``torch.set_num_threads``; part of what makes a run reproducible.
+    agent : dict
+        Overrides of the method's hyperparameters (its ``config_cls`` fields), except those the
+        method fixes (``Method.controlled``). A ``"shield"`` entry is moved to ``shield``.
+    env : dict
+        Overrides of the environment's config (e.g. ``{"controller": "highway"}``).
+    shield : str
+        ``"auto"`` (the method's own); a shielded SACD method may swap its shield for another one (e.g.
+        SACD-λ-TM with the horizon shield); the constraint-free baselines take ``"none"`` or any shield.
+    risk_conditioned : bool
+        One policy for every user: eta is part of the input, risk drawn per episode (constrained SACD only).
+    eval_every : int
+        Greedy evaluation every this many environment steps (0: never), into ``eval_log.csv``.
+    eval_episodes : int
+        Episodes per evaluation during training.
+    """
+
+    algo: str = "sacd-lag-tm"
+    density: str | float = "medium"
+    steps: int = 100_000
+    seed: int = 0
+    cost_limit: float | None = None
+    risk: float | None = None
+    epoch_steps: int = 1_000
+    checkpoint_every: int = 10_000
+    threads: int = 1
+    agent: dict = field(default_factory=dict)
+    env: dict = field(default_factory=dict)
+    shield: str = "auto"
+    risk_conditioned: bool = False
+    eval_every: int = 0
+    eval_episodes: int = 20
+
+    def __post_init__(self) -> None:
+        method = get_method(self.algo)  # raises ValueError listing the names
+        self.density = parse_density(self.density)
+        self._check_counts()
+        self._check_cost_limit(method)
+        self._check_shield(method)
+        self._check_agent(method)
+
+    def _check_counts(self) -> None:
+        self.steps = positive_int("steps", self.steps, MAX_STEPS)
+        for name in ("epoch_steps", "checkpoint_every", "eval_episodes"):
+            setattr(self, name, positive_int(name, getattr(self, name), MAX_STEPS))
+        self.threads = positive_int("threads", self.threads, 1024)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**32:
+            raise ValueError(f"seed={self.seed!r}; expected an integer in [0, 2**32)")
+        self.seed = int(self.seed)
+        if isinstance(self.eval_every, bool) or not isinstance(self.eval_every, (int, np.integer)) \
+                or not 0 <= self.eval_every <= MAX_STEPS:
+            raise ValueError(f"eval_every={self.eval_every!r}; expected an integer >= 0 (0: no evaluation)")
+        self.eval_every = int(self.eval_every)
+        if not isinstance(self.risk_conditioned, (bool, np.bool_)):
+            raise ValueError(f"risk_conditioned={self.risk_conditioned!r}; expected True or False")
+        self.risk_conditioned = bool(self.risk_conditioned)
+
+    def _check_cost_limit(self, method: Method) -> None:
+        if self.risk_conditioned:
+            if not method.constrained:
+                raise ValueError(f"risk_conditioned needs a constrained SACD method; {self.algo!r} is not "
+                                 f"(use one of {[m for m, v in METHODS.items() if v.constrained]})")
+            if self.cost_limit is not None or self.risk is not None:
+                raise ValueError("risk_conditioned draws the risk preference per episode: give neither "
+                                 f"cost_limit ({self.cost_limit!r}) nor risk ({self.risk!r})")
+            return
+        rule = CostLimitRule(self.cost_limit, self.risk)  # validates both
+        self.cost_limit, self.risk = rule.cost_limit, rule.risk
+
+    def _check_shield(self, method: Method) -> None:
+        self.agent, self.env = dict(self.agent), dict(self.env)
+        if "shield" in self.agent:
+            given = self.agent.pop("shield")
+            given = "none" if given is None else given
+            if self.shield != "auto" and given != self.shield:
+                raise ValueError(f"shield={self.shield!r} and --config shield={given!r}: give one")
+            self.shield = given
+        if self.shield not in SHIELD_CHOICES:
+            raise ValueError(f"shield={self.shield!r}; expected one of {list(SHIELD_CHOICES)}")
+        swap = method.shield is not None and self.shield in SHIELDS  # a shielded method with another shield
+        if self.shield != "auto" and not method.shield_optional and not swap:
+            raise ValueError(f"shield={self.shield!r}: method {self.algo!r} fixes its shield "
+                             f"({method.shield or 'none'}); a shielded SACD method may swap it for another "
+                             f"({', '.join(SHIELDS)}), and only {[m for m, v in METHODS.items() if v.shield_optional]} "
+                             "take any shield option")
+
+    def _check_agent(self, method: Method) -> None:
+        known = {f.name for f in fields(method.config_cls)} - set(method.controlled)
+        bad = sorted(set(self.agent) - known)
+        if bad:
+            raise ValueError(f"unknown or method-controlled {method.label} option(s) {bad}; "
+                             f"allowed: {sorted(known)}")
+        try:
+            self.agent_config()
+        except TypeError as err:  # a value of the wrong type deep inside a dataclass
+            raise ValueError(f"{method.label} options {self.agent}: {err}") from None
+        from mergelab.sim.env import OnRampMergeEnv
+
+        OnRampMergeEnv(config={"density": self.density, **self.env}).close()  # validates every env key
+
+    @property
+    def method(self) -> Method:
+        return get_method(self.algo)
+
+    @property
+    def shield_name(self) -> str | None:
+        """The shield actually used: the method's own for ``"auto"``, else the chosen one (None: none)."""
+        if self.shield == "auto":
+            return self.method.shield
+        return None if self.shield == "none" else self.shield
+
+    def agent_config(self):
+        """The agent's hyperparameters: the method's, with the overrides."""
+        return self.method.agent_config(**self.agent)
+
+    def cost_limit_rule(self) -> CostLimitRule | None:
+        """The rule of each episode's eta (None for a risk-conditioned run: the observation carries it)."""
+        return None if self.risk_conditioned else CostLimitRule(self.cost_limit, self.risk)
+
+    def eta_rule(self) -> dict:
+        """How eta is chosen, for ``config.json`` and the policy's metadata."""
+        if self.risk_conditioned:
+            return {"rule": "risk-conditioned", "risk": f"U{list(RISK_RANGE)} per episode",
+                    "density": "each episode's rho", "function": "mergelab.core.fuzzy.cost_limit(rho, risk)",
+                    "input": "eta / 0.1 appended to the observation (mergelab.sim.eta_observation.EtaObservation)"}
+        return self.cost_limit_rule().describe()
+
+    def conditioning(self) -> dict | None:
+        """Arguments of the eta observation wrapper (None: the policy does not see eta)."""
+        return {"risk_range": RISK_RANGE} if self.risk_conditioned else None
+
+
+def parse_overrides(items: list[str] | None) -> tuple[dict, dict]:
+    """``["hidden_sizes=32,32", "env.controller=highway"]`` -> ``(agent overrides, env overrides)``.
+
+    Values are read as Python literals when they parse (``32,32`` is a tuple, ``1e-3`` a float,
+    ``None``), else kept as strings. Keys are checked by :class:`TrainConfig`.
+
+    Raises
+    ------
+    ValueError
+        If an item is not ``key=value``.
+    """
+    agent, env = {}, {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--config {item!r}; expected key=value (e.g. batch_size=64 or env.controller=highway)")
+        try:
+            value = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError, MemoryError, RecursionError):
+            value = text.strip()
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"--config {item!r}; expected a finite number")
+        (env if key.startswith("env.") else agent)[key[4:] if key.startswith("env.") else key] = value
+    return agent, env

@@ -1,0 +1,194 @@
+"""The replay-buffer learners in the harness: the SACD presets and Dueling DQN (paper Algorithm 2).
+
+One decision of Algorithm 2 (:meth:`OffPolicyTrainer.step`):
+
+1. choose ``a_raw``: uniformly at random for the first ``learning_starts`` steps,
+   then from the agent (SACD samples ``pi(.|s)``; Dueling DQN is epsilon-greedy);
+2. step the (shielded) environment; the shield executes ``a_exec`` (= ``a_raw``
+   when it does not intervene);
+3. store ``(s, a_exec, r, c, s', terminated, truncated)`` with the episode's
+   cost limit ``eta`` (Algorithm 2, line 9: the *executed* action; SACD's
+   ``stored_action="proposed"`` stores ``a_raw`` instead);
+4. every ``update_every`` steps, ``gradient_steps`` updates on minibatches from
+   the buffer; a constrained agent compares its cost estimate with the ``eta``
+   stored with the sampled transitions;
+5. at an episode end, reset with the next episode's seed.
+
+**Resuming is exact.** The environment cannot be pickled (its MPC holds an OSQP
+solver), so the checkpoint stores the running episode's raw actions; resuming
+resets that episode with its seed and replays them (the environment and the
+shield are deterministic given both) and checks that the same observation is
+reached. Networks, optimisers, the replay buffer and every RNG state are stored,
+so a resumed run writes the same log and weights as an uninterrupted one
+(``wall_time`` aside). Runs are deterministic on the CPU for a given seed and
+thread count.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mergelab.agents import SACD, NonFiniteLossError, SACDConfig
+from mergelab.agents.dqn import DuelingDQN
+from mergelab.training.config import TrainConfig
+from mergelab.training.harness import Harness, TrainingDiverged, episode_seed
+
+
+class OffPolicyTrainer(Harness):
+    """SACD presets (plain, risk-conditioned) and Dueling DQN, one decision at a time."""
+
+    STATE_KEYS = Harness.STATE_KEYS + ("agent", "buffer", "episode", "obs", "rng")
+
+    def __init__(self, config: TrainConfig, out=None, _resuming: bool = False):
+        super().__init__(config, out)
+        if self.method.trainer != "offpolicy":
+            raise ValueError(f"algo={config.algo!r} is trained by the {self.method.trainer!r} trainer")
+        self.env = self.make_env()
+        torch.manual_seed(config.seed)
+        np.random.seed(config.seed)
+        random.seed(config.seed)
+        self.agent = self._make_agent()
+        self.buffer = self.agent.make_buffer(seed=config.seed + 1)
+        self.rng = np.random.default_rng([config.seed, 7])  # warm-up actions
+        self._start_episode()
+
+    def _make_agent(self):
+        cfg, spaces = self.config, (self.env.observation_space, self.env.action_space)
+        if cfg.risk_conditioned:
+            from mergelab.agents.risk import RiskConditionedSACD
+
+            return RiskConditionedSACD.from_spaces(*spaces, cfg.agent_config(), seed=cfg.seed)
+        cls = SACD if self.method.config_cls is SACDConfig else DuelingDQN  # the two learners of this trainer
+        return cls.from_spaces(*spaces, cfg.agent_config(), seed=cfg.seed)
+
+    def _start_episode(self) -> None:
+        self.obs, info = self.env.reset(seed=episode_seed(self.config.seed, self.episodes))
+        rho = float(info["rho"])
+        self._new_episode(rho, self.episode_eta(rho, info))
+
+    # ---------------------------------------------------------------- step
+    def step(self) -> None:
+        """One decision of Algorithm 2 and its updates. Raises NonFiniteLossError on a bad loss."""
+        cfg = self.agent.config
+        obs = self.obs
+        if self.env_steps < cfg.learning_starts:
+            raw = int(self.rng.integers(self.agent.n_actions))
+        else:
+            raw = int(self.agent.act(obs))
+        next_obs, reward, terminated, truncated, info = self.env.step(raw)
+        shield = info.get("shield")
+        executed = int(shield["executed"]) if shield else raw
+        self._record_step(raw, reward, info)
+        stored = raw if getattr(cfg, "stored_action", "executed") == "proposed" else executed
+        self.buffer.add(obs, stored, float(reward), float(info["cost"]), next_obs, terminated, truncated,
+                        eta=self.ep["eta"])
+        self.env_steps += 1
+        if (self.env_steps >= cfg.learning_starts and len(self.buffer) > 0
+                and self.env_steps % cfg.update_every == 0):
+            for _ in range(cfg.gradient_steps):
+                self._add_update_stats(self.agent.update(self.buffer.sample(cfg.batch_size, self.agent.device)))
+        if terminated or truncated:
+            if hasattr(self.agent, "record_episode"):
+                self.agent.record_episode(self.ep["cost"], self.ep["eta"])
+            self._end_episode(info)
+            self._start_episode()
+        else:
+            self.obs = next_obs
+
+    def _learn(self, until: int) -> None:
+        while True:
+            try:
+                self.step()
+            except NonFiniteLossError as err:
+                where = (f"; the last good checkpoint {self.out / 'checkpoint.pt'} is kept"
+                         if self.out is not None and (self.out / "checkpoint.pt").exists() else "")
+                raise TrainingDiverged(f"training stopped at env step {self.env_steps}: {err}{where}") from err
+            if not self._after_step():
+                return
+
+    def _greedy_action(self, obs: np.ndarray) -> int:
+        return int(self.agent.act(obs, greedy=True))
+
+    # ---------------------------------------------------------------- log
+    def _agent_row(self) -> dict:
+        per = self._epoch_mean
+        n = len(self.buffer)
+        row = {"lambda": self.agent.lambda_, "alpha": self.agent.alpha,
+               "q_loss": (per("q1_loss") + per("q2_loss")) / 2, "cost_loss": per("cost_loss"),
+               "policy_loss": per("policy_loss"), "alpha_loss": per("alpha_loss"), "entropy": per("entropy"),
+               "qc": per("qc_mean"), "updates": self.agent.updates,
+               # the mean limit of the stored transitions: what the multiplier meets in expectation
+               "eta": float(self.buffer.etas[:n].mean()) if n else self.ep["eta"]}
+        if isinstance(self.agent, DuelingDQN):  # one Q network: its loss is q1_loss
+            row["q_loss"] = per("q1_loss")
+        return row
+
+    def _agent_description(self) -> dict:
+        return {"agent": _plain(self.agent.config), "obs_dim": self.agent.obs_dim, "n_actions": self.agent.n_actions}
+
+    # ---------------------------------------------------------------- state
+    def _policy_state(self) -> dict:
+        state = self.agent.policy_state()
+        return {**state, "hidden_sizes": tuple(self.agent.config.hidden_sizes)}
+
+    def _agent_state(self) -> dict:
+        buf = {k: (str(v) if v.dtype.kind in "US" else torch.from_numpy(np.array(v, copy=True)))
+               for k, v in self.buffer.state_dict().items()}
+        np_state, py_state = np.random.get_state(), random.getstate()
+        return {
+            "agent": self.agent.state_dict(), "policy": self.agent.policy_state(), "buffer": buf,
+            "episode": json.dumps(self.ep),
+            "obs": torch.from_numpy(np.asarray(self.obs, dtype=np.float32).copy()),
+            "rng": {"trainer": json.dumps(self.rng.bit_generator.state),
+                    "numpy": json.dumps([np_state[0], np_state[1].tolist(), *np_state[2:]]),
+                    "python": json.dumps([py_state[0], list(py_state[1]), py_state[2]]),
+                    "torch": torch.get_rng_state()},
+        }
+
+    def _load_agent_state(self, state: dict, path: Path) -> None:
+        try:
+            self.agent.load_state_dict(state["agent"])
+            self.buffer.load_state_dict({k: (np.array(v) if isinstance(v, str) else v.numpy())
+                                         for k, v in state["buffer"].items()})
+            ep = json.loads(state["episode"])
+            stored_obs = state["obs"].numpy()
+            r = state["rng"]
+            rng_states = (json.loads(r["trainer"]), json.loads(r["numpy"]), json.loads(r["python"]), r["torch"])
+        except (KeyError, TypeError, ValueError, AttributeError, RuntimeError) as err:
+            raise ValueError(f"{path}: the agent, buffer or RNG state is malformed ({type(err).__name__}: "
+                             f"{err})") from None
+        self._replay_episode(ep, stored_obs)
+        # RNG states last: the replay must not disturb them
+        self.rng.bit_generator.state = rng_states[0]
+        name, keys, *rest = rng_states[1]
+        np.random.set_state((name, np.array(keys, dtype=np.uint32), *rest))
+        version, internal, gauss = rng_states[2]
+        random.setstate((version, tuple(internal), gauss))
+        torch.set_rng_state(rng_states[3])
+
+    def _replay_episode(self, ep: dict, stored_obs: np.ndarray) -> None:
+        """Re-create the running episode: its seed, then the raw actions taken so far."""
+        self._start_episode()
+        for a in ep["raw"]:
+            self.obs, _, terminated, truncated, _ = self.env.step(a)
+            if terminated or truncated:
+                raise RuntimeError(f"replaying episode {self.episodes} ended early: is the environment "
+                                   "deterministic?")
+        if not np.array_equal(np.asarray(self.obs, dtype=np.float32), stored_obs):
+            raise RuntimeError(f"replaying episode {self.episodes} reached another state than the checkpoint's: "
+                               "the environment is not deterministic given its seed and actions")
+        self.ep = ep
+
+
+def _plain(config) -> dict:
+    from dataclasses import asdict
+
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(config).items()}
+
+
+__all__ = ["OffPolicyTrainer"]

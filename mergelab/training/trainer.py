@@ -1,0 +1,97 @@
+"""Training every learning method of the comparison in the merge scenario (paper Algorithm 2).
+
+The public entry points::
+
+    from mergelab.training.trainer import TrainConfig, train, resume
+
+    result = train(TrainConfig(algo="sacd-lag-tm", steps=60_000, risk=50), out="runs/tm")
+    result = resume("runs/tm", steps=100_000)
+
+Every method (:data:`~mergelab.training.methods.METHODS`) runs in the one harness of
+:mod:`mergelab.training.harness` (episodes, cost limits, logs, evaluation during
+training, checkpoints, resuming, Ctrl-C), with the learning supplied by its
+trainer: :class:`~mergelab.training.offpolicy.OffPolicyTrainer` for the SACD presets
+and Dueling DQN, :class:`~mergelab.training.sb3_ppo.PPOTrainer` for PPO.
+
+**Cost limit.** ``cost_limit=ETA`` fixes eta. ``risk=R`` (default 50, a neutral
+user) makes eta the fuzzy module's ``cost_limit(rho, R)`` of each episode's own
+density rho, so eta varies per episode; every stored transition carries the eta
+of its episode and a constrained learner compares its cost estimate with the
+etas of the transitions it samples. ``risk_conditioned=True`` trains one policy
+for every user (:mod:`mergelab.agents.risk`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mergelab.training import checkpoint as ckpt
+from mergelab.training.config import TrainConfig, parse_overrides
+from mergelab.training.harness import (EVAL_COLUMNS, EVAL_SEED_BASE, LOG_COLUMNS, Harness, TrainingDiverged,
+                                  TrainingInterrupted, TrainResult, episode_seed)
+from mergelab.training.methods import METHODS, get_method, method_names
+from mergelab.training.offpolicy import OffPolicyTrainer
+from mergelab.training.sb3_ppo import PPOTrainer
+
+TRAINERS: dict[str, type[Harness]] = {"offpolicy": OffPolicyTrainer, "ppo": PPOTrainer}
+"""The trainer of each :attr:`Method.trainer <mergelab.training.methods.Method.trainer>` kind."""
+RUN_FILES = ("checkpoint.pt", "policy.pt", "log.csv", "eval_log.csv", "config.json")
+"""What a run directory holds; a fresh run refuses a directory with any of them (unless forced)."""
+
+
+def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None) -> Harness:
+    """The trainer of ``config.algo`` (a fresh run)."""
+    return TRAINERS[config.method.trainer](config, out)
+
+
+def resume_trainer(out: str | os.PathLike, **changes) -> Harness:
+    """The trainer continuing the run in ``out`` (any method); see :meth:`Harness.resume`."""
+    state = ckpt.load(Path(out) / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
+    return TRAINERS[get_method(state.get("method")).trainer].resume(out, **changes)
+
+
+def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:
+    """Refuse to start a fresh run in a directory that already holds a run's files (unless ``force``).
+
+    Raises
+    ------
+    ValueError
+        If ``out`` is a file, or holds any of :data:`RUN_FILES` and ``force`` is False.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} is a file; expected a directory (new, or empty)")
+    present = [name for name in RUN_FILES if (out / name).exists()]
+    if present and not force:
+        hint = f"resume it (--resume {out})" if "checkpoint.pt" in present else "choose another --out"
+        raise ValueError(f"{out} already holds {', '.join(present)}; {hint}, or pass --force to overwrite")
+
+
+def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool = True,
+          force: bool = False) -> TrainResult:
+    """Train from scratch into ``out`` (None: write nothing).
+
+    Raises
+    ------
+    ValueError
+        If ``out`` already holds a run's files and ``force`` is False.
+    TrainingDiverged
+        On a non-finite loss.
+    TrainingInterrupted
+        On Ctrl-C (a checkpoint is written first).
+    """
+    if out is not None:
+        check_fresh_out(out, force)
+    return make_trainer(config, out).run(quiet=quiet)
+
+
+def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = True,
+           checkpoint_every: int | None = None) -> TrainResult:
+    """Continue the run in ``out`` from its last checkpoint up to ``steps`` (default: its configured steps)."""
+    return resume_trainer(out, steps=steps, checkpoint_every=checkpoint_every).run(quiet=quiet)
+
+
+__all__ = ["EVAL_COLUMNS", "EVAL_SEED_BASE", "LOG_COLUMNS", "METHODS", "TrainConfig", "TrainResult",
+           "TrainingDiverged", "TrainingInterrupted", "check_fresh_out", "episode_seed", "get_method",
+           "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train"]

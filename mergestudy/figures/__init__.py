@@ -1,0 +1,1 @@
+"""Figures of the campaign, the sweeps and the risk dial, and the dial widget."""

@@ -1,0 +1,1 @@
+"""What the paper reports, as data: its result tables, to set beside ours."""

@@ -1,0 +1,1 @@
+"""Generated Markdown: the blocks of the README and the documents that come from ``data/``."""

@@ -1,0 +1,128 @@
+"""The shields side by side: collision rates of a policy and the Theorem 1 check, with intervals.
+
+Two measurements, each a function returning rows (and printing them from the
+command line):
+
+* :func:`collision_table`: a hand-written agent (default the random policy)
+  evaluated by :func:`mergelab.training.evaluation.evaluate` on the fixed evaluation
+  seeds, with no shield, the paper's shield (``mpc`` and ``simple`` predictors) and
+  the horizon shield; the collision rate with its Wilson interval and the
+  interventions per situation;
+* :func:`theorem1_table`: :func:`mergelab.sim.theorem1.check_theorem1` for each
+  shield, with lesson 04's settings by default (random policy, medium density,
+  100 states, 8 rollouts, gamma = 0.99, seed 0), and the fraction per situation.
+
+Run as ``python -m mergestudy.studies.shields_compared collisions|theorem1 [--json PATH]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from mergelab.training.checkpoint import atomic_write_json
+from mergelab.training.evaluation import DEFAULT_SEED_BASE, evaluate
+from mergelab.sim.theorem1 import check_theorem1, wilson_interval
+
+COLLISION_SHIELDS = ("none", "mpc", "simple", "horizon")
+THEOREM1_SHIELDS = ("mpc", "horizon")
+
+
+def collision_table(shields=COLLISION_SHIELDS, agent: str = "random", density="medium", episodes: int = 200,
+                    seed_base: int = DEFAULT_SEED_BASE, confidence: float = 0.95) -> list[dict]:
+    """One row per shield: collision and success rates of ``agent`` over the evaluation episodes.
+
+    Each row: ``shield, episodes, collisions, collision_rate, collision_ci`` (Wilson), ``success_rate``,
+    ``interventions_per_episode``, ``interventions_by_situation``, ``no_safe_action``, ``wall_time_s``.
+    """
+    rows = []
+    for shield in shields:
+        report = evaluate(agent=agent, density=density, episodes=episodes, seed_base=seed_base, shield=shield)
+        m = report["metrics"]
+        k = int(sum(r["crashed"] for r in report["per_episode"]))
+        rows.append({"shield": shield, "agent": agent, "density": density, "episodes": episodes,
+                     "seed_base": seed_base, "collisions": k, "collision_rate": k / episodes,
+                     "collision_ci": wilson_interval(k, episodes, confidence), "success_rate": m["success_rate"],
+                     "interventions_per_episode": m["interventions_per_episode"],
+                     "interventions_by_situation": m.get("interventions_by_situation", {}),
+                     "no_safe_action": m.get("no_safe_action", 0), "wall_time_s": report["wall_time_s"]})
+    return rows
+
+
+def theorem1_table(shields=THEOREM1_SHIELDS, density="medium", n_states: int = 100, n_rollouts: int = 8,
+                   gamma: float = 0.99, seed: int = 0) -> list[dict]:
+    """One row per shield: the Theorem 1 fraction, its Wilson interval and the fraction per situation."""
+    import gymnasium as gym
+
+    import mergelab  # noqa: F401  (registers the environment)
+    from mergelab.agents.policies import random_policy
+
+    def make_env():
+        return gym.make("mergelab/OnRampMerge-v0", config={"density": density})
+
+    rows = []
+    for shield in shields:
+        t0 = time.perf_counter()
+        res = check_theorem1(make_env, random_policy, n_states=n_states, n_rollouts=n_rollouts, gamma=gamma,
+                             seed=seed, shield=shield)
+        by: dict[str, list[int]] = {}
+        for r in res.rows():
+            holds_total = by.setdefault(str(r["situation"]), [0, 0])
+            holds_total[0] += int(r["holds"])
+            holds_total[1] += 1
+        rows.append({"shield": shield, "density": density, "n_states": res.n_states, "n_rollouts": n_rollouts,
+                     "gamma": gamma, "seed": seed, "fraction": res.fraction, "ci": res.ci, "n_lower": res.n_lower,
+                     "n_equal": res.n_equal, "n_higher": res.n_higher,
+                     "immediate_fraction": res.immediate_fraction,
+                     "by_situation": {k: {"holds": h, "states": n} for k, (h, n) in sorted(by.items())},
+                     "wall_time_s": time.perf_counter() - t0})
+    return rows
+
+
+def format_collisions(rows: list[dict]) -> str:
+    lines = [f"{'shield':>8} {'collision rate':>15} {'95 % interval':>16} {'success':>8} {'interv./ep':>10}  "
+             "by situation"]
+    for r in rows:
+        lo, hi = r["collision_ci"]
+        lines.append(f"{r['shield']:>8} {r['collision_rate']:15.3f} {f'[{lo:.3f}, {hi:.3f}]':>16} "
+                     f"{r['success_rate']:7.1f}% {r['interventions_per_episode']:10.2f}  "
+                     f"{r['interventions_by_situation']} no safe action: {r['no_safe_action']}")
+    return "\n".join(lines)
+
+
+def format_theorem1(rows: list[dict]) -> str:
+    lines = []
+    for r in rows:
+        lo, hi = r["ci"]
+        per = ", ".join(f"{k}: {v['holds']}/{v['states']}" for k, v in r["by_situation"].items())
+        lines.append(f"{r['shield']:>8}: Q_c(s, a_safe) < Q_c(s, a_raw) at {r['n_lower']}/{r['n_states']} = "
+                     f"{r['fraction']:.2f} [{lo:.2f}, {hi:.2f}]; immediate cost lower at "
+                     f"{r['immediate_fraction']:.2f}; per situation {per} ({r['wall_time_s']:.0f} s)")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mergestudy.studies.shields_compared", description=__doc__.split("\n\n")[0])
+    p.add_argument("what", choices=("collisions", "theorem1"))
+    p.add_argument("--shields", help="comma-separated shields (default: all for collisions, mpc,horizon for theorem1)")
+    p.add_argument("--episodes", type=int, default=200, help="collisions: episodes per shield (default 200)")
+    p.add_argument("--states", type=int, default=100, help="theorem1: states (default 100)")
+    p.add_argument("--rollouts", type=int, default=8, help="theorem1: rollouts per state and action (default 8)")
+    p.add_argument("--json", help="also write the rows to this JSON file (atomically)")
+    args = p.parse_args(argv)
+    if args.what == "collisions":
+        shields = tuple(args.shields.split(",")) if args.shields else COLLISION_SHIELDS
+        rows = collision_table(shields, episodes=args.episodes)
+        print(format_collisions(rows))
+    else:
+        shields = tuple(args.shields.split(",")) if args.shields else THEOREM1_SHIELDS
+        rows = theorem1_table(shields, n_states=args.states, n_rollouts=args.rollouts)
+        print(format_theorem1(rows))
+    if args.json:
+        atomic_write_json(args.json, rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

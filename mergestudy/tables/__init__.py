@@ -1,0 +1,1 @@
+"""Results tables in the paper's layout and curves over training seeds."""
