@@ -41,7 +41,6 @@ import math
 import os
 import random
 import signal
-import sys
 import threading
 import time
 from collections import deque
@@ -371,7 +370,7 @@ class Harness:
                 write_csv(self.out / "eval_log.csv", EVAL_COLUMNS, self.eval_log)
             self._write_config_json()
         self._bar = tqdm(total=until, initial=self.env_steps, unit="step", dynamic_ncols=True,
-                         disable=quiet or not sys.stderr.isatty(), desc=self.method.name)
+                         disable=quiet, desc=self.method.name)
         self._shown, self._saved_at = None, None
         self._t0, self._w0, self._eval_time_this_run = time.perf_counter(), self.wall_time, 0.0
         try:

@@ -68,9 +68,9 @@ def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:
         raise ValueError(f"{out} already holds {', '.join(present)}; {hint}, or pass --force to overwrite")
 
 
-def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool = True,
+def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool = False,
           force: bool = False) -> TrainResult:
-    """Train from scratch into ``out`` (None: write nothing).
+    """Train from scratch into ``out`` (None: write nothing), with a progress bar unless ``quiet``.
 
     Raises
     ------
@@ -86,7 +86,7 @@ def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool
     return make_trainer(config, out).run(quiet=quiet)
 
 
-def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = True,
+def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = False,
            checkpoint_every: int | None = None) -> TrainResult:
     """Continue the run in ``out`` from its last checkpoint up to ``steps`` (default: its configured steps)."""
     return resume_trainer(out, steps=steps, checkpoint_every=checkpoint_every).run(quiet=quiet)

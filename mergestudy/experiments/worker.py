@@ -123,9 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     cfg = dict(spec["config"])
     try:
         if spec["resume"]:
-            result = resume(spec["out"], steps=cfg["steps"])
+            result = resume(spec["out"], steps=cfg["steps"], quiet=True)
         else:
-            result = train(TrainConfig(**cfg), spec["out"])
+            result = train(TrainConfig(**cfg), spec["out"], quiet=True)
     except TrainingDiverged as err:
         print(f"mergestudy.experiments.worker: {err}", file=sys.stderr)
         return 1
