@@ -135,8 +135,8 @@ def test_runs_md_is_reproduced_from_the_committed_runs():
     assert K.runs_table(DATA) == committed
     listed = [line.split("`")[1] for line in committed.splitlines() if line.startswith("| `")]
     assert listed == [d.relative_to(DATA).as_posix() for d in K.table_runs(DATA)]
-    assert "results/sacd-lag-tm/seed0" in listed and not any(r.startswith(("risk/", "binding-pilot/"))
-                                                             for r in listed)
+    assert "results/sacd-lag-tm/seed0" in listed and "dial-time/dial-tight/risk10/seed0" in listed
+    assert not any(r.startswith("risk/") for r in listed)
 
 
 def test_cli_collects_prints_a_line_per_run_and_writes_runs_md(campaign, repo, capsys):
@@ -188,7 +188,10 @@ def test_a_resumed_run_lists_every_segment(tmp_path):
         "| `results/sacd/seed3` | `mergelab sweep part0 ; mergelab sweep part1 ; mergelab sweep part2` | "
         "ccccccc, bbbbbbb, aaaaaaa | 2026-12-17 01:02 | 100 s + 10 s during training | 361 s (3 × 400 episodes) "
         "| 2 |\n")
-    (d / "eval_low.json").unlink()  # not evaluated at every density: not a run of the table
+    (d / "eval_low.json").unlink()  # evaluated at two densities: listed with those two
+    assert "| 331 s (2 × 400 episodes) |" in K.runs_table(tmp_path)
+    for dens in ("high", "medium"):
+        (d / f"eval_{dens}.json").unlink()  # no final evaluation: not a run of the table
     assert K.table_runs(tmp_path) == []
 
 

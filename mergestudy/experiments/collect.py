@@ -224,17 +224,17 @@ def collect(campaign_dir: str | os.PathLike, into: str | os.PathLike = "data", d
 def _final_evaluations(d: Path, densities) -> list[dict] | None:
     from mergestudy.experiments.worker import eval_file
 
-    reps = [read_json(eval_file(d, dens)) for dens in densities]
-    return reps if all(isinstance(r, dict) for r in reps) else None
+    reps = [read_json(eval_file(d, dens)) for dens in densities if eval_file(d, dens).is_file()]
+    return [r for r in reps if isinstance(r, dict)] or None
 
 
 def table_runs(data_dir: str | os.PathLike) -> list[Path]:
     """The training runs :func:`runs_table` lists: every directory under ``data_dir`` holding ``policy.pt``
     and a ``config.json`` from ``mergelab train`` with its training record (``segments`` and ``wall_time``)
-    and a final evaluation ``eval_<density>.json`` at each density of the campaign.
+    and at least one final evaluation ``eval_<density>.json`` (the campaign's runs have one per density,
+    the risk dial's and the pilots' often one, at medium density).
 
-    Left out (as in the committed table): runs of an earlier mergelab whose ``config.json`` has no
-    ``wall_time`` (``risk/``), and runs evaluated at one density only (``binding-pilot/``).
+    Left out: runs of an earlier mergelab whose ``config.json`` has no ``wall_time`` (``risk/``).
     """
     data = Path(data_dir)
     densities = _campaign().densities
