@@ -1,10 +1,11 @@
-# The mergelab lessons as a static site (Jupyter Book 1.x, built by Sphinx; nothing is fetched from
-# the internet while building). From the repository root:
+# The mergelab lessons as a static site (Jupyter Book 1.x, built by Sphinx; the build fetches nothing
+# from the internet but the widgets' JavaScript, from the npm registry once: book/widget-js). From
+# the repository root:
 #
 #   MERGELAB_FAST=1 jupyter-book build . --config book/_config.yml --toc book/_toc.yml \
 #       --path-output book --all --warningiserror --nitpick --keep-going
 #
-# or simply `bash book/build`. The site lands in book/_build/html/.
+# after `bash book/widget-js`, or simply `bash book/build`. The site lands in book/_build/html/.
 title: "mergelab: human-aligned safe RL for on-ramp merging"
 author: "mergelab contributors"
 copyright: "2026"
@@ -54,6 +55,14 @@ sphinx:
   extra_extensions: [sphinx-mathjax-offline]
   config:
     mathjax_path: mathjax/tex-chtml.js
+    # the lessons' widgets drawn from the state saved when the lessons ran, by JavaScript served from
+    # the site too (_static/jupyter-widgets/, fetched by book/widget-js, which book/build runs) instead
+    # of require.js and the embed bundle from public CDNs; widgets-mathjax.js (book/_static/) lets the
+    # widgets' labels typeset with the MathJax 3 above
+    html_static_path: [book/_build/widget-js, book/_static]
+    nb_ipywidgets_js:
+      widgets-mathjax.js: {}
+      jupyter-widgets/embed.js: {}
     # nothing from the internet at build time: no inventories, no remote images
     intersphinx_mapping: {}
     # `## Scenario` is addressable as modelling.md#scenario, for links between pages
