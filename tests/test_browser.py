@@ -5,6 +5,13 @@ tests open a lesson in JupyterLab, run its set-up cell and its widget cell, drag
 mouse and read what the page shows. Each saves a screenshot under ``tests/artifacts/`` and prints
 its path.
 
+The ``book`` tests open the static book instead (served from a folder on 127.0.0.1, with every
+request off loopback refused): its pages draw the widgets from the state saved when the lessons
+ran, with JavaScript served from the site, so they must show with no network. They use the book
+in MERGELAB_BOOK_HTML where that is set (``.ci/run`` sets it to book/_build/html once the whole
+book is built, and runs them then), else they build a book of lesson 02 alone in a temporary folder
+(half a minute: the lesson runs).
+
 They need Chromium (Debian's ``chromium`` package, at ``/usr/bin/chromium`` or named by
 ``MERGELAB_CHROMIUM``) and Playwright for Python (``pip install playwright``; no browser download:
 Playwright drives the system Chromium). Without either they are skipped, with the reason (they
@@ -14,6 +21,8 @@ Run them alone with ``pytest -m browser tests/test_browser.py``.
 
 from __future__ import annotations
 
+import functools
+import http.server
 import json
 import os
 import re
@@ -22,7 +31,9 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
+import urllib.parse
 import urllib.request
 from contextlib import contextmanager
 from pathlib import Path
@@ -284,3 +295,210 @@ def test_shield_explorer_step_slider_changes_the_state(browser, lab):
         t_after = float(re.search(r"t = ([0-9.]+) s", after).group(1))
         assert t_after < t_before, f"dragging the step slider back should show an earlier state: {before!r} -> {after!r}"
         assert src_after != src_before, "the picture of the state was not redrawn"
+
+
+# -- the static book, with no network ------------------------------------------------------------
+
+BOOK_LESSON = "lessons/02_fuzzy_cost_limits.html"
+"""The page of the fuzzy panel, relative to the site's folder."""
+BOOK_BUILD_S = 900
+"""How long the one-lesson book may take to build (the lesson runs in a fresh kernel)."""
+LOOPBACK = {"127.0.0.1", "localhost", "::1"}
+WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
+
+
+def _jupyter_book() -> str:
+    found = shutil.which("jupyter-book", path=os.path.dirname(sys.executable)) or shutil.which("jupyter-book")
+    if not found:
+        _missing("jupyter-book is not installed (pip install -e '.[docs]')")
+    return found
+
+
+def _build_one_lesson_book(root: Path) -> Path:
+    """Build, in ``root``, a book of lesson 02 alone with the book's own configuration and its
+    widget JavaScript (book/widget-js; the copy already fetched into book/_build is reused), and
+    return the site's folder. Warnings are not errors here: the lesson links to pages this book
+    lacks."""
+    (root / "book").mkdir()
+    for name in ("_config.yml", "widget-js"):
+        shutil.copy2(ROOT / "book" / name, root / "book" / name)
+    shutil.copytree(ROOT / "book" / "_static", root / "book" / "_static")
+    (root / "book" / "intro.md").write_text("# mergelab\n\nLesson 02 alone, built for the browser tests.\n")
+    (root / "book" / "_toc.yml").write_text(
+        "format: jb-book\nroot: book/intro\nchapters:\n  - file: lessons/02_fuzzy_cost_limits\n")
+    shutil.copytree(ROOT / "lessons", root / "lessons",
+                    ignore=shutil.ignore_patterns("_build", ".ipynb_checkpoints", "__pycache__"))
+    (root / "data").symlink_to(ROOT / "data")
+    fetched = ROOT / "book" / "_build" / "widget-js"
+    if fetched.is_dir():
+        shutil.copytree(fetched, root / "book" / "_build" / "widget-js")
+    env = {**os.environ, "MERGELAB_FAST": "1", "SDL_VIDEODRIVER": "offscreen",
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    env.pop("MPLBACKEND", None)  # figures through matplotlib's inline backend, as in book/build
+    log = root / "build.log"
+    with open(log, "w") as out:
+        steps = [["bash", "book/widget-js"],
+                 [_jupyter_book(), "build", ".", "--config", "book/_config.yml", "--toc", "book/_toc.yml",
+                  "--path-output", "book", "--all", "--keep-going"]]
+        for step in steps:
+            rc = subprocess.run(step, check=False, cwd=root, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, timeout=BOOK_BUILD_S).returncode
+            if rc != 0:
+                break
+    site = root / "book" / "_build" / "html"
+    if rc != 0 or not (site / BOOK_LESSON).is_file():
+        pytest.fail(f"the one-lesson book did not build (exit {rc}):\n{log.read_text()[-3000:]}")
+    return site
+
+
+@pytest.fixture(scope="module")
+def book_site(tmp_path_factory) -> Path:
+    """The built book's folder: MERGELAB_BOOK_HTML where set, else a one-lesson book built here."""
+    given = os.environ.get("MERGELAB_BOOK_HTML")
+    if given:
+        site = Path(given).resolve()
+        assert (site / BOOK_LESSON).is_file(), f"MERGELAB_BOOK_HTML={given} holds no {BOOK_LESSON}"
+        return site
+    _playwright()  # skip before the half-minute build where there is no browser to open it in
+    return _build_one_lesson_book(tmp_path_factory.mktemp("book"))
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, format, *args):
+        pass
+
+
+@contextmanager
+def _serve(folder: Path):
+    """Serve ``folder`` on 127.0.0.1 (a free port) from a thread; yield its address."""
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0),
+                                             functools.partial(_QuietHandler, directory=str(folder)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(timeout=10)
+
+
+@contextmanager
+def _offline_page(browser):
+    """A page in a fresh browser context whose every request to a host other than loopback is
+    refused. Yields the page and what it asked for: ``loopback`` (URLs served), ``refused`` (URLs
+    off loopback, aborted), ``failed`` (loopback requests that failed or got an HTTP error) and
+    ``errors`` (uncaught JavaScript errors)."""
+    context = browser.new_context(viewport={"width": 1400, "height": 1000}, service_workers="block")
+    seen = {"loopback": [], "refused": [], "failed": [], "errors": []}
+
+    def route(r):
+        url = r.request.url
+        if urllib.parse.urlsplit(url).hostname in LOOPBACK:
+            seen["loopback"].append(url)
+            r.continue_()
+        else:
+            seen["refused"].append(url)
+            r.abort("internetdisconnected")
+
+    def failed(request):
+        if urllib.parse.urlsplit(request.url).hostname in LOOPBACK:
+            seen["failed"].append(f"{request.url}: {request.failure}")
+
+    def response(resp):
+        if resp.status >= 400:
+            seen["failed"].append(f"{resp.url}: HTTP {resp.status}")
+
+    context.route("**/*", route)
+    page = context.new_page()
+    page.set_default_timeout(60_000)
+    page.on("requestfailed", failed)
+    page.on("response", response)
+    page.on("pageerror", lambda exc: seen["errors"].append(str(exc)))
+    try:
+        yield page, seen
+    finally:
+        context.close()
+
+
+THEME_ERRORS = ("Identifier 'THEBE_JS_URL' has already been declared",)
+"""JavaScript errors of every page of the book, widgets or not, and harmless: the theme writes
+thebe's configuration script twice into each page's head (thebe is off: nothing reads it)."""
+
+
+@contextmanager
+def _explain_timeout(seen, page_url: str):
+    """A wait for a widget that times out fails with what the page asked for off loopback."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        yield
+    except PlaywrightTimeout as exc:
+        pytest.fail(f"{page_url}: no widget drawn ({str(exc).splitlines()[0]}); {len(seen['refused'])} request(s)"
+                    f" off loopback refused: {seen['refused']}; JavaScript errors: {seen['errors']}")
+
+
+def _assert_stayed_offline(seen, page_url: str) -> None:
+    assert not seen["refused"], f"{page_url} asked for {len(seen['refused'])} URL(s) off loopback: {seen['refused']}"
+    assert not seen["failed"], f"{page_url}: requests on loopback failed: {seen['failed']}"
+    errors = [e for e in seen["errors"] if e not in THEME_ERRORS]
+    assert not errors, f"{page_url}: JavaScript errors: {errors}"
+    assert any(urllib.parse.urlsplit(u).path.endswith("/_static/jupyter-widgets/embed.js") for u in seen["loopback"]), \
+        f"{page_url} did not load the widget bundle from the site"
+
+
+@pytest.mark.book
+def test_book_fuzzy_panel_shows_offline(browser, book_site):
+    """Lesson 02's page, with no network: the fuzzy panel is drawn from its saved state (its
+    sliders at the paper's worked example, the readout's eta and the aggregation picture)."""
+    with _serve(book_site) as base, _offline_page(browser) as (page, seen):
+        url = f"{base}/{BOOK_LESSON}"
+        with _failure_screenshot(page, "book_fuzzy_panel_offline"), _explain_timeout(seen, url):
+            page.goto(url, wait_until="load")
+            risk = page.locator(".widget-subarea .widget-slider").filter(
+                has=page.locator("label", has_text="risk")).first
+            risk.wait_for(state="visible")
+            readout = page.locator(".widget-subarea .widget-html", has_text="eta =").first
+            readout.wait_for(state="visible")
+            figure = page.locator(".widget-subarea .widget-output img").first
+            figure.wait_for(state="visible")
+            risk.scroll_into_view_if_needed()
+            page.wait_for_load_state("networkidle")
+            _screenshot(page, "book_fuzzy_panel_offline.png")
+            text = readout.inner_text()
+            eta = float(re.search(r"eta = ([0-9.]+)", text).group(1))
+            assert abs(eta - 0.0595) < 5e-4, text  # the paper's worked example: density 0.57, risk 45 %
+            assert float(risk.locator(".widget-readout").first.inner_text()) == 45.0
+            assert figure.evaluate("img => img.complete && img.naturalWidth > 0"), "the saved picture did not load"
+        print(f"{url}: {len(seen['loopback'])} requests served on loopback, {len(seen['refused'])} refused")
+        _assert_stayed_offline(seen, url)
+
+
+@pytest.mark.book
+def test_book_every_widget_shows_offline(browser, book_site):
+    """Every page of the book that displays widgets, with no network: each widget view is drawn
+    (none missing from the saved state, none an error)."""
+    pages = sorted(p for p in book_site.rglob("*.html")
+                   if "_static" not in p.parts and WIDGET_VIEW in p.read_text(errors="replace"))
+    assert any(p.relative_to(book_site).as_posix() == BOOK_LESSON for p in pages), \
+        f"{BOOK_LESSON} shows no widget: was the widget state saved when the lesson ran?"
+    with _serve(book_site) as base:
+        for path in pages:
+            views = path.read_text(errors="replace").count(f'type="{WIDGET_VIEW}"')
+            with _offline_page(browser) as (page, seen):
+                url = f"{base}/{path.relative_to(book_site).as_posix()}"
+                with _failure_screenshot(page, f"book_{path.stem}_offline"), _explain_timeout(seen, url):
+                    page.goto(url, wait_until="load")
+                    page.wait_for_function(
+                        """(n) => { const areas = document.querySelectorAll('.widget-subarea');
+                                    return areas.length >= n
+                                        && Array.from(areas).every(a => a.querySelector('.jupyter-widgets')); }""",
+                        arg=views)
+                    page.wait_for_load_state("networkidle")
+                    shown = page.locator(".widget-subarea").count()
+                    broken = page.get_by_text("Error displaying widget").count()
+                print(f"{url}: {shown} of {views} widget views drawn, {len(seen['loopback'])} requests on loopback,"
+                      f" {len(seen['refused'])} refused")
+                assert shown == views, f"{url}: {shown} widgets drawn for {views} views"
+                assert broken == 0, f"{url}: {broken} widget(s) show an error"
+                _assert_stayed_offline(seen, url)
