@@ -426,6 +426,15 @@ THEME_ERRORS = ("Identifier 'THEBE_JS_URL' has already been declared",)
 thebe's configuration script twice into each page's head (thebe is off: nothing reads it)."""
 
 
+def _settle(page) -> None:
+    """Wait until the page's fonts and pictures are in, and a second more, so that what it asks for
+    late (web fonts, MathJax's fonts) has been asked for. (Chromium's "network idle" is not used:
+    some of the book's pages never reach it, with no request outstanding.)"""
+    page.wait_for_function("""() => document.fonts.status === 'loaded'
+                                    && Array.from(document.images).every(i => i.complete || i.loading === 'lazy')""")
+    page.wait_for_timeout(1000)
+
+
 @contextmanager
 def _explain_timeout(seen, page_url: str):
     """A wait for a widget that times out fails with what the page asked for off loopback."""
@@ -463,7 +472,7 @@ def test_book_fuzzy_panel_shows_offline(browser, book_site):
             figure = page.locator(".widget-subarea .widget-output img").first
             figure.wait_for(state="visible")
             risk.scroll_into_view_if_needed()
-            page.wait_for_load_state("networkidle")
+            _settle(page)
             _screenshot(page, "book_fuzzy_panel_offline.png")
             text = readout.inner_text()
             eta = float(re.search(r"eta = ([0-9.]+)", text).group(1))
@@ -477,7 +486,7 @@ def test_book_fuzzy_panel_shows_offline(browser, book_site):
 @pytest.mark.book
 def test_book_every_widget_shows_offline(browser, book_site):
     """Every page of the book that displays widgets, with no network: each widget view is drawn
-    (none missing from the saved state, none an error)."""
+    (none missing from the saved state, none an error). A screenshot of each page's first widget."""
     pages = sorted(p for p in book_site.rglob("*.html")
                    if "_static" not in p.parts and WIDGET_VIEW in p.read_text(errors="replace"))
     assert any(p.relative_to(book_site).as_posix() == BOOK_LESSON for p in pages), \
@@ -494,9 +503,11 @@ def test_book_every_widget_shows_offline(browser, book_site):
                                     return areas.length >= n
                                         && Array.from(areas).every(a => a.querySelector('.jupyter-widgets')); }""",
                         arg=views)
-                    page.wait_for_load_state("networkidle")
+                    _settle(page)
                     shown = page.locator(".widget-subarea").count()
                     broken = page.get_by_text("Error displaying widget").count()
+                    page.locator(".widget-subarea").first.scroll_into_view_if_needed()
+                    _screenshot(page, f"book_{path.stem}_offline.png")
                 print(f"{url}: {shown} of {views} widget views drawn, {len(seen['loopback'])} requests on loopback,"
                       f" {len(seen['refused'])} refused")
                 assert shown == views, f"{url}: {shown} widgets drawn for {views} views"
