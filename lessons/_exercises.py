@@ -1,10 +1,13 @@
 """The lessons' exercises as data, for the tests (learners do not need this module).
 
 An exercise cell carries the tag ``exercise`` and ``metadata["exercise"] = "NN-k"``; the code cell
-after it is its check (tag ``check``, the same id). ``solutions/NN_*.py`` holds, per id, one
-``# %% NN-k solution`` block and at least one ``# %% NN-k wrong: why`` block, each the code of the
-exercise cell. This module reads them, slices a notebook down to the cells a check needs, and
-runs candidate answers through the check in a kernel.
+after it is its check (tag ``check``, the same id). An exercise that asks the learner to write a
+function the library already has is tagged ``implement`` too. ``solutions/NN_*.py`` holds, per id,
+one ``# %% NN-k solution`` block, wrong answers ``# %% NN-k wrong: why | hint: text`` (``text``: a
+piece of the hint its check must print; ``| hint: ...`` may be left out, then any ✗ will do) and,
+for an ``implement`` exercise, ``# %% NN-k shortcut: how`` blocks that only call the library. Each
+block is the code of the exercise cell. This module reads them, slices a notebook down to the cells
+a check needs, and runs candidate answers through the check in a kernel.
 """
 
 from __future__ import annotations
@@ -17,8 +20,19 @@ from pathlib import Path
 import nbformat
 
 LESSONS = Path(__file__).resolve().parent
-MARKER = re.compile(r"^# %% (?P<id>\d\d-\d+) (?P<kind>solution|wrong)(?:: (?P<why>.*))?$")
+MARKER = re.compile(r"^# %% (?P<id>\d\d-\d+) (?P<kind>solution|wrong|shortcut)(?:: (?P<why>.*?))?"
+                    r"(?: \| hint: (?P<hint>.*))?$")
 TICK, CROSS = "✓", "✗"
+
+
+@dataclass
+class Answer:
+    """A stored answer that its check must reject."""
+
+    kind: str  # "wrong" or "shortcut"
+    why: str  # the mistake
+    hint: str  # a piece of the hint the check must print for it ("" if any ✗ will do)
+    code: str
 
 
 @dataclass
@@ -30,7 +44,8 @@ class Exercise:
     check: int  # index of its check cell
     placeholder: str
     solution: str | None = None
-    wrong: list[tuple[str, str]] = field(default_factory=list)  # (why, code)
+    wrong: list[Answer] = field(default_factory=list)  # wrong answers and library shortcuts
+    implement: bool = False  # tagged "implement": the check must refuse the library function
 
 
 def lessons() -> list[Path]:
@@ -46,7 +61,7 @@ def tags(cell) -> list[str]:
 
 
 def read_solutions(path: Path) -> dict[str, dict]:
-    """``{id: {"solution": code, "wrong": [(why, code), ...]}}`` from a solutions file."""
+    """``{id: {"solution": code, "wrong": [Answer, ...]}}`` from a solutions file."""
     out: dict[str, dict] = {}
     current: list[str] | None = None
     for line in path.read_text().splitlines():
@@ -59,15 +74,17 @@ def read_solutions(path: Path) -> dict[str, dict]:
                     raise ValueError(f"{path.name}: two solutions for exercise {m['id']}")
                 entry["solution"] = current
             else:
-                entry["wrong"].append((m["why"] or "", current))
+                entry["wrong"].append((m["kind"], m["why"] or "", m["hint"] or "", current))
         elif current is not None:
             current.append(line)
         elif line.startswith("# %%"):
-            raise ValueError(f"{path.name}: marker {line!r} is not '# %% NN-k solution' or '# %% NN-k wrong: why'")
+            raise ValueError(f"{path.name}: marker {line!r} is not '# %% NN-k solution', "
+                             f"'# %% NN-k wrong: why | hint: text' or '# %% NN-k shortcut: how'")
     for entry in out.values():
         if entry["solution"] is not None:
             entry["solution"] = "\n".join(entry["solution"]).strip("\n")
-        entry["wrong"] = [(why, "\n".join(code).strip("\n")) for why, code in entry["wrong"]]
+        entry["wrong"] = [Answer(kind, why, hint, "\n".join(code).strip("\n"))
+                          for kind, why, hint, code in entry["wrong"]]
     return out
 
 
@@ -83,7 +100,7 @@ def exercises(notebook: Path, nb=None) -> list[Exercise]:
         nxt = next((j for j in range(i + 1, len(nb.cells)) if nb.cells[j].cell_type == "code"), None)
         entry = stored.get(ex_id, {"solution": None, "wrong": []})
         found.append(Exercise(ex_id, i, nxt if nxt is not None else -1, cell.source, entry["solution"],
-                              entry["wrong"]))
+                              entry["wrong"], "implement" in tags(cell)))
     return found
 
 
@@ -251,10 +268,11 @@ def _error(cell) -> str | None:
 def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
     """Run, in one kernel, only the lesson code the checks need, and every candidate answer through its check.
 
-    For each exercise the candidates are: the placeholder, each stored wrong answer, and the solution
-    (last, so that the next exercise starts from a solved state). Returns one record per candidate:
-    ``{"id", "kind", "why", "exercise_error", "check_error", "check_output"}``; a lesson cell run
-    to set the checks up gives a record of kind ``"setup"`` whose ``exercise_error`` is its error.
+    For each exercise the candidates are: the placeholder, each stored wrong answer and shortcut, and
+    the solution (last, so that the next exercise starts from a solved state). Returns one record per
+    candidate: ``{"id", "kind", "why", "hint", "exercise_error", "check_error", "check_output"}``
+    (kind: "placeholder", "wrong", "shortcut" or "solution"); a lesson cell run to set the checks up
+    gives a record of kind ``"setup"`` whose ``exercise_error`` is its error.
     """
     from nbclient import NotebookClient
 
@@ -262,7 +280,7 @@ def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
     exs = exercises(notebook, nb)
     setup: dict[int, set[int]] = {}
     for ex in exs:
-        codes = [ex.placeholder, nb.cells[ex.check].source, *(c for _, c in ex.wrong)]
+        codes = [ex.placeholder, nb.cells[ex.check].source, *(w.code for w in ex.wrong)]
         if ex.solution:
             codes.append(ex.solution)
         for i, chosen in needed_statements(nb, ex.cell, codes).items():
@@ -273,20 +291,20 @@ def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
         if i in setup:
             stmts = _statements(cell.source)
             cells.append(nbformat.v4.new_code_cell("\n".join(stmts[j][0] for j in sorted(setup[i]))))
-            plan.append((f"cell {i}", "setup", "", len(cells) - 1))
+            plan.append((f"cell {i}", "setup", "", "", len(cells) - 1))
         if i in by_cell:
             ex = by_cell[i]
-            candidates = [("placeholder", "", ex.placeholder), *(("wrong", why, c) for why, c in ex.wrong)]
+            candidates = [("placeholder", "", "", ex.placeholder), *((w.kind, w.why, w.hint, w.code) for w in ex.wrong)]
             if ex.solution is not None:
-                candidates.append(("solution", "", ex.solution))
-            for kind, why, code in candidates:
+                candidates.append(("solution", "", "", ex.solution))
+            for kind, why, hint, code in candidates:
                 cells.append(nbformat.v4.new_code_cell(code))
                 cells.append(nbformat.v4.new_code_cell(nb.cells[ex.check].source))
-                plan.append((ex.id, kind, why, len(cells) - 2))
+                plan.append((ex.id, kind, why, hint, len(cells) - 2))
     run = nbformat.v4.new_notebook(cells=cells, metadata=nb.metadata)
     NotebookClient(run, timeout=timeout, allow_errors=True, kernel_name="python3",
                    resources={"metadata": {"path": str(notebook.parent)}}).execute()
-    return [{"id": ex_id, "kind": kind, "why": why, "exercise_error": _error(run.cells[k]),
+    return [{"id": ex_id, "kind": kind, "why": why, "hint": hint, "exercise_error": _error(run.cells[k]),
              "check_error": None if kind == "setup" else _error(run.cells[k + 1]),
              "check_output": "" if kind == "setup" else _stdout(run.cells[k + 1])}
-            for ex_id, kind, why, k in plan]
+            for ex_id, kind, why, hint, k in plan]

@@ -1,28 +1,78 @@
-"""Exercise checks for the lessons: one line, ``✓`` or ``✗``, and never an exception.
+"""Exercise checks for the lessons: ``✓`` or ``✗`` lines, and never an exception.
 
-A check cell defines a test without arguments and hands it to :func:`check`::
+**A function exercise.** The learner writes a piece of the paper as a function; its check cell
+names it to one of the ``check_*`` functions at the end of this module, which run it through
+:func:`check_function`::
+
+    check_trap("Exercise 1", "my_trap")
+
+(An answer is named, not passed, so that a check run before its exercise cell says so on a ``✗``
+line instead of raising a ``NameError``.)
+
+:func:`check_function` calls the learner's function on several :class:`Case` s (random ones, edge
+cases, and edited systems on which the library's defaults would give another answer), compares
+each result with an independent reference (the library called on the same edited inputs, finite
+differences, the simulator) or judges it by a property, and prints one ``✓`` line, or one ``✗``
+line per failing case. A failing case's hint comes from a diagnosis: the learner's result is
+compared with each known wrong variant (:class:`Mistake`: the product instead of min, ...) and the
+matching mistake is named; otherwise the case says what it tests. An exercise that asks for a
+function the library already has refuses a function that calls it (``replaces``).
+
+**Any other answer** (a number, a choice, an edited system): the check cell hands a test without
+arguments to :func:`check`; the test raises ``AssertionError(hint)`` (one ``✗`` line) or
+:class:`Failures` (one ``✗`` line each) and may return a note for the ``✓`` line::
 
     def _test():
-        answered(gap_20)                       # ✗ "not answered yet" while gap_20 is still ...
-        assert abs(gap_20 - 37.0) < 1e-9, "d = d_s + v / rho, with the follower's speed"
-        return f"gap {gap_20} m"               # shown after the ✓
+        answered(gap)                      # ✗ "not answered yet" while gap is still ...
+        assert gap > 0, "a gap is a distance: positive"
+        return f"gap {gap} m"
 
     check("Exercise 1", _test)
 
-The test raises ``AssertionError`` with a hint when the answer is wrong. Whatever else goes
-wrong (the answer cell not run yet, an answer that raises) is reported on the same single line,
-so "Run all" on a fresh notebook always reaches the end, as otter-grader's ``check`` does.
+Whatever else goes wrong (the answer cell not run yet, an answer that raises) is reported on a ``✗``
+line too, so "Run all" on a fresh notebook always reaches the end, as otter-grader's ``check`` does.
+The cases, references and known mistakes of an exercise belong in this module, not in its check
+cell, so that no answer or reference value stands in a notebook.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import builtins
+import dis
+import functools
+import sys
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import FunctionType
 
-__all__ = ["NotAnswered", "answered", "check"]
+import numpy as np
+
+__all__ = ["NotAnswered", "Failures", "Case", "Mistake", "answered", "check", "check_function", "close",
+           "library_call", "named_answers"]
+
+TICK, CROSS = "✓", "✗"
+NOT_ANSWERED = "not answered yet: replace each ... in the exercise cell above and run it"
+SHORTCUT = "the very function this exercise asks you to write"
+MAX_LINES = 6
+"""At most this many ✗ lines per check; a last one counts the failing cases left out."""
 
 
 class NotAnswered(Exception):
     """An answer still holds the placeholder ``...``."""
+
+
+class Failures(Exception):
+    """Several things wrong at once: :func:`check` prints one ✗ line for each."""
+
+    def __init__(self, lines: Iterable[str]):
+        self.lines = [str(line) for line in lines]
+        super().__init__("; ".join(self.lines))
+
+
+class _LibraryCalled(BaseException):
+    """Raised by a replaced library function while the learner's function runs (a BaseException,
+    so that a learner's ``except Exception`` does not swallow it)."""
 
 
 def _holds_placeholder(value: object) -> bool:
@@ -44,32 +94,366 @@ def answered(*values: object) -> None:
         raise NotAnswered
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
+def _print_lines(label: str, lines: Sequence[str], total: int | None = None) -> None:
+    shown = list(lines) if len(lines) <= MAX_LINES else list(lines[:MAX_LINES - 1])
+    for line in shown:
+        print(f"{CROSS} {label}: {_one_line(line)}")
+    if len(shown) < len(lines):
+        of = f" of {total}" if total else ""
+        print(f"{CROSS} {label}: ... and {len(lines) - len(shown)} more failing cases "
+              f"({len(lines)}{of} fail)")
+
+
 def check(label: str, test: Callable[[], str | None]) -> None:
-    """Run ``test`` and print one line: ``✓ label: ...`` if it passes, ``✗ label: hint`` if not.
+    """Run ``test`` and print ``✓ label: ...`` if it passes, ``✗ label: hint`` line(s) if not.
 
     Parameters
     ----------
     label
         What is checked, e.g. ``"Exercise 1"``.
     test
-        A function without arguments; it raises ``AssertionError(hint)`` on a wrong answer and
-        may return a short note to print after the ``✓``.
+        A function without arguments; it raises ``AssertionError(hint)`` on a wrong answer (or
+        :class:`Failures` with several hints) and may return a short note to print after the ``✓``.
 
-    Returns nothing, so that a check cell shows only its line.
+    Returns nothing, so that a check cell shows only its lines.
     """
     try:
         note = test()
     except NotAnswered:
-        print(f"✗ {label}: not answered yet: replace each ... in the exercise cell above and run it")
+        print(f"{CROSS} {label}: {NOT_ANSWERED}")
+    except Failures as err:
+        _print_lines(label, err.lines or ["not right yet"])
     except NameError as err:
-        print(f"✗ {label}: {_one_line(err)}: run the exercise cell above first")
+        print(f"{CROSS} {label}: {_one_line(err)}: run the exercise cell above first")
     except AssertionError as err:
-        print(f"✗ {label}: {_one_line(err) or 'not right yet'}")
+        print(f"{CROSS} {label}: {_one_line(err) or 'not right yet'}")
     except Exception as err:  # noqa: BLE001 - a check reports every failure of the answer, it never raises
-        print(f"✗ {label}: your answer raised {type(err).__name__}: {_one_line(err)}")
+        print(f"{CROSS} {label}: your answer raised {type(err).__name__}: {_one_line(err)}")
     else:
-        print(f"✓ {label}: {_one_line(note) if note else 'correct'}")
+        print(f"{TICK} {label}: {_one_line(note) if note else 'correct'}")
+
+
+# --- function exercises ------------------------------------------------------------------------------
+
+_UNSET = object()
+
+
+@dataclass(frozen=True)
+class Case:
+    """One call of the learner's function.
+
+    Attributes
+    ----------
+    name
+        What the case is, shown on its ✗ line: the inputs, never the expected result.
+    args, kwargs
+        The inputs; the learner's function gets fresh copies.
+    hint
+        Said when the case fails and no known mistake matches.
+    want
+        The expected result, when the check knows it already (e.g. measured on the road);
+        otherwise ``check_function``'s ``reference`` computes it.
+    extra
+        Anything a ``judge`` needs about the case (not passed to the learner's function).
+    """
+
+    name: str
+    args: tuple = ()
+    kwargs: Mapping = field(default_factory=dict)
+    hint: str = ""
+    want: object = _UNSET
+    extra: object = None
+
+
+@dataclass(frozen=True)
+class Mistake:
+    """A known mistake and the hint that names it.
+
+    ``variant`` is the wrong function (called like the learner's): the mistake is diagnosed when
+    the learner's result equals the variant's on a case where the variant is wrong. ``spot`` is a
+    predicate ``spot(result, case) -> bool`` for mistakes recognised otherwise (a NaN from a
+    division by zero, an exception the learner's function raised: then ``result`` is the exception).
+    """
+
+    hint: str
+    variant: Callable | None = None
+    spot: Callable | None = None
+
+
+def _fresh(value):
+    """A copy the learner's function may change without changing the check's own inputs."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, dict):
+        return {k: _fresh(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_fresh(v) for v in value]
+    if isinstance(value, tuple):
+        return tuple(_fresh(v) for v in value)
+    return value
+
+
+def close(got, want, atol: float = 1e-9, rtol: float = 0.0) -> bool:
+    """Whether ``got`` equals ``want`` within ``atol + rtol |want|``, entry by entry.
+
+    Dicts need the same keys, sequences the same length, arrays the same shape; booleans must be
+    equal. Never raises.
+    """
+    try:
+        if isinstance(want, Mapping):
+            return isinstance(got, Mapping) and set(got) == set(want) and all(
+                close(got[k], want[k], atol, rtol) for k in want)
+        if isinstance(want, (tuple, list)):
+            return isinstance(got, (tuple, list)) and len(got) == len(want) and all(
+                close(g, w, atol, rtol) for g, w in zip(got, want))
+        if isinstance(want, (bool, np.bool_)):
+            return isinstance(got, (bool, np.bool_)) and bool(got) == bool(want)
+        g = np.asarray(got, dtype=float)
+        w = np.asarray(want, dtype=float)
+        return g.shape == w.shape and bool(np.all(np.abs(g - w) <= atol + rtol * np.abs(w)))
+    except Exception:  # noqa: BLE001 - a result that cannot be compared is not close
+        return False
+
+
+def _structure(got, want) -> str | None:
+    """What is wrong with the *form* of ``got`` (keys, length, shape), if anything."""
+    if isinstance(want, Mapping):
+        if not isinstance(got, Mapping):
+            return f"returns a {type(got).__name__}; expected a dict"
+        if set(got) != set(want):
+            return f"returns entries for {sorted(map(str, got))}; expected one for each of {sorted(map(str, want))}"
+        return None
+    if isinstance(want, (tuple, list)):
+        if not isinstance(got, (tuple, list)) or len(got) != len(want):
+            return f"returns {type(got).__name__} {_describe(got)}; expected a tuple of {len(want)}"
+        for k, (g, w) in enumerate(zip(got, want)):
+            problem = _structure(g, w)
+            if problem:
+                return f"item {k} {problem}"
+        return None
+    try:
+        g = np.asarray(got, dtype=float)
+    except Exception:  # noqa: BLE001
+        return f"returns {type(got).__name__}, not a number or an array of numbers"
+    w = np.asarray(want, dtype=float)
+    if g.shape != w.shape:
+        return f"returns shape {g.shape}; expected shape {w.shape}"
+    if not np.all(np.isfinite(g)) and np.all(np.isfinite(w)):
+        return "returns NaN or inf"
+    return None
+
+
+def _describe(got) -> str:
+    """The learner's own result, briefly (a number, or a shape)."""
+    try:
+        if isinstance(got, (bool, np.bool_)):
+            return str(bool(got))
+        arr = np.asarray(got, dtype=float)
+        if arr.ndim == 0:
+            return f"{float(arr):.6g}"
+        return f"of shape {arr.shape}"
+    except Exception:  # noqa: BLE001
+        return type(got).__name__
+
+
+def _code_objects(code):
+    yield code
+    for const in code.co_consts:
+        if hasattr(const, "co_code"):
+            yield from _code_objects(const)
+
+
+def library_call(fn: Callable, replaces: Sequence[tuple[object, str]], depth: int = 3) -> str | None:
+    """The name of a replaced library function that ``fn`` reads, or ``None``.
+
+    ``replaces`` holds ``(owner, attribute)`` pairs (a module or class and a name). ``fn`` reads
+    one if its code loads a global bound to one of those objects, or an attribute of that name
+    (``fuzzy.trap``, ``system.cost_limit``); functions it calls that are defined beside it (same
+    globals) are read too, ``depth`` levels down.
+    """
+    targets = {id(getattr(owner, attr)): attr for owner, attr in replaces if hasattr(owner, attr)}
+    names = {attr for _, attr in replaces}
+    seen: set[int] = set()
+
+    def scan(func, level):
+        if id(func) in seen or not isinstance(func, FunctionType):
+            return None
+        seen.add(id(func))
+        g = func.__globals__
+        for cell in func.__closure__ or ():
+            try:
+                v = cell.cell_contents
+            except ValueError:
+                continue
+            if id(v) in targets:
+                return targets[id(v)]
+            if level and isinstance(v, FunctionType) and (found := scan(v, level - 1)):
+                return found
+        for code in _code_objects(func.__code__):
+            for ins in dis.get_instructions(code):
+                if ins.opname in ("LOAD_ATTR", "LOAD_METHOD") and ins.argval in names:
+                    return ins.argval
+                if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME", "LOAD_DEREF", "LOAD_CLOSURE"):
+                    v = g.get(ins.argval, getattr(builtins, str(ins.argval), None))
+                    if id(v) in targets:
+                        return targets[id(v)]
+                    if level and isinstance(v, FunctionType) and v.__globals__ is g and (found := scan(v, level - 1)):
+                        return found
+        return None
+
+    return scan(fn, depth)
+
+
+class _Refusing:
+    """While active, each replaced library function raises :class:`_LibraryCalled` when called."""
+
+    def __init__(self, replaces: Sequence[tuple[object, str]]):
+        self.replaces = [(o, a) for o, a in replaces if hasattr(o, a)]
+        self.saved: list[tuple[object, str, object]] = []
+
+    def __enter__(self):
+        for owner, attr in self.replaces:
+            original = owner.__dict__[attr] if isinstance(owner, type) and attr in owner.__dict__ else getattr(owner, attr)
+            self.saved.append((owner, attr, original))
+
+            def refuse(*args, _name=attr, **kwargs):
+                raise _LibraryCalled(_name)
+
+            setattr(owner, attr, refuse)
+        return self
+
+    def __exit__(self, *exc):
+        for owner, attr, original in reversed(self.saved):
+            setattr(owner, attr, original)
+        self.saved.clear()
+        return False
+
+
+def _shortcut_line(name: str) -> str:
+    return (f"your function calls mergelab's {name}, {SHORTCUT}: compute it yourself from the "
+            f"equations above (numpy is fine)")
+
+
+def check_function(label: str, fn, cases: Sequence[Case], reference: Callable | None = None, *,
+                   judge: Callable | None = None, mistakes: Sequence[Mistake] = (),
+                   replaces: Sequence[tuple[object, str]] = (), atol: float = 1e-9, rtol: float = 0.0,
+                   hint: str = "not right yet", note: str | None = None,
+                   extra: Callable[[], Sequence[str]] | None = None) -> None:
+    """Run the learner's ``fn`` on ``cases`` and print ``✓``, or a ``✗`` line per failing case.
+
+    Parameters
+    ----------
+    label
+        E.g. ``"Exercise 1"``.
+    fn
+        The learner's function (``...`` or a function returning ``None``: not answered yet).
+    cases
+        The calls to make; see :class:`Case`.
+    reference
+        Called like ``fn`` (outside any refusal) for each case without a ``want``: the expected
+        result, compared with :func:`close` (``atol``, ``rtol``).
+    judge
+        Instead of a reference: ``judge(result, case) -> None`` if right, else the hint.
+    mistakes
+        Known mistakes, tried in order on each failing case; the first that matches names it.
+    replaces
+        ``(owner, attribute)`` pairs of the library functions this exercise asks the learner to
+        write: a function that reads one, or calls one while it runs, is refused.
+    hint
+        Said for a failing case that has no hint of its own and matches no mistake.
+    note
+        Printed after the ``✓``; by default how many cases agreed.
+    extra
+        Further checks, run after the cases: a list of failure lines (``[]`` if all is well).
+    """
+    try:
+        if fn is None or fn is Ellipsis or not callable(fn):
+            raise NotAnswered
+        name = library_call(fn, replaces) if replaces else None
+        if name:
+            print(f"{CROSS} {label}: {_shortcut_line(name)}")
+            return
+        lines = []
+        for k, case in enumerate(cases):
+            want = case.want if case.want is not _UNSET else (reference(*_fresh(case.args), **case.kwargs)
+                                                              if reference else None)
+            try:
+                with _Refusing(replaces), np.errstate(all="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    got = fn(*_fresh(case.args), **_fresh(dict(case.kwargs)))
+            except _LibraryCalled as called:
+                print(f"{CROSS} {label}: {_shortcut_line(called.args[0])}")
+                return
+            except Exception as err:  # noqa: BLE001 - the learner's error is a failing case
+                why = _diagnose(err, want, case, mistakes, atol, rtol)
+                lines.append(f"{case.name}: your function raised {type(err).__name__}: {_one_line(err)[:120]}"
+                             + (f"; {why}" if why else (f"; {case.hint}" if case.hint else "")))
+                continue
+            if got is None or got is Ellipsis:
+                if k == 0:
+                    raise NotAnswered  # the placeholder's body ... returns None
+                lines.append(f"{case.name}: your function returned {got}: every path through it should return a result")
+                continue
+            if judge is not None:
+                problem = judge(got, case)
+            else:
+                problem = None if close(got, want, atol, rtol) else (
+                    _structure(got, want) or case.hint or hint)
+            if problem is None:
+                continue
+            why = _diagnose(got, want, case, mistakes, atol, rtol) or problem
+            mine = _describe(got)
+            lines.append(f"{case.name}: {why}" + (f" (yours: {mine})" if mine[:1].isdigit() or mine[:1] == "-" else ""))
+        if extra is not None:
+            lines.extend(extra())
+    except NotAnswered:
+        print(f"{CROSS} {label}: {NOT_ANSWERED}")
+        return
+    except Exception as err:  # noqa: BLE001 - never raise into "Run all"
+        print(f"{CROSS} {label}: the check could not run ({type(err).__name__}: {_one_line(err)[:160]}); "
+              f"run the cells above this exercise first")
+        return
+    if lines:
+        _print_lines(label, lines, len(cases))
+    else:
+        print(f"{TICK} {label}: {note or f'all {len(cases)} cases agree'}")
+
+
+def _diagnose(got, want, case: Case, mistakes: Sequence[Mistake], atol: float, rtol: float) -> str | None:
+    for m in mistakes:
+        try:
+            if m.spot is not None and m.spot(got, case):
+                return m.hint
+            if m.variant is not None and not isinstance(got, BaseException):
+                with np.errstate(all="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    wrong = m.variant(*_fresh(case.args), **case.kwargs)
+                if close(got, wrong, atol, rtol) and (want is None or not close(wrong, want, atol, rtol)):
+                    return m.hint
+        except Exception:  # noqa: BLE001 - a variant that cannot run on this case does not match
+            continue
+    return None
+
+
+def named_answers(check_fn: Callable) -> Callable:
+    """Let a check take its answers by name: each ``str`` argument after the label is looked up in the
+    globals of the cell that calls it; a name not defined yet gives a ✗ line instead of an error."""
+
+    @functools.wraps(check_fn)
+    def wrapper(label: str, *answers, **kwargs):
+        scope = sys._getframe(1).f_globals
+        values = []
+        for a in answers:
+            if isinstance(a, str):
+                if a not in scope:
+                    print(f"{CROSS} {label}: {a} is not defined yet: run the exercise cell above first")
+                    return None
+                a = scope[a]
+            values.append(a)
+        return check_fn(label, *values, **kwargs)
+
+    return wrapper

@@ -1,12 +1,15 @@
 """The lessons as sources: committed clean, linted, exercises wired to checks that reject wrong answers.
 
 nbval runs every lesson with its solutions injected (lessons/conftest.py); here each check is run
-on the placeholder and on every stored wrong answer, in a kernel that executes only the lesson
-cells the check needs.
+on the placeholder and on every stored wrong answer and library shortcut, in a kernel that executes
+only the lesson cells the check needs. The lessons in ``HINTED`` hold every exercise to the full
+standard: at least two wrong answers, each with the hint its check must print, a shortcut for
+every ``implement`` exercise, and no number in a check cell; a lesson joins by being added there.
 """
 
 from __future__ import annotations
 
+import ast
 import re
 import subprocess
 import sys
@@ -20,10 +23,15 @@ sys.path.insert(0, str(ROOT / "lessons"))
 
 from _exercises import CROSS, TICK, defined_names, exercises, lessons, read_solutions, run_candidates, \
     solution_file, tags, used_names  # noqa: E402
+from checking import SHORTCUT  # noqa: E402
 
 NOTEBOOKS = lessons()
 IDS = [p.stem for p in NOTEBOOKS]
 CITATION = "arXiv:2503.02624"
+HINTED: set[str] = set()
+"""Lessons whose every wrong answer names the hint it must get (the others need only a ✗)."""
+MIN_FUNCTION_LINES = 5
+"""An ``implement`` exercise asks for a piece of the paper: a function of at least this many lines."""
 
 
 def test_there_are_seven_lessons():
@@ -69,8 +77,30 @@ def test_exercises_are_tagged_and_have_solutions(path):
         assert nb.cells[e.check].metadata.get("exercise") == e.id, f"check cell of {e.id} carries another id"
         assert "..." in e.placeholder or "NotImplementedError" in e.placeholder, f"{e.id}: no placeholder"
         assert e.solution, f"{e.id}: empty solution"
-        assert e.wrong and all(code for _, code in e.wrong), f"{e.id}: store at least one wrong answer"
-        assert "check(" in nb.cells[e.check].source, f"{e.id}: the check cell does not call check(...)"
+        wrong = [w for w in e.wrong if w.kind == "wrong"]
+        shortcuts = [w for w in e.wrong if w.kind == "shortcut"]
+        assert wrong and all(w.code for w in e.wrong), f"{e.id}: store at least one wrong answer"
+        assert re.search(r"\bcheck\w*\(", nb.cells[e.check].source), f"{e.id}: the check cell calls no check"
+        assert not shortcuts or e.implement, f"{e.id}: a shortcut is stored, but the cell is not tagged implement"
+        if lesson in HINTED:
+            assert len(wrong) >= 2 and all(w.hint for w in wrong), \
+                f"{e.id}: store at least two wrong answers, each with '| hint: <what its check must say>'"
+            assert not e.implement or shortcuts, f"{e.id} is tagged implement: store a '# %% {e.id} shortcut' block"
+
+
+@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if p.name[:2] in HINTED], ids=lambda p: p.stem)
+def test_checks_hold_no_answers_and_implement_asks_for_a_function(path):
+    nb = nbformat.read(path, as_version=4)
+    for e in exercises(path, nb):
+        numbers = [n.value for n in ast.walk(ast.parse(nb.cells[e.check].source))
+                   if isinstance(n, ast.Constant) and isinstance(n.value, (int, float)) and not isinstance(n.value, bool)]
+        assert not numbers, f"{e.id}: the check cell holds numbers {numbers}; keep answers out of the notebook"
+        if e.implement:
+            funcs = [s for s in ast.parse(e.solution).body if isinstance(s, ast.FunctionDef)]
+            assert funcs, f"{e.id} is tagged implement, but its solution defines no function"
+            body = [line for line in ast.get_source_segment(e.solution, funcs[0]).splitlines()[1:]
+                    if line.strip() and not line.strip().startswith("#")]
+            assert len(body) >= MIN_FUNCTION_LINES, f"{e.id}: the solution's function has {len(body)} lines"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
@@ -111,6 +141,8 @@ def test_lesson_code_passes_pyflakes_checks():
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
 def test_checks_reject_the_placeholder_and_every_wrong_answer(path):
+    """✓ (one line) for the solution; ✗ lines only for the placeholder, each wrong answer (one of its
+    lines holding its hint) and each library shortcut (refused as one)."""
     problems = []
     for r in run_candidates(path):
         label = f"{r['id']} {r['kind']}" + (f" ({r['why']})" if r["why"] else "")
@@ -119,11 +151,17 @@ def test_checks_reject_the_placeholder_and_every_wrong_answer(path):
                 problems.append(f"lesson {label} failed: {r['exercise_error']}")
             continue
         lines = r["check_output"].splitlines()
-        want = TICK if r["kind"] == "solution" else CROSS
         if r["exercise_error"]:
             problems.append(f"{label}: the exercise cell raised {r['exercise_error']}")
         if r["check_error"]:
             problems.append(f"{label}: the check raised {r['check_error']}")
-        elif len(lines) != 1 or not lines[0].startswith(want):
-            problems.append(f"{label}: expected one line starting with {want}, got {r['check_output']!r}")
+        elif r["kind"] == "solution":
+            if len(lines) != 1 or not lines[0].startswith(TICK):
+                problems.append(f"{label}: expected one line starting with {TICK}, got {r['check_output']!r}")
+        elif not lines or not all(line.startswith(CROSS) for line in lines):
+            problems.append(f"{label}: expected only lines starting with {CROSS}, got {r['check_output']!r}")
+        else:
+            expect = SHORTCUT if r["kind"] == "shortcut" else r["hint"]
+            if expect and not any(expect in line for line in lines):
+                problems.append(f"{label}: no line says {expect!r}: {r['check_output']!r}")
     assert not problems, "\n".join(problems)
