@@ -31,8 +31,8 @@ arguments to :func:`check`; the test raises ``AssertionError(hint)`` (one ``✗`
 
 Whatever else goes wrong (the answer cell not run yet, an answer that raises) is reported on a ``✗``
 line too, so "Run all" on a fresh notebook always reaches the end, as otter-grader's ``check`` does.
-The cases, references and known mistakes of an exercise belong in this module, not in its check
-cell, so that no answer or reference value stands in a notebook.
+The cases, references and known mistakes of lessons 01-03 are in this module, not in the check
+cells, so that no answer or reference value stands in a notebook.
 """
 
 from __future__ import annotations
@@ -43,13 +43,14 @@ import functools
 import sys
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import FunctionType
 
 import numpy as np
 
 __all__ = ["NotAnswered", "Failures", "Case", "Mistake", "answered", "check", "check_function", "close",
-           "library_call", "named_answers"]
+           "library_call", "named_answers", "check_trap", "check_strengths", "check_cost_limit",
+           "check_tighter", "check_rising_band"]
 
 TICK, CROSS = "✓", "✗"
 NOT_ANSWERED = "not answered yet: replace each ... in the exercise cell above and run it"
@@ -457,3 +458,270 @@ def named_answers(check_fn: Callable) -> Callable:
         return check_fn(label, *values, **kwargs)
 
     return wrapper
+
+
+# ======================================================================================================
+# Lesson 02: fuzzy cost limits
+# ======================================================================================================
+
+def _trap_variant(x, a, b, c, d, *, upper=True, lower=True, strict=False, step=True, fall_sign=1.0):
+    x = np.asarray(x, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if b == a and step:
+            rise = (x > a if strict else x >= a).astype(float)
+        else:
+            rise = (x - a) / (b - a)
+        if d == c and step:
+            fall = (x < d if strict else x <= d).astype(float)
+        else:
+            fall = fall_sign * (d - x) / (d - c)
+    out = np.minimum(rise, fall)
+    if upper:
+        out = np.minimum(out, 1.0)
+    if lower:
+        out = np.maximum(out, 0.0)
+    return out
+
+
+def _fmt(params) -> str:
+    return "(" + ", ".join(f"{float(q):g}" for q in params) + ")"
+
+
+@named_answers
+def check_trap(label: str, fn) -> None:
+    """Exercise 02-1: ``fn(x, a, b, c, d)``, trapezoid membership, against ``mergelab.core.fuzzy.trap``."""
+    from mergelab.core import fuzzy, fuzzy_sets
+
+    cases = []
+    for var in (fuzzy.RISK, fuzzy.DENSITY, fuzzy.ETA):
+        for s in var.sets:
+            p = s.params if s.shape == "trap" else (s.params[0], s.params[1], s.params[1], s.params[2])
+            x = np.unique(np.r_[np.linspace(var.low, var.high, 201), p])
+            cases.append(Case(f"the {var.name} set '{s.name}', trap{_fmt(p)}, on its universe",
+                              (x, *p), hint="compare with the formula on each side of every corner"))
+    rng = np.random.default_rng(2)
+    for k in range(4):
+        p = tuple(float(q) for q in np.sort(rng.uniform(0, 10, 4)).round(3))
+        x = np.unique(np.r_[np.linspace(p[0] - 1, p[3] + 1, 101), p])
+        cases.append(Case(f"random trapezoid trap{_fmt(p)}", (x, *p)))
+    cases += [
+        Case("a triangle trap(2, 5, 5, 6) (b = c)", (np.linspace(0, 8, 81), 2.0, 5.0, 5.0, 6.0)),
+        Case("trap(0.5, 0.5, 0.5, 0.7) at x = 0.5 exactly (a vertical left edge)", (np.array([0.5]), 0.5, 0.5, 0.5, 0.7),
+             hint="on a vertical left edge (a = b) the corner itself has membership 1"),
+        Case("trap(0.2, 0.4, 0.6, 0.6) at x = 0.6 exactly (a vertical right edge)", (np.array([0.6]), 0.2, 0.4, 0.6, 0.6),
+             hint="on a vertical right edge (c = d) the corner itself has membership 1"),
+        Case("a rectangle trap(3, 3, 7, 7)", (np.linspace(0, 10, 101), 3.0, 3.0, 7.0, 7.0)),
+        Case("a scalar x: trap(45, 0, 0, 30, 50)", (45.0, 0.0, 0.0, 30.0, 50.0), hint="a single number x works too"),
+    ]
+    mistakes = [
+        Mistake("a vertical edge (a = b, or c = d) divides by zero: there the ramp is a step, membership 1 from "
+                "the corner on", spot=lambda got, case: not isinstance(got, BaseException)
+                and not np.all(np.isfinite(np.asarray(got, dtype=float)))),
+        Mistake("x may be an array: use numpy (np.minimum, np.clip, np.where) instead of an if on x",
+                spot=lambda got, case: isinstance(got, ValueError) and "ambiguous" in str(got)),
+        Mistake("between b and c both ramps exceed 1: clip the membership at 1",
+                variant=lambda *a: _trap_variant(*a, upper=False)),
+        Mistake("outside [a, d] the ramps are negative: clip the membership at 0",
+                variant=lambda *a: _trap_variant(*a, lower=False)),
+        Mistake("at a vertical edge the corner belongs to the set: x >= a on the left (x <= d on the right), "
+                "not a strict inequality", variant=lambda *a: _trap_variant(*a, strict=True)),
+        Mistake("the falling ramp is (d - x) / (d - c): 1 at c, 0 at d", variant=lambda *a: _trap_variant(*a, fall_sign=-1.0)),
+    ]
+    check_function(label, fn, cases, fuzzy.trap, mistakes=mistakes, atol=1e-9,
+                   replaces=[(fuzzy, "trap"), (fuzzy, "tri"), (fuzzy_sets, "trap"), (fuzzy_sets, "tri"),
+                             (fuzzy_sets.FuzzySet, "__call__"), (fuzzy_sets.LinguisticVariable, "memberships")],
+                   hint="not the trapezoid of the formula",
+                   note=f"my_trap agrees with mergelab's trap on all {len(cases)} cases: the paper's nine sets, "
+                        f"random trapezoids, triangles, vertical edges and a scalar (to 1e-9)")
+
+
+def _systems() -> dict:
+    from mergelab.core import fuzzy
+
+    d = fuzzy.DEFAULT
+    return {
+        "the paper's system": d,
+        "the paper's prose rule (aggressive, low) -> small": d.with_rule("aggressive", "low", "small"),
+        "a wider medium density, trap(0.55, 0.65, 0.75, 0.95)": d.with_set("density", "medium", "trap",
+                                                                          (0.55, 0.65, 0.75, 0.95)),
+        "a shifted neutral risk, tri(10, 40, 70)": d.with_set("risk", "neutral", "tri", (10, 40, 70)),
+        "no rule for 'large'": fuzzy.FuzzyCostLimit(rules={k: v for k, v in fuzzy.TABLE_I.items() if v != "large"}),
+    }
+
+
+def _strengths(system, density, risk, *, and_op=min, or_op="max", rules=None, sets=None):
+    sets = sets or system
+    mu_r = {s.name: float(s(risk)) for s in sets.risk.sets}
+    mu_d = {s.name: float(s(density)) for s in sets.density.sets}
+    out = {name: 0.0 for name in system.eta.names}
+    for (r, d), o in (rules or system.rules).items():
+        w = and_op(mu_r[r], mu_d[d])
+        out[o] = max(out[o], w) if or_op == "max" else w if or_op == "last" else out[o] + w
+    return out
+
+
+def _strength_cases() -> list[Case]:
+    s = _systems()
+    points = [("the paper's system", 0.57, 45.0, "the worked example"), ("the paper's system", 0.6, 40.0, ""),
+              ("the paper's system", 0.95, 30.0, ""), ("the paper's system", 0.72, 66.0, ""),
+              ("the paper's system", 0.5, 100.0, ""),
+              ("the paper's prose rule (aggressive, low) -> small", 0.55, 80.0, ""),
+              ("a wider medium density, trap(0.55, 0.65, 0.75, 0.95)", 0.62, 58.0, ""),
+              ("a shifted neutral risk, tri(10, 40, 70)", 0.7, 33.0, ""),
+              ("no rule for 'large'", 0.6, 60.0, "an output set that no rule names has strength 0")]
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        points.append(("the paper's system", round(float(rng.uniform(0.5, 1)), 3), round(float(rng.uniform(0, 100)), 1), ""))
+    return [Case(f"{name}, density {d}, risk {r} %" + (f" ({note})" if note and "worked" in note else ""),
+                 (s[name], d, r), hint=note if "strength 0" in note else "") for name, d, r, note in points]
+
+
+@named_answers
+def check_strengths(label: str, fn) -> None:
+    """Exercise 02-2: ``fn(system, density, risk) -> {eta set: strength}`` against ``system.firing_strengths``."""
+    from mergelab.core import fuzzy
+
+    def reference(system, density, risk):
+        return {k: float(v) for k, v in system.firing_strengths(density, risk).items()}
+
+    mistakes = [
+        Mistake("AND inside a rule is min(mu_A, mu_B), not the product mu_A mu_B",
+                variant=lambda *a: _strengths(*a, and_op=lambda p, q: p * q)),
+        Mistake("AND inside a rule is min(mu_A, mu_B); max is OR",
+                variant=lambda *a: _strengths(*a, and_op=max)),
+        Mistake("several rules name the same output set: its strength is the max over those rules (a later rule "
+                "overwrote an earlier one here)", variant=lambda *a: _strengths(*a, or_op="last")),
+        Mistake("several rules name the same output set: its strength is the max over those rules, not their sum",
+                variant=lambda *a: _strengths(*a, or_op="sum")),
+        Mistake("use the rules of the system you are given (system.rules), not Table I: this case edits them",
+                variant=lambda system, d, r: _strengths(system, d, r, rules=fuzzy.TABLE_I)),
+        Mistake("use the sets and rules of the system you are given (system.risk.sets, system.density.sets, "
+                "system.rules): this case edits them", variant=lambda system, d, r: _strengths(fuzzy.DEFAULT, d, r)),
+    ]
+    cases = _strength_cases()
+    check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-9,
+                   replaces=[(fuzzy.FuzzyCostLimit, "firing_strengths"), (fuzzy.FuzzyCostLimit, "_strengths"),
+                             (fuzzy, "firing_strengths")],
+                   hint="for each rule: min of its two memberships; for each output set: max over its rules",
+                   note=f"your strengths agree with mergelab's on all {len(cases)} cases, edited systems included")
+
+
+def _mamdani(system, density, risk, *, impl="min", agg="max", defuzz="centroid", universe=None, n=1001):
+    s = {k: float(v) for k, v in system.firing_strengths(density, risk).items()}
+    lo, hi = universe or (system.eta.low, system.eta.high)
+    u = np.linspace(lo, hi, n)
+    parts = []
+    for st in system.eta.sets:
+        mu, w = st(u), s[st.name]
+        parts.append(np.minimum(mu, w) if impl == "min" else mu * w if impl == "product" else np.maximum(mu, w))
+    union = np.maximum.reduce(parts) if agg == "max" else np.sum(parts, axis=0)
+    if defuzz == "mom":
+        return float(u[np.isclose(union, union.max())].mean())
+    if defuzz == "height":
+        return float(sum(s[st.name] * st.params[1] for st in system.eta.sets) / sum(s.values()))
+    return float(np.trapezoid(u * union, u) / np.trapezoid(union, u))
+
+
+@named_answers
+def check_cost_limit(label: str, fn) -> None:
+    """Exercise 02-3: ``fn(system, density, risk) -> eta`` (clip, union, centroid) against ``system.cost_limit``."""
+    from mergelab.core import fuzzy
+    from mergelab.core.fuzzy_sets import FuzzySet, LinguisticVariable
+
+    s = _systems()
+    wide = LinguisticVariable("eta", 0.0, 0.2, tuple(FuzzySet(x.name, x.shape, tuple(2 * p for p in x.params))
+                                                     for x in fuzzy.ETA.sets))
+    s["an output universe [0, 0.2] with every eta set stretched"] = replace(fuzzy.DEFAULT, eta=wide)
+    s["a narrower medium eta, tri(0.02, 0.04, 0.08)"] = fuzzy.DEFAULT.with_set("eta", "medium", "tri",
+                                                                              (0.02, 0.04, 0.08))
+    points = [("the paper's system", 0.57, 45.0), ("the paper's system", 0.6, 40.0), ("the paper's system", 0.85, 62.0),
+              ("the paper's system", 0.66, 88.0), ("the paper's system", 1.0, 0.0), ("the paper's system", 0.5, 100.0),
+              ("the paper's prose rule (aggressive, low) -> small", 0.52, 90.0),
+              ("a narrower medium eta, tri(0.02, 0.04, 0.08)", 0.7, 50.0),
+              ("a narrower medium eta, tri(0.02, 0.04, 0.08)", 0.6, 35.0),
+              ("an output universe [0, 0.2] with every eta set stretched", 0.57, 45.0),
+              ("an output universe [0, 0.2] with every eta set stretched", 0.9, 70.0)]
+    cases = [Case(f"{name}, density {d}, risk {r} %", (s[name], d, r)) for name, d, r in points]
+    mistakes = [
+        Mistake("Mamdani implication clips each output set at its strength, min(mu_C(u), w_C); it does not "
+                "scale it (product)", variant=lambda *a: _mamdani(*a, impl="product")),
+        Mistake("implication is min(mu_C(u), w_C), not max", variant=lambda *a: _mamdani(*a, impl="max")),
+        Mistake("the clipped sets are combined by their union, the max at each u, not their sum",
+                variant=lambda *a: _mamdani(*a, agg="sum")),
+        Mistake("that is the mean of the maxima; the paper takes the centroid, int u mu(u) du / int mu(u) du",
+                variant=lambda *a: _mamdani(*a, defuzz="mom")),
+        Mistake("that is the strength-weighted mean of the sets' peaks; the paper takes the centroid of the union",
+                variant=lambda *a: _mamdani(*a, defuzz="height")),
+        Mistake("integrate over the output's own universe, system.eta.low to system.eta.high: this case changes it",
+                variant=lambda *a: _mamdani(*a, universe=(0.0, 0.1))),
+    ]
+    check_function(label, fn, cases, lambda system, d, r: float(system.cost_limit(d, r)), mistakes=mistakes,
+                   atol=5e-5, replaces=[(fuzzy.FuzzyCostLimit, "cost_limit"), (fuzzy.FuzzyCostLimit, "aggregate"),
+                                        (fuzzy.FuzzyCostLimit, "_union"), (fuzzy.FuzzyCostLimit, "_cost_limit_scalar"),
+                                        (fuzzy, "cost_limit"), (fuzzy, "aggregate"), (fuzzy, "surface")],
+                   hint="clip each output set at its strength, take the union (max), then the centroid",
+                   note=f"your eta agrees with mergelab's on all {len(cases)} cases, edited systems included "
+                        f"(to 5e-5, 0.05 % of the universe)")
+
+
+@named_answers
+def check_tighter(label: str, tighter) -> None:
+    """Exercise 02-4: ``tighter`` changes one set so that a neutral user in dense traffic gets eta <= 0.03."""
+    from mergelab.core import fuzzy
+
+    def test():
+        answered(tighter)
+        assert isinstance(tighter, fuzzy.FuzzyCostLimit), "tighter should be a FuzzyCostLimit (from with_set)"
+        lines = []
+        if dict(tighter.rules) != dict(fuzzy.TABLE_I):
+            lines.append("change a set, not the rules")
+        changed = [(v, a.name) for v in ("risk", "density", "eta")
+                   for a, b in zip(getattr(tighter, v).sets, getattr(fuzzy.DEFAULT, v).sets) if a != b]
+        if len(changed) != 1 and not lines:
+            lines.append(f"change exactly one set; you changed {len(changed)}: {changed}")
+        eta = tighter.cost_limit(0.95, 50)
+        if eta > 0.03:
+            lines.append(f"eta(0.95, 50 %) = {eta:.4f} with your system, still above 0.03: which rule pulls it up?")
+        example = tighter.cost_limit(0.57, 45)
+        if abs(example - 0.0595) > 2e-4:
+            lines.append(f"the worked example moved to {example:.4f}: choose a set that does not take part in it")
+        if lines:
+            raise Failures(lines)
+        return f"{changed[0]} changed: eta(0.95, 50 %) = {eta:.4f}, the worked example still {example:.4f}"
+
+    check(label, test)
+
+
+def _band(system, risk, *, falling=False, n=2001, default=False):
+    from mergelab.core import fuzzy
+
+    system = fuzzy.DEFAULT if default else system
+    rho = np.linspace(system.density.low, system.density.high, n)
+    eta = system.cost_limit(rho, float(risk))
+    step = np.diff(eta)
+    moved = rho[1:][step < -1e-12] if falling else rho[1:][step > 1e-12]
+    return float(moved.min()), float(moved.max())
+
+
+@named_answers
+def check_rising_band(label: str, fn) -> None:
+    """Exercise 02-5: ``fn(system, risk) -> (lo, hi)``, where eta rises with density, against a fine grid."""
+    from mergelab.core import fuzzy
+
+    moved = fuzzy.DEFAULT.with_set("density", "medium", "trap", (0.5, 0.75, 0.85, 1.0))
+    cases = [Case("the paper's system, risk 90 %", (fuzzy.DEFAULT, 90.0)),
+             Case("the paper's system, risk 75 %", (fuzzy.DEFAULT, 75.0)),
+             Case("the paper's system, risk 20 %", (fuzzy.DEFAULT, 20.0)),
+             Case("medium density moved to trap(0.5, 0.75, 0.85, 1), risk 90 %", (moved, 90.0)),
+             Case("medium density moved to trap(0.5, 0.75, 0.85, 1), risk 15 %", (moved, 15.0))]
+    mistakes = [
+        Mistake("those are the densities where eta falls; the band asked for is where it rises with density",
+                variant=lambda system, risk: _band(system, risk, falling=True)),
+        Mistake("evaluate the system you are given (system.cost_limit), not the paper's: this case edits it",
+                variant=lambda system, risk: _band(system, risk, default=True)),
+        Mistake("a grid this coarse misses where the rise starts: use at least 201 densities",
+                variant=lambda system, risk: _band(system, risk, n=11)),
+    ]
+    check_function(label, fn, cases, lambda system, risk: _band(system, risk), mistakes=mistakes, atol=0.01,
+                   hint="evaluate system.cost_limit on a fine grid of densities and keep those where np.diff > 0",
+                   note=f"your band agrees with a 2001-point grid on all {len(cases)} cases (to 0.01)")
