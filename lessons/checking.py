@@ -40,6 +40,7 @@ from __future__ import annotations
 import builtins
 import dis
 import functools
+import math
 import sys
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -50,7 +51,8 @@ import numpy as np
 
 __all__ = ["NotAnswered", "Failures", "Case", "Mistake", "answered", "check", "check_function", "close",
            "library_call", "named_answers", "check_trap", "check_strengths", "check_cost_limit",
-           "check_tighter", "check_rising_band"]
+           "check_tighter", "check_rising_band", "check_input_jacobian", "check_linearise",
+           "check_steering_weight", "check_smallest_horizon"]
 
 TICK, CROSS = "✓", "✗"
 NOT_ANSWERED = "not answered yet: replace each ... in the exercise cell above and run it"
@@ -725,3 +727,192 @@ def check_rising_band(label: str, fn) -> None:
     check_function(label, fn, cases, lambda system, risk: _band(system, risk), mistakes=mistakes, atol=0.01,
                    hint="evaluate system.cost_limit on a fine grid of densities and keep those where np.diff > 0",
                    note=f"your band agrees with a 2001-point grid on all {len(cases)} cases (to 0.01)")
+
+
+# ======================================================================================================
+# Lesson 03: the bicycle model and MPC
+# ======================================================================================================
+
+def _fd_B(X, U, l_f=2.5, l_r=2.5, h=1e-6) -> np.ndarray:
+    from mergelab.core import dynamics as D
+
+    return np.column_stack([(D.f(X, U + h * e, l_f, l_r) - D.f(X, U - h * e, l_f, l_r)) / (2 * h) for e in np.eye(2)])
+
+
+def _B_variant(X, U, l_f=2.5, l_r=2.5, *, row2=1.0, row4_len=None, paper_den=False, chain=True, atan=True,
+               swap=False, b20=1.0, cos_beta=True):
+    v, phi, delta = float(X[2]), float(X[3]), float(U[1])
+    L = l_f + l_r
+    k = l_r / L
+    beta = math.atan(k * math.tan(delta))
+    if not chain:
+        db = 1.0
+    elif not atan:
+        db = k / math.cos(delta) ** 2
+    elif paper_den:
+        db = l_r * L / (L**2 * math.cos(delta) ** 2 + l_r * math.tan(delta) ** 2)
+    else:
+        db = l_r * L / (L**2 * math.cos(delta) ** 2 + l_r**2 * math.sin(delta) ** 2)
+    s, c = math.sin(phi + beta), math.cos(phi + beta)
+    if swap:
+        s, c = -c, -s
+    return np.array([[0.0, -v * s * db], [0.0, row2 * v * c * db], [b20, 0.0],
+                     [0.0, v * (math.cos(beta) if cos_beta else 1.0) * db / (row4_len or l_r)]])
+
+
+@named_answers
+def check_input_jacobian(label: str, fn) -> None:
+    """Exercise 03-1: ``fn(X, U, l_f, l_r) -> B``, the 4 x 2 input Jacobian, against finite differences of f."""
+    from mergelab.core import dynamics as D
+
+    rng = np.random.default_rng(42)
+    cases = []
+    for k in range(10):
+        X = np.array([0.0, 0.0, rng.uniform(0, 30), rng.uniform(-np.pi, np.pi)]).round(4)
+        U = np.array([rng.uniform(-4, 4), rng.uniform(-np.pi / 8, np.pi / 8)]).round(4)
+        cases.append(Case(f"v = {X[2]:.2f} m/s, phi = {X[3]:.2f}, delta = {U[1]:.3f}", (X, U)))
+    for l_f, l_r in ((1.2, 1.6), (3.0, 1.0)):
+        for _ in range(2):
+            X = np.array([5.0, -1.0, rng.uniform(5, 30), rng.uniform(-1, 1)]).round(4)
+            U = np.array([0.5, rng.uniform(-np.pi / 8, np.pi / 8)]).round(4)
+            cases.append(Case(f"a car with l_f = {l_f} m, l_r = {l_r} m, v = {X[2]:.2f}, delta = {U[1]:.3f}",
+                              (X, U), {"l_f": l_f, "l_r": l_r}))
+    cases += [Case("delta = 0 (the MPC's reference steering), phi = 0.3", (np.array([0.0, 0.0, 20.0, 0.3]),
+                                                                        np.array([0.0, 0.0]))),
+              Case("the steering limit delta = pi/8", (np.array([0.0, 0.0, 25.0, -0.2]), np.array([1.0, np.pi / 8]))),
+              Case("standing still, v = 0", (np.array([0.0, 0.0, 0.0, 0.5]), np.array([0.0, 0.2])))]
+
+    mistakes = [
+        Mistake("that is the paper's printed B (Eq. (6)), typos included: a sign, a length and the denominator of "
+                "beta' are wrong there; derive each entry from f", variant=lambda X, U, l_f=2.5, l_r=2.5:
+                D.paper_B(X, U, l_f, l_r)),
+        Mistake("row 2, d(v sin(phi + beta))/d delta = +v cos(phi + beta) beta' (the paper prints a minus)",
+                variant=lambda *a, **k: _B_variant(*a, **k, row2=-1.0)),
+        Mistake("row 4: the heading rate is v sin(beta) / l_r, so divide by l_r, not by the wheelbase l_f + l_r",
+                variant=lambda X, U, l_f=2.5, l_r=2.5: _B_variant(X, U, l_f, l_r, row4_len=l_f + l_r)),
+        Mistake("beta' = d beta / d delta: its denominator is L^2 cos^2(delta) + l_r^2 sin^2(delta) (the paper's "
+                "l_r tan^2(delta) is a typo)", variant=lambda *a, **k: _B_variant(*a, **k, paper_den=True)),
+        Mistake("delta acts through beta: multiply by beta' = d beta / d delta (the chain rule)",
+                variant=lambda *a, **k: _B_variant(*a, **k, chain=False)),
+        Mistake("beta' misses the derivative of arctan: d arctan(z)/dz = 1 / (1 + z^2)",
+                variant=lambda *a, **k: _B_variant(*a, **k, atan=False)),
+        Mistake("rows 1 and 2 are swapped: d(v cos(phi + beta))/d delta = -v sin(phi + beta) beta' is row 1",
+                variant=lambda *a, **k: _B_variant(*a, **k, swap=True)),
+        Mistake("row 3: v' = a, so d v' / d a = 1", variant=lambda *a, **k: _B_variant(*a, **k, b20=0.0)),
+        Mistake("row 4: d sin(beta) / d delta = cos(beta) beta'", variant=lambda *a, **k: _B_variant(*a, **k, cos_beta=False)),
+        Mistake("use the l_f and l_r you are given: this car has other lengths",
+                variant=lambda X, U, l_f=2.5, l_r=2.5: _B_variant(X, U)),
+    ]
+    check_function(label, fn, cases, _fd_B, mistakes=mistakes, atol=1e-5,
+                   replaces=[(D, "jacobians"), (D, "jacobian_entries"), (D, "dbeta_ddelta"), (D, "linearise")],
+                   hint="differentiate each row of f by a (column 1) and by delta (column 2)",
+                   note=f"my_B agrees with central finite differences of f on all {len(cases)} cases, two other "
+                        f"cars included (to 1e-5)")
+
+
+def _linearise_variant(X_ref, U_ref, dt, l_f=2.5, l_r=2.5, *, identity=True, b_dt=True, affine="full", at_zero=False):
+    from mergelab.core import dynamics as D
+
+    X_ref, U_ref = np.asarray(X_ref, float), np.asarray(U_ref, float)
+    A, B = D.jacobians(X_ref, np.zeros_like(U_ref) if at_zero else U_ref, l_f, l_r)
+    Ak = (np.eye(4) if identity else 0.0) + A * dt
+    Bk = B * dt if b_dt else B
+    nxt = X_ref + D.f(X_ref, U_ref, l_f, l_r) * dt
+    if affine == "none":
+        ck = np.zeros_like(X_ref)
+    elif affine == "no_B":
+        ck = nxt - np.einsum("kij,kj->ki", Ak, X_ref)
+    else:
+        ck = nxt - np.einsum("kij,kj->ki", Ak, X_ref) - np.einsum("kij,kj->ki", Bk, U_ref)
+    return Ak, Bk, ck
+
+
+@named_answers
+def check_linearise(label: str, fn) -> None:
+    """Exercise 03-2: ``fn(X_ref, U_ref, dt, l_f, l_r) -> (A_k, B_k, c_k)`` against ``dynamics.linearise``."""
+    from mergelab.core import dynamics as D
+
+    rng = np.random.default_rng(7)
+
+    def ref_path(n, steer):
+        x0 = np.array([0.0, rng.uniform(-2, 2), rng.uniform(10, 28), rng.uniform(-0.2, 0.2)])
+        U = np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-0.3, 0.3, n) if steer else np.zeros(n)])
+        X = np.vstack([x0, D.rollout(x0, U, 0.1)])[:-1]
+        return X.round(6), U.round(6)
+
+    cases = []
+    X, U = ref_path(10, False)
+    cases.append(Case("a straight 10-step reference, no steering", (X, np.zeros_like(U), 0.1)))
+    X, U = ref_path(10, True)
+    cases.append(Case("a curving 10-step reference with steering", (X, U, 0.1)))
+    X, U = ref_path(1, True)
+    cases.append(Case("a one-step horizon", (X, U, 0.1)))
+    X, U = ref_path(6, True)
+    cases.append(Case("dt = 0.05 s", (X, U, 0.05)))
+    X, U = ref_path(5, True)
+    cases.append(Case("a car with l_f = 1.2 m, l_r = 1.6 m", (X, U, 0.1), {"l_f": 1.2, "l_r": 1.6}))
+
+    def reference(X_ref, U_ref, dt, l_f=2.5, l_r=2.5):
+        return tuple(D.linearise(X_ref, U_ref, dt, l_f, l_r))
+
+    mistakes = [
+        Mistake("A_k = I + A dt: the identity carries the state over one step",
+                variant=lambda *a, **k: _linearise_variant(*a, **k, identity=False)),
+        Mistake("B_k = B dt: the control acts for one step of dt", variant=lambda *a, **k: _linearise_variant(*a, **k, b_dt=False)),
+        Mistake("the affine term c_k keeps the model exact on the reference: c_k = X_k + f(X_k, U_k) dt - A_k X_k "
+                "- B_k U_k", variant=lambda *a, **k: _linearise_variant(*a, **k, affine="none")),
+        Mistake("subtract B_k U_k in c_k too: the reference steering is not zero here",
+                variant=lambda *a, **k: _linearise_variant(*a, **k, affine="no_B")),
+        Mistake("linearise about the reference control U_k: evaluate A and B at (X_k, U_k), not at zero steering",
+                variant=lambda *a, **k: _linearise_variant(*a, **k, at_zero=True)),
+        Mistake("use the l_f and l_r you are given: this car has other lengths",
+                variant=lambda X_ref, U_ref, dt, l_f=2.5, l_r=2.5: _linearise_variant(X_ref, U_ref, dt)),
+    ]
+    check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-9,
+                   replaces=[(D, "linearise"), (D, "discretise")],
+                   hint="A_k = I + A dt, B_k = B dt, and c_k makes the model exact on the reference",
+                   note=f"your linear time-varying model agrees with mergelab's on all {len(cases)} cases (to 1e-9)")
+
+
+@named_answers
+def check_steering_weight(label: str, takes_longer, overshoots_more, lane_change) -> None:
+    """Exercise 03-3: the two predictions about a heavier steering weight, decided by the simulator."""
+    from mergelab.sim.mpc_config import MPCConfig
+
+    def test():
+        answered(takes_longer, overshoots_more)
+        if not all(isinstance(v, (bool, np.bool_)) for v in (takes_longer, overshoots_more)):
+            raise AssertionError("answer with True or False")
+        default, heavy = lane_change(MPCConfig()), lane_change(MPCConfig(p_delta=1000.0))
+        lines = []
+        if bool(takes_longer) != (heavy[0] > default[0]):
+            lines.append("takes_longer: the simulator disagrees; run lane_change(MPCConfig(p_delta=1000.0)) and compare "
+                         "its time to the centre with the default's")
+        if bool(overshoots_more) != (heavy[1] > default[1]):
+            lines.append("overshoots_more: the simulator disagrees; compare the overshoot of the two configurations")
+        if lines:
+            raise Failures(lines)
+        return (f"measured: {default[0]:.1f} s -> {heavy[0]:.1f} s to the centre, overshoot {default[1]:.2f} -> "
+                f"{heavy[1]:.2f} m: penalising the steering delays it, and a late correction overshoots")
+
+    check(label, test)
+
+
+@named_answers
+def check_smallest_horizon(label: str, horizon, lane_change) -> None:
+    """Exercise 03-4: the smallest horizon whose LEFT overshoots by less than 0.25 m, by its defining property."""
+    from mergelab.sim.mpc_config import MPCConfig
+
+    def test():
+        answered(horizon)
+        N = horizon
+        assert isinstance(N, (int, np.integer)) and not isinstance(N, bool) and 2 <= N <= 10, \
+            f"smallest_horizon = {N!r}: an int from 2 to 10"
+        here = lane_change(MPCConfig(horizon=int(N)))[1]
+        assert here < 0.25, f"with N = {N} LEFT still overshoots by {here:.2f} m: a longer horizon sees the centre earlier"
+        if N > 2:
+            below = lane_change(MPCConfig(horizon=int(N) - 1))[1]
+            assert below >= 0.25, "N - 1 keeps the overshoot under 0.25 m too: look for the smallest N"
+        return f"N = {N}: below it, LEFT overshoots by 0.25 m or more"
+
+    check(label, test)
