@@ -50,7 +50,8 @@ from types import FunctionType
 import numpy as np
 
 __all__ = ["NotAnswered", "Failures", "Case", "Mistake", "answered", "check", "check_function", "close",
-           "library_call", "named_answers", "check_trap", "check_strengths", "check_cost_limit",
+           "library_call", "named_answers", "check_gap", "check_step_cost", "check_safe_weight",
+           "check_primal_dual", "check_driver", "check_trap", "check_strengths", "check_cost_limit",
            "check_tighter", "check_rising_band", "check_input_jacobian", "check_linearise",
            "check_steering_weight", "check_smallest_horizon"]
 
@@ -460,6 +461,390 @@ def named_answers(check_fn: Callable) -> Callable:
         return check_fn(label, *values, **kwargs)
 
     return wrapper
+
+
+# ======================================================================================================
+# Lesson 01: the merge as a CMDP
+# ======================================================================================================
+
+def _road_gaps(d_s: float, rho: float, seed: int, pairs: int = 3) -> list[tuple[float, float]]:
+    """(speed of the car behind, gap to the car ahead) of the first pairs of main-lane cars as the
+    environment builds them at reset."""
+    import gymnasium as gym
+
+    import mergelab.sim.registration  # noqa: F401 (registers the environment)
+
+    env = gym.make("mergelab/OnRampMerge-v0", config={"density": rho, "safe_distance": d_s})
+    env.reset(seed=seed)
+    cars = sorted(env.unwrapped.traffic(), key=lambda v: -v.position[0])
+    out = [(float(rear.speed), float(front.position[0] - rear.position[0])) for front, rear in zip(cars, cars[1:])]
+    env.close()
+    return out[:pairs]
+
+
+@named_answers
+def check_gap(label: str, fn) -> None:
+    """Exercise 01-1: ``fn(v_rear, rho, d_s)``, the initial gap, against the roads the environment builds."""
+    cases = []
+    for d_s, rho, seed in ((12.0, 0.55, 1), (12.0, 0.8, 2), (12.0, 1.0, 3), (8.0, 0.7, 4)):
+        for v, gap in _road_gaps(d_s, rho, seed):
+            cases.append(Case(f"rho = {rho}, d_s = {d_s} m, car behind at {v:.2f} m/s", (v, rho, d_s), want=gap,
+                              hint="measure it on the road: the gap the environment leaves behind a car"))
+    mistakes = [
+        Mistake("that is the spacing as the paper prints it, d_s + rho v: with it denser traffic (larger rho) "
+                "would space the cars further apart, and the road is not built that way",
+                variant=lambda v, rho, d_s: d_s + rho * v),
+        Mistake("the gap also holds the safety distance d_s", variant=lambda v, rho, d_s: v / rho),
+        Mistake("use the d_s you are given: one road here is built with another safety distance",
+                variant=lambda v, rho, d_s: 12.0 + v / rho),
+    ]
+    check_function(label, fn, cases, mistakes=mistakes, atol=1e-6,
+                   note=f"your gaps match the {len(cases)} gaps measured on four roads (to 1e-6 m)")
+
+
+# --- 01-2: the cost of one decision -----------------------------------------------------------------
+
+def _step_cost(s: dict, *, c_u_merged_only=False, c_u_zone_free=False, strict_end=False, fail_even_merged=False,
+               occupied_anywhere=False, occupied_strict=False, no_lateral=False, no_collision=False) -> float:
+    """The cost ``c_a + c_r + c_u`` of one decision, with switches for the known mistakes."""
+    from mergelab.core import actions as A
+    from mergelab.core import costs
+
+    p = costs.CostParams()
+    x, y = s["x_sigma"], s["y_sigma"]
+    end = s["merge_end"] - p.d_x
+    fail = (fail_even_merged or not s["merged"]) and (x > end if strict_end else x >= end)
+    if no_lateral:
+        lo, hi = np.minimum(s["x0"], s["xN"]), np.maximum(s["x0"], s["xN"])
+        hit = bool(np.any((lo <= x) & (x <= hi)))
+    else:
+        hit = costs.predicted_collision(x, y, s["x0"], s["xN"], s["y0"], p.d_y)
+    rel_x, rel_vx = np.asarray(s["rel_x"], float), np.asarray(s["rel_vx"], float)
+    if occupied_strict:
+        occ = bool(np.any((np.abs(rel_vx) < p.occupied_dvx) & (np.abs(rel_x) < p.occupied_dx)))
+    else:
+        occ = costs.lane_occupied(rel_x, rel_vx)
+    occ = occ and (occupied_anywhere or (s["in_merge_zone"] and not s["merged"]))
+    right = s["action"] == A.RIGHT and (s["merged"] or not c_u_merged_only) and not (c_u_zone_free and s["in_merge_zone"])
+    c_a = 0.0 if no_collision else (p.collision if s["crashed"] else 0.0)
+    return (c_a + p.fail_to_merge * fail + p.predicted_collision * hit + p.lane_occupied * occ
+            + p.unexpected * right)
+
+
+def _library_step_cost(s: dict) -> float:
+    from mergelab.core import costs
+
+    terms = costs.decision_costs(action=s["action"], merged=s["merged"], in_merge_zone=s["in_merge_zone"],
+                                 ego_x_sigma=s["x_sigma"], ego_y_sigma=s["y_sigma"], merge_end=s["merge_end"],
+                                 others={"x0": s["x0"], "xN": s["xN"], "y0": s["y0"]},
+                                 target_rel_x=s["rel_x"], target_rel_vx=s["rel_vx"])
+    return float(sum(terms.values())) + (costs.CostParams().collision if s["crashed"] else 0.0)
+
+
+def _situations() -> list[tuple[str, dict]]:
+    from mergelab.core import actions as A
+
+    rng = np.random.default_rng(12)
+    end = 310.0
+
+    def make(x_sigma, y_sigma, cars=(), rel=(), **flags):
+        cars = np.array(cars, dtype=float).reshape(-1, 3)  # x0, speed, y0
+        rel = np.array(rel, dtype=float).reshape(-1, 2)    # rel_x, rel_vx
+        s = {"crashed": False, "merged": False, "in_merge_zone": False, "action": A.IDLE,
+             "x_sigma": float(x_sigma), "y_sigma": float(y_sigma), "merge_end": end,
+             "x0": cars[:, 0], "xN": cars[:, 0] + cars[:, 1] * 1.0, "y0": cars[:, 2],
+             "rel_x": rel[:, 0], "rel_vx": rel[:, 1]}
+        s.update(flags)
+        return s
+
+    out = [
+        ("on the ramp, nothing near", make(200, 5)),
+        ("predicted exactly d_x before the end of the merge zone, not merged", make(end - 5.0, 5, in_merge_zone=True)),
+        ("predicted past the end of the merge zone, merged", make(end + 3, 0, merged=True)),
+        ("predicted past the end of the merge zone, not merged", make(end + 3, 5, in_merge_zone=True)),
+        ("in the merge zone, a car exactly 5 m ahead at 1.5 m/s relative", make(290, 5, rel=[(5.0, 1.5)],
+                                                                                  in_merge_zone=True)),
+        ("on the main lane (merged), a car 2 m ahead at the same speed", make(330, 0, rel=[(2.0, 0.0)], merged=True)),
+        ("on the ramp before the merge zone, a main-lane car beside", make(230, 5, rel=[(1.0, 0.5)])),
+        ("predicted inside a car's sweep and in its lane", make(300, 0.5, cars=[(295, 20, 0)], in_merge_zone=True,
+                                                                action=A.LEFT)),
+        ("predicted inside a car's sweep but one lane away", make(300, 5, cars=[(295, 20, 0)], in_merge_zone=True)),
+        ("RIGHT on the ramp", make(200, 5, action=A.RIGHT)),
+        ("RIGHT while merged", make(340, 0, merged=True, action=A.RIGHT)),
+        ("RIGHT in the merge zone", make(290, 5, in_merge_zone=True, action=A.RIGHT)),
+        ("a crash, with every other term on too", make(end - 1, 1.0, cars=[(295, 20, 0)], rel=[(0.5, 0.2)],
+                                                       in_merge_zone=True, crashed=True, action=A.RIGHT)),
+        ("a crash on the main lane", make(350, 0, merged=True, crashed=True)),
+    ]
+    for k in range(10):
+        n = int(rng.integers(0, 5))
+        cars = np.column_stack([rng.uniform(270, 320, n), rng.uniform(15, 28, n), rng.choice([0.0, 0.0, 5.0], n)])
+        rel = np.column_stack([rng.uniform(-8, 8, n), rng.uniform(-3, 3, n)])
+        merged = bool(rng.random() < 0.3)
+        out.append((f"random situation {k + 1}", make(
+            rng.uniform(end - 25, end + 5), 0.0 if merged else rng.choice([5.0, 2.5, 1.0]), cars, rel,
+            merged=merged, in_merge_zone=(not merged) and bool(rng.random() < 0.8), crashed=bool(rng.random() < 0.15),
+            action=int(rng.integers(0, 5)))))
+    return out
+
+
+@named_answers
+def check_step_cost(label: str, fn) -> None:
+    """Exercise 01-2: ``fn(s) -> c``, the cost of one decision, against ``mergelab.core.costs``."""
+    import mergelab.core.costs as costs_module
+
+    cases = [Case(name, (s,)) for name, s in _situations()]
+    mistakes = [
+        Mistake("c_u: RIGHT on the ramp is unexpected too (there is no lane to its right), not only when merged",
+                variant=lambda s: _step_cost(s, c_u_merged_only=True)),
+        Mistake("c_u: the acceleration lane is part of the ramp, so RIGHT there is unexpected too",
+                variant=lambda s: _step_cost(s, c_u_zone_free=True)),
+        Mistake("failing to merge: 'within d_x of the end, or past it' includes x_sigma = end - d_x exactly (>=)",
+                variant=lambda s: _step_cost(s, strict_end=True)),
+        Mistake("failing to merge counts only while the ego has not merged",
+                variant=lambda s: _step_cost(s, fail_even_merged=True)),
+        Mistake("hard to merge counts only in the merge zone, before the merge",
+                variant=lambda s: _step_cost(s, occupied_anywhere=True)),
+        Mistake("the occupancy test |v_x| <= 1.5 and |x| <= 5 includes its bounds",
+                variant=lambda s: _step_cost(s, occupied_strict=True)),
+        Mistake("a predicted collision needs the lateral overlap |y_sigma - y_i| <= d_y too",
+                variant=lambda s: _step_cost(s, no_lateral=True)),
+        Mistake("a collision costs c_a = 1 on top of the other terms", variant=lambda s: _step_cost(s, no_collision=True)),
+    ]
+    check_function(label, fn, cases, _library_step_cost, mistakes=mistakes, atol=1e-9,
+                   replaces=[(costs_module, "decision_costs"), (costs_module, "predicted_collision"),
+                             (costs_module, "fails_to_merge")],
+                   hint="add up c_a, the three risky terms of c_r and c_u, each under its own condition",
+                   note=f"your cost agrees with the environment's on all {len(cases)} situations")
+
+
+# --- 01-3: the smallest safe fixed weight -------------------------------------------------------------
+
+def _cmdps():
+    from mergelab.core import cmdp
+
+    toy = cmdp.merge_toy_cmdp()
+    return [("the merge toy", toy)] + [(f"a random CMDP (5 states, 3 actions, seed {k})", cmdp.random_cmdp(5, 3, k))
+                                       for k in (1, 2, 3)]
+
+
+def _safe_weight(m, weights):
+    from mergelab.core import cmdp
+
+    w = next(float(x) for x in weights if cmdp.fixed_penalty(m, x).j_c <= m.eta)
+    return w, cmdp.solve_lp(m).j_r - cmdp.fixed_penalty(m, w).j_r
+
+
+@named_answers
+def check_safe_weight(label: str, fn, solves_cmdp) -> None:
+    """Exercise 01-3: ``fn(m, weights) -> (w_min, reward_lost)``, judged by the properties that define it."""
+    from mergelab.core import cmdp
+
+    weights = np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 2)
+    cases = []
+    for name, m in _cmdps():
+        lp = cmdp.solve_lp(m)
+        cases.append(Case(name, (m, weights), extra=lp))
+
+    def judge(got, case):
+        m, lp = case.args[0], case.extra
+        try:
+            w, lost = (float(v) for v in got)
+        except Exception:  # noqa: BLE001
+            return "return the pair (w_min, reward_lost)"
+        if not np.any(np.isclose(weights, w, atol=1e-9)):
+            return "w_min should be one of the weights on the grid"
+        best = cmdp.fixed_penalty(m, w)
+        if best.j_c > m.eta + 1e-12:
+            return "with this weight the penalised policy still breaks the limit (J_C > eta)"
+        below = weights[weights < w - 1e-9]
+        if len(below) and cmdp.fixed_penalty(m, float(below[-1])).j_c <= m.eta + 1e-12:
+            return "a smaller weight on the grid keeps J_C <= eta too: return the smallest one"
+        if not lp.lam - 1e-9 <= w <= lp.lam + 0.01 + 1e-9:
+            return "the smallest safe weight should sit just above the LP's multiplier lambda*"
+        j_r, _ = cmdp.policy_evaluation(m, best.policy)
+        if abs(lost - (lp.j_r - j_r)) > 1e-6:
+            return "reward_lost: the LP optimum J_R* minus the J_R of the fixed-weight policy"
+        return None
+
+    def floor_lambda(m, weights):
+        lp = cmdp.solve_lp(m)
+        w = float(np.floor(lp.lam * 100) / 100)
+        return w, lp.j_r - cmdp.fixed_penalty(m, w).j_r
+
+    def on_lagrangian(m, weights):
+        w = next(float(x) for x in weights if cmdp.fixed_penalty(m, x).j_c <= m.eta)
+        return w, cmdp.solve_lp(m).j_r - cmdp.fixed_penalty(m, w).lagrangian
+
+    def last_unsafe(m, weights):
+        w = float(weights[np.flatnonzero(np.isclose(weights, _safe_weight(m, weights)[0]))[0] - 1])
+        return w, cmdp.solve_lp(m).j_r - cmdp.fixed_penalty(m, w).j_r
+
+    mistakes = [
+        Mistake("rounding lambda* down to the grid can land just below it, where the limit is broken: search the "
+                "grid for the first weight whose policy keeps J_C <= eta", variant=floor_lambda),
+        Mistake("that is the largest weight that still breaks the limit; the next one on the grid is the first "
+                "safe one", variant=last_unsafe),
+        Mistake("measure the reward lost on J_R, not on the penalised objective (the Lagrangian)", variant=on_lagrangian),
+        Mistake("use the CMDP m you are given (its own eta), not toy: the check runs other CMDPs too",
+                variant=lambda m, weights: _safe_weight(_cmdps()[0][1], weights)),
+    ]
+
+    def extra():
+        answered(solves_cmdp)
+        if not isinstance(solves_cmdp, (bool, np.bool_)):
+            return ["solves_cmdp should be True or False"]
+        if bool(solves_cmdp):
+            return ["solves_cmdp: compare the fixed-weight policy's J_R with the LP optimum J_R* (your reward_lost), "
+                    "and look at which policies a fixed weight can produce"]
+        return []
+
+    check_function(label, fn, cases, judge=judge, mistakes=mistakes, extra=extra,
+                   note=f"on all {len(cases)} CMDPs your w_min is the first safe weight on the grid, and the "
+                        f"reward it loses is right; a fixed weight gives a deterministic policy, the optimum randomises")
+
+
+# --- 01-4: primal-dual iteration ----------------------------------------------------------------------
+
+def _primal_dual(m, lr, iters, lam=1.0, *, project=True, sign=1.0, average=True):
+    from mergelab.core import cmdp
+
+    lams, total, j_c = [lam], 0.0, []
+    for k in range(iters):
+        best = cmdp.fixed_penalty(m, lam)
+        lam = lam + sign * lr * (best.j_c - m.eta)
+        lam = max(0.0, lam) if project else lam
+        lams.append(lam)
+        total += best.j_c
+        j_c.append(total / (k + 1) if average else best.j_c)
+    return np.array(lams), np.array(j_c)
+
+
+@named_answers
+def check_primal_dual(label: str, fn) -> None:
+    """Exercise 01-4: ``fn(m, lr, iters, lam0) -> (lambdas, j_c_avg)`` against ``cmdp.primal_dual``."""
+    from mergelab.core import cmdp
+    from mergelab.core.cmdp import solvers
+
+    toy = cmdp.merge_toy_cmdp()
+    specs = [("the merge toy, step 1, 100 iterations", toy, 1.0, 100, 1.0),
+             ("the merge toy, step 50, 40 iterations", toy, 50.0, 40, 1.0),
+             ("the merge toy started at lambda_0 = 0", toy, 1.0, 60, 0.0),
+             ("the merge toy with a loose limit (eta = 5): lambda falls to 0 and must stay there",
+              toy.with_eta(5.0), 1.0, 40, 2.0),
+             ("one iteration", toy, 1.0, 1, 1.0),
+             ("a random CMDP (seed 1), step 0.5", cmdp.random_cmdp(5, 3, 1), 0.5, 80, 1.0),
+             ("a random CMDP (seed 4), step 2", cmdp.random_cmdp(4, 2, 4), 2.0, 60, 3.0)]
+    cases = [Case(name, (m, lr, iters, lam0)) for name, m, lr, iters, lam0 in specs]
+
+    def reference(m, lr, iters, lam0):
+        res = cmdp.primal_dual(m, lr, iters, lam0)
+        return res.lam, res.j_c_avg
+
+    mistakes = [
+        Mistake("project the multiplier onto lambda >= 0 after each step: lambda = max(0, lambda + ...)",
+                variant=lambda *a: _primal_dual(*a, project=False),
+                spot=lambda got, case: isinstance(got, ValueError) and ">= 0" in str(got)),
+        Mistake("dual ascent raises lambda when the cost is above the limit: lambda + lr (J_C - eta)",
+                variant=lambda *a: _primal_dual(*a, sign=-1.0)),
+        Mistake("return the running average of J_C(pi_0) .. J_C(pi_k), the cost of the mixture, not each "
+                "iterate's own J_C", variant=lambda *a: _primal_dual(*a, average=False)),
+        Mistake("use the CMDP m and the lambda_0 you are given", variant=lambda m, lr, it, l0: _primal_dual(toy, lr, it, 1.0)),
+    ]
+    check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-8,
+                   replaces=[(cmdp, "primal_dual"), (solvers, "primal_dual")],
+                   hint="each iteration: best response to r - lambda c, then lambda = max(0, lambda + lr (J_C - eta))",
+                   note=f"your iteration follows the library's on all {len(cases)} runs (to 1e-8)")
+
+
+# --- 01-5: a driver that merges at once ---------------------------------------------------------------
+
+_RATES: dict = {}
+
+
+def _reference_driver(env) -> int:
+    from mergelab.core import actions as A
+
+    return A.LEFT if env.in_merge_zone() and not env.is_merged() else A.IDLE
+
+
+def _episodes(policy, density: str, seeds) -> list[dict]:
+    import gymnasium as gym
+
+    import mergelab.sim.registration  # noqa: F401
+
+    env = gym.make("mergelab/OnRampMerge-v0", config={"density": density})
+    out = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        done, info = False, {}
+        while not done:
+            _, _, terminated, truncated, info = env.step(policy(env.unwrapped))
+            done = terminated or truncated
+        out.append(info)
+    env.close()
+    return out
+
+
+@named_answers
+def check_driver(label: str, policy, rate) -> None:
+    """Exercise 01-5: ``policy(env)`` merges at once; ``rate`` is its collision rate on 8 low-density episodes."""
+    import gymnasium as gym
+
+    import mergelab.sim.registration  # noqa: F401
+    from mergelab.core import actions as A
+
+    def test():
+        if not callable(policy):
+            raise NotAnswered
+        probe = gym.make("mergelab/OnRampMerge-v0", config={"density": "low"})
+        probe.reset(seed=10_000)
+        answered(policy(probe.unwrapped), rate)
+        lines = []
+        for seed in (10_000, 10_001, 10_005):
+            probe.reset(seed=seed)
+            u, done = probe.unwrapped, False
+            while not done:
+                a, want = int(policy(u)), _reference_driver(u)
+                if a != want:
+                    where = ("in the merge zone" if u.in_merge_zone() else "after the merge" if u.is_merged()
+                             else "on the ramp")
+                    name = A.ACTION_NAMES.get(a, a)
+                    if where == "on the ramp" and a == A.LEFT:
+                        why = "there is no lane to merge into before the merge zone: keep the lane (IDLE) until you reach it"
+                    elif where == "in the merge zone" and a == A.RIGHT:
+                        why = "the main lane is to the LEFT of the acceleration lane"
+                    elif where == "in the merge zone":
+                        why = "merge (LEFT) at the first decision in the merge zone, whatever the traffic"
+                    else:
+                        why = "everywhere but the merge zone the driver keeps its lane and speed (IDLE)"
+                    lines.append(f"seed {seed}, {where} (x = {u.vehicle.position[0]:.0f} m): your policy chose {name}; {why}")
+                    break
+                _, _, te, tr, _ = probe.step(a)
+                done = te or tr
+        probe.close()
+        if lines:
+            raise Failures(lines)
+        seeds = tuple(range(10_000, 10_008))
+        if seeds not in _RATES:
+            infos = _episodes(_reference_driver, "low", seeds)
+            _RATES[seeds] = (np.mean([i["crashed"] for i in infos]), np.mean([i["success"] for i in infos]))
+        crash, success = _RATES[seeds]
+        try:
+            mine = float(rate)
+        except Exception:  # noqa: BLE001
+            raise AssertionError("my_collision should be a number: the collision rate") from None
+        if abs(mine - crash) > 1e-9:
+            if abs(mine - 8 * crash) < 1e-9 and crash > 0:
+                raise AssertionError("my_collision: a rate is the number of collisions divided by the 8 episodes")
+            if abs(mine - success) < 1e-9 or abs(mine - (1 - success)) < 1e-9:
+                raise AssertionError("my_collision: that is (one minus) the success rate; count the episodes that end "
+                                     "in a collision (run_episode's 'crashed')")
+            raise AssertionError("my_collision: run your policy on the 8 low-density episodes (seeds 10_000 to 10_007) "
+                                 "and take the mean of 'crashed'")
+        return f"your driver merges at once; its collision rate at low density is {mine:.3f}"
+
+    check(label, test)
 
 
 # ======================================================================================================

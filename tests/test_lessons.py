@@ -28,7 +28,7 @@ from checking import SHORTCUT  # noqa: E402
 NOTEBOOKS = lessons()
 IDS = [p.stem for p in NOTEBOOKS]
 CITATION = "arXiv:2503.02624"
-HINTED = {"02", "03"}
+HINTED = {"01", "02", "03"}
 """Lessons whose every wrong answer names the hint it must get (the others need only a ✗)."""
 MIN_FUNCTION_LINES = 5
 """An ``implement`` exercise asks for a piece of the paper: a function of at least this many lines."""
