@@ -40,6 +40,7 @@ from __future__ import annotations
 import builtins
 import dis
 import functools
+import itertools
 import math
 import sys
 import warnings
@@ -438,7 +439,7 @@ def _diagnose(got, want, case: Case, mistakes: Sequence[Mistake], atol: float, r
                     wrong = m.variant(*_fresh(case.args), **case.kwargs)
                 if close(got, wrong, atol, rtol) and (want is None or not close(wrong, want, atol, rtol)):
                     return m.hint
-        except Exception:  # noqa: BLE001 - a variant that cannot run on this case does not match
+        except Exception:  # noqa: BLE001, S112 - a variant that cannot run on this case does not match
             continue
     return None
 
@@ -477,7 +478,7 @@ def _road_gaps(d_s: float, rho: float, seed: int, pairs: int = 3) -> list[tuple[
     env = gym.make("mergelab/OnRampMerge-v0", config={"density": rho, "safe_distance": d_s})
     env.reset(seed=seed)
     cars = sorted(env.unwrapped.traffic(), key=lambda v: -v.position[0])
-    out = [(float(rear.speed), float(front.position[0] - rear.position[0])) for front, rear in zip(cars, cars[1:])]
+    out = [(float(rear.speed), float(front.position[0] - rear.position[0])) for front, rear in itertools.pairwise(cars)]
     env.close()
     return out[:pairs]
 
@@ -695,8 +696,8 @@ def check_safe_weight(label: str, fn, solves_cmdp) -> None:
         if not isinstance(solves_cmdp, (bool, np.bool_)):
             return ["solves_cmdp should be True or False"]
         if bool(solves_cmdp):
-            return ["solves_cmdp: compare the fixed-weight policy's J_R with the LP optimum J_R* (your reward_lost), "
-                    "and look at which policies a fixed weight can produce"]
+            return [("solves_cmdp: compare the fixed-weight policy's J_R with the LP optimum J_R* (your reward_lost), "
+                     "and look at which policies a fixed weight can produce")]
         return []
 
     check_function(label, fn, cases, judge=judge, mistakes=mistakes, extra=extra,
@@ -1244,8 +1245,8 @@ def check_linearise(label: str, fn) -> None:
         Mistake("A_k = I + A dt: the identity carries the state over one step",
                 variant=lambda *a, **k: _linearise_variant(*a, **k, identity=False)),
         Mistake("B_k = B dt: the control acts for one step of dt", variant=lambda *a, **k: _linearise_variant(*a, **k, b_dt=False)),
-        Mistake("the affine term c_k keeps the model exact on the reference: c_k = X_k + f(X_k, U_k) dt - A_k X_k "
-                "- B_k U_k", variant=lambda *a, **k: _linearise_variant(*a, **k, affine="none")),
+        Mistake("the affine term c_k keeps the model exact on the reference: from X_k under U_k the linear step "
+                "must land on the Euler step X_k + f(X_k, U_k) dt", variant=lambda *a, **k: _linearise_variant(*a, **k, affine="none")),
         Mistake("subtract B_k U_k in c_k too: the reference steering is not zero here",
                 variant=lambda *a, **k: _linearise_variant(*a, **k, affine="no_B")),
         Mistake("linearise about the reference control U_k: evaluate A and B at (X_k, U_k), not at zero steering",
