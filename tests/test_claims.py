@@ -64,13 +64,14 @@ def _by_id(claims: list[K.Claim]) -> dict[str, K.Claim]:
 
 @pytest.fixture
 def campaign(tmp_path):
-    """SACD-λ-TM merges 390/400; PPO far worse (holds), SACD better (fails), Dueling DQN close (undecided),
-    SACD-λ-M and the horizon shield absent (no data)."""
+    """Three seeds each. SACD-λ-TM merges 389-391 of 400; PPO far worse (holds), SACD better, its interval
+    separated (fails), Dueling DQN close with a wider spread (undecided), SACD-λ-M and the horizon shield absent
+    (no data)."""
     _write(tmp_path, "results", {
-        **{("sacd-lag-tm", k): _report(390, cost=0.02) for k in range(2)},
-        **{("ppo", k): _report(360, cost=0.3, k_crash=30) for k in range(2)},
-        **{("sacd", k): _report(400, cost=0.02) for k in range(2)},
-        **{("dueling-dqn", k): _report(388, cost=0.02) for k in range(2)},
+        **{("sacd-lag-tm", k): _report(389 + k, cost=0.02) for k in range(3)},
+        **{("ppo", k): _report(360 + k, cost=0.3, k_crash=30) for k in range(3)},
+        **{("sacd", k): _report((400, 400, 399)[k], cost=0.02) for k in range(3)},
+        **{("dueling-dqn", k): _report(384 + 4 * k, cost=0.02) for k in range(3)},
     })
     return tmp_path
 
@@ -85,12 +86,19 @@ def test_each_verdict_on_constructed_runs(campaign):
     c = _checked(campaign)
     assert c["IV-success-ppo-medium"].verdict == "holds"
     assert c["IV-collision-ppo-high"].verdict == "holds" and c["IV-cost-ppo-low"].verdict == "holds"
-    assert "separate in the claimed direction" in c["IV-success-ppo-medium"].why
+    ppo = c["IV-success-ppo-medium"]
+    assert "one-sided p < 0.0001 (Welch's t over seeds), and the intervals separate" in ppo.why
+    assert ppo.p < 1e-4 and ppo.family and ppo.holm_verdict == "holds"
     assert c["IV-success-sacd-medium"].verdict == "fails"
-    assert "other direction" in c["IV-success-sacd-medium"].why
+    assert "other direction" in c["IV-success-sacd-medium"].why and c["IV-success-sacd-medium"].holm_verdict == "fails"
     und = c["IV-success-dueling-dqn-medium"]
-    assert und.verdict == "undecided" and "2 seeds × 400 episodes against 2 seeds × 400 episodes" in und.why
+    assert und.verdict == "undecided" and "3 seeds × 400 episodes against 3 seeds × 400 episodes" in und.why
     assert "97.5 [" in und.numbers and "97.0 [" in und.numbers  # means with intervals, from the files
+    from scipy import stats
+
+    tm, dqn = [100 * (389 + k) / 400 for k in range(3)], [100 * (384 + 4 * k) / 400 for k in range(3)]
+    assert und.p == pytest.approx(stats.ttest_ind(tm, dqn, equal_var=False, alternative="greater").pvalue)
+    assert f"one-sided p = {und.p:.2g}" in und.why
     assert c["IV-cost-dueling-dqn-medium"].verdict == "undecided"  # the same costs
     nod = c["VI-nstep-success-sacd-lag-m-high"]
     assert nod.verdict == "no data" and "results/sacd-lag-m/seed<k>/" in nod.why and nod.numbers == "—"
@@ -120,8 +128,15 @@ def test_a_goal_needs_the_whole_interval(tmp_path):
     assert c["horizon-row-collision"].verdict == "holds"  # 0 in 2800 episodes: up to 0.0014
     assert c["horizon-row-success"].verdict == "holds"
     _write(tmp_path, "shield", {("horizon", k): _report(300, k_crash=100) for k in (3, 4)})
+    c = _checked(tmp_path)  # two seeds in five fail often: the interval over seeds straddles both goals
+    assert c["horizon-row-collision"].verdict == "undecided" and c["horizon-row-success"].verdict == "undecided"
+    import shutil
+
+    shutil.rmtree(tmp_path / "shield" / "horizon")
+    _write(tmp_path, "shield", {("horizon", k): _report(300 + k, k_crash=100) for k in range(3)})
     c = _checked(tmp_path)
     assert c["horizon-row-collision"].verdict == "fails" and c["horizon-row-success"].verdict == "fails"
+    assert not c["horizon-row-success"].family and c["horizon-row-success"].holm_verdict is None  # mergelab's goal
 
 
 def test_a_stale_evaluation_is_left_out(tmp_path):
@@ -172,13 +187,41 @@ def test_markdown_and_json(campaign):
     md = K.claims_markdown(claims)
     counts = K.claims_json(claims)["counts"]
     assert sum(counts.values()) == len(claims) and all(counts[v] > 0 for v in K.VERDICTS)
-    assert f"{len(claims)} checks: {counts['holds']} holds, {counts['fails']} fails" in md
+    assert f"{len(claims)} checks, read per check: {counts['holds']} holds, {counts['fails']} fails" in md
+    fam = K.family_summary(claims)
+    assert fam["checks"] == sum(c.family for c in claims) and fam["tested"] == sum(c.family and c.p is not None
+                                                                                   for c in claims)
+    assert f"{fam['holds']} hold per check and {fam['holds_holm']} after Holm's correction over those" in md
+    assert K.claims_json(claims)["family"] == fam and sum(K.claims_json(claims)["counts_holm"].values()) == fam["checks"]
+    assert "| p (one-sided) | Holm p | after Holm |" in md
     assert md.count("| **") == len(claims) and "**§VIII-A, Table IV; §IX**" in md
     short = K.claims_markdown(claims, detail=False, confidence=0.9)
     assert "- success % of SACD-λ-TM > PPO: high **holds**; medium **holds**; low **holds**" in short
-    assert "our 90 % intervals" in short and "| check |" not in short
+    assert "the 90 % Student t interval over seeds" in short and "| check |" not in short
     for text in (md, short):
         assert "SPEC" not in text and "issue" not in text.lower()
+
+
+def test_holm_reads_the_family_of_the_papers_claims_together():
+    head = dict(source="s", words="w", compare="c", where="medium density", numbers="n", why="y")
+    claims = [K.Claim(id="a", verdict="holds", p=0.01, family=True, **head),
+              K.Claim(id="b", verdict="holds", p=0.04, family=True, **head),
+              K.Claim(id="c", verdict="undecided", p=0.03, family=True, **head),
+              K.Claim(id="d", verdict="holds", p=0.005, family=True, **head),
+              K.Claim(id="e", verdict="fails", p=0.9, family=True, **head),
+              K.Claim(id="ours", verdict="holds", p=0.001, family=False, **head),  # a reference of our own
+              K.Claim(id="nodata", verdict="no data", family=True, **head)]
+    out = {c.id: c for c in K.with_holm(claims)}
+    # Holm over the five family p-values: 0.005, 0.01, 0.03, 0.04, 0.9 -> 0.025, 0.04, 0.09, 0.09, 0.9
+    assert [out[k].holm_p for k in "abcde"] == pytest.approx([0.04, 0.09, 0.09, 0.025, 0.9])
+    assert [out[k].holm_verdict for k in "abcde"] == ["holds", "undecided", "undecided", "holds", "fails"]
+    assert out["ours"].holm_p is None and out["ours"].holm_verdict is None  # outside the family
+    assert out["nodata"].holm_verdict == "no data" and out["nodata"].holm_p is None
+    fam = K.family_summary(list(out.values()))
+    assert fam == {"checks": 6, "tested": 5, "holds": 3, "holds_holm": 2, "fails": 1, "claims": 1,
+                   "claims_any_holm": 1, "claims_all_holm": 0}
+    short = K.claims_markdown(list(out.values()), detail=False)
+    assert "medium **holds** (Holm: undecided)" in short and "3 hold per check and 2 after Holm's correction" in short
 
 
 def test_the_command_writes_claims(campaign, capsys):
@@ -269,7 +312,7 @@ def test_sigma_claims_from_the_training_logs(tmp_path):
 def test_variance_ratio_interval():
     from scipy import stats
 
-    from mergestudy.claims.study_claims import variance_ratio_interval
+    from mergelab.core.intervals import variance_ratio_interval
 
     a, b = [1.0, 3.0, 2.0, 5.0], [1.0, 1.5, 2.0, 1.2, 1.1]
     r, lo, hi = variance_ratio_interval(a, b)
@@ -283,34 +326,41 @@ def test_variance_ratio_interval():
 
 
 def _write_by_density(root, part: str, method: str, seeds, successes: dict) -> None:
-    """``root/part/method/seed<k>/`` with a report of ``successes[density]`` successes out of 400 per density."""
-    for k in seeds:
+    """``root/part/method/seed<k>/`` with a report of ``successes[density]`` successes out of 400 per density (a
+    number for every seed, or a list with one per seed)."""
+    for i, k in enumerate(seeds):
         d = root / part / method / f"seed{k}"
         d.mkdir(parents=True)
         (d / "policy.pt").write_bytes(b"weights")
         (d / "config.json").write_text(json.dumps({"method": method}))
         for dens, n in successes.items():
-            (d / f"eval_{dens}.json").write_text(json.dumps(_report(n)))
+            (d / f"eval_{dens}.json").write_text(json.dumps(_report(n[i] if isinstance(n, list) else n)))
 
 
 def test_generalisation_claims(tmp_path):
     from mergestudy.claims.study_claims import check_study_claims
 
     _write_by_density(tmp_path, "results", "sacd-lag-tm", range(3), {"low": 396, "medium": 396, "high": 396})
-    _write_by_density(tmp_path, "generalisation", "train-low", range(2), {"low": 398, "medium": 393, "high": 360})
+    _write_by_density(tmp_path, "generalisation", "train-low", range(3),
+                      {"low": [398, 397, 399], "medium": [393, 398, 389], "high": [360, 362, 358]})
     table, _ = K.cached_table(tmp_path / "results")
     c = _by_id(check_study_claims(table, tmp_path))
     assert c["gen-low-high"].verdict == "holds" and c["gen-low-medium"].verdict == "undecided"
-    assert c["gen-low-paper"].verdict == "holds" and "paper 99.5" in c["gen-low-paper"].numbers  # 99.5 % of 800
+    from scipy import stats
+
+    low, medium = [100 * v / 400 for v in (398, 397, 399)], [100 * v / 400 for v in (393, 398, 389)]
+    assert c["gen-low-medium"].test == "paired t over seeds"  # the same policies at two densities
+    assert c["gen-low-medium"].p == pytest.approx(stats.ttest_rel(low, medium, alternative="greater").pvalue)
+    assert c["gen-low-paper"].verdict == "holds" and "paper 99.5" in c["gen-low-paper"].numbers  # 99.5 % over seeds
     assert c["gen-medium-success-train-low-high"].verdict == "holds"  # 99.0 % against 90.0 %
     assert c["gen-medium-success-train-low-low"].verdict == "undecided"
     assert c["gen-medium-success-train-high-medium"].verdict == "no data"
     assert "generalisation/train-high/seed<k>/" in c["gen-medium-success-train-high-medium"].why
-    _write_by_density(tmp_path, "generalisation", "train-high", range(2), {"low": 400, "medium": 400, "high": 400})
+    _write_by_density(tmp_path, "generalisation", "train-high", range(3), {"low": 400, "medium": 400, "high": 400})
     c = _by_id(check_study_claims(table, tmp_path))
     assert c["gen-medium-success-train-high-medium"].verdict == "fails"  # trained at high merges every time
     low_dir = tmp_path / "generalisation" / "train-low"
-    for k in range(2):  # 90 % at low: the paper's 99.5 % lies outside
+    for k in range(3):  # 90 % at low: the paper's 99.5 % lies outside
         (low_dir / f"seed{k}" / "eval_low.json").write_text(json.dumps(_report(360)))
     c = _by_id(check_study_claims(table, tmp_path))
     assert c["gen-low-paper"].verdict == "fails" and c["gen-low-high"].verdict == "undecided"
@@ -321,3 +371,47 @@ def test_the_studies_join_the_claims(campaign):
     assert {"sigma-faster-sigma10", "sigma-eval-cost-sigma1-medium", "gen-low-paper",
             "gen-medium-success-train-high-high"} <= set(c)
     assert c["gen-low-paper"].verdict == "no data" and c["sigma-spread-sigma10"].verdict == "no data"
+
+
+# ---------------------------------------------------------------- the studies' tables and how evaluations fail
+def test_failure_kinds_and_their_breakdown():
+    from mergestudy.studies.sigma_and_generalisation import failure_breakdown, failure_kind, failure_text
+
+    def row(success=False, crashed=False, time=12.0, cost=0.0, interventions=0):
+        return {"success": success, "crashed": crashed, "time": time, "cost": cost, "interventions": interventions}
+
+    assert failure_kind(row(success=True), 30.0) is None
+    assert failure_kind(row(crashed=True, time=30.0), 30.0) == "crash"  # a collision first
+    assert failure_kind(row(time=30.0, cost=0.7), 30.0) == "timeout"  # the whole episode, no goal
+    assert failure_kind(row(cost=0.5), 30.0) == "cost" and failure_kind(row(cost=0.2), 30.0) == "other"
+    rows = {0: [row(time=30.0, interventions=40), row(time=30.0, interventions=44), row(success=True, interventions=4)],
+            2: [row(cost=0.5, interventions=2), row(crashed=True, interventions=1), row(success=True, interventions=2)]}
+    b = failure_breakdown(rows, 30.0)
+    assert (b["episodes"], b["failures"], b["success_replacements"]) == (6, 4, 3.0)
+    assert b["kinds"]["timeout"] == {"count": 2, "by_seed": {0: 2}, "replacements": 42.0}
+    assert b["kinds"]["cost"]["by_seed"] == {2: 1} and b["kinds"]["other"]["replacements"] is None
+    assert failure_text(b) == ("4 of 6 episodes fail: 2 timeouts (seed 0: 2; 42.0 replacements per episode); 1 cost "
+                               "failure (seed 2: 1; 2.0 replacements per episode); 1 crash (seed 2: 1; 1.0 replacements "
+                               "per episode); a successful episode has 3.0 replacements")
+
+
+def test_the_generalisation_table_is_the_claims_cells(tmp_path):
+    from mergestudy.studies.sigma_and_generalisation import generalisation_grid_table, write_study_tables
+
+    _write_by_density(tmp_path, "results", "sacd-lag-tm", range(3), {"low": 396, "medium": 396, "high": 396})
+    _write_by_density(tmp_path, "generalisation", "train-low", range(3),
+                      {"low": [398, 397, 399], "medium": [393, 398, 389], "high": [360, 362, 358]})
+    table, _ = K.cached_table(tmp_path / "results")
+    grid = generalisation_grid_table(table, tmp_path)
+    low = next(r for r in grid["rows"] if r["train"] == "low")
+    assert low["seeds"] == [0, 1, 2] and low["per_seed"][2]["high"] == pytest.approx(89.5)
+    cell = low["cells"]["high"]
+    assert cell["mean"] == pytest.approx(90.0) and cell["per_seed"] == pytest.approx([90.0, 90.5, 89.5])
+    from mergestudy.stats import seed_interval
+
+    assert (cell["lo"], cell["hi"]) == pytest.approx(seed_interval([90.0, 90.5, 89.5], bounds=(0, 100)))
+    assert low["failures"]["high"]["failures"] == 120  # 40 + 38 + 42 failed episodes, none a collision here
+    paths = write_study_tables(table, tmp_path)
+    assert set(paths) == {"generalisation_md", "generalisation_json"}  # no sensitivity/ runs: no σ table
+    md = paths["generalisation_md"].read_text()
+    assert "| low | 3 | 99.5 [" in md and "seed 2 99.75 / 97.25 / 89.50" in md

@@ -103,3 +103,65 @@ def test_risk_conditioned_policy_evaluates_and_uses_the_risk():
 def test_merge_gif_is_from_mergelab_render():
     assert (DATA / "merge.gif").stat().st_size > 10_000
     assert "mergelab render" in (DATA / "README.md").read_text()
+
+
+def _words(text: str) -> str:
+    """``text`` with every run of white space (line breaks, indents of list items) made one space."""
+    return " ".join(text.split())
+
+
+def _rows(group: str, densities) -> dict:
+    """``seed -> per-episode rows`` of ``data/<group>/seed<k>/eval_<density>.json`` (the first 400 episodes of each,
+    as the tables read them)."""
+    out = {}
+    for d in sorted((DATA / group).glob("seed*")):
+        out[int(d.name[4:])] = [e for den in densities
+                                for e in json.loads((d / f"eval_{den}.json").read_text())["per_episode"][:400]]
+    return out
+
+
+def _success(rows: list) -> float:
+    return 100.0 * float(np.mean([r["success"] for r in rows]))
+
+
+def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_records():
+    """The README and lesson 06 say in words how σ = 10's and the generalisation grid's failed episodes fail;
+    every number they quote is recomputed here from the committed per-episode records."""
+    from mergestudy.studies.sigma_and_generalisation import failure_breakdown
+
+    root = DATA.parent
+    readme = _words((root / "README.md").read_text())
+    lesson = _words(" ".join("".join(c["source"]) for c in json.loads(
+        (root / "lessons" / "06_baselines_and_ablations.ipynb").read_text())["cells"] if c["cell_type"] == "markdown"))
+
+    s10 = _rows("sensitivity/sigma10", ("high", "medium", "low"))
+    b = failure_breakdown(s10)
+    t, c, k = b["kinds"]["timeout"], b["kinds"]["cost"], b["kinds"]["crash"]
+    assert t["by_seed"] == {0: t["count"]} and c["by_seed"][2] > 0.9 * c["count"]  # one kind per seed
+    for text in (f"seed 0's {t['count']} failures without a crash are timeouts",
+                 f"with {t['replacements']:.1f} shield replacements each",
+                 f"seed 2's {c['by_seed'][2]} are cost failures",
+                 f"with {c['replacements']:.1f} replacements each, fewer than a successful episode's "
+                 f"{b['success_replacements']:.1f}",
+                 f"Only {k['count']} of σ = 10's {b['failures']} failures are crashes"):
+        assert text in readme, text
+    high, low = (_rows("sensitivity/sigma10", (d,)) for d in ("high", "low"))
+    assert f"Seed 0 succeeds in {_success(high[0]):.1f} % of high-density scenes and seed 2 in " \
+           f"{_success(low[2]):.1f} % of low-density scenes" in readme
+    others = [_success(rows) for seed, rows in _rows("sensitivity/sigma10", ("high",)).items() if seed in (1, 3, 4)]
+    others += [_success(_rows("sensitivity/sigma10", (d,))[s]) for d in ("medium", "low") for s in (1, 3, 4)]
+    assert f"the other three seeds reach {min(others):.1f} to 100 % everywhere" in readme
+
+    low_high, high_high = _rows("generalisation/train-low", ("high",)), _rows("generalisation/train-high", ("high",))
+    crashes = failure_breakdown({2: low_high[2]})["kinds"]["crash"]["count"]
+    timeouts = failure_breakdown({1: high_high[1]})["kinds"]["timeout"]["count"]
+    g = lambda v: f"{v:g}"  # noqa: E731
+    for text in (f"Trained at low, seed 2 crashes in {crashes} of 400 high-density scenes "
+                 f"({g(_success(low_high[2]))} % success); the other two seeds reach {g(_success(low_high[0]))} and "
+                 f"{g(_success(low_high[1]))} %",
+                 f"seed 1 times out in {timeouts} of 400 high-density scenes ({g(_success(high_high[1]))} % success)",
+                 f"seeds 0 and 2 reach {g(_success(high_high[0]))} and {g(_success(high_high[2]))} %"):
+        assert text in readme, text
+    for text in (f"one seed crashes in {crashes} of 400 high-density scenes",
+                 f"one seed times out in {timeouts} of 400 high-density scenes"):
+        assert text in lesson, text

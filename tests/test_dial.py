@@ -61,23 +61,27 @@ def _goal(goals: list[dict], kind: str, gid: str) -> dict:
     return next(g for g in goals if g["kind"] == kind and g["id"].startswith(gid))
 
 
-# ---------------------------------------------------------------- the bootstrap
-def test_hierarchical_bootstrap_resamples_seeds_as_well_as_episodes():
+# ---------------------------------------------------------------- the cells
+def test_a_cell_is_a_t_interval_over_seeds_and_one_seed_is_its_episodes_noise():
+    from mergestudy.studies.dial_cells import mean_cell, rate_cell
+    from mergestudy.studies.dial_records import episode_arrays
+
     rng = np.random.default_rng(0)
-    groups = [m + rng.normal(0, 0.01, 200) for m in (0.0, 5.0, 10.0)]  # seeds differ far more than episodes
-    lo, hi = D.hierarchical_bootstrap(groups, resamples=FAST)
-    assert lo < 2.0 and hi > 8.0  # the spread over seeds is in the interval
-    plo, phi = D.hierarchical_bootstrap([np.concatenate(groups)], resamples=FAST)  # one "seed": episodes only
-    assert phi - plo < 0.2 * (hi - lo)
-    assert D.hierarchical_bootstrap(groups, resamples=FAST) == (lo, hi)  # a fixed generator seed
-    assert D.hierarchical_bootstrap(groups, resamples=FAST, seed=1) != (lo, hi)
-    # weights: only weighted episodes count (a mean over successful episodes)
-    wlo, whi = D.hierarchical_bootstrap([[1.0, 100.0] * 20], weights=[[1, 0] * 20], resamples=FAST)
-    assert wlo == whi == 1.0
-    with pytest.raises(ValueError, match="groups is empty"):
-        D.hierarchical_bootstrap([])
-    with pytest.raises(ValueError, match="confidence"):
-        D.hierarchical_bootstrap(groups, confidence=1.0)
+    seeds = [episode_arrays(_rows(m + rng.normal(0, 0.01, 200), 6.0 + rng.normal(0, 0.1, 200),
+                                  [i % 50 != 0 for i in range(200)])) for m in (0.0, 0.05, 0.10)]
+    cell = mean_cell(seeds, "cost", 0.95, FAST, 0)
+    per_seed = [float(np.mean(a["cost"])) for a in seeds]
+    assert cell["interval"] == S.OVER_SEEDS and cell["per_seed"] == pytest.approx(per_seed)
+    assert (cell["lo"], cell["hi"]) == pytest.approx(S.seed_interval(per_seed, bounds=(0, None)))
+    assert cell["lo"] < 0.02 and cell["hi"] > 0.08  # the spread between seeds is in the interval
+    one = mean_cell(seeds[:1], "cost", 0.95, FAST, 0)  # one seed: its episodes only
+    assert one["interval"] == S.ONE_SEED and one["hi"] - one["lo"] < 0.1 * (cell["hi"] - cell["lo"])
+    assert (one["lo"], one["hi"]) == S.bootstrap_mean_interval(seeds[0]["cost"], resamples=FAST)
+    ttm = mean_cell(seeds, "time_to_merge", 0.95, FAST, 0)  # over successful episodes only
+    assert ttm["n_episodes"] == 3 * 196
+    rate = rate_cell(seeds, 0.95)
+    assert rate["interval"] == S.OVER_SEEDS and rate["mean"] == pytest.approx(98.0) and rate["hi"] == 98.0
+    assert rate_cell(seeds[:1], 0.95)["interval"] == S.ONE_SEED_WILSON
 
 
 # ---------------------------------------------------------------- the dial's table and goals
@@ -90,7 +94,7 @@ def test_goals_hold_when_the_dial_orders_cost_and_time(tmp_path):
     assert table["missing"] == []
     lv = table["kinds"]["per-level"]["levels"][0]
     assert lv["risk"] == 10 and lv["seeds"] == [0, 1, 2] and lv["episodes"] == [N] * 3
-    assert lv["cost"]["interval"] == D.HIERARCHICAL and lv["cost"]["lo"] < lv["cost"]["mean"] < lv["cost"]["hi"]
+    assert lv["cost"]["interval"] == S.OVER_SEEDS and lv["cost"]["lo"] < lv["cost"]["mean"] < lv["cost"]["hi"]
     goals = D.dial_goals(table)
     assert len(goals) == 8
     for kind in D.KINDS:
@@ -126,18 +130,20 @@ def test_overlapping_intervals_are_undecided(tmp_path):
     assert "contains 0" in a["reading"]
     assert c["verdict"] == "undecided"
     assert _goal(goals, "conditioned", "c")["verdict"] == "no data"
-    # would more seeds decide it? the seeds needed at the spread between seeds measured here
+    # would more seeds decide it? the test's power for the smallest effect of interest at this spread
     lv = {x["risk"]: x for x in table["kinds"]["per-level"]["levels"]}
     for name, (metric, ra, rb, _) in D.DIFFERENCES.items():
         d = table["kinds"]["per-level"]["differences"][name]
-        n = S.seeds_to_separate(lv[ra][metric]["per_seed"], lv[rb][metric]["per_seed"])
-        assert d["seeds_needed"] == n and n is not None and n > 3, (name, n)
-        assert f"needs about {n} training seeds per level to clear a Student-t interval" in c["reading"]
+        power = S.power_statement(lv[ra][metric]["per_seed"], lv[rb][metric]["per_seed"], S.SMALLEST_EFFECTS[name])
+        assert d["power"] == power and power["seeds"] == 3 and 0 < power["power"] <= 1, (name, power)
+        assert d["p"] == pytest.approx(S.welch_test(lv[ra][metric]["per_seed"], lv[rb][metric]["per_seed"], "less").p)
+        assert (f"on 3 training seeds per level has a power of {100 * power['power']:.0f} % to detect it"
+                in c["reading"])
 
 
-def test_seeds_needed_grow_with_the_spread_between_seeds_and_need_two_seeds(tmp_path):
+def test_power_falls_with_the_spread_between_seeds_and_needs_two_seeds(tmp_path):
     cost = {10: 0.05, 50: 0.06, 90: 0.07}
-    needed = []
+    powers = []
     for spread in (0.0, 0.01):
         root = _dial(tmp_path / str(spread), cost, FALLING_TTM, noise_cost=0.02, kinds=("per-level",))
         for k, offset in enumerate((-spread, 0.0, spread)):  # the seeds of a level differ by ``spread``
@@ -147,14 +153,15 @@ def test_seeds_needed_grow_with_the_spread_between_seeds_and_need_two_seeds(tmp_
                 for row in rep["per_episode"]:
                     row["cost"] = max(0.0, row["cost"] + offset)
                 path.write_text(json.dumps(rep))
-        needed.append(D.dial_table(root, resamples=FAST)["kinds"]["per-level"]["differences"]["cost"]["seeds_needed"])
-    assert needed[0] < needed[1], needed
+        powers.append(D.dial_table(root, resamples=FAST)["kinds"]["per-level"]["differences"]["cost"]["power"])
+    assert powers[0]["power"] > powers[1]["power"] and powers[0]["seeds_for_80"] < powers[1]["seeds_for_80"], powers
     one = _dial(tmp_path / "one", cost, FALLING_TTM, kinds=("per-level",))
     for k in (1, 2):
         for r in D.DIAL_RISKS:
             (one / "dial" / f"risk{r}" / f"seed{k}" / "eval_medium.json").unlink()
     d = D.dial_table(one, resamples=FAST)["kinds"]["per-level"]["differences"]["cost"]
-    assert "seeds_needed" not in d  # one seed per level: no spread between seeds to measure
+    assert "power" not in d and d["p"] is None  # one seed per level: no spread between seeds to measure
+    assert d["interval"] == S.ONE_SEED and d["lo"] < d["mean"] < d["hi"]  # its episodes' noise only
 
 
 def test_paired_differences_are_much_narrower_than_independent_ones(tmp_path):
@@ -169,18 +176,24 @@ def test_paired_differences_are_much_narrower_than_independent_ones(tmp_path):
     assert paired["n_episodes"] == 3 * N and paired["n_seeds"] == 3
 
 
-def test_success_is_pooled_with_wilson_and_goal_d_reads_the_point_estimate(tmp_path):
+def test_success_is_a_mean_over_seeds_and_goal_d_reads_the_point_estimate(tmp_path):
     ok = [True] * N
     few = [i >= 2 for i in range(N)]  # 48 of 50 = 96 %
     one = [i >= 1 for i in range(N)]  # 49 of 50 = 98 %
     _dial(tmp_path, RISING, FALLING_TTM, successes={10: ok, 50: one, 90: ok}, kinds=("per-level",))
+    for k, rows in ((1, ok), (2, few)):  # the seeds of risk 50 differ: 98, 100 and 96 %
+        path = tmp_path / "dial" / "risk50" / f"seed{k}" / "eval_medium.json"
+        rep = json.loads(path.read_text())
+        for row, good in zip(rep["per_episode"], rows):
+            row["success"] = good
+        path.write_text(json.dumps(rep))
     table = D.dial_table(tmp_path, resamples=FAST)
     s = table["kinds"]["per-level"]["levels"][1]["success"]
-    lo, hi = wilson_interval(3 * 49, 3 * N)
-    assert (s["k"], s["n"]) == (147, 150) and s["mean"] == pytest.approx(98.0)
-    assert s["lo"] == pytest.approx(100 * lo) and s["hi"] == pytest.approx(100 * hi)
+    assert (s["k"], s["n"]) == (147, 150) and s["mean"] == pytest.approx(98.0) and s["per_seed"] == [98.0, 100.0, 96.0]
+    assert (s["lo"], s["hi"]) == pytest.approx(S.seed_interval([98.0, 100.0, 96.0], bounds=(0, 100)))
+    assert s["lo"] < 97 and s["lo"] < wilson_interval(147, 150)[0] * 100  # wider than episodes pooled over seeds
     d = _goal(D.dial_goals(table), "per-level", "d")
-    assert d["verdict"] == "holds" and d["wilson_lower_ok"] is False  # 98 % point, lower bound below 97
+    assert d["verdict"] == "holds" and d["lower_ok"] is False  # 98 % point, lower bound below 97
     _dial(tmp_path, RISING, FALLING_TTM, successes={10: ok, 50: few, 90: ok}, kinds=("per-level",))
     d = _goal(D.dial_goals(D.dial_table(tmp_path, resamples=FAST)), "per-level", "d")
     assert d["verdict"] == "fails" and "risk 50" in d["reading"]
@@ -428,3 +441,21 @@ def test_the_users_limits_are_drawn_beside_every_method_and_say_which_they_bind(
         P.plot_limits_beside_methods(table, users, "high")
     with pytest.raises(ValueError, match="users is empty"):
         P.plot_limits_beside_methods(table, {})
+
+
+def test_a_quantity_in_the_eta_report_and_in_the_claims_has_one_interval():
+    """η = 0.001's cost is a cell of the results table (the claims read it) and a row of eta.md: both are the
+    t interval over the same per-seed means, computed by one function, and the committed files agree."""
+    from mergestudy.claims import paper_claims as K
+
+    root = Path(__file__).resolve().parents[1] / "data"
+    table, _ = K.cached_table(root / "sensitivity")
+    cell = next(r for r in table["methods"] if r["method"] == "eta0.001")["cells"]["average_cost"]["medium"]
+    row = next(r for r in E.eta_table(root)["variants"][0]["rows"] if r["eta"] == 0.001)["cost"]
+    assert sorted(cell["per_seed"]) == pytest.approx(sorted(row["per_seed"]))
+    assert (cell["mean"], cell["lo"], cell["hi"]) == pytest.approx((row["mean"], row["lo"], row["hi"]))
+    text = f"{row['mean']:.3f} [{row['lo']:.3f}, {row['hi']:.3f}]"
+    assert f"| sensitivity | 0.001 | 0 1 2 | 400 per seed | {text} |" in (root / "sensitivity" / "eta.md").read_text()
+    claim = next(c for c in json.loads((root / "results" / "claims.json").read_text())["claims"]
+                 if c["id"] == "eta-cost-eta0.1-medium")
+    assert claim["numbers"].startswith(f"η = 0.001 {text}")

@@ -97,7 +97,7 @@ def test_final_metrics_are_mean_and_t_interval_over_seeds(campaign):
     assert list(tm["values"]) == [90.0, 96.0, 99.0] and tm["n"] == 3
     half = T2 * np.std([90.0, 96.0, 99.0], ddof=1) / np.sqrt(3)
     assert tm["mean"] == pytest.approx(95.0)
-    assert (tm["lower"], tm["upper"]) == (pytest.approx(95.0 - half), pytest.approx(95.0 + half))
+    assert (tm["lower"], tm["upper"]) == (pytest.approx(95.0 - half), 100.0)  # clipped: a rate lies in [0, 100] %
     assert final["gap"]["success_rate"]["n"] == 1 and np.isnan(final["gap"]["success_rate"]["lower"])
 
 
@@ -132,7 +132,7 @@ def test_the_main_runs_stand_in_for_sigma_5_and_train_medium(campaign):
     assert np.allclose(grid["mean"], [[98.5, 90.0, 80.0], [100.0, 95.0, 94.0]])
     assert grid["n"].tolist() == [[2, 2, 2], [3, 3, 3]]
     half = T1 * np.std([98.0, 99.0], ddof=1) / np.sqrt(2)
-    assert grid["lower"][0, 0] == pytest.approx(98.5 - half) and grid["upper"][0, 0] == pytest.approx(98.5 + half)
+    assert grid["lower"][0, 0] == pytest.approx(98.5 - half) and grid["upper"][0, 0] == 100.0  # clipped at 100 %
 
 
 # ---------------------------------------------------------------- the pictures

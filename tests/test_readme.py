@@ -14,11 +14,14 @@ RESULTS = ROOT / "data" / "results"
 
 
 def _blocks() -> dict:
+    data = RESULTS.parent
     return {"table.md": (RESULTS / "table.md").read_text(),
-            "claims.md": M.claims_list((RESULTS / "claims.md").read_text())}
+            "claims.md": M.claims_list((RESULTS / "claims.md").read_text()),
+            "sensitivity/sigma.md": M.report_body((data / "sensitivity" / "sigma.md").read_text()),
+            "generalisation/generalisation.md": M.report_body((data / "generalisation" / "generalisation.md").read_text())}
 
 
-def test_the_committed_readme_is_in_step_with_the_committed_table_and_claims(tmp_path):
+def test_the_committed_readme_is_in_step_with_the_committed_table_claims_and_study_tables(tmp_path):
     readme = tmp_path / "README.md"
     shutil.copy(ROOT / "README.md", readme)
     assert M.update_file(readme, _blocks()) is False  # nothing to change

@@ -151,7 +151,7 @@ def test_cached_evaluation_is_invalidated_by_a_newer_policy(sweep_dir):
 
 
 def test_results_table_intervals_and_paper_numbers(sweep_dir):
-    from mergestudy.stats import wilson_interval
+    from mergestudy.stats import seed_interval
 
     runs = R.discover_runs(sweep_dir)
     reports = R.load_evaluations(runs)
@@ -159,11 +159,12 @@ def test_results_table_intervals_and_paper_numbers(sweep_dir):
     tm = next(m for m in table["methods"] if m["method"] == "sacd-lag-tm")
     sr = tm["cells"]["success_rate"]["high"]
     assert sr["mean"] == 75.0 and sr["n"] == sr["n_seeds"] == 2 and sr["n_episodes"] == 4
-    assert (sr["lo"], sr["hi"]) == pytest.approx(tuple(100 * v for v in wilson_interval(3, 4)))
-    assert sr["paper"] == 99.0 and sr["paper_outside"] and "std" not in sr
+    assert sr["per_seed"] == [100.0, 50.0] and sr["interval"] == R.OVER_SEEDS
+    assert (sr["lo"], sr["hi"]) == pytest.approx(seed_interval([50.0, 100.0], bounds=(0, 100))) and sr["lo"] == 0.0
+    assert sr["paper"] == 99.0 and not sr["paper_outside"] and "std" not in sr  # two seeds this far apart: [0, 100]
     cost = tm["cells"]["average_cost"]["low"]
     assert cost["mean"] == pytest.approx((0.1 + 0.5) / 2) and cost["interval"] == R.OVER_SEEDS
-    assert (cost["lo"], cost["hi"]) == pytest.approx((0.1, 0.5))  # resampling two seed means
+    assert (cost["lo"], cost["hi"]) == pytest.approx(seed_interval([0.1, 0.5], bounds=(0, None)))  # t, 1 df
     sacd = next(m for m in table["methods"] if m["method"] == "sacd")
     t = sacd["cells"]["average_time"]["medium"]
     assert t["mean"] is None and t["n"] == 0 and t["paper"] == 11.33  # no successful episode: no time
@@ -175,7 +176,7 @@ def test_results_table_intervals_and_paper_numbers(sweep_dir):
     assert gap["cells"]["success_rate"]["high"]["n"] == 0
 
     md = R.table_markdown(table)
-    assert "| SACD-λ-TM | ours (2 seeds) | 75.0 [30.1, 95.4]* |" in md
+    assert "| SACD-λ-TM | ours (2 seeds) | 75.0 [0.0, 100.0] |" in md  # the paper's 99.0 lies inside
     assert "| SACD-λ-TM | paper, Table IV | 99.0 | 99.5 | 99.3 | 0.003 |" in md
     assert md.index("| SACD |") < md.index("| SACD-λ-TM |") < md.index("| gap |")
     rows = list(csv.DictReader(io.StringIO(R.table_csv(table))))

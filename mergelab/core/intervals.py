@@ -1,10 +1,33 @@
 """Confidence intervals: the one home of every interval mergelab and its study report.
 
-- :func:`wilson_interval`: a rate of one policy, ``k`` events in ``n`` independent episodes (the
-  Wilson score interval; honest at 0 or ``n`` events, where the normal approximation collapses);
-- :func:`bootstrap_mean_interval`: a percentile bootstrap of the mean of independent values;
-- :func:`hierarchical_bootstrap`: the mean over training seeds of per-seed means, resampling seeds,
-  then episodes within each drawn seed (the training seed is the unit of replication).
+A result of reinforcement learning is a handful of training runs, each evaluated on a few hundred
+episodes. Two training runs of one method differ far more than two evaluations of one policy do, so
+the **training seed is the unit of replication**: a number that summarises several runs (a table
+cell, a figure's band, a row of the dial or of the cost-limit study) carries an interval over its
+runs' per-seed values, and only a number that measures one policy carries an interval over episodes.
+
+- :func:`seed_interval` (and :func:`t_interval`, the same over many columns at once): the Student t
+  interval of a mean over seeds, ``mean ± t_{(1+c)/2, n-1} s / sqrt(n)`` over the ``n`` per-seed
+  values, clipped to the values the quantity can take (a rate to [0, 1], a cost to ≥ 0). It is the
+  interval of every summary of several training runs. Of the intervals tried on runs spread as ours
+  (:func:`mergestudy.stats.interval_coverage`), it comes closest to its nominal coverage at three to
+  five seeds; it is exact arithmetic (no resampling, so no generator seed to report) and it reads
+  the same per-seed values as the seed-level tests of :mod:`mergestudy.stats`, so an interval and a
+  test never disagree about what was measured. It assumes the seed means are roughly normal: a
+  method whose seeds split into learners and non-learners (SACD-λ-M) gets a wide interval, and an
+  honest one;
+- :func:`welch_interval`, :func:`paired_interval`: the t interval of a difference of two means over
+  seeds, for independent runs (Welch–Satterthwaite degrees of freedom) and for the same seeds
+  measured twice (a t interval of the per-seed differences);
+- :func:`variance_ratio_interval`: the F interval of the ratio of two groups' variances over seeds (is
+  one setting's spread between seeds larger than another's?);
+- :func:`wilson_interval`: a rate of **one** policy, ``k`` events in ``n`` independent episodes (the
+  Wilson score interval; honest at 0 or ``n`` events, where the normal approximation collapses):
+  one committed policy's evaluation, or the states of Theorem 1's check;
+- :func:`bootstrap_mean_interval`, :func:`bootstrap_difference_interval`: a percentile bootstrap of
+  the mean (or of a difference of means) of **one** policy's per-episode values, for a mean where
+  there is one training run (or a hand-written driver's one run): the evaluation noise of that
+  policy only, which its label says.
 """
 
 from __future__ import annotations
@@ -20,9 +43,11 @@ BOOTSTRAP_RESAMPLES = 10_000
 """Bootstrap resamples of a mean: percentiles at 2.5 % and 97.5 % move by well under 1 % of the width."""
 _CHUNK = 1_000_000
 """Most resampled values drawn at once (bounds the memory of a bootstrap over many episodes)."""
-HIERARCHICAL = "hierarchical bootstrap (seeds, then episodes within each seed)"
+OVER_SEEDS = "Student t over seed means"
+"""The label of an interval over training seeds (:func:`seed_interval`, :func:`welch_interval`, :func:`paired_interval`)."""
 ONE_SEED = "bootstrap over episodes (one seed: evaluation noise only)"
-"""The interval of a :func:`hierarchical_bootstrap` over several seeds, and over one."""
+ONE_SEED_WILSON = "wilson over episodes (one seed: evaluation noise only)"
+"""The labels of the interval of one policy's mean and of one policy's rate, where there is one training run."""
 
 
 def check_confidence(confidence: float) -> float:
@@ -33,6 +58,153 @@ def check_confidence(confidence: float) -> float:
     return float(confidence)
 
 
+def _clip(lo: float, hi: float, bounds: tuple[float | None, float | None]) -> tuple[float, float]:
+    low, high = bounds
+    if low is not None:
+        lo, hi = max(lo, low), max(hi, low)
+    if high is not None:
+        lo, hi = min(lo, high), min(hi, high)
+    return float(lo), float(hi)
+
+
+def _values(name: str, values, least: int, needs: str = "an interval over seeds needs") -> np.ndarray:
+    x = np.asarray(list(values), dtype=float)
+    if x.ndim != 1 or len(x) < least:
+        raise ValueError(f"{name} has {x.size} value(s); {needs} at least {least}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name}={x.tolist()!r}; expected finite numbers")
+    return x
+
+
+# ---------------------------------------------------------------- over training seeds
+def t_interval(samples: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and Student-t interval of the mean over axis 0 (seeds), column by column, ignoring NaN.
+
+    ``mean ± t_{(1+c)/2, n-1} s / sqrt(n)`` with ``s`` the sample standard deviation of the ``n`` seeds
+    with a value; the bounds are NaN where ``n < 2``. (A training curve's band: one column per log row.)
+
+    Returns
+    -------
+    mean, lower, upper, n : arrays over axis 1.
+    """
+    from scipy import stats
+
+    confidence = check_confidence(confidence)
+    x = np.atleast_2d(np.asarray(samples, dtype=float))
+    n = np.sum(~np.isnan(x), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a column without two values: NaN, as documented
+        mean = np.nanmean(x, axis=0)
+        sd = np.nanstd(x, axis=0, ddof=1)
+        half = np.where(n >= 2, stats.t.ppf((1 + confidence) / 2, np.maximum(n - 1, 1)) * sd / np.sqrt(n), np.nan)
+    return mean, mean - half, mean + half, n
+
+
+def seed_interval(values: Iterable[float], confidence: float = 0.95,
+                  bounds: tuple[float | None, float | None] = (None, None)) -> tuple[float, float]:
+    """The Student t interval of the mean of per-seed values, clipped to ``bounds``.
+
+    .. math:: \\bar x \\pm t_{(1+c)/2,\\,n-1}\\, s/\\sqrt n, \\qquad s^2 = \\tfrac{1}{n-1}\\sum_i (x_i - \\bar x)^2.
+
+    Parameters
+    ----------
+    values : iterable of float
+        One value per training seed (its success rate, mean cost, mean time to merge, ...), at least two.
+    confidence : float
+        Coverage, in (0, 1).
+    bounds : (low, high)
+        The values the quantity can take (``None``: no bound), e.g. ``(0, 100)`` for a success rate in %,
+        ``(0, None)`` for a cost; the interval is clipped to them.
+
+    Returns
+    -------
+    (lo, hi) : tuple of float
+
+    Raises
+    ------
+    ValueError
+        If there are fewer than two values (one seed has no spread over seeds: give that policy's
+        evaluation-noise interval instead, :func:`wilson_interval` or :func:`bootstrap_mean_interval`),
+        a value is not finite, or ``confidence`` is not in (0, 1).
+
+    Examples
+    --------
+    SACD-λ-M's success at medium density, five seeds of which two learn nothing:
+
+    >>> seed_interval([5.5, 0.0, 98.25, 99.25, 68.0], bounds=(0, 100))
+    (0.0, 100.0)
+    >>> tuple(round(v, 2) for v in seed_interval([99.75, 99.25, 100.0, 96.0, 99.5], bounds=(0, 100)))
+    (96.86, 100.0)
+    """
+    from scipy import stats
+
+    confidence = check_confidence(confidence)
+    x = _values("values", values, 2)
+    half = float(stats.t.ppf((1 + confidence) / 2, len(x) - 1)) * float(np.std(x, ddof=1)) / math.sqrt(len(x))
+    return _clip(float(x.mean()) - half, float(x.mean()) + half, bounds)
+
+
+def welch_interval(a: Iterable[float], b: Iterable[float], confidence: float = 0.95) -> tuple[float, float, float]:
+    """``(difference, lo, hi)``: ``mean(a) - mean(b)`` of two independent sets of per-seed values with its
+    Welch t interval (``se² = s_a²/n_a + s_b²/n_b``, Welch–Satterthwaite degrees of freedom).
+
+    Raises
+    ------
+    ValueError
+        If a side has fewer than two values, a value is not finite, or ``confidence`` is not in (0, 1).
+    """
+    from scipy import stats
+
+    confidence = check_confidence(confidence)
+    xa, xb = _values("a", a, 2), _values("b", b, 2)
+    va, vb = np.var(xa, ddof=1) / len(xa), np.var(xb, ddof=1) / len(xb)
+    diff, se = float(xa.mean() - xb.mean()), math.sqrt(va + vb)
+    if se == 0.0:
+        return diff, diff, diff
+    df = (va + vb) ** 2 / (va ** 2 / (len(xa) - 1) + vb ** 2 / (len(xb) - 1))
+    half = float(stats.t.ppf((1 + confidence) / 2, df)) * se
+    return diff, diff - half, diff + half
+
+
+def paired_interval(a: Sequence[float], b: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
+    """``(difference, lo, hi)``: the mean of the per-seed differences ``a[i] - b[i]`` (the same seeds
+    measured twice) with the t interval of that mean (:func:`seed_interval` of the differences).
+
+    Raises
+    ------
+    ValueError
+        If the two differ in length, have fewer than two seeds, or hold a value that is not finite.
+    """
+    xa, xb = _values("a", a, 2), _values("b", b, 2)
+    if len(xa) != len(xb):
+        raise ValueError(f"a has {len(xa)} and b {len(xb)} values; paired values need one pair per seed")
+    d = xa - xb
+    lo, hi = seed_interval(d, confidence)
+    return float(d.mean()), lo, hi
+
+
+def variance_ratio_interval(a: Sequence[float], b: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
+    """``(ratio, lo, hi)``: the ratio of the sample variances of ``a`` and ``b`` (two groups' per-seed values)
+    and its F interval (it assumes normal values; five seeds a side separate only a ratio of about ten).
+
+    Raises
+    ------
+    ValueError
+        If either has fewer than two values or ``b`` has no spread.
+    """
+    from scipy import stats
+
+    if len(a) < 2 or len(b) < 2:
+        raise ValueError(f"{len(a)} and {len(b)} values; a variance ratio needs at least 2 on each side")
+    va, vb = float(np.var(a, ddof=1)), float(np.var(b, ddof=1))
+    if vb == 0:
+        raise ValueError("the second sample has no spread; its variance cannot divide")
+    alpha, r = 1.0 - check_confidence(confidence), va / vb
+    fa, fb = len(a) - 1, len(b) - 1
+    return r, r / float(stats.f.ppf(1 - alpha / 2, fa, fb)), r / float(stats.f.ppf(alpha / 2, fa, fb))
+
+
+# ---------------------------------------------------------------- one policy
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """The Wilson score interval of a rate: ``successes`` events in ``n`` independent trials.
 
@@ -82,18 +254,49 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return float(lo), float(hi)
 
 
+def _resamples(resamples) -> int:
+    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
+        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
+    return int(resamples)
+
+
+def _resampled_means(x: np.ndarray, resamples: int, rng: np.random.Generator) -> np.ndarray:
+    """``resamples`` means of each row of ``x`` (shape ``(k, n)``: ``k`` statistics sharing episode indices),
+    the same ``n`` indices drawn with replacement for every row, NaN ignored (NaN where a resample drew no
+    counted value); shape ``(resamples, k)``."""
+    n, out, done = x.shape[1], np.empty((resamples, x.shape[0])), 0
+    step = max(1, _CHUNK // n)
+    while done < resamples:  # in chunks: 10 000 resamples of 2000 episodes would be 20 M draws at once
+        k = min(step, resamples - done)
+        idx = rng.integers(0, n, size=(k, n))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a resample without a counted value: NaN
+            out[done:done + k] = np.nanmean(x[:, idx], axis=2).T
+        done += k
+    return out
+
+
+def _percentiles(draws: np.ndarray, confidence: float) -> tuple[float, float]:
+    draws = draws[np.isfinite(draws)]
+    alpha = 1.0 - confidence
+    lo, hi = np.quantile(draws, [alpha / 2.0, 1.0 - alpha / 2.0])
+    return float(lo), float(hi)
+
+
 def bootstrap_mean_interval(values: Iterable[float], confidence: float = 0.95,
                             resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of ``values``.
+    """Percentile bootstrap interval of the mean of one policy's per-episode ``values``.
 
     ``resamples`` times, draw ``len(values)`` values with replacement and take their mean; the
     interval is the ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of those means.
-    The same ``seed`` gives the same interval.
+    The same ``seed`` gives the same interval. Over training seeds, use :func:`seed_interval`: five
+    values give a percentile bootstrap only a handful of distinct means, and it is too narrow.
 
     Parameters
     ----------
     values : iterable of float
-        Per-seed means (the usual case), or one seed's per-episode values; at least two, all finite.
+        One policy's per-episode values (costs, times to merge of its successful episodes); at least two,
+        all finite.
     confidence : float
         Coverage, in (0, 1).
     resamples : int
@@ -108,142 +311,44 @@ def bootstrap_mean_interval(values: Iterable[float], confidence: float = 0.95,
     Raises
     ------
     ValueError
-        If there are fewer than two values (one value has no spread to resample: bootstrap that
-        seed's episodes instead), a value is not finite, or an argument is out of range.
-
-    Notes
-    -----
-    With five values the percentile bootstrap is somewhat narrower than its nominal coverage
-    (it can only reach means of the observed values); it is still far more informative than a
-    standard deviation, and it never claims more than the data hold at the extremes.
+        If there are fewer than two values, a value is not finite, or an argument is out of range.
     """
-    x = np.asarray(list(values), dtype=float)
-    if x.ndim != 1 or len(x) < 2:
-        raise ValueError(f"values has {x.size} value(s); a bootstrap of the mean needs at least 2")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"values={x.tolist()!r}; expected finite numbers")
-    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
-        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
-    alpha = 1.0 - check_confidence(confidence)
-    rng = np.random.default_rng(seed)
-    n, means, done = len(x), np.empty(int(resamples)), 0
-    step = max(1, _CHUNK // n)
-    while done < resamples:  # in chunks: 10 000 resamples of 2000 episodes would be 20 M draws at once
-        k = min(step, int(resamples) - done)
-        means[done:done + k] = x[rng.integers(0, n, size=(k, n))].mean(axis=1)
-        done += k
-    lo, hi = np.quantile(means, [alpha / 2.0, 1.0 - alpha / 2.0])
-    return float(lo), float(hi)
+    x = _values("values", values, 2, "a bootstrap of the mean needs")
+    resamples, confidence = _resamples(resamples), check_confidence(confidence)
+    return _percentiles(_resampled_means(x[None, :], resamples, np.random.default_rng(seed))[:, 0], confidence)
 
 
-def hierarchical_resamples(series: Sequence[tuple[np.ndarray, np.ndarray]], resamples: int,
-                           rng: np.random.Generator) -> np.ndarray:
-    """``resamples`` hierarchical resamples of ``k`` aligned statistics (the engine of :func:`hierarchical_bootstrap`,
-    and of paired differences: two statistics that share seeds and episode indices).
+def bootstrap_difference_interval(a: Iterable[float], b: Iterable[float], paired: bool = False,
+                                  confidence: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
+                                  seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``mean(a) - mean(b)``, ``a`` and ``b`` one policy's (or two
+    policies') per-episode values, NaN where an episode does not count (a failed episode's time to merge).
 
-    ``series`` holds per training seed ``(values, weights)``, each of shape ``(k, n_episodes)``: ``k``
-    statistics that share episode indices (two levels of a paired design, or one). A resample draws the
-    seeds with replacement, then that many episodes with replacement within each drawn seed; a seed's
-    statistic is ``sum(w v) / sum(w)`` over its drawn episodes (``w`` 1 for every episode, or 1 for the
-    successful ones), the resample's the mean over its drawn seeds. Returns shape ``(resamples, k)``,
-    NaN where no drawn episode had weight.
-    """
-    n_seeds, k = len(series), series[0][0].shape[0]
-    # one seed: there is no spread over seeds to resample, only its episodes
-    choice = np.zeros((resamples, 1), int) if n_seeds == 1 else rng.integers(0, n_seeds, (resamples, n_seeds))
-    stats = np.full((resamples, choice.shape[1], k), np.nan)
-    for s, (v, w) in enumerate(series):
-        rows, cols = np.nonzero(choice == s)
-        n = v.shape[1]
-        wv, step = np.where(w > 0, v * w, 0.0), max(1, _CHUNK // n)
-        for start in range(0, len(rows), step):
-            r, c = rows[start:start + step], cols[start:start + step]
-            idx = rng.integers(0, n, (len(r), n))
-            sw, swv = w[:, idx].sum(axis=-1), wv[:, idx].sum(axis=-1)  # (k, len(r))
-            with np.errstate(invalid="ignore", divide="ignore"):
-                stats[r, c, :] = (swv / np.where(sw > 0, sw, np.nan)).T
-    with warnings.catch_warnings():  # "mean of empty slice": a resample without a weighted episode is NaN
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmean(stats, axis=1)
-
-
-def percentile_interval(draws: np.ndarray, confidence: float) -> tuple[float | None, float | None]:
-    """The ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of the finite ``draws`` (None if none)."""
-    draws = draws[np.isfinite(draws)]
-    if not draws.size:
-        return None, None
-    alpha = 1.0 - confidence
-    lo, hi = np.quantile(draws, [alpha / 2.0, 1.0 - alpha / 2.0])
-    return float(lo), float(hi)
-
-
-def _series(groups, weights) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``groups`` (and ``weights``) as the ``(values, weights)`` of :func:`_resampled_means`, checked."""
-    groups = [np.asarray(g, dtype=float) for g in groups]
-    weights = [np.ones_like(g) for g in groups] if weights is None else [np.asarray(w, float) for w in weights]
-    if not groups:
-        raise ValueError("groups is empty; expected one array of per-episode values per training seed")
-    if len(weights) != len(groups) or any(w.shape != g.shape for w, g in zip(weights, groups)):
-        raise ValueError("weights: expected one array per group, each of its group's shape")
-    for i, (g, w) in enumerate(zip(groups, weights)):
-        if g.ndim != 1 or g.size == 0:
-            raise ValueError(f"groups[{i}] has shape {g.shape}; expected a non-empty 1-D array of values")
-        if not np.all(np.isfinite(g[w > 0])) or not np.all(np.isfinite(w)) or np.any(w < 0):
-            raise ValueError(f"groups[{i}]: expected finite values (where weighted) and finite weights >= 0")
-    if sum(int(np.sum(w > 0)) for w in weights) < 2:
-        raise ValueError("groups hold fewer than 2 weighted values; a bootstrap of the mean needs at least 2")
-    return [(g[None, :], w[None, :]) for g, w in zip(groups, weights)]
-
-
-def _resamples(resamples) -> int:
-    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
-        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
-    return int(resamples)
-
-
-def hierarchical_bootstrap(groups: Sequence[Sequence[float]], confidence: float = 0.95,
-                           resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0,
-                           weights: Sequence[Sequence[float]] | None = None) -> tuple[float, float]:
-    """Percentile interval of a mean over training seeds of per-seed means, resampling both levels.
-
-    Each resample draws ``len(groups)`` seeds with replacement, then, within each drawn seed, as many
-    episodes as it has with replacement; its statistic is the mean over the drawn seeds of each one's
-    (weighted) mean. With one group only the episodes are resampled (evaluation noise only).
-
-    Parameters
-    ----------
-    groups : sequence of sequences of float
-        Per training seed, its per-episode values (e.g. episode costs).
-    confidence : float
-        Coverage, in (0, 1).
-    resamples : int
-        Bootstrap resamples, >= 1.
-    seed : int
-        Seed of the resampling generator: the same seed gives the same interval.
-    weights : sequence of sequences of float, optional
-        Per-episode weights of each group (1 for the episodes that count, 0 for the others: e.g. the
-        successful episodes of a mean time to merge); default all 1.
-
-    Returns
-    -------
-    (lo, hi) : tuple of float
+    ``paired``: ``a[i]`` and ``b[i]`` come from the same scene (one network asked at two risks), and each
+    resample draws the same episode indices for both; otherwise each side is resampled on its own.
 
     Raises
     ------
     ValueError
-        If there is no group, a group is empty, fewer than two values count, or an argument is out of range.
-
-    Examples
-    --------
-    >>> lo, hi = hierarchical_bootstrap([[0.0, 1.0] * 50, [1.0, 2.0] * 50], resamples=2000)
-    >>> lo < 1.0 < hi
-    True
+        If a side has fewer than two counted values, paired sides differ in length, or an argument is out
+        of range.
     """
-    confidence, resamples = check_confidence(confidence), _resamples(resamples)
-    draws = hierarchical_resamples(_series(groups, weights), resamples, np.random.default_rng(seed))[:, 0]
-    lo, hi = percentile_interval(draws, confidence)
-    return float(lo), float(hi)
+    xa, xb = np.asarray(list(a), dtype=float), np.asarray(list(b), dtype=float)
+    for name, x in (("a", xa), ("b", xb)):
+        if x.ndim != 1 or int(np.sum(np.isfinite(x))) < 2:
+            raise ValueError(f"{name} has {int(np.sum(np.isfinite(x)))} counted value(s); expected at least 2")
+    if paired and len(xa) != len(xb):
+        raise ValueError(f"paired: a has {len(xa)} and b {len(xb)} episodes; expected one pair per scene")
+    resamples, confidence = _resamples(resamples), check_confidence(confidence)
+    rng = np.random.default_rng(seed)
+    if paired:  # the same drawn scenes for both sides
+        both = _resampled_means(np.vstack([xa, xb]), resamples, rng)
+        ma, mb = both[:, 0], both[:, 1]
+    else:
+        ma, mb = (_resampled_means(x[None, :], resamples, rng)[:, 0] for x in (xa, xb))
+    return _percentiles(ma - mb, confidence)
 
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "HIERARCHICAL", "ONE_SEED", "bootstrap_mean_interval", "check_confidence",
-           "hierarchical_bootstrap", "hierarchical_resamples", "percentile_interval", "wilson_interval"]
+__all__ = ["BOOTSTRAP_RESAMPLES", "ONE_SEED", "ONE_SEED_WILSON", "OVER_SEEDS", "bootstrap_difference_interval",
+           "bootstrap_mean_interval", "check_confidence", "paired_interval", "seed_interval", "t_interval",
+           "variance_ratio_interval", "welch_interval", "wilson_interval"]

@@ -1,15 +1,18 @@
 """The paper's claims as data, each checked against our runs with its confidence interval (paper §VIII).
 
 A claim ("SACD-λ-TM has a higher success rate than PPO", §VIII-A) becomes comparisons a results table
-can decide (the success rate of SACD-λ-TM against PPO's, at each density), each with a verdict:
-**holds** (our intervals separate in the claimed direction; the paper's number lies inside our
-interval; the whole interval meets a goal), **fails** (they separate the other way; the number lies
-outside; the interval misses the goal), **undecided** (they overlap: these seeds and episodes cannot
-tell, and the check says how many there are) or **no data** (it names the runs that are missing).
-Overlapping intervals are not proof of equality; separated 95 % intervals differ at least at that
-confidence (:mod:`mergestudy.stats`). The intervals are :func:`mergestudy.tables.results_table.results_table`'s
-(Wilson for rates pooled over episodes, bootstrap over seeds for means) and, for collisions during
-training, a bootstrap over seeds. Nothing here evaluates a policy: every number is read from files.
+can decide (the success rate of SACD-λ-TM against PPO's, at each density). The training seed is the unit
+of replication: each cell's interval is the t interval over its seeds
+(:func:`mergestudy.tables.results_table.results_table`), and each comparison is a seed-level test, Welch's t on
+the two sides' per-seed values, one-sided in the claim's direction (:mod:`mergestudy.stats` says why
+Welch). A check's verdict is **holds** (the test's p is at most 0.05; for a number of the paper's, it lies
+inside our interval; for a goal, the whole interval meets it), **fails** (the intervals separate the
+other way; the paper's number lies outside our interval; the interval misses the goal: nothing else),
+**undecided** (neither: these seeds and episodes cannot tell, and the check says how many there are) or
+**no data** (it names the runs that are missing). The paper's claims of a difference are many checks
+of one paper, so they are also read together: Holm's procedure over that family
+(:func:`mergestudy.stats.holm`) gives each an adjusted p and a family-wise verdict, beside the per-check one.
+Nothing here evaluates a policy: every number is read from files.
 How a comparison gets its verdict is :mod:`mergestudy.claims.verdicts`; the σ and generalisation studies'
 claims are :mod:`mergestudy.claims.study_claims`, listed here after the others.
 """
@@ -17,7 +20,7 @@ claims are :mod:`mergestudy.claims.study_claims`, listed here after the others.
 from __future__ import annotations
 
 import os
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +28,7 @@ import numpy as np
 from mergestudy.paper import tables as paper
 from mergestudy.claims.study_claims import check_study_claims
 from mergestudy.tables.curves import cumulative_collisions, has_collision_counts, read_log
-from mergestudy.stats import bootstrap_mean_interval, check_confidence
+from mergestudy.stats import ALPHA, check_confidence, holm, seed_interval, welch_test
 from mergestudy.claims.verdicts import (DIGITS, LABELS, METRIC_WORDS, SHORT, VERDICTS, Claim, Order,  # noqa: F401
                                    cached_table, fresh_reports)
 from mergestudy.claims.verdicts import cell_text as _cell_text
@@ -33,6 +36,7 @@ from mergestudy.claims.verdicts import find_cell as _cell
 from mergestudy.claims.verdicts import find_row as _row
 from mergestudy.claims.verdicts import goal_verdict as _goal_verdict
 from mergestudy.claims.verdicts import no_data as _no_data
+from mergestudy.claims.verdicts import p_text as _p_text
 from mergestudy.claims.verdicts import order_claim as _order
 from mergestudy.claims.verdicts import run_label as _label
 from mergestudy.claims.verdicts import sample_size as _size
@@ -60,7 +64,7 @@ ORDERS: tuple[Order, ...] = (
           (("success_rate", True), ("collision_rate", False), ("average_cost", False)), ("high",)),
     Order("gap", "a reference, not the paper's", "a learned policy should merge more often than the hand-written "
           "gap-following driver (`mergelab evaluate --agent gap`), which does not learn", _TM, ("gap",),
-          (("success_rate", True),)),
+          (("success_rate", True),), paper=False),
     Order("eta", "§VIII-C (cost limit)", "“the average cost is highly sensitive to the value of η ... large η can "
           "lead to ... significant increases in the average cost”", "eta0.001", ("eta0.1",),
           (("average_cost", False),), ("medium",), "sensitivity"),
@@ -148,10 +152,10 @@ def _last_step(run_dir: Path) -> float:
 
 
 def _counts(label: str, counts: dict, confidence: float) -> tuple[str, float, float | None, float | None]:
-    """The mean over seeds of the counts, its bootstrap interval over seeds (two seeds or more), as text."""
+    """The mean over seeds of the counts, its t interval over seeds (two seeds or more, clipped at 0), as text."""
     vals = list(counts.values())
     mean = float(np.mean(vals))
-    lo, hi = bootstrap_mean_interval(vals, confidence) if len(vals) >= 2 else (None, None)
+    lo, hi = seed_interval(vals, confidence, (0.0, None)) if len(vals) >= 2 else (None, None)
     txt = f"{label} {mean:.1f}" + (f" [{lo:.1f}, {hi:.1f}]" if lo is not None else "")
     txt += f" ({len(vals)} seed{'s' if len(vals) != 1 else ''}: " + ", ".join(f"{v:g}" for v in vals) + ")"
     return txt, mean, lo, hi
@@ -167,7 +171,8 @@ def _training(results_dir: Path, root: Path, confidence: float) -> list[Claim]:
         steps = f"{budget:,.0f}".replace(",", " ") if budget else ""
         head = dict(source=spec["source"], words=spec["words"], where=f"training, first {steps} env steps" if budget
                     else "training")
-        fewer = dict(id=f"train-{key}", compare=f"training collisions of {label} < {blabel}", **head)
+        fewer = dict(id=f"train-{key}", compare=f"training collisions of {label} < {blabel}",
+                     family=part == "results", **head)  # the paper's shield: the paper's claim
         ratio = dict(id=f"train-{key}-ratio", compare=f"training collisions of {label} ≤ {spec['ratio']:g} × "
                      f"{blabel}", **head)
         ours, base = training_collisions(found, budget), training_collisions(base_dirs, budget)
@@ -178,8 +183,11 @@ def _training(results_dir: Path, root: Path, confidence: float) -> list[Claim]:
             continue
         (t1, m1, lo1, hi1), (t0, m0, lo0, hi0) = _counts(label, ours, confidence), _counts(blabel, base, confidence)
         sizes = f"{len(ours)} against {len(base)} seeds"
-        verdict, why = _versus((lo1, hi1), (lo0, hi0), False, sizes)
-        out.append(Claim(**fewer, verdict=verdict, numbers=f"{t1}; {t0}", why=why))
+        test = welch_test(list(ours.values()), list(base.values()), "less") if min(len(ours), len(base)) >= 2 \
+            else None
+        verdict, why = _versus((lo1, hi1), (lo0, hi0), False, sizes, test)
+        out.append(Claim(**fewer, verdict=verdict, numbers=f"{t1}; {t0}", why=why,
+                         p=None if test is None else test.p, test="" if test is None else "Welch's t over seeds"))
         rlo = rhi = None
         if None not in (lo1, lo0):  # the ratio's interval from the ends of the two intervals (conservative)
             rlo, rhi = lo1 / hi0 if hi0 else np.inf, hi1 / lo0 if lo0 else np.inf
@@ -220,36 +228,100 @@ def check_claims(table: dict, results_dir: str | os.PathLike, root: str | os.Pat
                 out += [_order(spec, tables[spec.part], b, metric, higher, d) for d in spec.densities]
     for goal in GOALS[1:]:
         out += _goal(goal, tables[goal[3]])
-    return out + _training(results_dir, root, confidence) + check_study_claims(table, root, confidence)
+    return with_holm(out + _training(results_dir, root, confidence) + check_study_claims(table, root, confidence))
+
+
+def with_holm(claims: list[Claim], alpha: float = ALPHA) -> list[Claim]:
+    """``claims`` with the family-wise reading of each check of the family (:attr:`Claim.family`) that has a p:
+    Holm's procedure over all of them (:func:`mergestudy.stats.holm`) sets ``holm_p`` and ``holm_verdict``
+    (holds where the adjusted p is at most ``alpha``; fails where the per-check verdict fails; else undecided).
+    Checks of the family without a p (no data, no test) get the per-check verdict as their family-wise one."""
+    family = [i for i, c in enumerate(claims) if c.family and c.p is not None]
+    adjusted, rejected = holm([claims[i].p for i in family], alpha) if family else ([], [])
+    out = list(claims)
+    for i, adj, rej in zip(family, adjusted, rejected):
+        c = claims[i]
+        out[i] = replace(c, holm_p=adj, holm_verdict="holds" if rej else "fails" if c.verdict == "fails"
+                         else "undecided")
+    for i, c in enumerate(out):
+        if c.family and c.p is None:
+            out[i] = replace(c, holm_verdict=c.verdict if c.verdict in ("no data", "fails") else "undecided")
+    return out
+
+
+def family_summary(claims: list[Claim]) -> dict:
+    """How the family of the paper's claims of a difference fares: ``{"checks", "tested", "holds", "holds_holm",
+    "fails", "claims", "claims_any_holm", "claims_all_holm"}``: its checks, those with a seed-level test, those
+    holding per check and after Holm, those failing; the paper's claims (one per quoted passage) with a check
+    in the family, those with at least one check holding after Holm, and those whose every check does."""
+    fam = [c for c in claims if c.family]
+    groups: dict[tuple, list[Claim]] = {}
+    for c in fam:
+        groups.setdefault((c.source, c.words), []).append(c)
+    return {"checks": len(fam), "tested": sum(c.p is not None for c in fam),
+            "holds": sum(c.verdict == "holds" for c in fam), "holds_holm": sum(c.holm_verdict == "holds" for c in fam),
+            "fails": sum(c.verdict == "fails" for c in fam), "claims": len(groups),
+            "claims_any_holm": sum(any(c.holm_verdict == "holds" for c in g) for g in groups.values()),
+            "claims_all_holm": sum(all(c.holm_verdict == "holds" for c in g) for g in groups.values())}
+
+
+def _reading(c: Claim) -> str:
+    """A check's verdict with its family-wise one beside it where that differs."""
+    txt = f"**{c.verdict}**"
+    if c.holm_verdict is not None and c.holm_verdict != c.verdict:
+        txt += f" (Holm: {c.holm_verdict})"
+    return txt
 
 
 def claims_markdown(claims: list[Claim], detail: bool = True, confidence: float = 0.95, header: bool = True) -> str:
-    """The checks as Markdown: (with ``header``) a title, the counts and what the verdicts mean, then per claim
-    its source, the paper's words and either a table of every check (``detail``) or a line per comparison."""
+    """The checks as Markdown: (with ``header``) a title, the counts per check and after Holm's correction, and
+    what the verdicts mean, then per claim its source, the paper's words and either a table of every check
+    (``detail``: verdict, one-sided p, Holm-adjusted p and family-wise verdict, numbers, why) or a line per
+    comparison (each check's verdict, and its family-wise verdict in brackets where that differs)."""
     pct = f"{100 * check_confidence(confidence):g} %"
-    summary = f"{len(claims)} checks: " + ", ".join(f"{v} {n}" for n, v in _counts_by_verdict(claims).items()) + "."
+    counts = _counts_by_verdict(claims)
+    fam = family_summary(claims)
+    summary = (f"{len(claims)} checks, read per check: " + ", ".join(f"{v} {n}" for n, v in counts.items()) + ". "
+               f"{fam['checks']} of them check the paper's claims of a difference, {fam['tested']} with a seed-level "
+               f"test: {fam['holds']} hold per check and {fam['holds_holm']} after Holm's correction over those "
+               f"{fam['tested']} ({fam['fails']} fail). Of the paper's {fam['claims']} claims of a difference quoted "
+               f"below, {fam['claims_any_holm']} keep at least one check that holds after Holm, and "
+               f"{fam['claims_all_holm']} every check.")
     lines = ["### The paper's claims, checked", "", summary, "",
-             f"holds: our {pct} intervals separate in the claimed direction (or contain the paper's number, or meet "
-             "the goal); fails: they separate the other way (or miss it); undecided: they overlap, so these seeds "
-             "and episodes cannot tell; no data: a run is missing."] if header else []
+             f"The training seed is the unit of replication: every interval is the {pct} Student t interval over "
+             "seeds, and every comparison a seed-level test, Welch's t on the per-seed values, one-sided in the "
+             f"claimed direction. holds: its p is at most {ALPHA:g} (for one of the paper's numbers: it lies inside "
+             "our interval; for a goal: the whole interval meets it); fails: the intervals separate the other way "
+             "(or the paper's number lies outside our interval, or the interval misses the goal); undecided: "
+             "neither, so these seeds and episodes cannot tell; no data: a run is missing. In brackets, where it "
+             "differs, the reading after Holm's correction over the family of the paper's claims of a difference "
+             f"(adjusted p at most {ALPHA:g}), which keeps the chance of any false *holds* among them at 5 %; the "
+             "checks of mergelab's own references are outside the family."] if header else []
     groups: dict[tuple, list[Claim]] = {}
     for c in claims:
         groups.setdefault((c.source, c.words), []).append(c)
     for (source, words), group in groups.items():
         lines += ["", f"**{source}**: {words}", ""] if lines else [f"**{source}**: {words}", ""]
         if detail:
-            lines += [f"| check | where | verdict | numbers (mean [{pct} interval]) | why |", "|---|---|---|---|---|"]
-            lines += [f"| {c.compare} | {c.where} | **{c.verdict}** | {c.numbers} | {c.why} |" for c in group]
+            lines += [f"| check | where | verdict | p (one-sided) | Holm p | after Holm | numbers (mean [{pct} "
+                      "interval]) | why |", "|---|---|---|---|---|---|---|---|"]
+            lines += [f"| {c.compare} | {c.where} | **{c.verdict}** | {'—' if c.p is None else _p_text(c.p)} | "
+                      f"{'—' if c.holm_p is None else _p_text(c.holm_p)} | "
+                      f"{'—' if c.holm_verdict is None else c.holm_verdict} | {c.numbers} | {c.why} |" for c in group]
         else:
             comps = dict.fromkeys(c.compare for c in group)
-            lines += [f"- {comp}: " + "; ".join(f"{c.where.replace(' density', '')} **{c.verdict}**" for c in group
+            lines += [f"- {comp}: " + "; ".join(f"{c.where.replace(' density', '')} {_reading(c)}" for c in group
                                                  if c.compare == comp) for comp in comps]
     return "\n".join(lines) + "\n"
 
 
 def claims_json(claims: list[Claim]) -> dict:
-    """The checks as a JSON-ready dict: ``{"counts": {verdict: number}, "claims": [Claim fields]}``."""
-    return {"counts": _counts_by_verdict(claims), "claims": [asdict(c) for c in claims]}
+    """The checks as a JSON-ready dict: ``{"counts": {verdict: number}, "counts_holm": {verdict: number},
+    "family": family_summary, "claims": [Claim fields]}`` (``counts_holm`` over the family only)."""
+    fam = [c for c in claims if c.family]
+    return {"counts": _counts_by_verdict(claims),
+            "counts_holm": {v: sum(c.holm_verdict == v for c in fam) for v in VERDICTS},
+            "family": family_summary(claims), "claims": [asdict(c) for c in claims]}
 
 
 def _counts_by_verdict(claims: list[Claim]) -> dict[str, int]:
@@ -257,4 +329,4 @@ def _counts_by_verdict(claims: list[Claim]) -> dict[str, int]:
 
 
 __all__ = ["Claim", "GOALS", "ORDERS", "Order", "TRAINING", "VERDICTS", "cached_table", "check_claims",
-           "claims_json", "claims_markdown", "fresh_reports", "training_collisions"]
+           "claims_json", "claims_markdown", "family_summary", "fresh_reports", "training_collisions", "with_holm"]

@@ -3,10 +3,14 @@
 generalisation studies).
 
 A comparison reads two cells of a results table (:func:`mergestudy.tables.results_table.results_table`, from cached
-evaluations only: :func:`cached_table`) and says **holds** (the intervals separate in the claimed
-direction), **fails** (they separate the other way), **undecided** (they overlap; the check says how many
-seeds and episodes each side had) or **no data** (it names the missing runs): :func:`versus`,
-:func:`order_claim`. :func:`goal_verdict` does the same for an interval against a fixed goal.
+evaluations only: :func:`cached_table`), whose intervals are t intervals over training seeds, and tests it at
+the level of the seed (:func:`cell_test`: Welch's t test on the two cells' per-seed values, one-sided in the
+claimed direction; a side of one run contributes its evaluation noise). It says **holds** (the test's
+one-sided p is at most :data:`mergestudy.stats.ALPHA`), **fails** (the two intervals separate the other
+way), **undecided** (neither: these seeds and episodes cannot tell; the check says how many there are) or
+**no data** (it names the missing runs): :func:`versus`, :func:`order_claim`. :func:`goal_verdict` reads an
+interval against a fixed goal. A check of one of the paper's claims of a difference is in the *family*
+that :func:`mergestudy.claims.paper_claims.check_claims` corrects with Holm's procedure.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from pathlib import Path
 
 from mergestudy.paper import tables as paper
 from mergestudy.tables import results_table as R
-from mergestudy.stats import separated
+from mergestudy.stats import ALPHA, SeedTest, separated, welch_test
 
 VERDICTS = ("holds", "fails", "undecided", "no data")
 """The four verdicts, in the order the summary counts them."""
@@ -44,7 +48,16 @@ class Claim:
     compare, where : str — what we compare (``"success % of SACD-λ-TM > PPO"``); the density or training budget.
     verdict : str — one of :data:`VERDICTS`.
     numbers, why : str — our numbers with intervals (the paper's where the claim is a number); the reason
-        for the verdict (which intervals separate or overlap, seeds and episodes, which runs are missing).
+        for the verdict (the test's p, which intervals separate, seeds and episodes, which runs are missing).
+    p : float or None — the one-sided p of the seed-level test, where the check has one.
+    test : str — which test gave ``p`` (``""`` for none).
+    family : bool — whether the check is one of the paper's claims of a difference, corrected together
+        with the others by Holm's procedure.
+    holm_p : float or None — the Holm-adjusted p (family checks with a p).
+    holm_verdict : str or None — the verdict read at the family-wise level: **holds** where ``holm_p`` is at
+        most :data:`mergestudy.stats.ALPHA`, **fails** as the per-check verdict does (intervals separated the
+        other way do not depend on how many checks were made), otherwise **undecided**; None outside the
+        family.
     """
 
     id: str
@@ -55,6 +68,11 @@ class Claim:
     verdict: str
     numbers: str
     why: str
+    p: float | None = None
+    test: str = ""
+    family: bool = False
+    holm_p: float | None = None
+    holm_verdict: str | None = None
 
 
 @dataclass(frozen=True)
@@ -71,6 +89,8 @@ class Order:
     metrics: tuple[tuple[str, bool], ...]
     densities: tuple[str, ...] = paper.DENSITIES
     part: str = "results"
+    paper: bool = True
+    """Whether the claim is the paper's (its checks join the family that Holm's procedure corrects)."""
 
 
 
@@ -132,13 +152,48 @@ def find_cell(table: dict, method: str, metric: str, density: str) -> dict | Non
     return cell if cell is not None and cell["mean"] is not None else None
 
 
-def versus(a: tuple, b: tuple, higher: bool, sizes: str) -> tuple[str, str]:
-    """Verdict of "``a`` is higher (``higher``) or lower than ``b``" from two intervals ``(lo, hi)``."""
-    if not separated(a, b):  # or one of them has no interval
-        return "undecided", f"the intervals overlap ({sizes})" if None not in (*a, *b) else f"no interval ({sizes})"
-    if (a[0] > b[1]) == higher:
-        return "holds", "the intervals separate in the claimed direction"
-    return "fails", "the intervals separate in the other direction"
+def p_text(p: float) -> str:
+    """A p-value as a check prints it: two significant digits, ``< 0.0001`` below that."""
+    return "< 0.0001" if p < 1e-4 else f"{p:.2g}"
+
+
+def p_is(p: float) -> str:
+    """``= 0.21`` or ``< 0.0001``: a p-value after the letter p."""
+    txt = p_text(p)
+    return txt if txt.startswith("<") else f"= {txt}"
+
+
+def cell_test(ca: dict, cb: dict, higher: bool) -> SeedTest | None:
+    """Welch's t test of "``ca`` is higher (``higher``) or lower than ``cb``" on the two cells' per-seed values
+    (:func:`mergestudy.stats.welch_test`); a cell of one run enters with its evaluation noise (its per-episode
+    standard deviation). None where a side has neither two seeds nor an episode spread."""
+    sides = []
+    for c in (ca, cb):
+        per_seed = c.get("per_seed") or []
+        if len(per_seed) >= 2:
+            sides.append((per_seed, None, None))
+        elif len(per_seed) == 1 and c.get("episode_sd") is not None and c.get("n_episodes", 0) >= 2:
+            sides.append((per_seed, c["episode_sd"], c["n_episodes"]))
+        else:
+            return None
+    (a, sa, na), (b, sb, nb) = sides
+    return welch_test(a, b, "greater" if higher else "less", a_sd=sa, a_n=na, b_sd=sb, b_n=nb)
+
+
+def versus(a: tuple, b: tuple, higher: bool, sizes: str, test: SeedTest | None = None,
+           test_name: str = "Welch's t over seeds") -> tuple[str, str]:
+    """Verdict of "``a`` is higher (``higher``) or lower than ``b``" from a seed-level ``test`` and the two
+    intervals ``(lo, hi)``: holds where the test's one-sided p is at most :data:`mergestudy.stats.ALPHA`,
+    fails where the intervals separate the other way, else undecided."""
+    said = f"one-sided p {p_is(test.p)} ({test_name})" if test is not None else "no seed-level test"
+    if test is not None and test.p <= ALPHA:
+        return "holds", said + (", and the intervals separate" if separated(a, b) else ", though the intervals "
+                                "overlap")
+    if separated(a, b) and (a[0] > b[1]) != higher:
+        return "fails", "the intervals separate in the other direction"
+    if None in (*a, *b):
+        return "undecided", f"{said}; no interval ({sizes})"
+    return "undecided", f"{said}; the intervals {'overlap' if not separated(a, b) else 'separate'} ({sizes})"
 
 
 def goal_verdict(lo: float | None, hi: float | None, op: str, value: float, sizes: str) -> tuple[str, str]:
@@ -161,19 +216,20 @@ def order_claim(spec: Order, table: dict, b: str, metric: str, higher: bool, den
     """One comparison of an :class:`Order` (``a`` against ``b``) from the cells of ``table``."""
     head = dict(id=f"{spec.id}-{SHORT[metric]}-{b}-{density}", source=spec.source, words=spec.words,
                 compare=f"{METRIC_WORDS[metric]} of {run_label(table, spec.a)} {'>' if higher else '<'} "
-                        f"{run_label(table, b)}", where=f"{density} density")
+                        f"{run_label(table, b)}", where=f"{density} density", family=spec.paper)
     ca, cb = find_cell(table, spec.a, metric, density), find_cell(table, b, metric, density)
     if ca is None or cb is None:
         return no_data(head, density, spec.part, [m for m, c in ((spec.a, ca), (b, cb)) if c is None])
     sizes = f"{sample_size(find_row(table, spec.a))} against {sample_size(find_row(table, b))}"
-    verdict, why = versus((ca["lo"], ca["hi"]), (cb["lo"], cb["hi"]), higher, sizes)
-    if verdict != "undecided" and "seeds_lo" in ca and "seeds_lo" in cb and not separated(
-            (ca["seeds_lo"], ca["seeds_hi"]), (cb["seeds_lo"], cb["seeds_hi"])):
-        why += "; the bootstrap over seeds of the per-seed rates overlaps (the seeds differ more than episodes do)"
+    test = cell_test(ca, cb, higher)
+    name = "Welch's t over seeds" if min(len(ca["per_seed"]), len(cb["per_seed"])) >= 2 else \
+        "Welch's t, a run of one seed entering with its evaluation noise"
+    verdict, why = versus((ca["lo"], ca["hi"]), (cb["lo"], cb["hi"]), higher, sizes, test, name)
     return Claim(**head, verdict=verdict, numbers=f"{cell_text(table, spec.a, ca, metric)}; "
-                 f"{cell_text(table, b, cb, metric)}", why=why)
+                 f"{cell_text(table, b, cb, metric)}", why=why, p=None if test is None else test.p,
+                 test="" if test is None else name)
 
 
-__all__ = ["Claim", "DIGITS", "LABELS", "METRIC_WORDS", "Order", "SHORT", "VERDICTS", "cached_table", "cell_text",
-           "find_cell", "find_row", "fresh_reports", "goal_verdict", "no_data", "order_claim", "run_label",
-           "sample_size", "versus"]
+__all__ = ["Claim", "DIGITS", "LABELS", "METRIC_WORDS", "Order", "SHORT", "VERDICTS", "cached_table", "cell_test",
+           "cell_text", "find_cell", "find_row", "fresh_reports", "goal_verdict", "no_data", "order_claim", "p_is", "p_text",
+           "run_label", "sample_size", "versus"]

@@ -9,14 +9,18 @@ from pathlib import Path
 
 from mergelab.ui import arguments as C
 
+STUDY_BLOCKS = ("sensitivity/sigma.md", "generalisation/generalisation.md")
+"""The README blocks quoting the σ and generalisation studies' tables, filled where the README has them."""
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "table", help="evaluate every run of a sweep and print the paper's table beside the paper's numbers",
         description="Evaluate every OUT/<method>/seed<k>/policy.pt at each density (or read its cached "
-        "eval_<density>.json); give success rate and collision rate pooled over every episode of every seed "
-        "with a Wilson interval, and average cost, average time (start to goal) and time to merge as means "
-        "over seeds with a bootstrap interval over seeds (over the episodes where there is one seed); set the "
+        "eval_<density>.json); give success rate, collision rate, average cost, average time (start to goal) and "
+        "time to merge as means over training seeds of one value per seed with the Student t interval over "
+        "seeds (with one seed: that policy's evaluation noise, Wilson for a rate, a bootstrap over its episodes "
+        "for a mean); set the "
         "paper's numbers beside them, mark where the paper's number lies outside our interval, say which "
         "comparisons these seeds and episodes can separate, print the table and write DIR/table.md, "
         "table.csv and table.json.")
@@ -37,12 +41,16 @@ def register(subparsers) -> None:
                    help="name of the files written into DIR: STEM.md, STEM.csv, STEM.json (default table)")
     p.add_argument("--fresh", action="store_true", help="evaluate again even where a matching evaluation exists")
     p.add_argument("--claims", nargs="?", const="", default=None, metavar="ROOT",
-                   help="also check the paper's claims against the table (holds / fails / undecided / no data, "
-                   "mergestudy.claims.paper_claims), print them and write DIR/claims.md and claims.json; the runs outside DIR "
-                   "(shield/, sensitivity/, dial/) are read from ROOT (default: DIR's parent)")
+                   help="also check the paper's claims against the table (holds / fails / undecided / no data, by "
+                   "seed-level Welch tests, per check and after Holm's correction; mergestudy.claims.paper_claims), "
+                   "print them and write DIR/claims.md and claims.json, and the sensitivity and generalisation "
+                   "studies' tables ROOT/sensitivity/sigma.md and ROOT/generalisation/generalisation.md; the runs "
+                   "outside DIR (shield/, sensitivity/, generalisation/, dial/) are read from ROOT (default: DIR's "
+                   "parent)")
     p.add_argument("--readme", metavar="FILE",
                    help="with --claims: also replace FILE's blocks generated from table.md and claims.md (between "
-                   "'<!-- generated ... table.md -->' and '<!-- end of ... table.md -->', and the same for claims.md)")
+                   "'<!-- generated ... table.md -->' and '<!-- end of ... table.md -->', and the same for claims.md), "
+                   "and its blocks from sensitivity/sigma.md and generalisation/generalisation.md where it has them")
     p.set_defaults(func=run)
 
 
@@ -127,10 +135,22 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_json(js, K.claims_json(found))
         print(short)
         print(f"wrote {md}, {js}")
-        if args.readme is not None:
-            from mergestudy.reports.markdown_blocks import claims_list, update_file
+        from mergestudy.studies.sigma_and_generalisation import write_study_tables
 
-            changed = update_file(args.readme, {"table.md": R.table_markdown(table), "claims.md": claims_list(
-                md.read_text(encoding="utf-8"))})
-            print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its table.md and claims.md blocks)")
+        studies = write_study_tables(table, Path(args.claims) if args.claims else Path(args.dir).parent, args.episodes)
+        if studies:
+            print("wrote " + ", ".join(str(p) for p in studies.values()))
+        if args.readme is not None:
+            from mergestudy.reports.markdown_blocks import check_file, claims_list, report_body, update_file
+
+            blocks = {"table.md": R.table_markdown(table), "claims.md": claims_list(md.read_text(encoding="utf-8"))}
+            for key, name in (("sigma_md", STUDY_BLOCKS[0]), ("generalisation_md", STUDY_BLOCKS[1])):
+                try:  # the studies' blocks are optional: a README may quote the table and claims only
+                    check_file(args.readme, (name,))
+                except ValueError:
+                    continue
+                if key in studies:
+                    blocks[name] = report_body(studies[key].read_text(encoding="utf-8"))
+            changed = update_file(args.readme, blocks)
+            print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its {', '.join(blocks)} blocks)")
     return 0

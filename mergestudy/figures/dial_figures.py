@@ -50,7 +50,7 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
     Returns
     -------
     matplotlib.figure.Figure
-        One point per level with its intervals (hierarchical bootstrap) in both directions, labelled with its
+        One point per level with its t intervals over seeds in both directions, labelled with its
         risk %, the levels of one kind joined in risk order.
     """
     import matplotlib.pyplot as plt
@@ -86,7 +86,7 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
     eps = "/".join(str(e) for e in sorted(episodes)) or "no"
     trained = "" if group == "dial" else ", trained with the tight-merge cost"
     ax.set_title(f"risk dial{trained} at {table['density']} density, {eps} episodes per seed and level\n"
-                 f"mean over seeds, {round(confidence * 100)} % hierarchical bootstrap (seeds, episodes); "
+                 f"mean over seeds, {round(confidence * 100)} % Student t interval over seeds; "
                  "label: risk %", fontsize=9)
     fig.tight_layout()
     return fig
@@ -137,7 +137,7 @@ def plot_eta(eta_table: dict):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title(f"SACD-λ-TM with a fixed cost limit, evaluated at {eta_table['density']} density\n"
-                 f"mean over seeds, {round(eta_table['confidence'] * 100)} % hierarchical bootstrap", fontsize=9)
+                 f"mean over seeds, {round(eta_table['confidence'] * 100)} % Student t interval over seeds", fontsize=9)
     fig.tight_layout()
     return fig
 

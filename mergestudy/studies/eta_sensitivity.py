@@ -5,11 +5,14 @@ cost is highly sensitive to the value of η". The campaign (:mod:`mergestudy.exp
 ``sensitivity/eta<e>/seed<k>/`` with the paper's multiplier (λ follows the cost critic's estimate) and
 ``binding/eta<e>/seed<k>/`` with mergelab's episode-cost multiplier (λ follows the cost of recent training
 episodes), each evaluated on 400 episodes per density. :func:`eta_table` gives per eta the mean evaluation
-cost with the hierarchical bootstrap of :mod:`mergestudy.studies.risk_dial` (seeds, then episodes), success (Wilson),
-time to merge, the final training multiplier λ (the last ``lambda`` of ``log.csv``) and the ratio cost / eta,
-which says whether the limit binds at evaluation (about 1) or is left far above the cost (well below 1);
-:func:`eta_goals` asks whether the cost rises with eta; :func:`write_eta_report` writes ``eta.md`` and
-``eta.json``. Nothing is evaluated here.
+cost, success and time to merge as means over seeds with their t intervals over seeds (the cells of
+:mod:`mergestudy.studies.dial_cells`, which compute a cell from the same per-seed values as the results
+table, so that a cell of this report and the same cell of ``claims.md`` agree), the final training
+multiplier λ (the last ``lambda`` of ``log.csv``) and the ratio cost / eta, which says whether the limit
+binds at evaluation (about 1) or is left far above the cost (well below 1); :func:`eta_goals` asks whether
+the cost rises with eta, with Welch's test of the two ends and its power for a smallest effect of interest
+(:data:`mergestudy.stats.SMALLEST_EFFECTS`); :func:`write_eta_report` writes ``eta.md`` and ``eta.json``.
+Nothing is evaluated here.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ import numpy as np
 from mergestudy.studies import risk_dial as D
 from mergelab.training.checkpoint import read_json
 from mergestudy.tables.curves import read_log
-from mergestudy.stats import BOOTSTRAP_RESAMPLES, check_confidence, separated
+from mergestudy.stats import (BOOTSTRAP_RESAMPLES, SMALLEST_EFFECTS, check_confidence, power_statement, separated,
+                              welch_test)
 
 ETAS = (0.1, 0.05, 0.01, 0.001)
 """The fixed cost limits of the sensitivity study (as :data:`mergestudy.experiments.campaign.ETAS`)."""
@@ -70,7 +74,7 @@ def eta_table(root: str | os.PathLike, density: str = "medium", confidence: floa
         ``{"root", "density", "confidence", "etas", "variants": [{"variant", "words", "rows", "missing"}],
         "missing"}``; a row holds ``eta`` (from the folder name), ``group``, ``seeds``, ``episodes``,
         ``cost_limit`` (the distinct ``train.cost_limit`` of the runs' ``config.json``), ``cost`` and
-        ``time_to_merge`` (hierarchical bootstrap, as :func:`dial_table`), ``success`` (Wilson),
+        ``time_to_merge`` (means over seeds with their t intervals, as :func:`dial_table`), ``success``,
         ``final_lambda`` (``mean`` over seeds of the last ``lambda`` of ``log.csv``, ``per_seed``) and
         ``ratio`` (cost / eta: ``mean``, ``lo``, ``hi``). ``missing`` names the groups of :data:`ETAS`
         without an evaluation.
@@ -142,8 +146,9 @@ def eta_goals(table: dict) -> list[dict]:
                                                                             rows[-1]["cost"]["hi"]))
         ratio = [r["ratio"]["mean"] for r in rows]
         reading = (f"the mean cost {'rises' if rising else 'does not rise monotonically'} with eta; the intervals "
-                   f"of η = {rows[0]['eta']:g} and η = {rows[-1]['eta']:g} {'are separated' if ends else 'overlap'}; "
-                   f"cost/η ranges {min(ratio):.2f}–{max(ratio):.2f}"
+                   f"of η = {rows[0]['eta']:g} and η = {rows[-1]['eta']:g} {'are separated' if ends else 'overlap'}"
+                   + _ends_text(rows[0]["cost"]["per_seed"], rows[-1]["cost"]["per_seed"])
+                   + f"; cost/η ranges {min(ratio):.2f}–{max(ratio):.2f}"
                    + (" (below 1 everywhere: the policies stay under their limit at evaluation)" if max(ratio) < 1
                       else ""))
         if v["missing"]:
@@ -156,13 +161,27 @@ def eta_goals(table: dict) -> list[dict]:
 
 
 
+def _ends_text(low: list[float], high: list[float]) -> str:
+    """Welch's one-sided test that the tightest limit's seeds cost less than the loosest's, and its power for
+    the smallest effect of interest, in words ("" with fewer than two seeds a side)."""
+    if min(len(low), len(high)) < 2:
+        return ""
+    p = welch_test(low, high, "less").p
+    power = power_statement(low, high, SMALLEST_EFFECTS["cost"])
+    need = (f"about {power['seeds_for_80']} per limit would give 80 %" if power["seeds_for_80"] is not None
+            else "no practical number of seeds gives 80 %")
+    return (f" (Welch's one-sided p = {p:.2g}; for a smallest effect of interest of {power['effect']:g} in cost, the "
+            f"test on {power['seeds']} seeds per limit has a power of {100 * power['power']:.0f} % at this spread "
+            f"between seeds, and {need})")
+
+
 def eta_markdown(table: dict, goals: list[dict], command: str = "", date: str = "") -> str:
     """The eta study's table and goals as Markdown."""
     cov = D.pct(table["confidence"])
     lines = [f"### Achieved cost against the cost limit η at {table['density']} density", ""]
     if command or date:
         lines += [f"Written by `{command}` on {date}." if command else f"Written on {date}.", ""]
-    lines += [f"| multiplier | η | seeds | episodes | cost [{cov}] | cost / η | success % [Wilson {cov}] | "
+    lines += [f"| multiplier | η | seeds | episodes | cost [{cov}] | cost / η | success % [{cov}] | "
               f"merge s [{cov}] | final λ |", "|---|---|---|---|---|---|---|---|---|"]
     for v in table["variants"]:
         for r in sorted(v["rows"], key=lambda r: r["eta"]):
@@ -176,9 +195,11 @@ def eta_markdown(table: dict, goals: list[dict], command: str = "", date: str = 
     lines += ["", "| multiplier | goal | verdict | numbers | reading |", "|---|---|---|---|---|"]
     lines += [f"| {g['variant']} | {g['goal']} | **{g['verdict']}** | {g['numbers']} | {g['reading']} |"
               for g in goals]
-    lines += ["", "Multipliers: " + "; ".join(f"{k}: {w}" for k, w in ETA_VARIANTS.items()) + ". Cost, merge s: "
-              "means over seeds with the hierarchical bootstrap (seeds, then episodes); cost / η divides the cost "
-              "and its interval by η; final λ is the mean over seeds of the last `lambda` of log.csv."]
+    lines += ["", "Multipliers: " + "; ".join(f"{k}: {w}" for k, w in ETA_VARIANTS.items()) + ". Cost, success %, "
+              f"merge s: means over seeds of one value per seed with the Student t {cov} interval over those values "
+              "(the training seed is the unit of replication; a rate clipped to [0, 100] %, a cost to ≥ 0); cost / η "
+              "divides the cost and its interval by η; final λ is the mean over seeds of the last `lambda` of "
+              "log.csv."]
     if table["missing"]:
         lines += ["", "Missing (no evaluation found): " + ", ".join(table["missing"]) + "."]
     return "\n".join(lines) + "\n"

@@ -16,24 +16,29 @@ as the policy was trained to keep it: the evaluation's cost (the paper's terms) 
 episode's merge, from its recorded headway and the run's own ``config.json`` (:func:`trained_cost`; 0 for
 the runs without it). Each level also reports the mean headway of its merges (``merge_headway``).
 
-:func:`dial_table` gives, per kind and level, the success rate pooled over episodes with its Wilson
-interval (:func:`mergestudy.stats.wilson_interval`) and the mean episode cost and mean time to merge
-(successful episodes) with a **hierarchical bootstrap** (:func:`hierarchical_bootstrap`): resample the
-training seeds with replacement, then the episodes within each chosen seed, so that the interval holds
-both how much seeds differ and how noisy each seed's evaluation is. Two differences say whether the dial
-moves the policy, both signed so that the paper's claim is a **negative** number:
+:func:`dial_table` gives, per kind and level (the cells of :mod:`mergestudy.studies.dial_cells`), the success
+rate, the mean episode cost and the mean time to merge (successful episodes) as means over training seeds of one value per seed, with the Student t
+interval over those values (:func:`mergelab.core.intervals.seed_interval`, the interval of every summary of
+several training runs: the training seed is the unit of replication); with one seed, the evaluation noise
+of that one policy (Wilson for its success rate, a bootstrap over its episodes for its means), labelled so.
+Two differences say whether the dial moves the policy, both signed so that the paper's claim is a
+**negative** number:
 
 - ``cost``: cost(risk 10) − cost(risk 90), claimed < 0 (the conservative user pays less cost);
 - ``time_to_merge``: time to merge(risk 90) − time to merge(risk 10), claimed < 0 (the aggressive user
   merges sooner).
 
-The conditioned policy's levels share seeds and scenes, so their difference is resampled **paired** (the
-same seeds and episode indices for both levels: what is left is the dial's effect, not the scenes'); the
-per-level policies are independent runs, resampled independently. :func:`dial_goals` turns the table into
-verdicts (holds / fails / undecided / no data, as :mod:`mergestudy.claims.paper_claims`). Where a difference's
-interval holds 0, goal (c)'s reading says how many training seeds per level a difference of that size
-would need, at the spread between seeds measured here (:func:`mergestudy.stats.seeds_to_separate`):
-the answer to "would more seeds decide it?".
+The conditioned policy's levels are one network on the same seeds and scenes, so their difference is
+**paired**: per seed, the difference of its two levels' means over the scenes both evaluated, and the t
+interval of those per-seed differences (:func:`mergelab.core.intervals.paired_interval`), with the one-sided
+paired t test (:func:`mergestudy.stats.paired_test`); the per-level policies are independent runs, whose
+difference has Welch's t interval and test (:func:`mergelab.core.intervals.welch_interval`,
+:func:`mergestudy.stats.welch_test`). :func:`dial_goals` turns the table into verdicts (holds / fails /
+undecided / no data, as :mod:`mergestudy.claims.paper_claims`). Where a difference's interval holds 0, goal
+(c)'s reading says what the seed-level test could see: its power for a stated smallest effect of interest
+(:data:`mergestudy.stats.SMALLEST_EFFECTS`: 0.1 s of time to merge, 0.005 of cost) at the spread between
+seeds measured and the seeds used, and the seeds that would give 80 % power
+(:func:`mergestudy.stats.power_statement`): the answer to "would more seeds decide it?".
 
 :func:`write_dial_report` writes them as Markdown and JSON. The cost-limit study reads its runs the same way
 (:mod:`mergestudy.studies.eta_sensitivity`). Nothing here evaluates a policy: every number is read from the files the campaign
@@ -49,12 +54,12 @@ from pathlib import Path
 import numpy as np
 
 from mergelab.training.checkpoint import atomic_write_json, atomic_write_text, git_commit
-from mergestudy.studies.dial_records import (seed_points, metric_values, as_trained, episode_arrays, group_rewards, read_group,
-                                    trained_cost)
+from mergestudy.studies.dial_records import (as_trained, episode_arrays, group_rewards, read_group,
+                                             trained_cost)
 from mergelab.training.provenance import invocation
-from mergestudy.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check_confidence,
-                                hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
-                                seeds_to_separate, wilson_interval)
+from mergestudy.stats import (BOOTSTRAP_RESAMPLES, ONE_SEED, ONE_SEED_WILSON, SMALLEST_EFFECTS, check_confidence,
+                              separated)
+from mergestudy.studies.dial_cells import DIFFERENCES, difference_cell, level_cell, mean_cell, rate_cell
 
 GROUPS = {"dial": "the paper's cost",
           "dial-tight": "the paper's cost plus the tight-merge term c_h, success judged on that cost as in training"}
@@ -68,110 +73,12 @@ DENSITIES = ("high", "medium", "low")
 SUCCESS_GOAL = 97.0
 """Success rate [%] the dial may not trade away at any level (goal d)."""
 VERDICTS = ("holds", "fails", "undecided", "no data")
-DIFFERENCES = {"cost": ("cost", 10, 90, "cost(risk 10) − cost(risk 90)"),
-               "time_to_merge": ("time_to_merge", 90, 10, "time to merge(risk 90) − time to merge(risk 10)")}
-"""``name -> (metric, minuend risk, subtrahend risk, words)``; the paper's claim is that each is negative."""
-WILSON = "wilson, pooled episodes"
-
 
 def check_resamples(resamples) -> int:
     """``resamples`` as an int if it is an integer >= 1; else ``ValueError``."""
     if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
         raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
     return int(resamples)
-
-
-# ---------------------------------------------------------------- cells
-def mean_cell(arrays: list[dict], metric: str, confidence: float, resamples: int, seed: int) -> dict:
-    """Mean over seeds of the per-seed means of ``metric``, with its hierarchical bootstrap interval."""
-    series = [metric_values(a, metric) for a in arrays]
-    per_seed = seed_points(series)
-    cell = {"mean": float(np.mean(per_seed)) if per_seed else None, "lo": None, "hi": None,
-            "per_seed": per_seed, "n_episodes": int(sum(w.sum() for _, w in series)), "interval": None}
-    kept = [(v[None, :], w[None, :]) for v, w in series if w.sum() > 0]
-    if kept and cell["n_episodes"] >= 2:
-        draws = hierarchical_resamples(kept, resamples, np.random.default_rng(seed))[:, 0]
-        cell["lo"], cell["hi"] = percentile_interval(draws, confidence)
-        cell["interval"] = HIERARCHICAL if len(kept) >= 2 else ONE_SEED
-    return cell
-
-
-def rate_cell(arrays: list[dict], confidence: float) -> dict:
-    """Success rate [%] pooled over every episode of every seed, with its Wilson interval."""
-    k, n = int(sum(a["success"].sum() for a in arrays)), int(sum(len(a["success"]) for a in arrays))
-    lo, hi = wilson_interval(k, n, confidence)
-    return {"mean": 100.0 * k / n, "lo": 100.0 * lo, "hi": 100.0 * hi, "k": k, "n": n, "interval": WILSON}
-
-
-def _level(risk: int, where: str, found: dict[int, list[dict]], confidence: float, resamples: int,
-           seed: int) -> dict:
-    arrays = [episode_arrays(rows) for rows in found.values()]
-    return {"risk": risk, "where": where, "seeds": sorted(found), "episodes": [len(r) for r in found.values()],
-            "n_episodes": sum(len(r) for r in found.values()), "success": rate_cell(arrays, confidence),
-            "cost": mean_cell(arrays, "cost", confidence, resamples, seed),
-            "time_to_merge": mean_cell(arrays, "time_to_merge", confidence, resamples, seed),
-            "merge_headway": mean_cell(arrays, "merge_headway", confidence, resamples, seed),
-            "_arrays": dict(zip(sorted(found), arrays))}
-
-
-def _direction(lo: float | None, hi: float | None) -> str | None:
-    """``"claimed"`` (the interval lies below 0), ``"opposite"`` (above 0), ``None`` (it holds 0 or is missing)."""
-    if lo is None:
-        return None
-    return "claimed" if hi < 0 else "opposite" if lo > 0 else None
-
-
-def _difference(name: str, a: dict, b: dict, paired: bool, confidence: float, resamples: int,
-                seed: int) -> dict:
-    """A difference of :data:`DIFFERENCES` between level dicts ``a`` (minuend) and ``b``.
-
-    Paired: over the seeds both levels have, and within each over the scenes both evaluated (matched by
-    episode seed), the same drawn indices for both. Independent: each level resampled on its own.
-    """
-    metric, _, _, words = DIFFERENCES[name]
-    out = {"name": name, "definition": words, "claimed": "< 0", "paired": paired, "mean": None, "lo": None,
-           "hi": None, "n_seeds": 0, "n_episodes": 0, "direction": None, "excludes_zero": False}
-    rng = np.random.default_rng(seed)
-    if paired:
-        series = []
-        for k in sorted(set(a["_arrays"]) & set(b["_arrays"])):
-            xa, xb = a["_arrays"][k], b["_arrays"][k]
-            ia, ib = {key: i for i, key in enumerate(xa["key"])}, {key: i for i, key in enumerate(xb["key"])}
-            common = [key for key in xa["key"] if key in ib]
-            if not common:
-                continue
-            (va, wa), (vb, wb) = metric_values(xa, metric), metric_values(xb, metric)
-            sa, sb = [ia[key] for key in common], [ib[key] for key in common]
-            series.append((np.vstack([va[sa], vb[sb]]), np.vstack([wa[sa], wb[sb]])))
-        if not series:
-            return out
-        means = [seed_points([(v[j], w[j]) for v, w in series]) for j in (0, 1)]
-        if not means[0] or not means[1]:
-            return out
-        out.update(n_seeds=len(series), n_episodes=int(sum(v.shape[1] for v, _ in series)),
-                   mean=float(np.mean(means[0]) - np.mean(means[1])))
-        per_seed = means if len(means[0]) == len(means[1]) else None  # a seed without weight on one side
-        draws = hierarchical_resamples(series, resamples, rng)
-        draws = draws[:, 0] - draws[:, 1]
-    else:
-        ca, cb = a[metric], b[metric]
-        if ca["mean"] is None or cb["mean"] is None:
-            return out
-        sides = []
-        for lvl in (a, b):
-            kept = [(v[None, :], w[None, :]) for v, w in (metric_values(x, metric) for x in lvl["_arrays"].values())
-                    if w.sum() > 0]
-            sides.append(hierarchical_resamples(kept, resamples, rng)[:, 0])  # one generator: independent streams
-        out.update(n_seeds=len(a["seeds"]) + len(b["seeds"]), n_episodes=ca["n_episodes"] + cb["n_episodes"],
-                   mean=ca["mean"] - cb["mean"])
-        per_seed = (ca["per_seed"], cb["per_seed"])
-        draws = sides[0] - sides[1]
-    out["lo"], out["hi"] = percentile_interval(draws, confidence)
-    out["direction"] = _direction(out["lo"], out["hi"])
-    out["excludes_zero"] = out["direction"] is not None
-    if per_seed is not None and min(len(per_seed[0]), len(per_seed[1])) >= 2:
-        out["seeds_needed"] = seeds_to_separate(per_seed[0], per_seed[1], confidence=confidence, paired=paired)
-    return out
 
 
 # ---------------------------------------------------------------- the dial's table
@@ -223,16 +130,17 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
         ``{"root", "group", "cost_counted", "reward", "density", "confidence", "resamples", "seed", "risks",
         "kinds": {kind: {"levels": [level], "differences": {name: difference}, "missing": [where], "wheres": [where per risk]}}, "missing": [where]}``.
         A level holds ``risk``, ``where``, ``seeds``, ``episodes`` (per seed), ``n_episodes``, ``success``
-        (% pooled over episodes, Wilson interval, ``k`` of ``n``), ``cost`` and ``time_to_merge`` (``mean``
-        over seeds of the per-seed means, ``lo``/``hi`` of the hierarchical bootstrap, ``per_seed``,
-        ``n_episodes`` counted,
-        ``interval``); a level without runs is ``None`` and named in ``missing``. ``reward`` lists the distinct
-        reward overrides the runs trained under (``[{}]``: the paper's reward). A difference (of
-        :data:`DIFFERENCES`, claimed negative) holds ``mean``, ``lo``, ``hi``, ``paired``, ``direction``
-        (``"claimed"``, ``"opposite"`` or None: its interval holds 0), ``excludes_zero`` and, where both
-        sides have two or more seeds, ``seeds_needed``: the training seeds per level at which a difference
-        of that size would clear a Student-t interval at the spread between seeds measured here
-        (:func:`mergestudy.stats.seeds_to_separate`; None: no practical number).
+        (% as :func:`rate_cell`: ``mean`` over seeds, ``lo``/``hi``, ``k`` of ``n``, ``per_seed``), ``cost``
+        and ``time_to_merge`` (as :func:`mean_cell`: ``mean`` over seeds of the per-seed means, ``lo``/``hi``
+        of the t interval over seeds, ``per_seed``, ``n_episodes`` counted, ``interval``); a level without
+        runs is ``None`` and named in ``missing``. ``reward`` lists the distinct reward overrides the runs
+        trained under (``[{}]``: the paper's reward). A difference (of :data:`DIFFERENCES`, claimed negative)
+        holds ``mean``, ``lo``, ``hi``, ``p`` (one-sided, in the claimed direction; None with one seed),
+        ``paired``, ``interval``, ``direction`` (``"claimed"``, ``"opposite"`` or None: its interval holds
+        0), ``excludes_zero`` and, where both sides have two or more seeds, ``power``: the seed-level
+        test's power for the smallest effect of interest (:data:`mergestudy.stats.SMALLEST_EFFECTS`) at the
+        spread between seeds measured and the seeds used, and the seeds per level (pairs) for 80 % power
+        (:func:`mergestudy.stats.power_statement`).
 
     Raises
     ------
@@ -250,14 +158,14 @@ def dial_table(root: str | os.PathLike, density: str = "medium", confidence: flo
             found = read_group(directory, file)
             if found and directory not in read:
                 read.append(directory)
-            levels.append(_level(risk, where, found, confidence, resamples, seed) if found else None)
+            levels.append(level_cell(risk, where, found, confidence, resamples, seed) if found else None)
             if not found:
                 lost.append(where)
         by_risk = {lv["risk"]: lv for lv in levels if lv is not None}
         diffs = {}
         for name, (_, ra, rb, _) in DIFFERENCES.items():
             if ra in by_risk and rb in by_risk:
-                diffs[name] = _difference(name, by_risk[ra], by_risk[rb], kind == "conditioned", confidence,
+                diffs[name] = difference_cell(name, by_risk[ra], by_risk[rb], kind == "conditioned", confidence,
                                           resamples, seed)
         kinds[kind] = {"levels": levels, "differences": diffs, "missing": lost, "wheres": wheres}
         missing += lost
@@ -346,24 +254,26 @@ def _differences_goal(kind: str, k: dict) -> dict:
     numbers = "; ".join(f"{d['definition']} = {interval_text(d, DIGITS[d['name']])}" for d in diffs) + f" ({how})"
     words = {"claimed": "below 0 (as claimed)", "opposite": "above 0 (the other way)", None: "contains 0"}
     reading = "; ".join(f"{d['name'].replace('_', ' ')}: the interval {words[d['direction']]}"
-                        + ("" if d["direction"] else _seeds_text(d)) for d in diffs)
+                        + (f", one-sided p = {d['p']:.2g}" if d.get("p") is not None else "")
+                        + ("" if d["direction"] else power_text(d.get("power"), d["name"])) for d in diffs)
     return {**head, "verdict": verdict, "numbers": numbers, "reading": reading}
 
 
-def _seeds_text(d: dict) -> str:
-    """How many training seeds per level the difference ``d`` would need to clear its interval, in words."""
-    if "seeds_needed" not in d:  # a side with one seed: no spread between seeds to measure
+def power_text(power: dict | None, name: str) -> str:
+    """What the seed-level test of a difference could see, in words (:func:`mergestudy.stats.power_statement`)."""
+    if power is None:  # a side with one seed: no spread between seeds to measure
         return ""
-    size = number_text(abs(d["mean"]), DIGITS[d["name"]] + 1) + (" s" if d["name"] == "time_to_merge" else "")
-    if d["seeds_needed"] is None:
-        return f" (a difference of {size}: no practical number of seeds tells it from 0 at this spread between seeds)"
-    seeds = "training seeds" if d["paired"] else "training seeds per level"
-    return (f" (a difference of {size} needs about {d['seeds_needed']} {seeds} to clear a Student-t interval at "
-            f"this spread between seeds)")
+    unit = " s" if name == "time_to_merge" else ""
+    effect = f"{power['effect']:g}{unit}"
+    seeds = "training seeds" if power["paired"] else "training seeds per level"
+    need = (f"about {power['seeds_for_80']} {seeds} would give 80 %" if power["seeds_for_80"] is not None else
+            "no practical number of seeds gives 80 %")
+    return (f" (smallest effect of interest {effect}: at this spread between seeds the one-sided test on "
+            f"{power['seeds']} {seeds} has a power of {100 * power['power']:.0f} % to detect it; {need})")
 
 
 def _success_goal(kind: str, k: dict) -> dict:
-    """Goal (d): success >= :data:`SUCCESS_GOAL` % at every level (point estimate), and the Wilson lower bound."""
+    """Goal (d): success >= :data:`SUCCESS_GOAL` % at every level (point estimate), and its interval's lower bound."""
     head = {"id": "d-success", "kind": kind, "goal": f"success ≥ {SUCCESS_GOAL:g} % at every level (point estimate)"}
     levels = [lv for lv in k["levels"] if lv is not None]
     low = [lv for lv in levels if lv["success"]["mean"] < SUCCESS_GOAL]
@@ -379,12 +289,12 @@ def _success_goal(kind: str, k: dict) -> dict:
     reading = (f"below {SUCCESS_GOAL:g} % at risk {', '.join(str(lv['risk']) for lv in low)} %" if low else
                f"every level present is at or above {SUCCESS_GOAL:g} %")
     if levels:
-        reading += ("; the Wilson lower bound is ≥ " if all(lower_ok) else "; the Wilson lower bound is < ") + \
+        reading += ("; the interval's lower bound is ≥ " if all(lower_ok) else "; the interval's lower bound is < ") + \
             f"{SUCCESS_GOAL:g} % at " + ("every level" if all(lower_ok) else "risk " + ", ".join(
                 str(lv["risk"]) for lv, ok in zip(levels, lower_ok) if not ok) + " %")
     if k["missing"]:
         reading += f"; missing: {', '.join(k['missing'])}"
-    return {**head, "verdict": verdict, "numbers": numbers, "wilson_lower_ok": all(lower_ok) if levels else None,
+    return {**head, "verdict": verdict, "numbers": numbers, "lower_ok": all(lower_ok) if levels else None,
             "reading": reading}
 
 
@@ -395,7 +305,7 @@ def dial_goals(table: dict) -> list[dict]:
     says whether the interval of cost(10) − cost(90) lies below 0); (b) the time to merge strictly decreases
     (likewise for time to merge(90) − time to merge(10)); (c) both differences' intervals lie below 0
     (holds), one lies above 0 (fails), or one holds 0 (undecided); (d) success ≥ :data:`SUCCESS_GOAL` % at
-    every level (point estimates; ``wilson_lower_ok`` says whether every Wilson lower bound is too).
+    every level (point estimates; ``lower_ok`` says whether every interval's lower bound is too).
     A goal that needs a missing level is *no data*.
 
     Parameters
@@ -447,7 +357,7 @@ def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str =
     lines = [f"### The risk dial at {table['density']} density{title}", ""]
     if command or date:
         lines += [f"Written by `{command}` on {date}." if command else f"Written on {date}.", ""]
-    lines += [f"| policy | risk % | seeds | episodes | success % [Wilson {cov}] | cost [{cov}] | merge s [{cov}] | "
+    lines += [f"| policy | risk % | seeds | episodes | success % [{cov}] | cost [{cov}] | merge s [{cov}] | "
               f"headway s [{cov}] |", "|---|---|---|---|---|---|---|---|"]
     for kind, k in table["kinds"].items():
         for risk, lv in zip(table["risks"], k["levels"]):
@@ -459,32 +369,42 @@ def dial_markdown(table: dict, goals: list[dict], command: str = "", date: str =
                          f"{interval_text(lv['success'], 1)} | {interval_text(lv['cost'], 3)} | "
                          f"{interval_text(lv['time_to_merge'], 2)} | "
                          f"{interval_text(lv.get('merge_headway') or {'mean': None}, 2)} |")
-    lines += ["", f"| policy | difference (claimed < 0) | mean [{cov}] | resampled | interval |",
-              "|---|---|---|---|---|"]
+    lines += ["", f"| policy | difference (claimed < 0) | mean [{cov}] | p (one-sided) | compared | interval |",
+              "|---|---|---|---|---|---|"]
     for kind, k in table["kinds"].items():
         for name in DIFFERENCES:
             d = k["differences"].get(name)
             if d is None:
-                lines.append(f"| {kind} | {DIFFERENCES[name][3]} | — | — | a level is missing |")
+                lines.append(f"| {kind} | {DIFFERENCES[name][3]} | — | — | — | a level is missing |")
                 continue
             where = {"claimed": "below 0", "opposite": "above 0", None: "contains 0"}[d.get("direction")]
-            lines.append(f"| {kind} | {d['definition']} | {interval_text(d, DIGITS[name])} | "
-                         f"{'paired' if d['paired'] else 'independent'} | {where} |")
+            p = "—" if d.get("p") is None else f"{d['p']:.2g}"
+            how = ("paired" if d["paired"] else "independent") + (", one seed: evaluation noise only"
+                                                                   if d.get("interval") == ONE_SEED else "")
+            lines.append(f"| {kind} | {d['definition']} | {interval_text(d, DIGITS[name])} | {p} | {how} | {where} |")
     lines += ["", "| policy | goal | verdict | numbers | reading |", "|---|---|---|---|---|"]
     lines += [f"| {g['kind']} | ({g['id'][0]}) {g['goal']} | **{g['verdict']}** | {g['numbers']} | {g['reading']} |"
               for g in goals]
     res = f"{table['resamples']:,}".replace(",", " ")
+    one = any(c.get("interval") in (ONE_SEED, ONE_SEED_WILSON) for k in table["kinds"].values()
+              for lv in k["levels"] if lv is not None for c in (lv["success"], lv["cost"], lv["time_to_merge"]))
+    effects = "; ".join(f"{'time to merge' if n == 'time_to_merge' else n} {v:g}{' s' if n == 'time_to_merge' else ''}"
+                        for n, v in SMALLEST_EFFECTS.items() if n in DIFFERENCES)
     lines += ["", f"Cost counted: {table.get('cost_counted', GROUPS['dial'])}. {reward_text(table)}"
-              f"Success % pools every episode of every seed with the Wilson score interval. Cost (per episode), "
-              f"merge s (time to merge, successful episodes) and headway s (the smaller time headway of the "
-              f"merge, successful episodes; — where the evaluations did not record it) are means over seeds of "
-              f"per-seed means with a "
-              f"hierarchical percentile bootstrap ({res} resamples, generator seed {table['seed']}): seeds drawn "
-              "with replacement, then episodes within each drawn seed (with one seed, its episodes only). The "
-              "differences are signed so that the paper's claim is negative: cost(risk 10) − cost(risk 90) and "
-              "time to merge(risk 90) − time to merge(risk 10). The conditioned policy's levels share seeds and "
-              "scenes and are resampled paired (the same seeds and episode indices for both levels); the "
-              "per-level policies are separate runs and are resampled independently."]
+              "The training seed is the unit of replication: success %, cost (per episode), merge s (time to "
+              "merge, successful episodes) and headway s (the smaller time headway of the merge, successful "
+              "episodes; — where the evaluations did not record it) are means over seeds of one value per seed, "
+              f"with the Student t {cov} interval over those values (a rate clipped to [0, 100] %, a cost to ≥ 0)"
+              + (f"; with one seed, that policy's evaluation noise (success: the Wilson interval of its episodes; "
+                 f"means: a bootstrap over them, {res} resamples, generator seed {table['seed']})" if one else "")
+              + ". The differences are signed so that the paper's claim is negative: cost(risk 10) − cost(risk 90) "
+              "and time to merge(risk 90) − time to merge(risk 10). The conditioned policy's levels are one "
+              "network on the same seeds and scenes and are compared paired (per seed, the difference of its two "
+              "levels' means over the same scenes; the t interval and one-sided paired t test of those "
+              "differences); the per-level policies are separate runs, compared by Welch's t interval and "
+              "one-sided test. Where a difference's interval holds 0, goal (c) states the power of that test for "
+              f"a smallest effect of interest ({effects}) at the spread between seeds measured, and the seeds "
+              "that would give 80 %."]
     if table["missing"]:
         lines += ["", "Missing (no evaluation found): " + ", ".join(table["missing"]) + "."]
     return "\n".join(lines) + "\n"
@@ -534,6 +454,6 @@ def write_report(out: Path, stem: str, table: dict, goals: list[dict], markdown)
 
 __all__ = ["DIAL_RISKS", "DIFFERENCES", "GROUPS", "KINDS", "SUCCESS_GOAL", "VERDICTS", "as_trained", "check_density",
            "check_group", "dial_goals", "dial_markdown", "dial_sources", "dial_table", "episode_arrays",
-           "hierarchical_bootstrap", "interval_text",
+           "interval_text", "power_text",
            "mean_cell", "number_text", "rate_cell", "read_group", "trained_cost", "write_dial_report",
            "write_report"]

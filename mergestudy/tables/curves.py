@@ -4,9 +4,10 @@ The paper's training-curve figures (§VI-C and §VI-D, "the shadow area is the
 confidence interval of 95 % over five runs"), its sensitivity figures (§VI-E)
 and its generalisation figure (§VI-F) all show a mean over seeds and an
 interval. Here the interval is the Student-t interval of the mean,
-``mean ± t_{(1+c)/2, n-1} s / sqrt(n)`` over the ``n`` seeds: with three to
-five seeds a percentile bootstrap of the mean can only take a handful of
-distinct values and is too narrow.
+``mean ± t_{(1+c)/2, n-1} s / sqrt(n)`` over the ``n`` seeds
+(:func:`mergelab.core.intervals.t_interval`, the interval of every summary of
+several training runs): with three to five seeds a percentile bootstrap of the
+mean can only take a handful of distinct values and is too narrow.
 
 :func:`campaign_groups` reads the layout of a training campaign: ``results/<method>/seed<k>/``,
 ``sensitivity/<parameter><value>/seed<k>/`` and ``generalisation/train-<density>/seed<k>/``.
@@ -23,7 +24,9 @@ from typing import Iterable
 
 import numpy as np
 
+from mergelab.core.intervals import t_interval
 from mergelab.training.logs import read_log
+from mergestudy.stats import BOUNDS
 from mergestudy.tables.results_table import Run, method_sort_key
 
 CURVE_COLUMNS = ("return", "cost", "crash")
@@ -41,33 +44,6 @@ def moving_average(y: np.ndarray, window: int) -> np.ndarray:
         seg = seg[~np.isnan(seg)]
         out[i] = seg.mean() if len(seg) else np.nan
     return out
-
-
-def t_interval(samples: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and Student-t interval of the mean over axis 0 (seeds), ignoring NaN.
-
-    ``mean ± t_{(1+c)/2, n-1} s / sqrt(n)`` with ``s`` the sample std of the ``n`` seeds with a
-    value; the bounds are NaN where ``n < 2``.
-
-    Returns
-    -------
-    mean, lower, upper, n : arrays over axis 1.
-    """
-    from scipy import stats
-
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence={confidence!r}; expected a number in (0, 1)")
-    x = np.atleast_2d(np.asarray(samples, dtype=float))
-    n = np.sum(~np.isnan(x), axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            mean = np.nanmean(x, axis=0)
-            sd = np.nanstd(x, axis=0, ddof=1)
-        half = np.where(n >= 2, stats.t.ppf((1 + confidence) / 2, np.maximum(n - 1, 1)) * sd / np.sqrt(n), np.nan)
-    return mean, mean - half, mean + half, n
 
 
 def seed_band(steps: list[np.ndarray], values: list[np.ndarray], confidence: float = 0.95) -> dict:
@@ -205,7 +181,9 @@ def final_metrics(runs: list[Run], reports: dict, density: str, metrics: Iterabl
     -------
     dict
         ``method -> {"label", "seeds", metric: {"mean", "lower", "upper", "n", "values"}}`` for the
-        methods with at least one report at ``density``, in the order of ``runs``' methods.
+        methods with at least one report at ``density``, in the order of ``runs``' methods; the interval
+        is clipped to where the metric can lie (:data:`mergestudy.stats.BOUNDS`: a rate to [0, 100] % or
+        [0, 1]), as every table cell's is.
     """
     metrics = list(metrics)
     out = {}
@@ -218,6 +196,8 @@ def final_metrics(runs: list[Run], reports: dict, density: str, metrics: Iterabl
         for m in metrics:
             vals = np.array([float(rep["metrics"].get(m, math.nan)) for _, rep in found])
             mean, lo, hi, n = t_interval(vals[:, None], confidence)
+            low, high = BOUNDS.get(m, (None, None))
+            lo, hi = (np.clip(v, low, high) if (low, high) != (None, None) else v for v in (lo, hi))
             entry[m] = {"mean": float(mean[0]), "lower": float(lo[0]), "upper": float(hi[0]), "n": int(n[0]),
                         "values": vals}
         out[method] = entry

@@ -15,6 +15,7 @@ import csv
 import functools
 import io
 import json
+import math
 import os
 import re
 from dataclasses import dataclass
@@ -25,9 +26,11 @@ from typing import Iterable
 import numpy as np
 
 from mergestudy.paper import tables as paper
+from mergestudy.tables.coverage_note import coverage_text, table_coverage
 from mergelab.training.checkpoint import atomic_write_json, atomic_write_text, git_commit, read_json
-from mergestudy.stats import (BOOTSTRAP_RESAMPLES, bootstrap_mean_interval, check_confidence, separability,
-                                wilson_interval)
+from mergestudy.stats import (BOOTSTRAP_RESAMPLES, BOUNDS, ONE_SEED, ONE_SEED_WILSON, OVER_SEEDS, bootstrap_mean_interval,
+                              check_confidence, seed_interval,
+                              separability, wilson_interval)
 
 METHOD_ORDER = ("dueling-dqn", "sacd", "ppo", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple",
                 "lattice")
@@ -236,31 +239,48 @@ _RATES = {"success_rate": ("success", 100.0), "collision_rate": ("crashed", 1.0)
 _MEANS = {"average_cost": ("cost", False), "average_time": ("time", True),
           "average_time_to_merge": ("time_to_merge", True)}
 """Means: per-episode key, and whether only successful episodes count."""
-WILSON, OVER_SEEDS, OVER_EPISODES = "wilson, pooled episodes", "bootstrap over seeds", \
-    "bootstrap over episodes (one seed)"
-"""The ``interval`` of a cell: which interval its ``lo`` and ``hi`` are."""
+WILSON = ONE_SEED_WILSON
+OVER_EPISODES = ONE_SEED
+"""The ``interval`` of a cell: :data:`OVER_SEEDS` (the t interval over its seeds' values), or, for one seed or
+one run, the evaluation noise of that one policy: :data:`WILSON` for a rate, :data:`OVER_EPISODES` for a mean."""
 _PAPER_DIGITS = {"success_rate": 1, "collision_rate": 3, "average_cost": 2, "average_time": 2}
 """Decimals the paper prints: its number stands for every value that rounds to it."""
 
 
+def _seed_cell(metric: str, per_seed: list[float], confidence: float) -> dict:
+    """The mean over seeds of ``per_seed`` with its t interval (two or more seeds), as a cell."""
+    lo, hi = seed_interval(per_seed, confidence, BOUNDS.get(metric, (None, None)))
+    return {"mean": float(np.mean(per_seed)), "lo": lo, "hi": hi, "interval": OVER_SEEDS, "per_seed": per_seed}
+
+
 def _rate_cell(metric: str, reps: list[dict], confidence: float) -> dict:
-    """A rate pooled over every episode of every seed, with its Wilson interval."""
+    """A rate: the mean over seeds of each seed's rate with its t interval over seeds; with one seed (or one
+    run), that policy's rate over its episodes with their Wilson interval (its evaluation noise only)."""
     key, scale = _RATES[metric]
-    k = n = 0
+    per_seed, k, n = [], 0, 0
     for rep in reps:
         rows = rep.get("per_episode")
         if rows:
-            k, n = k + sum(bool(r[key]) for r in rows), n + len(rows)
+            kk, nn = sum(bool(r[key]) for r in rows), len(rows)
         elif rep["metrics"].get(metric) is not None:  # a summary without episodes: its counts
-            k, n = k + round(rep["metrics"][metric] / scale * rep["episodes"]), n + rep["episodes"]
+            kk, nn = round(rep["metrics"][metric] / scale * rep["episodes"]), rep["episodes"]
+        else:
+            continue
+        per_seed.append(scale * kk / nn)
+        k, n = k + kk, n + nn
     if n == 0:
-        return {"mean": None, "lo": None, "hi": None, "n_episodes": 0, "interval": None}
+        return {"mean": None, "lo": None, "hi": None, "n_episodes": 0, "interval": None, "per_seed": []}
+    if len(per_seed) >= 2:
+        return {**_seed_cell(metric, per_seed, confidence), "k": k, "n_episodes": n}
     lo, hi = wilson_interval(k, n, confidence)
-    return {"mean": scale * k / n, "lo": scale * lo, "hi": scale * hi, "n_episodes": n, "interval": WILSON}
+    p = k / n
+    return {"mean": scale * p, "lo": scale * lo, "hi": scale * hi, "k": k, "n_episodes": n, "interval": WILSON,
+            "per_seed": per_seed, "episode_sd": scale * math.sqrt(p * (1 - p) * n / (n - 1)) if n >= 2 else None}
 
 
 def _mean_cell(metric: str, reps: list[dict], confidence: float, resamples: int, seed: int) -> dict:
-    """The mean over seeds of the per-seed means, bootstrapped over seeds (over episodes with one seed)."""
+    """The mean over seeds of the per-seed means with its t interval over seeds; with one seed (or one run),
+    a bootstrap over that policy's episodes (its evaluation noise only)."""
     key, successful_only = _MEANS[metric]
     per_seed, episodes = [], []
     for rep in reps:
@@ -273,14 +293,15 @@ def _mean_cell(metric: str, reps: list[dict], confidence: float, resamples: int,
         elif rep["metrics"].get(metric) is not None:
             per_seed.append(float(rep["metrics"][metric]))
             episodes.append(None)
-    cell = {"mean": float(np.mean(per_seed)) if per_seed else None, "lo": None, "hi": None,
-            "n_episodes": sum(len(v) for v in episodes if v is not None), "interval": None}
+    n_episodes = sum(len(v) for v in episodes if v is not None)
     if len(per_seed) >= 2:
-        cell["lo"], cell["hi"] = bootstrap_mean_interval(per_seed, confidence, resamples, seed)
-        cell["interval"] = OVER_SEEDS
-    elif per_seed and episodes[0] is not None and len(episodes[0]) >= 2:
+        return {**_seed_cell(metric, per_seed, confidence), "n_episodes": n_episodes}
+    cell = {"mean": float(np.mean(per_seed)) if per_seed else None, "lo": None, "hi": None,
+            "n_episodes": n_episodes, "interval": None, "per_seed": per_seed}
+    if per_seed and episodes[0] is not None and len(episodes[0]) >= 2:
         cell["lo"], cell["hi"] = bootstrap_mean_interval(episodes[0], confidence, resamples, seed)
         cell["interval"] = OVER_EPISODES
+        cell["episode_sd"] = float(np.std(episodes[0], ddof=1))
     return cell
 
 
@@ -296,11 +317,12 @@ def results_table(runs: list[Run], reports: dict, densities: Iterable[str] = pap
                   confidence: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> dict:
     """The paper's table with intervals: each method's metrics at each density, over seeds and episodes.
 
-    Rates (success in %, collision) pool every episode of every seed: ``mean`` is the pooled rate (equal
-    to the mean over seeds when each seed has the same number of episodes) with its Wilson interval.
-    Cost, start-to-goal time and time to merge (both over successful episodes) are per-seed means:
-    ``mean`` is their mean over seeds, with a percentile bootstrap over seeds; with one seed (or a
-    hand-written driver's one run), a bootstrap over that seed's episodes (:mod:`mergestudy.stats`).
+    The training seed is the unit of replication. Every cell is the mean over seeds of one value per seed
+    (its success % or collision rate over its episodes, its mean cost, its mean start-to-goal time and
+    time to merge over its successful episodes) with the Student t interval over those per-seed values,
+    clipped to where the metric can lie (:func:`mergelab.core.intervals.seed_interval`). With one seed (or
+    a hand-written driver's one run) there is no spread over seeds to measure: a rate gets the Wilson
+    interval of that policy's episodes, a mean a bootstrap over them, both its evaluation noise only.
 
     Parameters
     ----------
@@ -314,13 +336,14 @@ def results_table(runs: list[Run], reports: dict, densities: Iterable[str] = pap
     dict
         ``{"densities", "metrics", "confidence", "resamples", "methods": [{"method", "label", "seeds",
         "episodes", "cells": {metric: {density: cell}}, "paper_table"}]}``; a cell holds ``mean``,
-        ``lo``, ``hi``, ``interval`` (:data:`WILSON`, :data:`OVER_SEEDS`, :data:`OVER_EPISODES`, or
-        ``None`` where there is none), ``n_seeds`` (= ``n``: seeds with a value), ``n_episodes``
-        (episodes pooled; for the times, the successful ones), ``values`` (each seed's reported
-        metric), ``paper`` (the paper's number or ``None``) and ``paper_outside`` (the paper's number
-        exists and no value that rounds to it lies in ``[lo, hi]``); a rate over two or more seeds also
-        holds ``seeds_lo``, ``seeds_hi``, the bootstrap over seeds of the per-seed rates: the Wilson interval
-        counts episodes as independent and leaves out how much training seeds differ.
+        ``lo``, ``hi``, ``interval`` (:data:`OVER_SEEDS`, :data:`WILSON`, :data:`OVER_EPISODES`, or
+        ``None`` where there is none), ``per_seed`` (the per-seed values the interval and the seed-level
+        tests read), ``n_seeds`` (= ``n``: seeds with a value), ``n_episodes`` (episodes counted; for the
+        times, the successful ones), ``values`` (each seed's reported metric), ``paper`` (the paper's number
+        or ``None``) and ``paper_outside`` (the paper's number exists and no value that rounds to it lies in
+        ``[lo, hi]``); a rate also holds ``k`` (events counted), and a cell of one seed ``episode_sd``, the
+        standard deviation of its per-episode values (its mean's evaluation noise is ``episode_sd² /
+        n_episodes``).
     """
     confidence = check_confidence(confidence)
     densities = list(densities)
@@ -336,21 +359,20 @@ def results_table(runs: list[Run], reports: dict, densities: Iterable[str] = pap
                 cell = (_rate_cell(metric, reps, confidence) if metric in _RATES
                         else _mean_cell(metric, reps, confidence, resamples, seed))
                 vals = [rep["metrics"].get(metric) for rep in reps]
-                n_seeds = sum(v is not None for v in vals)
+                n_seeds = len(cell["per_seed"])
                 ref = (prow.value(metric, d) if prow is not None and d in paper.DENSITIES
                        and metric in paper.METRICS else None)
                 cells[metric][d] = {**cell, "n_seeds": n_seeds, "n": n_seeds, "values": vals, "paper": ref,
                                     "paper_outside": _paper_outside(ref, metric, cell["lo"], cell["hi"])}
-                if metric in _RATES and n_seeds >= 2:  # the spread between seeds, which Wilson leaves out
-                    cells[metric][d]["seeds_lo"], cells[metric][d]["seeds_hi"] = bootstrap_mean_interval(
-                        [v for v in vals if v is not None], confidence, resamples, seed)
         eps = sorted({reports[k]["episodes"] for k in reports if k[0] == method})
         methods.append({"method": method, "label": mruns[0].label, "seeds": [r.seed for r in mruns],
                         "episodes": eps, "cells": cells,
                         "paper_table": None if prow is None else
                         f"Table {paper.PAPER_TABLES[prow.table].number} ({prow.table})"})
-    return {"densities": densities, "metrics": list(TABLE_METRICS), "confidence": confidence,
-            "resamples": int(resamples), "methods": methods}
+    table = {"densities": densities, "metrics": list(TABLE_METRICS), "confidence": confidence,
+             "resamples": int(resamples), "methods": methods}
+    table["coverage"] = table_coverage(table)
+    return table
 
 
 _DIGITS = {"success_rate": 1, "collision_rate": 3, "average_cost": 3, "average_time": 2, "average_time_to_merge": 2}
@@ -402,7 +424,7 @@ def _footnote(table: dict) -> list[str]:
     seeds = "; ".join(f"{r['label']} {_n_seeds(r)} seed{'s' if _n_seeds(r) != 1 else ''}" if _n_seeds(r)
                       else f"{r['label']} one run" for r in table["methods"])
     one = [r["label"] for r in table["methods"]
-           if any(c["interval"] == OVER_EPISODES for cs in r["cells"].values() for c in cs.values())]
+           if any(c["interval"] in (OVER_EPISODES, WILSON) for cs in r["cells"].values() for c in cs.values())]
     ttm = [c["mean"] for r in table["methods"] for c in r["cells"].get("average_time_to_merge", {}).values()
            if c["mean"] is not None]
     lo, hi = (f"{min(ttm):.1f}", f"{max(ttm):.1f}") if ttm else ("", "")
@@ -411,15 +433,15 @@ def _footnote(table: dict) -> list[str]:
     return [
         f"Ours: {seeds}; {'/'.join(map(str, eps))} evaluation episodes per density and seed (the same scenes for "
         f"every method), greedy policy, the method's own shield. A cell is mean [{pct} interval].",
-        "Intervals: success % and collision pool every episode of every seed (the pooled rate, "
-        + ("equal to the mean over seeds since each seed has the same number of episodes" if len(eps) <= 1 else
-           "which weighs each seed by its number of episodes") + ") with the Wilson score interval; cost (per "
-        "episode), time s and merge s (successful episodes) are means over seeds with a percentile bootstrap over "
-        f"seeds ({resamples} resamples)"
-        + (f"; for {', '.join(one)} (one seed or one run) the bootstrap is over that run's episodes and measures "
-           "evaluation noise only" if one else "")
-        + ". The Wilson interval counts episodes as independent and leaves out how much training seeds differ; "
-        "table.json gives the bootstrap over seeds of the per-seed rates beside it (seeds_lo, seeds_hi).",
+        "Intervals: the training seed is the unit of replication. Every cell over two or more seeds is the mean "
+        "of one value per seed (its success %, collision rate, mean cost, mean time s and merge s over its "
+        f"successful episodes) with the Student t {pct} interval over those values, clipped to where the metric "
+        "can lie (a rate to [0, 100] % or [0, 1], a cost to ≥ 0): it is as wide as the seeds differ, however many "
+        "episodes each seed has."
+        + (f" For {', '.join(one)} (one seed or one run) there is no spread over seeds to measure: a rate has the "
+           f"Wilson interval of that run's episodes and a mean a bootstrap over them ({resamples} resamples), its "
+           "evaluation noise only." if one else "")
+        + coverage_text(table),
         "\\* the paper's number lies outside our interval (a printed number counts as inside when any value that "
         "rounds to it does).",
         "Time s is start to goal; the paper's \"average time\" column (its text says time to merge) is compared with "
@@ -438,10 +460,10 @@ def _separable_section(table: dict, reference: str = "sacd-lag-tm", density: str
     lo, hi = wilson_interval(k, eps, table["confidence"])
     text = (f"- Collision rate: {k} collisions in {eps} episodes (rate {k / eps:.3f}, the paper's typical value) has "
             f"a {pct} Wilson interval of [{lo:.3f}, {hi:.3f}], so rates near 0.005 cannot be told apart on one "
-            "seed's evaluation")
+            "policy's evaluation")
     if seeds > 1:
-        plo, phi = wilson_interval(k * seeds, eps * seeds, table["confidence"])
-        text += f"; pooled over {seeds} seeds ({k * seeds} in {eps * seeds}) it is [{plo:.4f}, {phi:.4f}]"
+        text += (f"; over {seeds} seeds a cell's interval is set by how much the seeds' own rates differ, which no "
+                 "number of episodes per seed narrows")
     lines = ["### What these seeds and episodes can separate", "", text + "."]
     labels = {r["method"]: r["label"] for r in table["methods"]}
     if reference in labels and density in table["densities"]:
@@ -462,11 +484,7 @@ def _separable_section(table: dict, reference: str = "sacd-lag-tm", density: str
             for d in table["densities"]:
                 c = r["cells"][m][d]
                 if c["paper_outside"]:
-                    txt = f"{r['label']} {_SHORT[m]} {d}"
-                    if "seeds_lo" in c and not _paper_outside(c["paper"], m, c["seeds_lo"], c["seeds_hi"]):
-                        txt += (f" (inside the bootstrap over seeds, [{_fmt(c['seeds_lo'], m)}, "
-                                f"{_fmt(c['seeds_hi'], m)}]: the seeds differ more than their episodes do)")
-                    outside.append(txt)
+                    outside.append(f"{r['label']} {_SHORT[m]} {d}")
     lines.append(f"- The paper's number lies outside our interval for: {', '.join(outside) or 'no cell'}.")
     return lines
 
