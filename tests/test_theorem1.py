@@ -25,7 +25,7 @@ def test_wilson_interval_known_values_and_bad_input():
     assert wilson_interval(10, 10)[1] == 1.0
     with pytest.raises(ValueError, match="n=0"):
         wilson_interval(0, 0)
-    with pytest.raises(ValueError, match="k=11"):
+    with pytest.raises(ValueError, match="successes=11"):
         wilson_interval(11, 10)
 
 
