@@ -368,6 +368,26 @@ def test_holm_by_hand():
             S.holm(bad)
 
 
+def test_a_confirmatory_pair_of_hypotheses_read_with_paired_tests_and_holm():
+    """Two one-sided paired hypotheses on five seeds, H1 'a lower' and H2 'a higher', corrected together:
+    Holm over two compares the smaller p with 0.025 and then the larger with 0.05."""
+    t90, t10 = [5.60, 5.71, 5.64, 5.80, 5.66], [5.68, 5.75, 5.70, 5.83, 5.69]  # H1: time at 90 % lower
+    c90, c10 = [0.031, 0.029, 0.036, 0.030, 0.041], [0.027, 0.030, 0.029, 0.026, 0.033]  # H2: cost at 90 % higher
+    h1, h2 = S.paired_test(t90, t10, "less"), S.paired_test(c90, c10, "greater")
+    assert h1.p == pytest.approx(sps.ttest_rel(t90, t10, alternative="less").pvalue)
+    assert h2.p == pytest.approx(sps.ttest_rel(c90, c10, alternative="greater").pvalue)
+    assert h1.bound < 0 < h2.bound and h1.hi < 0 < h2.lo  # both one-sided bounds on the claimed side of 0
+    adjusted, rejected = S.holm([h1.p, h2.p])
+    small, large = sorted([h1.p, h2.p])
+    assert sorted(adjusted) == pytest.approx([2 * small, max(2 * small, large)])
+    assert rejected == [a <= 0.05 for a in adjusted]
+    # by hand: the smaller p passes 0.025, so the larger is compared with 0.05 ...
+    assert S.holm([0.03, 0.02]) == ([0.04, 0.04], [True, True])
+    assert S.holm([0.02, 0.06]) == ([0.04, 0.06], [True, False])
+    # ... and where the smaller fails 0.025 the larger is not tested at all, however small it is on its own
+    assert S.holm([0.026, 0.03]) == ([0.052, 0.052], [False, False])
+
+
 def test_power_matches_a_simulation_and_the_seeds_for_80_percent():
     rng = np.random.default_rng(4)
     a, b = rng.normal(0.1, 0.1, (20000, 5)), rng.normal(0.0, 0.1, (20000, 5))
