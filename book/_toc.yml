@@ -7,6 +7,7 @@ parts:
       - file: lessons/01_merge_as_cmdp
       - file: lessons/02_fuzzy_cost_limits
       - file: lessons/03_bicycle_mpc
+      - file: lessons/04_measuring_policies
       - file: lessons/04_action_shield
       - file: lessons/05_lagrangian_sacd
       - file: lessons/06_baselines_and_ablations

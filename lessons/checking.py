@@ -31,7 +31,7 @@ arguments to :func:`check`; the test raises ``AssertionError(hint)`` (one ``✗`
 
 Whatever else goes wrong (the answer cell not run yet, an answer that raises) is reported on a ``✗``
 line too, so "Run all" on a fresh notebook always reaches the end, as otter-grader's ``check`` does.
-The cases, references and known mistakes of lessons 01-03 are in this module, not in the check
+The cases, references and known mistakes of the lessons' function exercises are in this module, not in the check
 cells, so that no answer or reference value stands in a notebook.
 """
 
@@ -54,7 +54,8 @@ __all__ = ["NotAnswered", "Failures", "Case", "Mistake", "answered", "check", "c
            "library_call", "named_answers", "check_gap", "check_step_cost", "check_safe_weight",
            "check_primal_dual", "check_driver", "check_trap", "check_strengths", "check_cost_limit",
            "check_tighter", "check_rising_band", "check_input_jacobian", "check_linearise",
-           "check_steering_weight", "check_smallest_horizon"]
+           "check_steering_weight", "check_smallest_horizon", "check_wilson", "check_seed_interval",
+           "check_seed_bootstrap", "check_paired_p"]
 
 TICK, CROSS = "✓", "✗"
 NOT_ANSWERED = "not answered yet: replace each ... in the exercise cell above and run it"
@@ -1302,3 +1303,410 @@ def check_smallest_horizon(label: str, horizon, lane_change) -> None:
         return f"N = {N}: below it, LEFT overshoots by 0.25 m or more"
 
     check(label, test)
+
+
+# ======================================================================================================
+# Lesson 04: measuring policies (intervals over episodes and over training seeds)
+# ======================================================================================================
+
+def _outside_shortcut(label: str, fn, owner: str, names: Sequence[str], instead: str) -> bool:
+    """Print the shortcut line and return True if ``fn`` reads one of ``names`` (a function of another
+    library, e.g. scipy's, that does the whole exercise), by attribute or global name."""
+    if not isinstance(fn, FunctionType):
+        return False
+    seen = set()
+
+    def scan(func, level):
+        if id(func) in seen or not isinstance(func, FunctionType):
+            return None
+        seen.add(id(func))
+        for code in _code_objects(func.__code__):
+            for ins in dis.get_instructions(code):
+                if ins.opname in ("LOAD_ATTR", "LOAD_METHOD", "LOAD_GLOBAL", "LOAD_NAME", "IMPORT_FROM") \
+                        and ins.argval in names:
+                    return ins.argval
+                if level and ins.opname in ("LOAD_GLOBAL", "LOAD_NAME"):
+                    v = func.__globals__.get(ins.argval)
+                    if isinstance(v, FunctionType) and v.__globals__ is func.__globals__ and (found := scan(v, level - 1)):
+                        return found
+        return None
+
+    name = scan(fn, 3)
+    if name:
+        print(f"{CROSS} {label}: your function calls {owner}'s {name}, {SHORTCUT}: {instead}")
+    return bool(name)
+
+
+def _z(confidence: float, two_sided: bool = True) -> float:
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf((1 + confidence) / 2 if two_sided else confidence)
+
+
+def _wilson_variant(k, n, confidence=0.95, *, two_sided=True, fixed=False, shift=True, root_z2=True,
+                    denominator=True, wald=False, clip=False):
+    """The Wilson score interval, with switches for the known mistakes (``wald``: the normal approximation)."""
+    z = fixed if not isinstance(fixed, bool) else _z(0.95 if fixed else confidence, two_sided)
+    p, z2 = k / n, z * z
+    if wald:
+        lo, hi = p - z * math.sqrt(p * (1 - p) / n), p + z * math.sqrt(p * (1 - p) / n)
+    else:
+        den = 1 + z2 / n
+        centre = (p + z2 / (2 * n)) / den if shift else p
+        half = z * math.sqrt(p * (1 - p) / n + (z2 / (4 * n * n) if root_z2 else 0.0)) / (den if denominator else 1.0)
+        lo, hi = centre - half, centre + half
+    if clip:
+        lo, hi = max(lo, 0.0), min(hi, 1.0)
+    return np.array([lo, hi])
+
+
+@named_answers
+def check_wilson(label: str, fn) -> None:
+    """Exercise 04-1: ``fn(k, n, confidence) -> (lo, hi)``, the Wilson score interval, against mergelab's."""
+    from mergelab.core import intervals
+    from mergelab.sim import theorem1
+
+    if _outside_shortcut(label, fn, "another library", ("proportion_ci", "proportion_confint"),
+                         "compute the interval yourself from the formula above (the normal quantile is fine)"):
+        return
+    rng = np.random.default_rng(2503)
+    cases = []
+    for k, n, c in ((0, 20, 0.95), (20, 20, 0.95), (0, 1, 0.95), (1, 1, 0.9), (3, 10, 0.95), (1, 7, 0.8),
+                    (2, 400, 0.95), (398, 400, 0.95), (1999, 2000, 0.99), (37, 50, 0.9), (7, 12, 0.8),
+                    (0, 400, 0.99), (5, 5, 0.5), (68, 100, 0.95)):
+        cases.append(Case(f"k = {k} of n = {n}, confidence {c}", (k, n, c)))
+    for _ in range(8):
+        n = int(rng.integers(2, 3000))
+        k, c = int(rng.integers(0, n + 1)), float(rng.choice([0.8, 0.9, 0.95, 0.99]))
+        cases.append(Case(f"k = {k} of n = {n}, confidence {c}", (k, n, c)))
+    cases.append(Case("k = 3 of n = 10, confidence left at its default", (3, 10),
+                      hint="the confidence should default to 0.95"))
+
+    def reference(k, n, c=0.95):
+        return np.array(intervals.wilson_interval(k, n, c))
+
+    w = _wilson_variant
+    mistakes = [
+        Mistake("that is the Wald interval p̂ ± z√(p̂(1 − p̂)/n), which shrinks to a point at k = 0 and k = n: "
+                "solve the score inequality for p instead", variant=lambda *a: w(*a, wald=True)),
+        Mistake("that is the Wald interval p̂ ± z√(p̂(1 − p̂)/n), which shrinks to a point at k = 0 and k = n: "
+                "solve the score inequality for p instead", variant=lambda *a: w(*a, wald=True, clip=True)),
+        Mistake("z must leave (1 − c)/2 in each tail of a two-sided interval: Φ⁻¹((1 + c)/2), not Φ⁻¹(c)",
+                variant=lambda *a: w(*a, two_sided=False)),
+        Mistake("use the confidence you are given: z depends on it", variant=lambda *a: w(*a, fixed=True)),
+        Mistake("use the confidence you are given: z depends on it", variant=lambda *a: w(*a, fixed=1.96)),
+        Mistake("the centre moves too, towards 1/2: (p̂ + z²/2n)/(1 + z²/n), not p̂",
+                variant=lambda *a: w(*a, shift=False)),
+        Mistake("the centre moves too, towards 1/2: (p̂ + z²/2n)/(1 + z²/n), not p̂",
+                variant=lambda *a: w(*a, shift=False, clip=True)),
+        Mistake("under the square root goes z²/4n² as well as p̂(1 − p̂)/n (it keeps the interval open at k = 0 and k = n)",
+                variant=lambda *a: w(*a, root_z2=False)),
+        Mistake("divide the half-width by 1 + z²/n as well as the centre",
+                variant=lambda *a: w(*a, denominator=False)),
+        Mistake("divide the half-width by 1 + z²/n as well as the centre",
+                variant=lambda *a: w(*a, denominator=False, clip=True)),
+    ]
+    check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-8,
+                   replaces=[(intervals, "wilson_interval"), (theorem1, "wilson_interval")],
+                   hint="solve |p̂ − p| ≤ z√(p(1 − p)/n) for p: the two roots of the quadratic",
+                   note=f"your interval agrees with mergelab's on all {len(cases)} cases, k = 0 and k = n included "
+                        f"(to 1e-8)")
+
+
+def _seed_t_variant(episodes, confidence=0.95, *, dist="t", ddof=1, df_shift=1, pooled=False, two_sided=True,
+                    fixed=False):
+    """The Student t interval over seed means, with switches for the known mistakes."""
+    from scipy import stats
+
+    c = 0.95 if fixed else confidence
+    x = (np.concatenate([np.asarray(e, float) for e in episodes]) if pooled
+         else np.array([np.mean(np.asarray(e, float)) for e in episodes]))
+    n = len(x)
+    q = (1 + c) / 2 if two_sided else c
+    crit = float(stats.norm.ppf(q)) if dist == "z" else float(stats.t.ppf(q, n - df_shift))
+    half = crit * float(np.std(x, ddof=ddof)) / math.sqrt(n)
+    return np.array([x.mean() - half, x.mean() + half])
+
+
+def _seed_data(rng, seeds, episodes, mean, sd, kind="success"):
+    """Per-episode values of ``seeds`` simulated training runs: each seed's rate (or mean cost) drawn around
+    ``mean`` with spread ``sd`` between seeds, its episodes drawn around it."""
+    if isinstance(episodes, int):
+        episodes = [episodes] * seeds
+    out = []
+    for m in episodes:
+        level = float(np.clip(rng.normal(mean, sd), 0.01, 0.995))
+        if kind == "success":
+            out.append((rng.random(m) < level).astype(float))
+        else:  # costs: mostly 0, now and then a rule break (0.5) or a collision (1 + 0.5)
+            u = rng.random(m)
+            out.append(np.where(u < level * 0.2, 1.5, np.where(u < level, 0.5, 0.0)) * rng.uniform(0.9, 1.1, m))
+    return out
+
+
+@named_answers
+def check_seed_interval(label: str, fn) -> None:
+    """Exercise 04-2: ``fn(episodes, confidence) -> (lo, hi)``, the t interval over seed means, against mergelab's."""
+    from mergelab.core import intervals
+
+    rng = np.random.default_rng(2624)
+    specs = [("5 seeds x 1000 episodes of success (1/0)", 5, 1000, 0.95, 0.03, "success", 0.95),
+             ("3 seeds x 400 episodes of success", 3, 400, 0.9, 0.04, "success", 0.95),
+             ("2 seeds x 50 episodes of success", 2, 50, 0.7, 0.1, "success", 0.95),
+             ("4 seeds x 300 episode costs", 4, 300, 0.1, 0.05, "cost", 0.95),
+             ("10 seeds with 20 to 500 episodes each", 10, [20, 500, 60, 300, 45, 120, 250, 80, 400, 35], 0.8, 0.06,
+              "success", 0.95),
+             ("5 seeds x 200 episodes, confidence 0.9", 5, 200, 0.85, 0.05, "success", 0.9),
+             ("3 seeds x 1000 episodes, confidence 0.99", 3, 1000, 0.97, 0.02, "success", 0.99),
+             ("6 seeds x 100 episode costs, confidence 0.8", 6, 100, 0.2, 0.08, "cost", 0.8)]
+    cases = [Case(name, (_seed_data(rng, s, m, mu, sd, kind), c)) for name, s, m, mu, sd, kind, c in specs]
+    cases.append(Case("3 seeds x 400 episodes, confidence left at its default",
+                      (_seed_data(rng, 3, 400, 0.9, 0.04),), hint="the confidence should default to 0.95"))
+
+    def reference(episodes, c=0.95):
+        return np.array(intervals.seed_interval([np.mean(e) for e in episodes], c))
+
+    v = _seed_t_variant
+    pooled = ("the unit of replication is the training seed: take each seed's mean first, then the interval over "
+              "those n means, not over all episodes pooled")
+    mistakes = [
+        Mistake(pooled, variant=lambda *a: v(*a, pooled=True)),
+        Mistake(pooled, variant=lambda *a: v(*a, pooled=True, dist="z")),
+        Mistake("with a handful of seeds the spread s is itself uncertain: use Student's t quantile with n − 1 "
+                "degrees of freedom, not the normal z", variant=lambda *a: v(*a, dist="z")),
+        Mistake("s is the sample standard deviation of the seed means: divide by n − 1 (np.std(..., ddof=1))",
+                variant=lambda *a: v(*a, ddof=0)),
+        Mistake("Student's t has n − 1 degrees of freedom here, not n", variant=lambda *a: v(*a, df_shift=0)),
+        Mistake("a two-sided interval leaves (1 − c)/2 in each tail: the quantile of (1 + c)/2, not of c",
+                variant=lambda *a: v(*a, two_sided=False)),
+        Mistake("use the confidence you are given: the quantile depends on it", variant=lambda *a: v(*a, fixed=True)),
+    ]
+    check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-9, rtol=1e-9,
+                   replaces=[(intervals, "seed_interval"), (intervals, "t_interval"), (intervals, "paired_interval"),
+                             (intervals, "welch_interval")],
+                   hint="mean of the seed means ± t_{(1+c)/2, n−1} s/√n, with s the sample standard deviation of "
+                        "the seed means",
+                   note=f"your interval agrees with mergelab's seed_interval on all {len(cases)} cases (to 1e-9)")
+
+
+BOOTSTRAP_CHECK_RESAMPLES = 1_000
+"""Resamples the check asks of the learner's bootstrap; its reference draws twenty times as many."""
+BOOTSTRAP_TOLERANCE = 0.15
+"""A bootstrap end may differ from the reference by this fraction of the reference width (the Monte Carlo
+noise of both ends stays under a tenth of the width at these resamples, on every case here)."""
+
+
+def _boot_means(episodes, resamples, rng, *, seeds=True, within=True, pooled=False, by_episode=False):
+    """``resamples`` bootstrap means of per-seed ``episodes`` (vectorised, independent of the learner's code).
+
+    Resample ``n`` seeds with replacement, then the episodes of each drawn seed with replacement, and
+    average the drawn seeds' means; the switches give the known mistakes (``pooled``: episodes of all
+    seeds resampled together; ``seeds=False``: every seed kept once; ``within=False``: episodes not
+    resampled; ``by_episode``: all drawn episodes averaged together). A 0/1 seed's resampled mean is
+    drawn as binomial / m, which is the same distribution.
+    """
+    eps = [np.asarray(e, dtype=float) for e in episodes]
+    n = len(eps)
+
+    def resampled(x, count):
+        m = len(x)
+        if np.all((x == 0) | (x == 1)):
+            return rng.binomial(m, x.mean(), count) / m
+        out, step = np.empty(count), max(1, 2_000_000 // m)
+        for s in range(0, count, step):
+            k = min(step, count - s)
+            out[s:s + k] = x[rng.integers(0, m, (k, m))].mean(axis=1)
+        return out
+
+    if pooled:
+        return resampled(np.concatenate(eps), resamples)
+    pick = rng.integers(0, n, (resamples, n)) if seeds else np.broadcast_to(np.arange(n), (resamples, n))
+    total, weight = np.zeros(resamples), np.zeros(resamples)
+    for j, x in enumerate(eps):
+        rows = np.nonzero(pick == j)[0]
+        draw = resampled(x, len(rows)) if within else np.full(len(rows), x.mean())
+        w = len(x) if by_episode else 1.0
+        np.add.at(total, rows, draw * w)
+        np.add.at(weight, rows, w)
+    return total / weight
+
+
+def _boot_interval(episodes, confidence, resamples, seed, *, fixed=False, percent_mixup=False, **switches):
+    means = _boot_means(episodes, resamples, np.random.default_rng(seed), **switches)
+    c = 0.95 if fixed else confidence
+    q = np.array([(1 - c) / 2, (1 + c) / 2])
+    return np.quantile(means, q / 100 if percent_mixup else q)
+
+
+_BOOT_VARIANTS = {"pooled": {"pooled": True}, "within": {"seeds": False}, "seeds": {"within": False},
+                  "by_episode": {"by_episode": True}, "fixed": {"fixed": True}, "percent": {"percent_mixup": True}}
+"""The known mistakes of the seeds-then-episodes bootstrap, as switches of :func:`_boot_interval`."""
+
+
+@named_answers
+def check_seed_bootstrap(label: str, fn) -> None:
+    """Exercise 04-3: ``fn(episodes, confidence, resamples, rng) -> (lo, hi)``, the seeds-then-episodes bootstrap,
+    against an independent vectorised reference (to a Monte Carlo tolerance) and on cases built so that each
+    known mistake shows plainly (an interval of no width where the answer has one, a shifted centre)."""
+    rng = np.random.default_rng(3)
+    same = (rng.random(100) < 0.75).astype(float)
+    specs = [
+        ("5 seeds x 1000 episodes of success, seeds a few points apart", _seed_data(rng, 5, 1000, 0.93, 0.03), 0.95),
+        ("3 seeds x 100 episode costs", _seed_data(rng, 3, 100, 0.15, 0.06, "cost"), 0.95),
+        ("6 seeds whose episodes are all alike within each seed",
+         [np.full(50, v) for v in (0.2, 0.5, 0.9, 0.6, 0.35, 0.75)], 0.95),
+        ("6 seeds holding the same episodes in another order", [rng.permutation(same) for _ in range(6)], 0.95),
+        ("5 seeds x 200 episodes, confidence 0.8", _seed_data(rng, 5, 200, 0.85, 0.05), 0.8),
+        ("5 seeds, four of 20 episodes and one of 2000",
+         [(rng.random(m) < p).astype(float) for m, p in ((20, 0.5), (20, 0.55), (2000, 0.95), (20, 0.45), (20, 0.6))],
+         0.95),
+    ]
+    ref_resamples = 20 * BOOTSTRAP_CHECK_RESAMPLES
+    cases = []
+    for k, (name, eps, c) in enumerate(specs):
+        ref = _boot_interval(eps, c, ref_resamples, 100 + k)
+        extra = {"episodes": eps, "confidence": c, "seed": 200 + k, "ref": ref, "width": float(ref[1] - ref[0])}
+        cases.append(Case(name, (eps, c, BOOTSTRAP_CHECK_RESAMPLES, np.random.default_rng(7 + k)), extra=extra))
+
+    def pair(got):
+        try:
+            arr = np.asarray(got, dtype=float)
+        except Exception:  # noqa: BLE001
+            return None
+        return arr if arr.shape == (2,) and np.all(np.isfinite(arr)) else None
+
+    def near(got, target, width):
+        arr = pair(got)
+        return arr is not None and bool(np.all(np.abs(arr - target) <= BOOTSTRAP_TOLERANCE * width + 1e-9))
+
+    def variant(case, key):
+        x = case.extra
+        if key not in x:  # computed only for a failing case
+            x[key] = _boot_interval(x["episodes"], x["confidence"], ref_resamples, x["seed"], **_BOOT_VARIANTS[key])
+        return x[key]
+
+    def judge(got, case):
+        arr = pair(got)
+        if arr is None:
+            return "return a pair of finite numbers (lo, hi)"
+        if arr[0] > arr[1]:
+            return "lo is above hi: the lower percentile first"
+        if near(arr, case.extra["ref"], case.extra["width"]):
+            return None
+        width = arr[1] - arr[0]
+        return "not the seeds-then-episodes percentile interval: " + (
+            "too narrow" if width < (1 - 2 * BOOTSTRAP_TOLERANCE) * case.extra["width"] else
+            "too wide" if width > (1 + 2 * BOOTSTRAP_TOLERANCE) * case.extra["width"] else "in the wrong place")
+
+    def spot(*keys):
+        """The result is that of every mistake in ``keys`` (to the tolerance of each one's own width)."""
+        def matches(got, case):
+            return all(near(got, variant(case, k), float(np.diff(variant(case, k))[0])) or
+                       near(got, variant(case, k), 0.2 * case.extra["width"]) for k in keys)
+        return matches
+
+    def low_corner(got, case):
+        """Both ends in the far lower tail: percentiles asked for as fractions of a percent."""
+        arr, ref = pair(got), case.extra["ref"]
+        return arr is not None and arr[1] < ref[0] + 0.25 * case.extra["width"]
+
+    mistakes = [
+        Mistake("your interval holds only the episodes' noise: draw n seeds with replacement first, then episodes "
+                "within each drawn seed", spot=spot("pooled", "within")),
+        Mistake("you resampled the episodes of all seeds pooled, as if episodes were the unit: draw n seeds with "
+                "replacement first, then episodes within each drawn seed", spot=spot("pooled")),
+        Mistake("draw the seeds too, n of them with replacement: keeping each seed once leaves out how much the "
+                "seeds differ", spot=spot("within")),
+        Mistake("after drawing the seeds, resample the episodes within each drawn seed as well", spot=spot("seeds")),
+        Mistake("average the drawn seeds' means (each seed counts once), not all their drawn episodes together",
+                spot=spot("by_episode")),
+        Mistake("use the confidence you are given: the percentiles are (1 − c)/2 and (1 + c)/2", spot=spot("fixed")),
+        Mistake("np.percentile takes percents (0 to 100), np.quantile fractions",
+                spot=lambda got, case: spot("percent")(got, case) or low_corner(got, case)),
+    ]
+
+    def reproducible():
+        eps = specs[1][1]
+        try:
+            a = fn(eps, 0.95, 200, np.random.default_rng(11))
+            b = fn(eps, 0.95, 200, np.random.default_rng(11))
+        except Exception as err:  # noqa: BLE001 - the learner's error is a failing check
+            return [f"called twice with the same generator seed, your function raised {type(err).__name__}"]
+        if pair(a) is None or pair(b) is None or not np.array_equal(pair(a), pair(b)):
+            return [("draw every random number from the generator rng you are given (rng.integers, rng.choice): "
+                     "the same generator seed should give the same interval")]
+        return []
+
+    check_function(label, fn, cases, judge=judge, mistakes=mistakes, extra=reproducible,
+                   hint="resample seeds, then episodes within each drawn seed, and take percentiles of the means",
+                   note=f"your bootstrap agrees with an independent one on all {len(cases)} cases (within its Monte "
+                        f"Carlo noise) and the same generator seed gives the same interval")
+
+
+def _paired_variant(a, b, *, paired=True, equal_var=False, sided="less", dist="t", ddof=1, df_shift=1):
+    """One-sided p of "a lower than b" over seeds, with switches for the known mistakes."""
+    from scipy import stats
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not paired:
+        res = stats.ttest_ind(a, b, equal_var=equal_var, alternative="less" if sided == "less" else "two-sided")
+        return float(res.pvalue)
+    d = a - b
+    n = len(d)
+    t = d.mean() / (np.std(d, ddof=ddof) / math.sqrt(n))
+    cdf = (lambda x: stats.norm.cdf(x)) if dist == "z" else (lambda x: stats.t.cdf(x, n - df_shift))
+    if sided == "less":
+        return float(cdf(t))
+    if sided == "greater":
+        return float(1 - cdf(t))
+    return float(2 * min(cdf(t), 1 - cdf(t)))
+
+
+@named_answers
+def check_paired_p(label: str, fn) -> None:
+    """Exercise 04-4: ``fn(a, b) -> p``, the one-sided paired t test of "a lower than b", against scipy."""
+    from scipy import stats as scipy_stats
+
+    from mergelab.core import intervals
+    from mergestudy import stats
+
+    if _outside_shortcut(label, fn, "scipy", ("ttest_rel", "ttest_1samp"),
+                         "compute t from the per-seed differences and its p yourself (scipy.stats.t.cdf is fine)"):
+        return
+    rng = np.random.default_rng(90)
+
+    def settings(n, effect, seed_sd=0.3, noise=0.03):
+        base = 5.7 + rng.normal(0, seed_sd, n)  # each seed's own luck, shared by both settings
+        return ((base + effect + rng.normal(0, noise, n)).round(4), (base + rng.normal(0, noise, n)).round(4))
+
+    cases = []
+    for name, n, effect in (("5 seeds, a lower by a little", 5, -0.05), ("3 seeds, a lower", 3, -0.08),
+                            ("8 seeds, a higher", 8, 0.04), ("4 seeds, no difference", 4, 0.0),
+                            ("10 seeds, a lower by very little", 10, -0.01), ("6 seeds, a higher by a lot", 6, 0.2)):
+        a, b = settings(n, effect)
+        cases.append(Case(name, (a, b)))
+
+    def reference(a, b):
+        return float(scipy_stats.ttest_rel(a, b, alternative="less").pvalue)
+
+    v = _paired_variant
+    unpaired = ("the same seeds were measured twice: test the mean of the per-seed differences a − b; an unpaired "
+                "test leaves each seed's own luck in both sides")
+    mistakes = [
+        Mistake(unpaired, variant=lambda a, b: v(a, b, paired=False)),
+        Mistake(unpaired, variant=lambda a, b: v(a, b, paired=False, equal_var=True)),
+        Mistake("the claim has a direction: give the one-sided p, P(T ≤ t), not the two-sided one",
+                variant=lambda a, b: v(a, b, sided="two")),
+        Mistake("'a lower than b' is a negative mean difference a − b: its p is the lower tail, P(T ≤ t)",
+                variant=lambda a, b: v(a, b, sided="greater")),
+        Mistake("use Student's t with n − 1 degrees of freedom for the p, not the normal distribution",
+                variant=lambda a, b: v(a, b, dist="z")),
+        Mistake("the standard deviation of the differences divides by n − 1 (ddof=1)",
+                variant=lambda a, b: v(a, b, ddof=0)),
+        Mistake("t has n − 1 degrees of freedom here, not n", variant=lambda a, b: v(a, b, df_shift=0)),
+    ]
+    check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-9, rtol=1e-7,
+                   replaces=[(intervals, "paired_interval"), (intervals, "seed_interval"), (stats, "paired_test"),
+                             (stats, "welch_test")],
+                   hint="t = mean(d) / (s_d / √n) with d = a − b per seed, and p = P(T_{n−1} ≤ t)",
+                   note=f"your p agrees with scipy's paired t test on all {len(cases)} cases")

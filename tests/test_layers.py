@@ -143,12 +143,14 @@ def test_no_import_cycle():
 
 @pytest.mark.parametrize("number", METHOD_ONLY_LESSONS)
 def test_early_lessons_import_only_the_method(number):
-    notebook = next((REPO / "lessons").glob(f"{number}_*.ipynb"))
-    code = "\n".join("".join(c["source"]) for c in json.loads(notebook.read_text())["cells"]
-                     if c["cell_type"] == "code")
-    code = "\n".join(line for line in code.splitlines() if not line.lstrip().startswith(("%", "!")))
-    study = [mod for mod, _ in imports(ast.parse(code)) if mod.split(".")[0] == "mergestudy"]
-    assert study == [], f"lesson {number} imports {study}"
+    notebooks = sorted((REPO / "lessons").glob(f"{number}_*.ipynb"))  # two lessons may share a number
+    assert notebooks, f"no lesson {number}"
+    for notebook in notebooks:
+        code = "\n".join("".join(c["source"]) for c in json.loads(notebook.read_text())["cells"]
+                         if c["cell_type"] == "code")
+        code = "\n".join(line for line in code.splitlines() if not line.lstrip().startswith(("%", "!")))
+        study = [mod for mod, _ in imports(ast.parse(code)) if mod.split(".")[0] == "mergestudy"]
+        assert study == [], f"{notebook.name} imports {study}"
 
 
 def test_modules_stay_small():

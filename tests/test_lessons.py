@@ -4,7 +4,8 @@ nbval runs every lesson with its solutions injected (lessons/conftest.py); here 
 on the placeholder and on every stored wrong answer and library shortcut, in a kernel that executes
 only the lesson cells the check needs. The lessons in ``HINTED`` hold every exercise to the full
 standard: at least two wrong answers, each with the hint its check must print, a shortcut for
-every ``implement`` exercise, and no number in a check cell; a lesson joins by being added there.
+every ``implement`` exercise, and no number in a check cell; a lesson joins by being added there
+(by its number, or by its file stem where two lessons share a number).
 """
 
 from __future__ import annotations
@@ -28,14 +29,20 @@ from checking import SHORTCUT  # noqa: E402
 NOTEBOOKS = lessons()
 IDS = [p.stem for p in NOTEBOOKS]
 CITATION = "arXiv:2503.02624"
-HINTED = {"01", "02", "03"}
-"""Lessons whose every wrong answer names the hint it must get (the others need only a ✗)."""
+HINTED = {"01", "02", "03", "04_measuring_policies"}
+"""Lessons whose every wrong answer names the hint it must get (the others need only a ✗): a number
+names every lesson of that number, a file stem one lesson."""
 MIN_FUNCTION_LINES = 5
 """An ``implement`` exercise asks for a piece of the paper: a function of at least this many lines."""
 
 
-def test_there_are_seven_lessons():
-    assert len(NOTEBOOKS) == 7, [p.name for p in NOTEBOOKS]
+def hinted(path: Path) -> bool:
+    """Whether the lesson at ``path`` is held to the full standard (see ``HINTED``)."""
+    return path.name[:2] in HINTED or path.stem in HINTED
+
+
+def test_there_are_eight_lessons():
+    assert len(NOTEBOOKS) == 8, [p.name for p in NOTEBOOKS]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
@@ -82,13 +89,13 @@ def test_exercises_are_tagged_and_have_solutions(path):
         assert wrong and all(w.code for w in e.wrong), f"{e.id}: store at least one wrong answer"
         assert re.search(r"\bcheck\w*\(", nb.cells[e.check].source), f"{e.id}: the check cell calls no check"
         assert not shortcuts or e.implement, f"{e.id}: a shortcut is stored, but the cell is not tagged implement"
-        if lesson in HINTED:
+        if hinted(path):
             assert len(wrong) >= 2 and all(w.hint for w in wrong), \
                 f"{e.id}: store at least two wrong answers, each with '| hint: <what its check must say>'"
             assert not e.implement or shortcuts, f"{e.id} is tagged implement: store a '# %% {e.id} shortcut' block"
 
 
-@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if p.name[:2] in HINTED], ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if hinted(p)], ids=lambda p: p.stem)
 def test_checks_hold_no_answers_and_implement_asks_for_a_function(path):
     nb = nbformat.read(path, as_version=4)
     for e in exercises(path, nb):
