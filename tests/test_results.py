@@ -252,8 +252,8 @@ def test_table_of_some_methods_is_written_beside_the_full_table(sweep_dir, capsy
     from mergelab.ui import cli
 
     argv = ["table", str(sweep_dir), "--episodes", "2", "--densities", "medium", "--jobs", "1"]
-    assert cli.main([*argv, "--methods", "sacd-lag-tm", "--stem", "headline"]) == 0
-    doc = json.loads((sweep_dir / "headline.json").read_text())
+    assert cli.main([*argv, "--methods", "sacd-lag-tm", "--stem", "row"]) == 0  # headline.md is --claims's
+    doc = json.loads((sweep_dir / "row.json").read_text())
     assert [m["method"] for m in doc["methods"]] == ["sacd-lag-tm"]
     assert not (sweep_dir / "table.md").exists()
     capsys.readouterr()

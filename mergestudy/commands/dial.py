@@ -11,7 +11,11 @@ from mergelab.ui import arguments as C
 DENSITIES = ("high", "medium", "low")
 """The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
 TIGHT_BLOCK = "dial-tight/dial.md"
-"""The README block quoting the dial trained with the tight-merge cost, filled where the README has one."""
+"""The block quoting the dial trained with the tight-merge cost, filled where a --readme file has one."""
+BLOCKS = ("dial/dial.md", "sensitivity/eta.md", TIGHT_BLOCK)
+"""Every block a --readme file may hold (each file at least one): the dial, the cost limit against eta and the
+dial trained with the tight-merge cost, named by their paths under ROOT (``dial/dial.md`` is not
+``dial-tight/dial.md``)."""
 
 
 def register(subparsers) -> None:
@@ -42,10 +46,11 @@ def register(subparsers) -> None:
     p.add_argument("--gap-jitter", type=float, default=0.0, metavar="S",
                    help="with --frontier: drive scenes whose gaps differ, each gap's v_rear / rho scaled by U[1 - S, "
                    "1 + S], S in [0, 0.9] (default 0, the paper's spacing), into frontier-gaps<S>.md, .json instead")
-    p.add_argument("--readme", metavar="FILE",
-                   help="also replace FILE's blocks generated from dial.md and eta.md (between '<!-- generated ... "
-                   "dial.md -->' and '<!-- end of ... dial.md -->', and the same for eta.md), and its block from "
-                   "dial-tight/dial.md where it has one")
+    p.add_argument("--readme", metavar="FILE", action="append",
+                   help="also replace FILE's generated blocks, those it holds of dial/dial.md, sensitivity/eta.md and "
+                   "dial-tight/dial.md (each between '<!-- generated ... NAME -->' and '<!-- end of ... NAME -->'), "
+                   "keeping every other byte; may be given more than once, and each FILE must hold at least one of "
+                   "them (docs/results.md holds all three)")
     p.set_defaults(func=run)
 
 
@@ -80,9 +85,9 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
         paths.update(frontier_md=front_dir / f"{stem}.md", frontier_json=front_dir / f"{stem}.json")
     C.output_files("--out" if args.out is not None else "ROOT", paths.values())
     if args.readme is not None:
-        from mergestudy.reports.markdown_blocks import check_file
+        from mergestudy.reports.markdown_blocks import check_files
 
-        check_file(args.readme, ("dial.md", "eta.md"))
+        check_files(args.readme, BLOCKS)
     return paths
 
 
@@ -103,8 +108,8 @@ def run(args: argparse.Namespace) -> int:
             raise
         dial_table = None  # a root of dial-tight/ runs alone (such as data/dial-time/): their report only
         if args.readme is not None:
-            raise ValueError(f"--readme {args.readme!r}: {args.root} holds no dial/ runs, so there is no dial.md "
-                             "block to fill") from None
+            raise ValueError(f"--readme {args.readme[0]!r}: {args.root} holds no dial/ runs, so there is no "
+                             "dial/dial.md block to fill") from None
     written, dial, eta = [], None, None
     if dial_table is not None:
         dial = D.write_report(paths["dial_md"].parent, "dial", dial_table, D.dial_goals(dial_table), D.dial_markdown)
@@ -125,17 +130,14 @@ def run(args: argparse.Namespace) -> int:
         print(p["md"].read_text())
     print("wrote " + ", ".join(str(p) for w in written for p in w.values()))
     if args.readme is not None:
-        from mergestudy.reports.markdown_blocks import check_file, report_body, update_file
+        from mergestudy.reports.markdown_blocks import check_files, report_body, update_files
 
-        blocks = {"dial.md": report_body(dial["md"].read_text(encoding="utf-8")),
-                  "eta.md": report_body(eta["md"].read_text(encoding="utf-8"))}
-        try:  # the dial-tight block is optional: a README may quote the paper's dial only
-            check_file(args.readme, (TIGHT_BLOCK,))
-        except ValueError:
-            pass
-        else:
-            if tight is not None:
-                blocks[TIGHT_BLOCK] = report_body(tight["md"].read_text(encoding="utf-8"))
-        changed = update_file(args.readme, blocks)
-        print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its {', '.join(blocks)} blocks)")
+        made = {BLOCKS[0]: report_body(dial["md"].read_text(encoding="utf-8")),
+                BLOCKS[1]: report_body(eta["md"].read_text(encoding="utf-8"))}
+        if tight is not None:  # without dial-tight runs, a dial-tight block is left as it is
+            made[TIGHT_BLOCK] = report_body(tight["md"].read_text(encoding="utf-8"))
+        plan = {path: {name: made[name] for name in names if name in made}
+                for path, names in check_files(args.readme, BLOCKS).items()}
+        for path, changed in update_files(plan).items():
+            print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")
     return 0

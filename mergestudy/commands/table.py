@@ -10,7 +10,10 @@ from pathlib import Path
 from mergelab.ui import arguments as C
 
 STUDY_BLOCKS = ("sensitivity/sigma.md", "generalisation/generalisation.md")
-"""The README blocks quoting the σ and generalisation studies' tables, filled where the README has them."""
+"""The blocks quoting the σ and generalisation studies' tables, filled where a --readme file has them."""
+BLOCKS = ("headline.md", "table.md", "claims.md", *STUDY_BLOCKS)
+"""Every block a --readme file may hold (each file at least one): the headline (the README's), the table, the
+claims' list and the studies' tables (the results document's)."""
 
 
 def register(subparsers) -> None:
@@ -47,10 +50,13 @@ def register(subparsers) -> None:
                    "studies' tables ROOT/sensitivity/sigma.md and ROOT/generalisation/generalisation.md; the runs "
                    "outside DIR (shield/, sensitivity/, generalisation/, dial/) are read from ROOT (default: DIR's "
                    "parent)")
-    p.add_argument("--readme", metavar="FILE",
-                   help="with --claims: also replace FILE's blocks generated from table.md and claims.md (between "
-                   "'<!-- generated ... table.md -->' and '<!-- end of ... table.md -->', and the same for claims.md), "
-                   "and its blocks from sensitivity/sigma.md and generalisation/generalisation.md where it has them")
+    p.add_argument("--readme", metavar="FILE", action="append",
+                   help="with --claims: also replace FILE's generated blocks, those it holds of headline.md (the "
+                   "headline DIR/headline.md: SACD-λ-TM beside the paper at each density, the interval's coverage, the "
+                   "claims surviving Holm's correction), table.md, claims.md (its list), sensitivity/sigma.md and "
+                   "generalisation/generalisation.md (each between '<!-- generated ... NAME -->' and '<!-- end of "
+                   "... NAME -->'), keeping every other byte; may be given more than once (README.md holds the "
+                   "headline, docs/results.md the others), and each FILE must hold at least one of them")
     p.set_defaults(func=run)
 
 
@@ -78,8 +84,13 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
         from mergelab.training.methods import method_names
 
         C.names("--methods", args.methods, [*method_names(), *AGENTS])
+    from mergestudy.reports.headline import HEADLINE_FILE
+
+    if args.stem == Path(HEADLINE_FILE).stem:
+        raise ValueError(f"--stem {args.stem!r}: that is the name of the headline --claims writes "
+                         f"({HEADLINE_FILE}); give another")
     C.output_files("DIR", [out / f"{args.stem}.md", out / f"{args.stem}.csv", out / f"{args.stem}.json"]
-                   + ([out / "claims.md", out / "claims.json"] if args.claims is not None else []))
+                   + ([out / "claims.md", out / "claims.json", out / HEADLINE_FILE] if args.claims is not None else []))
     if args.claims:
         C.existing_dir("--claims", args.claims)
     if args.readme is not None:
@@ -92,11 +103,11 @@ def check(args: argparse.Namespace) -> tuple[list[str], list[str]]:
 
 
 def _check_readme(args: argparse.Namespace) -> None:
-    from mergestudy.reports.markdown_blocks import check_file
+    from mergestudy.reports.markdown_blocks import check_files
 
     if args.claims is None or args.stem != "table":
-        raise ValueError(f"--readme {args.readme!r}: give --claims too (and no --stem), so that both blocks are made")
-    check_file(args.readme, ("table.md", "claims.md"))
+        raise ValueError(f"--readme {args.readme[0]!r}: give --claims too (and no --stem), so that its blocks are made")
+    check_files(args.readme, BLOCKS)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -140,17 +151,20 @@ def run(args: argparse.Namespace) -> int:
         studies = write_study_tables(table, Path(args.claims) if args.claims else Path(args.dir).parent, args.episodes)
         if studies:
             print("wrote " + ", ".join(str(p) for p in studies.values()))
-        if args.readme is not None:
-            from mergestudy.reports.markdown_blocks import check_file, claims_list, report_body, update_file
+        from mergestudy.reports.headline import write_headline
 
-            blocks = {"table.md": R.table_markdown(table), "claims.md": claims_list(md.read_text(encoding="utf-8"))}
+        headline = write_headline(args.dir, table, K.family_summary(found))
+        print(f"wrote {headline}")
+        if args.readme is not None:
+            from mergestudy.reports.markdown_blocks import check_files, claims_list, report_body, update_files
+
+            made = {"headline.md": headline.read_text(encoding="utf-8"), "table.md": R.table_markdown(table),
+                    "claims.md": claims_list(md.read_text(encoding="utf-8"))}
             for key, name in (("sigma_md", STUDY_BLOCKS[0]), ("generalisation_md", STUDY_BLOCKS[1])):
-                try:  # the studies' blocks are optional: a README may quote the table and claims only
-                    check_file(args.readme, (name,))
-                except ValueError:
-                    continue
-                if key in studies:
-                    blocks[name] = report_body(studies[key].read_text(encoding="utf-8"))
-            changed = update_file(args.readme, blocks)
-            print(f"{'updated' if changed else 'unchanged'}: {args.readme} (its {', '.join(blocks)} blocks)")
+                if key in studies:  # a block of a study whose runs are not in yet is left as it is
+                    made[name] = report_body(studies[key].read_text(encoding="utf-8"))
+            held = check_files(args.readme, BLOCKS)
+            plan = {path: {name: made[name] for name in names if name in made} for path, names in held.items()}
+            for path, changed in update_files(plan).items():
+                print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")
     return 0

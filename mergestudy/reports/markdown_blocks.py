@@ -1,4 +1,4 @@
-"""Generated blocks of a Markdown file (the README's results table and claims list).
+"""Generated blocks of Markdown files (the README's headline, the results document's tables and reports).
 
 A block lies between two HTML comments that name the file it is generated from::
 
@@ -6,8 +6,12 @@ A block lies between two HTML comments that name the file it is generated from::
     ...
     <!-- end of data/results/table.md -->
 
-:func:`replace_block` swaps what lies between them for new text and keeps every other byte, so that
-``mergelab table ... --readme README.md`` keeps the README in step with the files it quotes.
+A block's name is the end of that path (``"table.md"``, ``"dial/dial.md"``), matched where a path component
+starts: ``"dial/dial.md"`` names ``data/dial/dial.md`` and not ``data/dial-tight/dial.md``.
+:func:`replace_block` swaps what lies between the two comments for new text and keeps every other byte, so
+that ``mergelab table ... --readme README.md --readme docs/results.md`` keeps each file in step with the
+files it quotes; :func:`check_files` refuses, before any work, a file that holds none of a command's blocks,
+and :func:`update_files` replaces in each file only the blocks it holds.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ from pathlib import Path
 
 
 def _marker(kind: str, name: str) -> re.Pattern:
-    return re.compile(rf"^<!-- {kind} [^\n]*?\b{re.escape(name)} -->\n", re.MULTILINE)
+    # the name ends the comment and starts at a path component: after a space, ':', '`' or '/', never
+    # inside a longer name (``dial.md`` is not ``tight-dial.md``)
+    return re.compile(rf"^<!-- {kind} [^\n]*?(?<![\w.-]){re.escape(name)} -->\n", re.MULTILINE)
 
 
 def replace_block(text: str, name: str, body: str) -> str:
@@ -37,45 +43,97 @@ def replace_block(text: str, name: str, body: str) -> str:
     return text[:start.end()] + "\n" + body.strip("\n") + "\n\n" + text[end.start():]
 
 
-def check_file(path: str | os.PathLike, names: tuple[str, ...], option: str = "--readme") -> None:
-    """Refuse, before any work, a Markdown file that is missing or lacks a block of ``names``: a one-line
-    ``ValueError`` naming ``option`` and the file."""
+def _read(path: str | os.PathLike, option: str) -> str:
     if not Path(path).is_file():
         raise ValueError(f"{option} {str(path)!r}: expected an existing Markdown file")
     try:
-        text = Path(path).read_text(encoding="utf-8")
-        for name in names:
-            replace_block(text, name, "")
-    except (OSError, UnicodeDecodeError, ValueError) as err:
+        return Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
         raise ValueError(f"{option} {str(path)!r}: {err}") from None
+
+
+def blocks_held(text: str, names: tuple[str, ...]) -> tuple[str, ...]:
+    """The names of ``names`` whose block ``text`` holds (in the order of ``names``).
+
+    Raises
+    ------
+    ValueError
+        If ``text`` has one marker of a name's block but not the other, or has them out of order.
+    """
+    held = []
+    for name in names:
+        if _marker("generated", name).search(text) or _marker("end of", name).search(text):
+            replace_block(text, name, "")  # both markers, in order, or the reason why not
+            held.append(name)
+    return tuple(held)
+
+
+def check_files(paths, names: tuple[str, ...], option: str = "--readme") -> dict[Path, tuple[str, ...]]:
+    """Refuse, before any work, any of the Markdown files ``paths`` that is missing, given twice, has a broken
+    block of ``names`` or holds none of them: a one-line ``ValueError`` naming ``option`` and the file.
+
+    Returns
+    -------
+    dict
+        ``path -> the names of the blocks it holds`` (each file holds at least one), in the order given.
+    """
+    out: dict[Path, tuple[str, ...]] = {}
+    seen: set[Path] = set()
+    for path in paths:
+        text = _read(path, option)
+        if Path(path).resolve() in seen:
+            raise ValueError(f"{option} {str(path)!r}: given twice; name each file once")
+        seen.add(Path(path).resolve())
+        try:
+            held = blocks_held(text, tuple(names))
+        except ValueError as err:
+            raise ValueError(f"{option} {str(path)!r}: {err}") from None
+        if not held:
+            raise ValueError(f"{option} {str(path)!r}: holds none of the blocks this command writes (expected a line "
+                             f"'<!-- generated ... NAME -->' and, after it, '<!-- end of ... NAME -->' for a NAME of "
+                             f"{', '.join(names)})")
+        out[Path(path)] = held
+    return out
 
 
 def update_file(path: str | os.PathLike, blocks: dict[str, str]) -> bool:
     """Replace each block ``name -> body`` of the Markdown file ``path`` (atomically); returns whether
     the file changed. Every block is checked before anything is written."""
+    return update_files({path: blocks})[Path(path)]
+
+
+def update_files(plan: dict) -> dict[Path, bool]:
+    """Replace, in each Markdown file of ``plan`` (``path -> {name: body}``), those blocks (each file
+    atomically); returns ``path -> whether it changed``. Every block of every file is replaced in memory
+    before any file is written, so a missing block leaves every file as it was."""
     from mergelab.training.checkpoint import atomic_write_text
 
-    path = Path(path)
-    old = path.read_text(encoding="utf-8")
-    new = old
-    for name, body in blocks.items():
-        new = replace_block(new, name, body)
-    if new != old:
-        atomic_write_text(path, new)
-    return new != old
+    new_texts: dict[Path, tuple[str, str]] = {}
+    for path, blocks in plan.items():
+        path = Path(path)
+        old = path.read_text(encoding="utf-8")
+        new = old
+        for name, body in blocks.items():
+            new = replace_block(new, name, body)
+        new_texts[path] = (old, new)
+    for path, (old, new) in new_texts.items():
+        if new != old:
+            atomic_write_text(path, new)
+    return {path: new != old for path, (old, new) in new_texts.items()}
 
 
 def claims_list(claims_md: str) -> str:
-    """The part of a ``claims.md`` that the README quotes: its list, without the heading and the details."""
+    """The part of a ``claims.md`` that the results document quotes: its list, without the heading and the details."""
     short = claims_md.split("\n#### Every check, with its numbers\n", 1)[0]
     return re.sub(r"\A### [^\n]*\n+", "", short)
 
 
 def report_body(report_md: str) -> str:
-    """A report (``dial.md``, ``eta.md``) as the README quotes it: without its heading, headings inside it one
-    level lower (``###`` becomes ``####``), so that it sits under the README's own heading."""
+    """A report (``dial.md``, ``eta.md``) as a document quotes it: without its heading, headings inside it one
+    level lower (``###`` becomes ``####``), so that it sits under the document's own heading."""
     body = re.sub(r"\A### [^\n]*\n+", "", report_md)
     return re.sub(r"^(#{2,5}) ", lambda m: "#" + m.group(1) + " ", body, flags=re.MULTILINE)
 
 
-__all__ = ["check_file", "claims_list", "replace_block", "report_body", "update_file"]
+__all__ = ["blocks_held", "check_files", "claims_list", "replace_block", "report_body", "update_file",
+           "update_files"]

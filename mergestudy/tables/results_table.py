@@ -385,7 +385,7 @@ def _fmt(value: float | None, metric: str, digits: dict = _DIGITS) -> str:
     return "—" if value is None else f"{value:.{digits[metric]}f}"
 
 
-def _cell_text(c: dict, metric: str) -> str:
+def cell_text(c: dict, metric: str) -> str:
     """``mean [lo, hi]``, starred where the paper's number lies outside the interval."""
     txt = _fmt(c["mean"], metric)
     if c["lo"] is not None:
@@ -393,7 +393,13 @@ def _cell_text(c: dict, metric: str) -> str:
     return txt + ("*" if c["paper_outside"] else "")
 
 
-def _n_seeds(row: dict) -> int:
+def paper_text(value: float | None, metric: str) -> str:
+    """The paper's number as the table prints it, with the paper's own decimals (``—`` where it has none)."""
+    return _fmt(value, metric, _PAPER_DIGITS) if metric in _PAPER_DIGITS else "—"
+
+
+def n_seeds(row: dict) -> int:
+    """A row's training seeds (0 for a hand-written agent's one run)."""
     return 0 if row["seeds"] == [None] else len(row["seeds"])
 
 
@@ -404,13 +410,13 @@ def table_markdown(table: dict) -> str:
     head = ["method", "source"] + [f"{_SHORT[m]} {d}" for m in ms for d in ds]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in table["methods"]:
-        n = _n_seeds(row)
+        n = n_seeds(row)
         ours = [row["label"], f"ours ({n} seed{'s' if n != 1 else ''})" if n else "ours"]
         ref = [row["label"], f"paper, {row['paper_table'].split(' (')[0]}" if row["paper_table"] else "paper"]
         for m in ms:
             for d in ds:
-                ours.append(_cell_text(row["cells"][m][d], m))
-                ref.append(_fmt(row["cells"][m][d]["paper"], m, _PAPER_DIGITS) if m in _PAPER_DIGITS else "—")
+                ours.append(cell_text(row["cells"][m][d], m))
+                ref.append(paper_text(row["cells"][m][d]["paper"], m))
         lines.append("| " + " | ".join(ours) + " |")
         lines.append("| " + " | ".join(ref) + " |")
     notes = [x for note in _footnote(table) for x in ("", note)]  # one paragraph each
@@ -421,7 +427,7 @@ def _footnote(table: dict) -> list[str]:
     """What the numbers of the table are (each paragraph one line)."""
     pct = f"{100 * table['confidence']:g} %"
     eps = sorted({e for r in table["methods"] for e in r["episodes"]})
-    seeds = "; ".join(f"{r['label']} {_n_seeds(r)} seed{'s' if _n_seeds(r) != 1 else ''}" if _n_seeds(r)
+    seeds = "; ".join(f"{r['label']} {n_seeds(r)} seed{'s' if n_seeds(r) != 1 else ''}" if n_seeds(r)
                       else f"{r['label']} one run" for r in table["methods"])
     one = [r["label"] for r in table["methods"]
            if any(c["interval"] in (OVER_EPISODES, WILSON) for cs in r["cells"].values() for c in cs.values())]
@@ -456,7 +462,7 @@ def _separable_section(table: dict, reference: str = "sacd-lag-tm", density: str
     """What a rate near the paper's can be told from, and which metrics separate each method from ``reference``."""
     pct = f"{100 * table['confidence']:g} %"
     eps = max((e for r in table["methods"] for e in r["episodes"]), default=400)
-    k, seeds = max(1, round(0.005 * eps)), max((_n_seeds(r) for r in table["methods"]), default=1)
+    k, seeds = max(1, round(0.005 * eps)), max((n_seeds(r) for r in table["methods"]), default=1)
     lo, hi = wilson_interval(k, eps, table["confidence"])
     text = (f"- Collision rate: {k} collisions in {eps} episodes (rate {k / eps:.3f}, the paper's typical value) has "
             f"a {pct} Wilson interval of [{lo:.3f}, {hi:.3f}], so rates near 0.005 cannot be told apart on one "
