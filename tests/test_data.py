@@ -125,12 +125,12 @@ def _success(rows: list) -> float:
 
 
 def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_records():
-    """The README and lesson 06 say in words how σ = 10's and the generalisation grid's failed episodes fail;
-    every number they quote is recomputed here from the committed per-episode records."""
+    """The results document and lesson 06 say in words how σ = 10's and the generalisation grid's failed episodes
+    fail; every number they quote is recomputed here from the committed per-episode records."""
     from mergestudy.studies.sigma_and_generalisation import failure_breakdown
 
     root = DATA.parent
-    readme = _words((root / "README.md").read_text())
+    results = _words((root / "docs" / "results.md").read_text())
     lesson = _words(" ".join("".join(c["source"]) for c in json.loads(
         (root / "lessons" / "06_baselines_and_ablations.ipynb").read_text())["cells"] if c["cell_type"] == "markdown"))
 
@@ -144,13 +144,13 @@ def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_recor
                  f"with {c['replacements']:.1f} replacements each, fewer than a successful episode's "
                  f"{b['success_replacements']:.1f}",
                  f"Only {k['count']} of σ = 10's {b['failures']} failures are crashes"):
-        assert text in readme, text
+        assert text in results, text
     high, low = (_rows("sensitivity/sigma10", (d,)) for d in ("high", "low"))
     assert f"Seed 0 succeeds in {_success(high[0]):.1f} % of high-density scenes and seed 2 in " \
-           f"{_success(low[2]):.1f} % of low-density scenes" in readme
+           f"{_success(low[2]):.1f} % of low-density scenes" in results
     others = [_success(rows) for seed, rows in _rows("sensitivity/sigma10", ("high",)).items() if seed in (1, 3, 4)]
     others += [_success(_rows("sensitivity/sigma10", (d,))[s]) for d in ("medium", "low") for s in (1, 3, 4)]
-    assert f"the other three seeds reach {min(others):.1f} to 100 % everywhere" in readme
+    assert f"the other three seeds reach {min(others):.1f} to 100 % everywhere" in results
 
     low_high, high_high = _rows("generalisation/train-low", ("high",)), _rows("generalisation/train-high", ("high",))
     crashes = failure_breakdown({2: low_high[2]})["kinds"]["crash"]["count"]
@@ -161,7 +161,7 @@ def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_recor
                  f"{g(_success(low_high[1]))} %",
                  f"seed 1 times out in {timeouts} of 400 high-density scenes ({g(_success(high_high[1]))} % success)",
                  f"seeds 0 and 2 reach {g(_success(high_high[0]))} and {g(_success(high_high[2]))} %"):
-        assert text in readme, text
+        assert text in results, text
     for text in (f"one seed crashes in {crashes} of 400 high-density scenes",
                  f"one seed times out in {timeouts} of 400 high-density scenes"):
         assert text in lesson, text

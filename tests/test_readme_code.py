@@ -1,6 +1,6 @@
-"""Every code block of the README works as written: each ``python`` block runs in a fresh interpreter in
-an empty folder, and each ``mergelab`` command line of a ``bash`` block parses (its subcommand exists and
-its arguments are accepted; nothing is run)."""
+"""Every code block of the README and the results document works as written: each ``python`` block runs
+in a fresh interpreter in an empty folder, and each ``mergelab`` command line of a ``bash`` block parses (its
+subcommand exists and its arguments are accepted; nothing is run)."""
 
 from __future__ import annotations
 
@@ -15,11 +15,13 @@ import pytest
 
 from mergelab.ui.cli import build_parser
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+DOCUMENTS = (ROOT / "README.md", ROOT / "docs" / "results.md")
 
 
-def blocks(language: str) -> list[str]:
-    return re.findall(rf"^```{language}\n(.*?)^```", README.read_text(), flags=re.S | re.M)
+def blocks(language: str, documents=DOCUMENTS) -> list[str]:
+    return [block for doc in documents
+            for block in re.findall(rf"^```{language}\n(.*?)^```", doc.read_text(), flags=re.S | re.M)]
 
 
 def command_lines() -> list[str]:
@@ -33,8 +35,9 @@ def command_lines() -> list[str]:
     return lines
 
 
-def test_the_readme_has_code_to_check():
-    assert blocks("python") and command_lines()
+def test_the_documents_have_code_to_check():
+    assert blocks("python", DOCUMENTS[:1]) and command_lines()
+    assert any("--readme README.md --readme docs/results.md" in line for line in command_lines())
 
 
 @pytest.mark.parametrize("number", range(len(blocks("python"))))
