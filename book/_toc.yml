@@ -15,4 +15,5 @@ parts:
   - caption: Reference
     chapters:
       - file: docs/modelling
+      - file: docs/results
       - file: data/README
