@@ -20,6 +20,7 @@ from mergestudy.experiments import campaign as C
 from mergestudy.experiments import campaign_plan as CR
 from mergestudy.experiments import sweep as S
 from mergestudy.experiments.worker import missing_evaluations
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.ui import cli
 
 HAND_RUN = ["sweep", "--algos", "sacd-lag,sacd,sacd-lag-m,ppo,sacd-lag-simple,dueling-dqn", "--seeds", "0-2",
@@ -42,7 +43,7 @@ def _finish(d: Path, steps: int = 50_000, evals=(), episodes: int = 400) -> None
     (d / "config.json").write_text(json.dumps({"wall_time": 900.0, "eval_wall_time": 100.0}))
     for dens in evals:
         (d / f"eval_{dens}.json").write_text(json.dumps(
-            {"seed_base": C.EVAL_SEED_BASE, "episodes": episodes, "per_episode": [{}] * episodes,
+            {"seed_base": FINAL_EVAL_SEED_BASE, "episodes": episodes, "per_episode": [{}] * episodes,
              "wall_time_s": 50.0}))
 
 
@@ -87,9 +88,7 @@ def test_paper_groups_are_the_experiments():
     assert (ev["episodes"], ev["risk"], ev["extra_risks"]) == (1000, 50.0, [10.0, 90.0])
     assert C.PAPER.evaluation(groups["results"])["episodes"] == 400
     assert (C.PAPER.steps, C.PAPER.densities, C.PAPER.eval_episodes) == (50_000, ("high", "medium", "low"), 400)
-    from mergelab.training.evaluation import DEFAULT_SEED_BASE
-
-    assert C.PAPER.seed_base == DEFAULT_SEED_BASE  # the seeds `mergelab evaluate` uses by default
+    assert C.PAPER.seed_base == FINAL_EVAL_SEED_BASE  # the seeds `mergelab evaluate` uses by default
 
 
 def test_paper_runs_are_seed_major_with_results_first(tmp_path):
@@ -175,7 +174,7 @@ def test_estimate_counts_spent_and_remaining_core_hours(tmp_path):
 
 
 def test_missing_evaluations_follow_seeds_length_age_and_risk(tmp_path):
-    ev = {"densities": ["medium", "high"], "episodes": 400, "seed_base": C.EVAL_SEED_BASE, "risk": None}
+    ev = {"densities": ["medium", "high"], "episodes": 400, "seed_base": FINAL_EVAL_SEED_BASE, "risk": None}
     assert missing_evaluations(tmp_path, ev) == ["medium", "high"]  # no policy
     _finish(tmp_path, evals=["medium"])
     assert missing_evaluations(tmp_path, ev) == ["high"]
@@ -188,7 +187,7 @@ def test_missing_evaluations_follow_seeds_length_age_and_risk(tmp_path):
 def test_extra_risks_are_their_own_files_and_must_match_their_risk(tmp_path):
     from mergestudy.experiments.worker import evaluation_targets
 
-    ev = {"densities": ["medium"], "episodes": 10, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
+    ev = {"densities": ["medium"], "episodes": 10, "seed_base": FINAL_EVAL_SEED_BASE, "risk": 50.0,
           "extra_risks": [10.0, 90.0]}
     assert evaluation_targets(ev) == [("medium", "medium", 50.0), ("r10_medium", "medium", 10.0),
                                       ("r90_medium", "medium", 90.0)]
@@ -196,7 +195,7 @@ def test_extra_risks_are_their_own_files_and_must_match_their_risk(tmp_path):
     assert missing_evaluations(tmp_path, ev) == ["medium", "r10_medium", "r90_medium"]
     for name, risk in (("medium", 50.0), ("r10_medium", 10.0), ("r90_medium", 50.0)):  # the last: wrong risk
         (tmp_path / f"eval_{name}.json").write_text(json.dumps(
-            {"seed_base": C.EVAL_SEED_BASE, "episodes": 10, "per_episode": [{}] * 10, "risk": risk}))
+            {"seed_base": FINAL_EVAL_SEED_BASE, "episodes": 10, "per_episode": [{}] * 10, "risk": risk}))
     assert missing_evaluations(tmp_path, ev) == ["r90_medium"]
     assert missing_evaluations(tmp_path, {**ev, "episodes": 20}) == ["medium", "r10_medium", "r90_medium"]
 
@@ -260,7 +259,7 @@ def _check_tiny(out: Path, records: dict) -> None:
         d = out / name
         rep = json.loads((d / "eval_medium.json").read_text())
         assert (d / "policy.pt").exists() and (d / S.MARKER).exists() and not (d / "eval_high.json").exists()
-        assert rep["episodes"] == len(rep["per_episode"]) == 5 and rep["seed_base"] == C.EVAL_SEED_BASE
+        assert rep["episodes"] == len(rep["per_episode"]) == 5 and rep["seed_base"] == FINAL_EVAL_SEED_BASE
         assert rep["density"] == "medium" and set(rep["metrics"]) >= {"success_rate", "average_cost"}
         assert records[name]["status"] == "finished" and records[name]["evaluated"] == ["medium"]
     cfg = json.loads((out / "dial" / "risk10" / "seed0" / "config.json").read_text())
@@ -318,7 +317,7 @@ def test_evaluate_run_writes_each_extra_risk_at_its_risk(tmp_path):
     from mergestudy.experiments.worker import evaluate_run
 
     shutil.copy(Path(__file__).parents[1] / "data/risk/risk-conditioned/policy.pt", tmp_path / "policy.pt")
-    ev = {"densities": ["medium"], "episodes": 2, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
+    ev = {"densities": ["medium"], "episodes": 2, "seed_base": FINAL_EVAL_SEED_BASE, "risk": 50.0,
           "extra_risks": [90.0]}
     assert evaluate_run(tmp_path, ev) == ["medium", "r90_medium"]
     reps = {n: json.loads((tmp_path / f"eval_{n}.json").read_text()) for n in ("medium", "r90_medium")}

@@ -12,7 +12,7 @@ import pytest
 
 from mergestudy.claims import paper_claims as K
 from mergestudy.tables import results_table as R
-from mergelab.training.evaluation import DEFAULT_SEED_BASE as SEED_BASE
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE as SEED_BASE
 
 DENSITIES = ("high", "medium", "low")
 

@@ -38,9 +38,10 @@ def test_subcommand_help_lists_the_deferred_choices(argv, capsys):
 
         assert all(f"{name}:" in text for name in METHODS) and "methods:" in text
     else:
-        from mergelab.training.evaluation import AGENTS, DEFAULT_SEED_BASE
+        from mergelab.training.evaluation import AGENTS
+        from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 
-        assert all(name in text for name in AGENTS) and f"default{DEFAULT_SEED_BASE}" in text
+        assert all(name in text for name in AGENTS) and f"default{FINAL_EVAL_SEED_BASE}" in text
 
 
 def test_deferred_choices_still_reject_bad_values(capsys):

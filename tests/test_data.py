@@ -36,7 +36,7 @@ def test_no_committed_training_episode_took_a_report_seed():
     before ``episode_seed`` redrew a hash in a band, so this checks the plain hash they used."""
     import csv
 
-    from mergelab.training.harness import REPORT_SEEDS
+    from mergelab.training.seeds import REPORT_SEEDS
 
     runs, hits = 0, []
     for cfg in sorted(DATA.rglob("config.json")):

@@ -132,11 +132,10 @@ def test_same_seed_same_first_1000_steps_and_another_seed_differs(runs, tmp_path
 
 
 def test_a_training_seed_is_never_a_report_seed(monkeypatch):
-    from mergestudy.studies import dial_scenes as anatomy
-    from mergelab.training import evaluation as evaluate
-    from mergelab.training import harness
+    from mergelab.training import harness, seeds
 
-    bases = [evaluate.DEFAULT_SEED_BASE, anatomy.GAP_SEED_BASE, anatomy.FRONTIER_SEED_BASE, 0]
+    bases = [seeds.FINAL_EVAL_SEED_BASE, seeds.CONFIRMATORY_SEED_BASE, seeds.GAP_SEED_BASE,
+             seeds.FRONTIER_SEED_BASE, seeds.EXAMPLE_SEED_BASE]
     assert all(any(lo <= b < hi for lo, hi in harness.REPORT_SEEDS) for b in bases)
     plain = [episode_seed(SEED, k) for k in range(3)]
     monkeypatch.setattr(harness, "REPORT_SEEDS", ((plain[1], plain[1] + 1),))  # episode 1's hash is reserved

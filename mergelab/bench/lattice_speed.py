@@ -15,6 +15,8 @@ import time
 
 import numpy as np
 
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -23,7 +25,8 @@ def register(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=20, help="episodes per density (default 20)")
     p.add_argument("--density", nargs="+", default=["low", "medium", "high"],
                    help="density presets or rho values (default: low medium high)")
-    p.add_argument("--seed", type=int, default=100_000, help="episode i uses seed SEED + i (default 100000)")
+    p.add_argument("--seed", type=int, default=FINAL_EVAL_SEED_BASE,
+                   help=f"episode i uses seed SEED + i (default {FINAL_EVAL_SEED_BASE})")
     p.set_defaults(func=run)
 
 
@@ -32,7 +35,7 @@ def _stats(seconds) -> dict[str, float]:
     return {"median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)), "mean_ms": float(ms.mean())}
 
 
-def measure(density="low", episodes: int = 20, seed: int = 100_000, config=None) -> dict:
+def measure(density="low", episodes: int = 20, seed: int = FINAL_EVAL_SEED_BASE, config=None) -> dict:
     """Run ``episodes`` episodes at ``density`` with the planner; timings and outcomes."""
     import gymnasium as gym
 

@@ -16,6 +16,7 @@ from mergelab.core.eta import CostLimitRule
 from mergelab.training.methods import METHODS, Method, get_method
 from mergelab.sim.density import parse_density
 from mergelab.sim.factory import SHIELDS
+from mergelab.training.seeds import SEED_BOUND
 
 MAX_STEPS = 10**9
 """Largest training budget accepted (a billion decisions: years on one core)."""
@@ -104,7 +105,7 @@ class TrainConfig:
         for name in ("epoch_steps", "checkpoint_every", "eval_episodes"):
             setattr(self, name, positive_int(name, getattr(self, name), MAX_STEPS))
         self.threads = positive_int("threads", self.threads, 1024)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**32:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < SEED_BOUND:
             raise ValueError(f"seed={self.seed!r}; expected an integer in [0, 2**32)")
         self.seed = int(self.seed)
         if isinstance(self.eval_every, bool) or not isinstance(self.eval_every, (int, np.integer)) \

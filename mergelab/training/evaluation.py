@@ -51,12 +51,11 @@ from mergelab.sim.eta_observation import with_eta
 from mergelab.sim.factory import SHIELDS as SHIELD_NAMES
 from mergelab.sim.density import parse_density
 from mergelab.sim.factory import make_env
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 
 SHIELDS = ("auto", "none", *SHIELD_NAMES)
 METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
            "interventions_per_episode")
-DEFAULT_SEED_BASE = 100_000
-"""First evaluation seed; training episode seeds come from a SeedSequence, evaluation ones are these."""
 
 
 @dataclass
@@ -222,7 +221,7 @@ def resolve_shield(shield: str, default: str | None) -> str | None:
     return None if shield == "none" else shield
 
 
-def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE,
+def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_base: int = FINAL_EVAL_SEED_BASE,
                  shield: str | None = None, env_config: dict | None = None, progress: bool = False,
                  conditioning: dict | None = None) -> list[dict]:
     """Run ``policy(obs, unwrapped_env) -> action`` for ``episodes`` episodes with seeds ``seed_base + i``.
@@ -311,7 +310,7 @@ def metrics(rows: list[dict]) -> dict:
 
 
 def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, density="medium",
-             episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE, stochastic: bool = False,
+             episodes: int = 400, seed_base: int = FINAL_EVAL_SEED_BASE, stochastic: bool = False,
              shield: str = "auto", method: str | None = None, progress: bool = False,
              risk: float | None = None) -> dict:
     """Evaluate a trained policy file (``policy``) or a hand-written ``agent``; returns the report dict.

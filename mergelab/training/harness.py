@@ -55,6 +55,7 @@ import torch
 from mergelab.training import checkpoint as ckpt
 from mergelab.training.config import TrainConfig
 from mergelab.training.logs import append_csv, nanmean, provenance, write_csv
+from mergelab.training.seeds import EVAL_SEED_BASE, REPORT_SEEDS
 from mergelab.sim.factory import make_env
 
 LOG_COLUMNS = (
@@ -71,12 +72,6 @@ EVAL_COLUMNS = (
 )
 """``eval_log.csv`` columns: the evaluation metrics of :mod:`mergelab.training.evaluation` after
 ``env_steps`` training steps; ``wall_time`` is the evaluation's own time [s]."""
-EVAL_SEED_BASE = 2**32
-"""First seed of evaluation during training: above every training seed (< 2**32) and every report seed."""
-REPORT_SEEDS = ((0, 10_000), (100_000, 110_000), (300_000, 310_000), (500_000, 510_000))
-"""Half-open bands ``[lo, hi)`` of the seeds reports use, which no training episode takes: small seeds (the
-lessons' and tests' scenes), the evaluations (:data:`mergelab.training.evaluation.DEFAULT_SEED_BASE` + i), the gap
-driver's and the tight-merge frontier's scenes (:mod:`mergestudy.studies.dial_scenes`)."""
 RECENT = 100
 """Episodes in the progress bar's running means."""
 EVAL_RISK = 50.0

@@ -28,11 +28,12 @@ from pathlib import Path
 
 from mergelab.training import checkpoint as ckpt
 from mergelab.training.config import TrainConfig, parse_overrides
-from mergelab.training.harness import (EVAL_COLUMNS, EVAL_SEED_BASE, LOG_COLUMNS, Harness, TrainingDiverged,
-                                  TrainingInterrupted, TrainResult, episode_seed)
+from mergelab.training.harness import (EVAL_COLUMNS, LOG_COLUMNS, Harness, TrainingDiverged, TrainingInterrupted,
+                                       TrainResult, episode_seed)
 from mergelab.training.methods import METHODS, get_method, method_names
 from mergelab.training.offpolicy import OffPolicyTrainer
 from mergelab.training.sb3_ppo import PPOTrainer
+from mergelab.training.seeds import EVAL_SEED_BASE
 
 TRAINERS: dict[str, type[Harness]] = {"offpolicy": OffPolicyTrainer, "ppo": PPOTrainer}
 """The trainer of each :attr:`Method.trainer <mergelab.training.methods.Method.trainer>` kind."""

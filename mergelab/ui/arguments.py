@@ -17,9 +17,11 @@ import os
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from mergelab.training.seeds import SEED_BOUND
+
 MAX_EPISODES = 100_000
 """Most evaluation episodes per run and density."""
-MAX_SEED = 2**32 - 1
+MAX_SEED = SEED_BOUND - 1
 """Largest seed (and seed base)."""
 MAX_COUNT = 10_000_000
 """Most decisions, problems, rounds or updates of a benchmark."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mergelab.training.seeds import FRONTIER_SEED_BASE
 from mergelab.ui import arguments as C
 
 DENSITIES = ("high", "medium", "low")
@@ -36,7 +37,7 @@ def register(subparsers) -> None:
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
     p.add_argument("--frontier", type=int, metavar="EPISODES",
                    help="also drive the scripted gap driver, careful to loose, EPISODES medium scenes each (seeds "
-                   "500000 + i), and write its time to merge against its cost with and without c_h to "
+                   f"{FRONTIER_SEED_BASE} + i), and write its time to merge against its cost with and without c_h to "
                    "ROOT/dial-tight/frontier.md, frontier.json (--out: frontier.md, frontier.json)")
     p.add_argument("--gap-jitter", type=float, default=0.0, metavar="S",
                    help="with --frontier: drive scenes whose gaps differ, each gap's v_rear / rho scaled by U[1 - S, "

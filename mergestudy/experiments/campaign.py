@@ -79,6 +79,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mergelab.core.costs import TIGHT_MERGE_ON
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import BACKENDS, OWN_FIELDS, RunSpec, last_env_steps, spec_state
 from mergestudy.experiments.sweep import STATUS_FILE as SWEEP_STATUS_FILE
@@ -86,8 +87,6 @@ from mergestudy.experiments.sweep import STATUS_FILE as SWEEP_STATUS_FILE
 STATUS_FILE = "campaign.json"
 """A campaign's record of every run, in its output directory."""
 DENSITIES = ("high", "medium", "low")
-EVAL_SEED_BASE = 100_000
-"""First seed of the final evaluations (:data:`mergelab.training.evaluation.DEFAULT_SEED_BASE`)."""
 DURING_TRAINING = {"eval_every": 2500, "eval_episodes": 100}
 """The greedy evaluation during training every run of the paper's campaign makes."""
 STEPS_PER_CORE_S = 40.0
@@ -203,7 +202,7 @@ class Campaign:
     steps: int
     densities: tuple[str, ...] = DENSITIES
     eval_episodes: int = 400
-    seed_base: int = EVAL_SEED_BASE
+    seed_base: int = FINAL_EVAL_SEED_BASE
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]
@@ -459,6 +458,6 @@ def _validate(pairs: list[tuple[Group, RunSpec]]) -> None:
             raise ValueError(f"run {s.name}: {err}") from None
 
 
-__all__ = ["Campaign", "DENSITIES", "DURING_TRAINING", "EPISODES_PER_CORE_S", "EVAL_SEED_BASE", "Entry", "Group", "NEEDS",
+__all__ = ["Campaign", "DENSITIES", "DURING_TRAINING", "EPISODES_PER_CORE_S", "Entry", "Group", "NEEDS",
            "PAPER", "PAPER_METHODS", "PRESETS", "Plan", "STATES", "STATUS_FILE", "STEPS_PER_CORE_S", "plan"]
 

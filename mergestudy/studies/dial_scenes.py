@@ -22,15 +22,11 @@ import numbers
 
 import numpy as np
 
-FRONTIER_SEED_BASE = 500_000
-"""Scenes of :func:`cut_in_frontier`: seeds ``FRONTIER_SEED_BASE + i``, apart from every other set."""
+from mergelab.training.seeds import FRONTIER_SEED_BASE, GAP_SEED_BASE
+
 FRONTIER_TOLERANCES = (1.0, 4.0, 10.0)
 """How close [m] the gap driver lines up with its gap's centre before it holds speed, for
 :func:`cut_in_frontier`: careful, the driver's default, loose."""
-
-GAP_SEED_BASE = 300_000
-"""Scenes of :func:`gap_spread`: seeds ``GAP_SEED_BASE + i``, apart from the evaluations' 100 000 + i
-and the evaluations during training (2**32 + i)."""
 
 
 def cost_anatomy(rows: list[dict]) -> dict:
@@ -233,7 +229,8 @@ def frontier_markdown(rows: list[dict], command: str = "", date: str = "", wall_
         lines.append(f"| {r['align_tolerance_m']:g} | {r['episodes']} | {r['success_rate']:.1f} | {r['paper_cost']:.3f} | "
                      f"{r['cost_with_c_h']:.3f} {ci(r['cost_with_c_h_ci'])} | {ttm} | {head} |")
     lines += ["", "The scripted gap driver (bumper gaps of at least 2 m ahead and 2.5 m behind) lines up with its gap's "
-              "centre to within the alignment before it holds speed; medium density, seeds 500000 + i, no shield"
+              f"centre to within the alignment before it holds speed; medium density, seeds {FRONTIER_SEED_BASE} + i, "
+              "no shield"
               + (f", gaps that differ within a scene (gap_jitter {gap_jitter:g}: each gap's v_rear / rho scaled by "
                  f"U[{1 - gap_jitter:g}, {1 + gap_jitter:g}])" if gap_jitter else ", the paper's spacing") + ". "
               "The cost with c_h adds, per episode, the tight-merge term of its merge (0.1 at most, 0 from 1 s of "

@@ -22,7 +22,8 @@ import sys
 import time
 
 from mergelab.training.checkpoint import atomic_write_json
-from mergelab.training.evaluation import DEFAULT_SEED_BASE, evaluate
+from mergelab.training.evaluation import evaluate
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.sim.theorem1 import check_theorem1, wilson_interval
 
 COLLISION_SHIELDS = ("none", "mpc", "simple", "horizon")
@@ -30,7 +31,7 @@ THEOREM1_SHIELDS = ("mpc", "horizon")
 
 
 def collision_table(shields=COLLISION_SHIELDS, agent: str = "random", density="medium", episodes: int = 200,
-                    seed_base: int = DEFAULT_SEED_BASE, confidence: float = 0.95) -> list[dict]:
+                    seed_base: int = FINAL_EVAL_SEED_BASE, confidence: float = 0.95) -> list[dict]:
     """One row per shield: collision and success rates of ``agent`` over the evaluation episodes.
 
     Each row: ``shield, episodes, collisions, collision_rate, collision_ci`` (Wilson), ``success_rate``,

@@ -183,9 +183,9 @@ def evaluate_runs(runs: list[Run], densities: Iterable[str] = paper.DENSITIES, e
     dict
         ``(method, seed, density) -> report`` (the ``mergelab evaluate --json`` content).
     """
-    from mergelab.training.evaluation import DEFAULT_SEED_BASE
+    from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 
-    seed_base = DEFAULT_SEED_BASE if seed_base is None else seed_base
+    seed_base = FINAL_EVAL_SEED_BASE if seed_base is None else seed_base
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
     densities = list(densities)

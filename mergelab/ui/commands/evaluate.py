@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.ui.deferred import DeferredChoices
 from mergelab.ui import arguments as C
 
@@ -25,8 +26,8 @@ def register(subparsers) -> None:
     p.add_argument("--density", default="medium", help="low, medium, high or a float rho (default medium)")
     p.add_argument("--episodes", type=int, default=400, help="episodes (default 400)")
     p.add_argument("--seed-base", type=int,
-                   help="episode i uses seed SEED_BASE + i (default 100000, the fixed evaluation seeds, "
-                   "disjoint from training seeds)")
+                   help=f"episode i uses seed SEED_BASE + i (default {FINAL_EVAL_SEED_BASE}, the fixed evaluation "
+                   "seeds, disjoint from training seeds)")
     p.add_argument("--stochastic", action="store_true", help="sample from the policy instead of acting greedily")
     p.add_argument("--shield", choices=DeferredChoices(_EVALUATE, "SHIELDS"), default="auto", metavar="SHIELD",
                    help="auto: the method's own (none for --agent); none; mpc; simple")
@@ -55,9 +56,9 @@ def check(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     check(args)
     from mergelab.training import checkpoint as ckpt
-    from mergelab.training.evaluation import DEFAULT_SEED_BASE, evaluate, format_report
+    from mergelab.training.evaluation import evaluate, format_report
 
-    seed_base = DEFAULT_SEED_BASE if args.seed_base is None else args.seed_base
+    seed_base = FINAL_EVAL_SEED_BASE if args.seed_base is None else args.seed_base
     report = evaluate(policy=args.policy, agent=args.agent, density=args.density, episodes=args.episodes,
                       seed_base=seed_base, stochastic=args.stochastic, shield=args.shield,
                       method=args.algo, progress=True, risk=args.risk)
