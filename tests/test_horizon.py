@@ -11,8 +11,8 @@ from gymnasium.utils.env_checker import check_env
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.agents.policies import random_policy
 from mergelab.core import actions as A
-from mergelab.sim.horizon_shield import (SITUATIONS, Assessment, HorizonOptions, HorizonShield, HorizonShieldWrapper,
-                                  braking_room, choose, rectangle_clearance, wrap_shield)
+from mergelab.sim.horizon_shield import (HORIZON_SITUATIONS, Assessment, HorizonOptions, HorizonShield,
+                                         HorizonShieldWrapper, braking_room, choose, rectangle_clearance, wrap_shield)
 from mergelab.sim.shield import ShieldWrapper
 from mergelab.ui.widgets.shield_panel import stage
 
@@ -174,7 +174,7 @@ def test_a_plain_gymnasium_loop_reports_and_counts():
     env = HorizonShieldWrapper(make())
     kept_safe = replaced = 0
     for steps in _episodes(env, 6, seed=3):
-        seen = dict.fromkeys(SITUATIONS, 0)
+        seen = dict.fromkeys(HORIZON_SITUATIONS, 0)
         unavoidable = 0
         for raw, info, d in steps:
             s = info["shield"]

@@ -24,10 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from mergelab.sim.shield_names import PREDICTORS
+
 if TYPE_CHECKING:  # imported when a config is made, so that naming the presets does not load torch
     from mergelab.agents.sacd_config import SACDConfig
-
-SHIELDS = (None, "mpc", "simple")
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class Preset:
     constrained : bool
         Cost critic + Lagrange multiplier (True) or reward - cost (False).
     shield : str or None
-        ``None`` (no shield), ``"mpc"`` or ``"simple"``: the shield's predictor.
+        ``None`` (no shield) or one of :data:`~mergelab.sim.shield_names.PREDICTORS`: the shield's predictor.
     n_step : int
         n of the n-step targets.
     description : str
@@ -58,8 +58,8 @@ class Preset:
     description: str
 
     def __post_init__(self) -> None:
-        if self.shield not in SHIELDS:
-            raise ValueError(f"shield={self.shield!r}; expected one of {SHIELDS}")
+        if self.shield is not None and self.shield not in PREDICTORS:
+            raise ValueError(f"shield={self.shield!r}; expected None or one of {list(PREDICTORS)}")
 
     def sacd_config(self, **overrides) -> "SACDConfig":
         """An :class:`SACDConfig` for this method; ``overrides`` set other fields (e.g. ``batch_size``).

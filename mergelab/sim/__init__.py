@@ -5,6 +5,7 @@
 * :mod:`~mergelab.sim.mpc`, :mod:`~mergelab.sim.predictors`: prediction and control;
 * :mod:`~mergelab.sim.shield`: the paper's action shield as a gymnasium wrapper;
 * :mod:`~mergelab.sim.horizon_shield`: the horizon shield (whole predicted horizon, real footprints), same interface;
+* :mod:`~mergelab.sim.shield_names`: the shields' and predictors' names, the one list of them;
 * :mod:`~mergelab.sim.situation1`: each condition of the paper's situation 1 for a state;
 * :mod:`~mergelab.sim.eta_observation`: the cost limit appended to the observation.
 """

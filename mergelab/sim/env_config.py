@@ -17,6 +17,7 @@ from numbers import Integral, Real
 import numpy as np
 
 from mergelab.sim.density import DENSITY_PRESETS, validate_rho
+from mergelab.sim.shield_names import PREDICTORS
 
 MAX_VEHICLES = 100
 """Most IDM vehicles on the main lane (the scenario has 11)."""
@@ -127,7 +128,7 @@ def _check_models(cfg: dict) -> None:
     from mergelab.core import costs
     from mergelab.sim.mpc import MPCConfig
 
-    for key, allowed in (("controller", ("mpc", "highway")), ("predictor", ("mpc", "simple"))):
+    for key, allowed in (("controller", ("mpc", "highway")), ("predictor", PREDICTORS)):
         if not isinstance(cfg[key], str) or cfg[key] not in allowed:
             _fail(key, cfg[key], f"one of {list(allowed)}")
     action = cfg["action"]

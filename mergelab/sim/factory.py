@@ -10,7 +10,8 @@ from __future__ import annotations
 import gymnasium as gym
 
 from mergelab.sim.density import parse_density
-from mergelab.sim.horizon_shield import SHIELDS, wrap_shield
+from mergelab.sim.horizon_shield import wrap_shield
+from mergelab.sim.shield_names import SHIELDS
 
 ENV_ID = "mergelab/OnRampMerge-v0"
 
@@ -23,7 +24,7 @@ def make_env(density="medium", env_overrides: dict | None = None, shield: str | 
     ----------
     density : preset name or rho (:func:`parse_density`).
     env_overrides : further keys of the environment's config (e.g. ``{"controller": "highway"}``).
-    shield : None, or one of :data:`SHIELDS`.
+    shield : None, or one of :data:`~mergelab.sim.shield_names.SHIELDS`.
     conditioning : None, or the keyword arguments of
         :class:`~mergelab.sim.eta_observation.EtaObservation` (a risk-conditioned policy's input).
     make_kwargs : passed to ``gymnasium.make`` (e.g. ``render_mode="rgb_array"``).

@@ -69,12 +69,12 @@ import gymnasium as gym
 import numpy as np
 
 from mergelab.core import actions as A
-from mergelab.sim.shield import PREDICTORS, ActionShield, ShieldParams, ShieldWrapper
+from mergelab.sim.shield import ActionShield, ShieldParams, ShieldWrapper
+from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 
-SITUATIONS = ("merge", "rear", "front", "obstacle", "unexpected")
-"""Why an action is unsafe: the kind of its first predicted contact."""
-SHIELDS = ("mpc", "simple", "horizon")
-"""Names of the shields :func:`wrap_shield` builds."""
+HORIZON_SITUATIONS = ("merge", "rear", "front", "obstacle", "unexpected")
+"""Why an action is unsafe: the kind of its first predicted contact (the paper's shield numbers its
+situations, :data:`mergelab.sim.shield.SITUATIONS`)."""
 G = 9.81
 
 
@@ -241,7 +241,7 @@ class Assessment:
         objects and of the braking room (>= 0 iff safe).
     culprit : index into the shield's object list (vehicles, then obstacles) of the first
         contact, or None.
-    situation : one of :data:`SITUATIONS` when unsafe, else None.
+    situation : one of :data:`HORIZON_SITUATIONS` when unsafe, else None.
     """
 
     action: int
@@ -350,7 +350,7 @@ class HorizonDecision:
     Attributes
     ----------
     raw, executed : the agent's action and the one executed.
-    situation : why ``raw`` was replaced (one of :data:`SITUATIONS`), None when it is executed.
+    situation : why ``raw`` was replaced (one of :data:`HORIZON_SITUATIONS`), None when it is executed.
     chain : ``(situation,)`` when replaced, ``()`` otherwise (the paper's shield's field).
     unavoidable : no candidate was safe (the least unsafe one is executed).
     assessments : action -> :class:`Assessment`, for every action looked at.
@@ -462,7 +462,7 @@ class HorizonShieldWrapper(ShieldWrapper):
 
     :class:`mergelab.sim.shield.ShieldWrapper`'s loop with another shield: ``info["shield"] =
     {"raw", "executed", "situation", "chain", "unavoidable", "gap"}`` at every step
-    (``None`` after reset; ``situation`` is one of :data:`SITUATIONS` or None, ``gap`` the
+    (``None`` after reset; ``situation`` is one of :data:`HORIZON_SITUATIONS` or None, ``gap`` the
     executed action's predicted minimum gap [m]); at the end of an episode
     ``info["shield_counts"] = {"situation_merge", "situation_rear", "situation_front",
     "situation_obstacle", "interventions", "no_safe_action", "decisions"}``.
@@ -499,7 +499,7 @@ class HorizonShieldWrapper(ShieldWrapper):
 
     @staticmethod
     def _zero_counts() -> dict[str, int]:
-        return {**{f"situation_{s}": 0 for s in SITUATIONS}, "interventions": 0, "no_safe_action": 0,
+        return {**{f"situation_{s}": 0 for s in HORIZON_SITUATIONS}, "interventions": 0, "no_safe_action": 0,
                 "decisions": 0}
 
     def _count(self, decision: HorizonDecision) -> None:
@@ -513,7 +513,7 @@ class HorizonShieldWrapper(ShieldWrapper):
 
 def wrap_shield(env: gym.Env, shield: str, params: ShieldParams | None = None,
                 options: HorizonOptions | None = None) -> gym.Wrapper:
-    """``env`` in the shield named ``shield`` (:data:`SHIELDS`).
+    """``env`` in the shield named ``shield`` (:data:`~mergelab.sim.shield_names.SHIELDS`).
 
     ``"mpc"`` / ``"simple"``: the paper's rules (:class:`~mergelab.sim.shield.ShieldWrapper`
     with that predictor and ``params``); ``"horizon"``: :class:`HorizonShieldWrapper` with ``options``.
@@ -525,6 +525,6 @@ def wrap_shield(env: gym.Env, shield: str, params: ShieldParams | None = None,
     return ShieldWrapper(env, predictor=shield, params=params)
 
 
-__all__ = ["SHIELDS", "SITUATIONS", "Assessment", "HorizonDecision", "HorizonOptions", "HorizonShield",
+__all__ = ["HORIZON_SITUATIONS", "Assessment", "HorizonDecision", "HorizonOptions", "HorizonShield",
            "HorizonShieldWrapper", "Scene", "assess", "braking_room", "choose", "rectangle_clearance",
            "wrap_shield"]

@@ -43,6 +43,7 @@ import numpy as np
 from mergelab.core import actions as A
 from mergelab.core import costs
 from mergelab.sim.predictors import SimplePredictor, others_constant_velocity, sigma_row
+from mergelab.sim.shield_names import PREDICTORS
 
 SITUATIONS = (1, 2, 3)
 """The situations, in the order (priority) in which they are checked."""
@@ -50,7 +51,6 @@ TRIGGERS = {1: (A.LEFT,), 2: (A.RIGHT,), 3: (A.FASTER, A.IDLE)}
 """The actions each situation looks at."""
 REPLACEMENT = {1: A.SLOWER, 2: A.IDLE, 3: A.SLOWER}
 """The safe action each situation puts in place of the agent's."""
-PREDICTORS = ("mpc", "simple")
 
 
 @dataclass(frozen=True)

@@ -28,10 +28,8 @@ import numpy as np
 from mergelab.core import actions as A
 from mergelab.core.intervals import wilson_interval
 from mergelab.sim.horizon_shield import HorizonOptions, wrap_shield
-from mergelab.sim.shield import PREDICTORS, ShieldParams
-
-SHIELDS = ("mpc", "simple", "horizon")
-"""The shields :func:`check_theorem1` can check: the paper's rules with either predictor, the horizon shield."""
+from mergelab.sim.shield import ShieldParams
+from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 
 
 @dataclass
@@ -166,7 +164,7 @@ def check_theorem1(env_fn: Callable[[], gym.Env], policy: Callable[[int], Callab
         the copies' OSQP solvers start without the original's warm start, a
         difference within the solver tolerance, the same for both branches);
         "auto" copies when the env can be copied and replays otherwise.
-    shield : None (the paper's rules with ``predictor``), or one of :data:`SHIELDS`:
+    shield : None (the paper's rules with ``predictor``), or one of :data:`~mergelab.sim.shield_names.SHIELDS`:
         "mpc" / "simple" (the paper's rules with that predictor and ``params``) or
         "horizon" (:class:`~mergelab.sim.horizon_shield.HorizonShieldWrapper` with ``options``).
     options : the horizon shield's options (default ``HorizonOptions()``).
@@ -255,4 +253,4 @@ def _draw_state(env_fn, wrap, policy, ep_seed: int, max_steps: int, rng: np.rand
     return (raws, *hits[int(rng.integers(len(hits)))])
 
 
-__all__ = ["SHIELDS", "Theorem1Result", "Theorem1State", "check_theorem1", "wilson_interval"]
+__all__ = ["Theorem1Result", "Theorem1State", "check_theorem1", "wilson_interval"]

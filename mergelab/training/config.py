@@ -15,7 +15,7 @@ import numpy as np
 from mergelab.core.eta import CostLimitRule
 from mergelab.training.methods import METHODS, Method, get_method
 from mergelab.sim.density import parse_density
-from mergelab.sim.factory import SHIELDS
+from mergelab.sim.shield_names import SHIELDS
 from mergelab.training.seeds import SEED_BOUND
 
 MAX_STEPS = 10**9

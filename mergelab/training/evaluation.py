@@ -46,14 +46,13 @@ import torch
 
 from mergelab.training import checkpoint as ckpt
 from mergelab.core.eta import CostLimitRule, check_risk
+from mergelab.training.config import SHIELD_CHOICES
 from mergelab.training.methods import AGENTS, get_method, make_agent_policy
 from mergelab.sim.eta_observation import with_eta
-from mergelab.sim.factory import SHIELDS as SHIELD_NAMES
 from mergelab.sim.density import parse_density
 from mergelab.sim.factory import make_env
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 
-SHIELDS = ("auto", "none", *SHIELD_NAMES)
 METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
            "interventions_per_episode")
 
@@ -214,8 +213,8 @@ def load_policy_fn(path: str | os.PathLike | LoadedPolicy, greedy: bool = True, 
 
 def resolve_shield(shield: str, default: str | None) -> str | None:
     """``"auto"`` -> the method's own shield ``default``; ``"none"`` -> None; else the predictor name."""
-    if shield not in SHIELDS:
-        raise ValueError(f"shield={shield!r}; expected one of {list(SHIELDS)}")
+    if shield not in SHIELD_CHOICES:
+        raise ValueError(f"shield={shield!r}; expected one of {list(SHIELD_CHOICES)}")
     if shield == "auto":
         return default
     return None if shield == "none" else shield
@@ -324,7 +323,8 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
     density : "low", "medium", "high" or a float rho
     episodes, seed_base : episode ``i`` uses seed ``seed_base + i``.
     stochastic : sample from pi instead of acting greedily (seeded by ``seed_base``).
-    shield : "auto" (the method's own; none for hand-written agents), "none", "mpc" or "simple".
+    shield : one of :data:`~mergelab.training.config.SHIELD_CHOICES`: "auto" (the method's own; none for
+        hand-written agents), "none", or a shield by name.
     method : if given, the policy file must hold this method.
     risk : the user's risk preference [%]; required by a risk-conditioned policy (its eta input is
         ``cost_limit(rho, risk)`` of each episode), recorded for the others.

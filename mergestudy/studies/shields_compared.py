@@ -24,10 +24,13 @@ import time
 from mergelab.training.checkpoint import atomic_write_json
 from mergelab.training.evaluation import evaluate
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergelab.sim.shield_names import SHIELDS
 from mergelab.sim.theorem1 import check_theorem1, wilson_interval
 
-COLLISION_SHIELDS = ("none", "mpc", "simple", "horizon")
+COLLISION_SHIELDS = ("none", *SHIELDS)
+"""No shield and every shield, compared by collisions."""
 THEOREM1_SHIELDS = ("mpc", "horizon")
+"""The paper's shield with its own (MPC) prediction and the horizon shield, compared on Theorem 1."""
 
 
 def collision_table(shields=COLLISION_SHIELDS, agent: str = "random", density="medium", episodes: int = 200,
@@ -106,7 +109,8 @@ def format_theorem1(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mergestudy.studies.shields_compared", description=__doc__.split("\n\n")[0])
     p.add_argument("what", choices=("collisions", "theorem1"))
-    p.add_argument("--shields", help="comma-separated shields (default: all for collisions, mpc,horizon for theorem1)")
+    p.add_argument("--shields", help="comma-separated shields (default: all for collisions, "
+                   f"{','.join(THEOREM1_SHIELDS)} for theorem1)")
     p.add_argument("--episodes", type=int, default=200, help="collisions: episodes per shield (default 200)")
     p.add_argument("--states", type=int, default=100, help="theorem1: states (default 100)")
     p.add_argument("--rollouts", type=int, default=8, help="theorem1: rollouts per state and action (default 8)")

@@ -29,8 +29,9 @@ def register(subparsers) -> None:
                    help=f"episode i uses seed SEED_BASE + i (default {FINAL_EVAL_SEED_BASE}, the fixed evaluation "
                    "seeds, disjoint from training seeds)")
     p.add_argument("--stochastic", action="store_true", help="sample from the policy instead of acting greedily")
-    p.add_argument("--shield", choices=DeferredChoices(_EVALUATE, "SHIELDS"), default="auto", metavar="SHIELD",
-                   help="auto: the method's own (none for --agent); none; mpc; simple")
+    p.add_argument("--shield", choices=DeferredChoices("mergelab.training.config", "SHIELD_CHOICES"), default="auto",
+                   metavar="SHIELD", help="%(choices)s: auto is the method's own shield (none for --agent), none "
+                   "no shield, the others a shield by name (default auto)")
     p.add_argument("--algo", metavar="METHOD", help="require the policy file to hold this method")
     p.add_argument("--risk", type=float, help="the user's risk preference in %% (required by a risk-conditioned "
                    "policy, whose eta input it sets; recorded for the others)")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+from mergelab.sim.shield_names import SHIELDS
 from mergelab.ui import arguments as C
 
 POLICIES = ("idle", "random", "gap")
@@ -23,8 +24,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="merge.gif", help="output GIF path (default merge.gif)")
     p.add_argument("--fps", type=int, default=10,
                    help=f"frames per second of the GIF, 1..{MAX_FPS} (default 10, real time)")
-    p.add_argument("--shield", choices=("none", "mpc", "simple"), default="none",
-                   help="wrap the environment in the action shield with this predictor (default none)")
+    p.add_argument("--shield", choices=("none", *SHIELDS), default="none",
+                   help="%(choices)s: wrap the environment in this shield (default none)")
     p.add_argument("--risk", type=float, help="the user's risk preference in %% (0..100); required by a "
                    "risk-conditioned policy, whose eta input it sets (as mergelab evaluate --risk)")
     p.set_defaults(func=run)
@@ -76,9 +77,9 @@ def run(args) -> int:
     config = {"density": args.density, **getattr(policy, "env_config", {})}
     env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array", config=config)
     if args.shield != "none":
-        from mergelab.sim.shield import ShieldWrapper
+        from mergelab.sim.horizon_shield import wrap_shield
 
-        env = ShieldWrapper(env, predictor=args.shield)
+        env = wrap_shield(env, args.shield)
     frames, summary = plots.record_episode(env, policy, seed=args.seed)
     path = plots.save_gif(frames, args.out, fps=args.fps)
     outcome = "success" if summary["success"] else ("crash" if summary["crashed"] else "no success")

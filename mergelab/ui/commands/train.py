@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from mergelab.sim.shield_names import SHIELDS
 from mergelab.ui.deferred import DeferredChoices, deferred_epilog
 
 
@@ -42,10 +43,11 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, help="torch threads (default 1)")
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
                    help="the method's hyperparameters (SACDConfig, DQNConfig or PPOConfig fields: "
-                   "hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield=mpc|simple|none "
+                   f"hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield={'|'.join(SHIELDS)}|none "
                    "for dueling-dqn and ppo, or env.KEY=VALUE environment overrides")
     p.add_argument("--shield", choices=DeferredChoices("mergelab.training.config", "SHIELD_CHOICES"), metavar="SHIELD",
-                   help="the method's own shield (auto, default) or, for dueling-dqn and ppo, none or a shield")
+                   help="%(choices)s: the method's own shield (auto, default); a shielded SACD method may swap it "
+                   "for another shield, dueling-dqn and ppo take none or any shield")
     p.add_argument("--eval-every", type=int, metavar="N",
                    help="greedy evaluation every N environment steps into eval_log.csv (default: never)")
     p.add_argument("--eval-episodes", type=int, metavar="K", help="episodes per evaluation (default 20)")

@@ -28,6 +28,7 @@ from mergelab.core import actions as A
 from mergelab.ui.plots.road import draw_road
 from mergelab.agents.policies import GapMergePolicy, random_policy
 from mergelab.sim.predictors import sigma_row
+from mergelab.sim.shield_names import PREDICTORS
 from mergelab.sim.shield import ActionShield, ShieldDecision, ShieldWrapper
 
 ACTION_COLOURS = {A.LEFT: "#9467bd", A.IDLE: "#7f7f7f", A.RIGHT: "#8c564b", A.FASTER: "#ff7f0e",
@@ -253,7 +254,7 @@ class ShieldExplorer:
         self.policy = widgets.Dropdown(options=["random", "gap"], value=policy, description="policy")
         self.action = widgets.Dropdown(options=[(n, i) for i, n in A.ACTION_NAMES.items()], value=A.LEFT,
                                        description="action")
-        self.predictor = widgets.ToggleButtons(options=["mpc", "simple"], value="mpc", description="predictor")
+        self.predictor = widgets.ToggleButtons(options=list(PREDICTORS), value="mpc", description="predictor")
         self.readout = widgets.HTML()
         self.out = widgets.Output()
         self.decision: ShieldDecision | None = None
