@@ -21,6 +21,7 @@ from mergestudy.experiments import campaign_plan as CR
 from mergestudy.experiments import sweep as S
 from mergestudy.experiments.worker import missing_evaluations
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergestudy.paper.tables import DENSITIES
 from mergelab.ui import cli
 
 HAND_RUN = ["sweep", "--algos", "sacd-lag,sacd,sacd-lag-m,ppo,sacd-lag-simple,dueling-dqn", "--seeds", "0-2",
@@ -130,7 +131,7 @@ def test_results_runs_are_the_hand_typed_sweeps_runs(tmp_path):
         assert s.config() == h.config() and s.out == h.out and s.steps == h.steps
     # a run that sweep finished, one it left with a checkpoint, one it has not started
     done, part = Path(hand[0].out), Path(hand[1].out)
-    _finish(done, evals=C.DENSITIES)
+    _finish(done, evals=DENSITIES)
     part.mkdir(parents=True)
     (part / "checkpoint.pt").write_bytes(b"x")
     states = {(h.algo, h.seed): S.run_state(h.out, h.steps) for h in hand[:3]}
@@ -140,9 +141,9 @@ def test_results_runs_are_the_hand_typed_sweeps_runs(tmp_path):
 
 def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "campaign"
-    _finish(out / "results" / "sacd-lag-tm" / "seed0", evals=C.DENSITIES)
+    _finish(out / "results" / "sacd-lag-tm" / "seed0", evals=DENSITIES)
     _finish(out / "results" / "sacd" / "seed1", evals=["medium"])  # trained, two evaluations missing
-    _finish(out / "dial" / "risk10" / "seed2", evals=C.DENSITIES, episodes=100)  # evaluations too short
+    _finish(out / "dial" / "risk10" / "seed2", evals=DENSITIES, episodes=100)  # evaluations too short
     (out / "results" / "ppo" / "seed0").mkdir(parents=True)
     (out / "results" / "ppo" / "seed0" / "checkpoint.pt").write_bytes(b"x")
     before = sorted(str(p) for p in out.rglob("*"))
@@ -163,7 +164,7 @@ def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
 
 
 def test_estimate_counts_spent_and_remaining_core_hours(tmp_path):
-    _finish(tmp_path / "results" / "sacd" / "seed0", evals=C.DENSITIES)
+    _finish(tmp_path / "results" / "sacd" / "seed0", evals=DENSITIES)
     p = C.plan(C.PAPER, tmp_path, only=["results"], seeds=[0])
     est = CR.estimate(p)
     assert est["spent_core_hours"] == pytest.approx((900 + 100 + 3 * 50) / 3600)

@@ -13,6 +13,7 @@ import pytest
 from PIL import Image
 from scipy import stats
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
 from mergelab.ui import cli
@@ -127,7 +128,7 @@ def test_the_main_runs_stand_in_for_sigma_5_and_train_medium(campaign):
     gen = C.generalisation_groups(campaign)
     assert [(d, len(runs)) for d, runs in gen] == [("low", 2), ("medium", 3)]
     runs = [r for _, rs in gen for r in rs]
-    grid = C.generalisation_grid(gen, R.load_evaluations(runs, C.DENSITY_ORDER))
+    grid = C.generalisation_grid(gen, R.load_evaluations(runs, DENSITY_NAMES))
     assert grid["train"] == ["low", "medium"] and grid["test"] == ["low", "medium", "high"]
     assert np.allclose(grid["mean"], [[98.5, 90.0, 80.0], [100.0, 95.0, 94.0]])
     assert grid["n"].tolist() == [[2, 2, 2], [3, 3, 3]]
@@ -197,7 +198,7 @@ def test_figure_functions_draw_what_they_are_given(campaign):
         "SACD (2 seeds; final 40, 40)", "SACD-λ-TM (3 seeds; final 4, 5, 6)"]
     plt.close(fig)
     gen = C.generalisation_groups(campaign)
-    grid = C.generalisation_grid(gen, R.load_evaluations([r for _, rs in gen for r in rs], C.DENSITY_ORDER))
+    grid = C.generalisation_grid(gen, R.load_evaluations([r for _, rs in gen for r in rs], DENSITY_NAMES))
     fig = K.plot_generalisation(grid)
     texts = [t.get_text() for t in fig.axes[0].texts]
     assert len(texts) == 6 and texts[0].startswith("98.5 %\n[") and texts[0].endswith("2 seeds")

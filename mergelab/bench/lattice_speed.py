@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 
 
@@ -23,8 +24,8 @@ def register(subparsers) -> None:
         "lattice", help="lattice planner: planning time per decision vs the env step",
         description=__doc__.split("\n\n")[1].replace("\n", " "))
     p.add_argument("--episodes", type=int, default=20, help="episodes per density (default 20)")
-    p.add_argument("--density", nargs="+", default=["low", "medium", "high"],
-                   help="density presets or rho values (default: low medium high)")
+    p.add_argument("--density", nargs="+", default=list(DENSITY_NAMES),
+                   help=f"density presets or rho values (default: {' '.join(DENSITY_NAMES)})")
     p.add_argument("--seed", type=int, default=FINAL_EVAL_SEED_BASE,
                    help=f"episode i uses seed SEED + i (default {FINAL_EVAL_SEED_BASE})")
     p.set_defaults(func=run)

@@ -23,6 +23,8 @@ import numpy as np
 
 DENSITY_PRESETS = {"low": (0.5, 0.7), "medium": (0.5, 1.0), "high": (0.8, 1.0)}
 """Preset name -> the interval rho is drawn from (see the table above for which ends are open)."""
+DENSITY_NAMES = tuple(DENSITY_PRESETS)
+"""The presets' names, sparsest first: the one list a command, a widget or a study names them from."""
 RHO_RANGE = (0.5, 1.0)
 """Every rho, fixed or drawn, lies in this interval."""
 EXPECTED = f"one of {sorted(DENSITY_PRESETS)} or a number in [0.5, 1]"

@@ -17,6 +17,7 @@ import os
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.seeds import SEED_BOUND
 
 MAX_EPISODES = 100_000
@@ -27,7 +28,8 @@ MAX_COUNT = 10_000_000
 """Most decisions, problems, rounds or updates of a benchmark."""
 MAX_JOBS = 1024
 """Most processes at once."""
-DENSITY_HELP = "low, medium, high or a number in [0.5, 1]"
+DENSITY_HELP = f"{', '.join(DENSITY_NAMES)} or a number in [0.5, 1]"
+"""What a density argument may be (the presets of :mod:`mergelab.sim.density`, or a rho)."""
 
 
 def _bad(flag: str, value, expected: str) -> ValueError:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as sps
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergestudy.claims import verdicts as V
 from mergestudy.tables.curves import parameter_groups, read_log, t_interval
 from mergestudy.stats import check_confidence
@@ -54,7 +55,7 @@ GEN_LOW_PAPER = 99.5
 FINAL_WINDOW = 10_000
 """Env steps at the end of the common budget whose logged episodes give the final return and cost."""
 SIGMA_LABELS = {"sigma1": "σ = 1", "sigma5": "σ = 5", "sigma10": "σ = 10"}
-TRAIN_LABELS = {f"train-{d}": f"trained at {d}" for d in ("low", "medium", "high")}
+TRAIN_LABELS = {f"train-{d}": f"trained at {d}" for d in DENSITY_NAMES}
 
 
 # ---------------------------------------------------------------- the runs
@@ -225,7 +226,7 @@ def _generalisation(results: dict, root: Path, confidence: float) -> list[V.Clai
                            numbers=f"{V.cell_text(table, 'train-low', low, 'success_rate')}; paper {GEN_LOW_PAPER:g}",
                            why=f"the paper's number lies {'inside' if inside else 'outside'} our interval"))
     spec = V.Order("gen-medium", GEN_SOURCE, GEN_MEDIUM_WORDS, "train-medium", ("train-low", "train-high"),
-                   (("success_rate", True),), ("low", "medium", "high"), "generalisation")
+                   (("success_rate", True),), DENSITY_NAMES, "generalisation")
     for b in spec.against:
         out += [V.order_claim(spec, table, b, "success_rate", True, d) for d in spec.densities]
     return out

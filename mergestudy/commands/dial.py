@@ -8,9 +8,8 @@ from pathlib import Path
 
 from mergelab.training.seeds import FRONTIER_SEED_BASE
 from mergelab.ui import arguments as C
+from mergestudy.paper.tables import DENSITIES
 
-DENSITIES = ("high", "medium", "low")
-"""The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
 TIGHT_BLOCK = "dial-tight/dial.md"
 """The README block quoting the dial trained with the tight-merge cost, filled where the README has one."""
 

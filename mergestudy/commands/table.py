@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 from mergelab.ui import arguments as C
+from mergestudy.paper.tables import DENSITIES
 
 
 def register(subparsers) -> None:
@@ -24,7 +25,8 @@ def register(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=400,
                    help=f"evaluation episodes per run and density, 1..{C.MAX_EPISODES} (default 400); a cached "
                    "evaluation of more episodes is read (its first episodes), never replaced by a shorter one")
-    p.add_argument("--densities", default="high,medium,low", help="comma-separated (default high,medium,low)")
+    p.add_argument("--densities", default=",".join(DENSITIES),
+                   help=f"comma-separated (default {','.join(DENSITIES)})")
     p.add_argument("--agents", default="", help="hand-written agents to evaluate once and add (e.g. lattice)")
     p.add_argument("--seed-base", type=int, help="first evaluation seed (default mergelab.training.evaluation's)")
     p.add_argument("--jobs", type=int, help="evaluations at once (default os.cpu_count(); 1: in this process)")

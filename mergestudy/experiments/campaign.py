@@ -80,13 +80,13 @@ from pathlib import Path
 
 from mergelab.core.costs import TIGHT_MERGE_ON
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergestudy.paper.tables import DENSITIES
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import BACKENDS, OWN_FIELDS, RunSpec, last_env_steps, spec_state
 from mergestudy.experiments.sweep import STATUS_FILE as SWEEP_STATUS_FILE
 
 STATUS_FILE = "campaign.json"
 """A campaign's record of every run, in its output directory."""
-DENSITIES = ("high", "medium", "low")
 DURING_TRAINING = {"eval_every": 2500, "eval_episodes": 100}
 """The greedy evaluation during training every run of the paper's campaign makes."""
 STEPS_PER_CORE_S = 40.0
@@ -458,6 +458,6 @@ def _validate(pairs: list[tuple[Group, RunSpec]]) -> None:
             raise ValueError(f"run {s.name}: {err}") from None
 
 
-__all__ = ["Campaign", "DENSITIES", "DURING_TRAINING", "EPISODES_PER_CORE_S", "Entry", "Group", "NEEDS",
+__all__ = ["Campaign", "DURING_TRAINING", "EPISODES_PER_CORE_S", "Entry", "Group", "NEEDS",
            "PAPER", "PAPER_METHODS", "PRESETS", "Plan", "STATES", "STATUS_FILE", "STEPS_PER_CORE_S", "plan"]
 

@@ -8,7 +8,8 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
-from mergestudy.experiments.campaign import DENSITIES, EPISODES_PER_CORE_S, STATES, STATUS_FILE, STEPS_PER_CORE_S, Plan, runs_text
+from mergestudy.experiments.campaign import EPISODES_PER_CORE_S, STATES, STATUS_FILE, STEPS_PER_CORE_S, Plan, runs_text
+from mergestudy.paper.tables import DENSITIES
 from mergelab.training.checkpoint import read_json
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import SweepResult, run_specs

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
 from mergestudy.figures import sweep_figures as PR
@@ -284,8 +285,8 @@ def _generalisation(root: Path, confidence: float):
     if not (root / "generalisation").is_dir() or len(groups) < 2:
         return None
     runs = [r for _, rs in groups for r in rs]
-    reports = R.load_evaluations(runs, C.DENSITY_ORDER)
-    grid = C.generalisation_grid(groups, reports, C.DENSITY_ORDER, confidence=confidence)
+    reports = R.load_evaluations(runs, DENSITY_NAMES)
+    grid = C.generalisation_grid(groups, reports, DENSITY_NAMES, confidence=confidence)
     if int(np.sum(grid["n"] > 0, axis=1).astype(bool).sum()) < 2:
         return None
     episodes = "/".join(str(e) for e in sorted({rep.get("episodes") for rep in reports.values()

@@ -20,6 +20,7 @@ from IPython.display import display
 from mergelab.core import fuzzy
 from mergelab.ui.plots import road as plots
 from mergelab.training.evaluation import load_policy_fn, load_policy_file
+from mergelab.sim.density import DENSITY_NAMES
 from mergelab.sim.shield import ShieldWrapper
 
 
@@ -118,7 +119,7 @@ class RiskDial:
         self.conditioned, self.per_level, self.frame_step = conditioned, per_level, frame_step
         self.pareto = pareto
         self.risk = widgets.FloatSlider(value=risk, min=0, max=100, step=5, description="risk [%]")
-        self.density = widgets.Dropdown(options=["low", "medium", "high"], value=density, description="traffic")
+        self.density = widgets.Dropdown(options=list(DENSITY_NAMES), value=density, description="traffic")
         self.seed = widgets.IntText(value=seed, description="seed", layout={"width": "160px"})
         self.button = widgets.Button(description="merge", button_style="success")
         self.button.on_click(lambda _: self.run())

@@ -26,10 +26,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mergelab.sim.density import DENSITY_NAMES
+
 METRICS = ("success_rate", "collision_rate", "average_cost", "average_time")
 """The four metrics of the paper's tables (success rate in %, collision rate as a fraction)."""
-DENSITIES = ("high", "medium", "low")
-"""Column order of the paper's tables."""
+DENSITIES = DENSITY_NAMES[::-1]
+"""Column order of the paper's tables, densest first (high, medium, low): also the order in which the
+campaign evaluates and the study reads its evaluations."""
 METRIC_LABELS = {"success_rate": "Success Rate (%)", "collision_rate": "Collision Rate",
                  "average_cost": "Average Cost", "average_time": "Average Time (s)"}
 

@@ -52,6 +52,7 @@ from mergelab.training.checkpoint import atomic_write_json, atomic_write_text, g
 from mergestudy.studies.dial_records import (seed_points, metric_values, as_trained, episode_arrays, group_rewards, read_group,
                                     trained_cost)
 from mergelab.training.provenance import invocation
+from mergestudy.paper.tables import DENSITIES
 from mergestudy.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check_confidence,
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
                                 seeds_to_separate, wilson_interval)
@@ -64,7 +65,6 @@ DIAL_RISKS = (10, 50, 90)
 KINDS = ("per-level", "conditioned")
 """The two kinds of dial policy: one run per level (``dial/risk<r>``), one risk-conditioned run
 (``dial/conditioned``)."""
-DENSITIES = ("high", "medium", "low")
 SUCCESS_GOAL = 97.0
 """Success rate [%] the dial may not trade away at any level (goal d)."""
 VERDICTS = ("holds", "fails", "undecided", "no data")

@@ -23,6 +23,7 @@ from typing import Iterable
 
 import numpy as np
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.logs import read_log
 from mergestudy.tables.results_table import Run, method_sort_key
 
@@ -237,7 +238,6 @@ MAIN_TRAIN_DENSITY = "medium"
 """The training density of the main runs (paper §VI-F: trained at medium density)."""
 PARAMETERS = {"sigma": "σ", "eta": "η"}
 """Sensitivity parameters (``sensitivity/<parameter><value>/``) and their symbols."""
-DENSITY_ORDER = ("low", "medium", "high")
 
 
 def _relabel(runs: list[Run], method: str, label: str) -> list[Run]:
@@ -312,12 +312,12 @@ def generalisation_groups(root: str | os.PathLike) -> list[tuple[str, list[Run]]
         if main:
             rows[MAIN_TRAIN_DENSITY] = _relabel(main, f"train-{MAIN_TRAIN_DENSITY}",
                                                 f"trained at {MAIN_TRAIN_DENSITY} (main runs)")
-    order = list(DENSITY_ORDER) + sorted(set(rows) - set(DENSITY_ORDER))
+    order = list(DENSITY_NAMES) + sorted(set(rows) - set(DENSITY_NAMES))
     return [(d, rows[d]) for d in order if d in rows]
 
 
 def generalisation_grid(groups: list[tuple[str, list[Run]]], reports: dict,
-                        test_densities: Iterable[str] = DENSITY_ORDER, metric: str = "success_rate",
+                        test_densities: Iterable[str] = DENSITY_NAMES, metric: str = "success_rate",
                         confidence: float = 0.95) -> dict:
     """Train density x test density: the mean over seeds of ``metric`` and its t-interval.
 

@@ -23,7 +23,7 @@ def register(subparsers) -> None:
     who.add_argument("--agent", choices=DeferredChoices(_EVALUATE, "AGENTS"), metavar="AGENT",
                      help="%(choices)s: a hand-written policy or the Lattice planner instead "
                      "(lattice also reports its planning time per decision)")
-    p.add_argument("--density", default="medium", help="low, medium, high or a float rho (default medium)")
+    p.add_argument("--density", default="medium", help=f"{C.DENSITY_HELP} (default medium)")
     p.add_argument("--episodes", type=int, default=400, help="episodes (default 400)")
     p.add_argument("--seed-base", type=int,
                    help=f"episode i uses seed SEED_BASE + i (default {FINAL_EVAL_SEED_BASE}, the fixed evaluation "

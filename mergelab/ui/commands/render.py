@@ -19,7 +19,7 @@ def register(subparsers) -> None:
         "or --policy PATH to a trained policy (policy.pt or checkpoint.pt of mergelab train, or its run "
         "directory); a risk-conditioned policy needs --risk.")
     p.add_argument("--policy", default="idle", help=f"one of {', '.join(POLICIES)} or a checkpoint path (default idle)")
-    p.add_argument("--density", default="medium", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
+    p.add_argument("--density", default="medium", help=f"{C.DENSITY_HELP} (default medium)")
     p.add_argument("--seed", type=int, default=0, help=f"episode seed in 0..{C.MAX_SEED} (default 0)")
     p.add_argument("--out", default="merge.gif", help="output GIF path (default merge.gif)")
     p.add_argument("--fps", type=int, default=10,

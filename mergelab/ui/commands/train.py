@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from mergelab.sim.shield_names import SHIELDS
+from mergelab.ui.arguments import DENSITY_HELP
 from mergelab.ui.deferred import DeferredChoices, deferred_epilog
 
 
@@ -30,7 +31,7 @@ def register(subparsers) -> None:
         formatter_class=deferred_epilog(_methods_epilog))
     p.add_argument("--algo", choices=DeferredChoices("mergelab.training.methods", "METHODS"), metavar="METHOD",
                    help="method: %(choices)s (default sacd-lag-tm)")
-    p.add_argument("--density", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
+    p.add_argument("--density", help=f"{DENSITY_HELP} (default medium)")
     p.add_argument("--steps", type=int, help="environment steps in total (default 100000)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
     p.add_argument("--out", help="output directory (new, or equal to --resume)")
