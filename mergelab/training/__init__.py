@@ -6,5 +6,6 @@
 * :mod:`~mergelab.training.evaluation`: evaluation episodes and their metrics;
 * :mod:`~mergelab.training.seeds`: the seed band of every use of the environment, disjoint;
 * :mod:`~mergelab.training.checkpoint`: atomic files, weights-only loading;
+* :mod:`~mergelab.training.run_files`: the names of a run directory's files;
 * :mod:`~mergelab.training.logs`: the CSV logs a run writes, and reading them back.
 """

@@ -30,6 +30,7 @@ from pathlib import Path
 import torch
 
 from mergelab.training.provenance import invocation, record_invocation  # noqa: F401  (re-exported)
+from mergelab.training.run_files import CHECKPOINT_FILE
 
 CHECKPOINT_KIND = "mergelab.checkpoint/1"
 POLICY_KIND = "mergelab.policy-file/1"
@@ -130,7 +131,7 @@ def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = KINDS, method: 
     kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
     path = Path(path)
     if path.is_dir():
-        path = path / "checkpoint.pt"
+        path = path / CHECKPOINT_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file (expected a file of kind {' or '.join(kinds)})")
     try:

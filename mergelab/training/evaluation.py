@@ -52,6 +52,7 @@ from mergelab.sim.eta_observation import with_eta
 from mergelab.sim.density import parse_density
 from mergelab.sim.factory import make_env
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergelab.training.run_files import POLICY_FILE
 
 METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
            "interventions_per_episode")
@@ -139,7 +140,7 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     """
     path = Path(path)
     if path.is_dir():
-        path = path / "policy.pt"
+        path = path / POLICY_FILE
     obj = ckpt.load(path, (ckpt.POLICY_KIND, ckpt.CHECKPOINT_KIND), method=method)
     try:
         network = rebuild_policy(obj["policy"])

@@ -34,11 +34,10 @@ from mergelab.training.methods import METHODS, get_method, method_names
 from mergelab.training.offpolicy import OffPolicyTrainer
 from mergelab.training.sb3_ppo import PPOTrainer
 from mergelab.training.seeds import EVAL_SEED_BASE
+from mergelab.training.run_files import CHECKPOINT_FILE, RUN_FILES
 
 TRAINERS: dict[str, type[Harness]] = {"offpolicy": OffPolicyTrainer, "ppo": PPOTrainer}
 """The trainer of each :attr:`Method.trainer <mergelab.training.methods.Method.trainer>` kind."""
-RUN_FILES = ("checkpoint.pt", "policy.pt", "log.csv", "eval_log.csv", "config.json")
-"""What a run directory holds; a fresh run refuses a directory with any of them (unless forced)."""
 
 
 def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None) -> Harness:
@@ -48,7 +47,7 @@ def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None) -> H
 
 def resume_trainer(out: str | os.PathLike, **changes) -> Harness:
     """The trainer continuing the run in ``out`` (any method); see :meth:`Harness.resume`."""
-    state = ckpt.load(Path(out) / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
+    state = ckpt.load(Path(out) / CHECKPOINT_FILE, ckpt.CHECKPOINT_KIND)
     return TRAINERS[get_method(state.get("method")).trainer].resume(out, **changes)
 
 
@@ -58,14 +57,14 @@ def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:
     Raises
     ------
     ValueError
-        If ``out`` is a file, or holds any of :data:`RUN_FILES` and ``force`` is False.
+        If ``out`` is a file, or holds any of :data:`~mergelab.training.run_files.RUN_FILES` and ``force`` is False.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} is a file; expected a directory (new, or empty)")
     present = [name for name in RUN_FILES if (out / name).exists()]
     if present and not force:
-        hint = f"resume it (--resume {out})" if "checkpoint.pt" in present else "choose another --out"
+        hint = f"resume it (--resume {out})" if CHECKPOINT_FILE in present else "choose another --out"
         raise ValueError(f"{out} already holds {', '.join(present)}; {hint}, or pass --force to overwrite")
 
 

@@ -19,6 +19,7 @@ from typing import Iterable, Sequence
 
 from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.seeds import SEED_BOUND
+from mergelab.training.run_files import LOG_FILE, eval_file_name
 
 MAX_EPISODES = 100_000
 """Most evaluation episodes per run and density."""
@@ -150,7 +151,7 @@ def sweep_dir(flag: str, path, log_columns: Sequence[str] | None = None) -> Path
     from mergelab.training.logs import read_log
 
     out = existing_dir(flag, path)
-    for f in sorted(out.glob("*/eval_*.json")) + sorted(out.glob("*/seed*/eval_*.json")):
+    for f in sorted(out.glob(f"*/{eval_file_name('*')}")) + sorted(out.glob(f"*/seed*/{eval_file_name('*')}")):
         try:
             rep = json.loads(f.read_text())
         except (OSError, ValueError):
@@ -160,7 +161,7 @@ def sweep_dir(flag: str, path, log_columns: Sequence[str] | None = None) -> Path
                                                  for r in rows):
             raise ValueError(f"{f}: expected an evaluation report (a JSON object with per-episode rows, as "
                              "mergelab evaluate --json writes); move or delete the file")
-    for f in sorted(out.glob("*/seed*/log.csv")) if log_columns is not None else []:
+    for f in sorted(out.glob(f"*/seed*/{LOG_FILE}")) if log_columns is not None else []:
         try:
             log = read_log(f)
         except (OSError, ValueError) as err:

@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 from mergelab.ui import arguments as C
+from mergelab.training.run_files import EVAL_LOG_FILE
 
 CAMPAIGN_PARTS = ("results", "sensitivity", "generalisation", "shield")
 """The folders of a campaign directory (``mergelab plot DIR --all``)."""
@@ -48,7 +49,7 @@ def _eval_logs(flag: str, out: Path) -> None:
 
     from mergestudy.tables.curves import read_log
 
-    for f in sorted(out.glob("*/seed*/eval_log.csv")):
+    for f in sorted(out.glob(f"*/seed*/{EVAL_LOG_FILE}")):
         try:
             log = read_log(f)
         except (OSError, ValueError) as err:

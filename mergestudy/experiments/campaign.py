@@ -84,6 +84,7 @@ from mergestudy.paper.tables import DENSITIES
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import BACKENDS, OWN_FIELDS, RunSpec, last_env_steps, spec_state
 from mergestudy.experiments.sweep import STATUS_FILE as SWEEP_STATUS_FILE
+from mergelab.training.run_files import seed_dir_name
 
 STATUS_FILE = "campaign.json"
 """A campaign's record of every run, in its output directory."""
@@ -161,7 +162,7 @@ class Group:
 
     def run_dir(self, out: Path, method: str, seed: int) -> Path:
         """Where the run of ``method`` and ``seed`` lies under the campaign directory ``out``."""
-        return out / self.name / (f"seed{seed}" if self.flat else f"{method}/seed{seed}")
+        return out / self.name / (seed_dir_name(seed) if self.flat else f"{method}/{seed_dir_name(seed)}")
 
     def run_name(self, method: str, seed: int) -> str:
         return f"{self.name}/seed{seed}" if self.flat else f"{self.name}/{method}/seed{seed}"

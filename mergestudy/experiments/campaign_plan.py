@@ -13,6 +13,7 @@ from mergestudy.paper.tables import DENSITIES
 from mergelab.training.checkpoint import read_json
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import SweepResult, run_specs
+from mergelab.training.run_files import CONFIG_FILE, eval_file_name
 
 
 def core_seconds(run_dir: str | os.PathLike, densities=DENSITIES) -> tuple[float, float]:
@@ -20,11 +21,11 @@ def core_seconds(run_dir: str | os.PathLike, densities=DENSITIES) -> tuple[float
     ``wall_time`` + ``eval_wall_time`` (summed over resumed segments) and each ``eval_<density>.json``'s
     ``wall_time_s``; one core per process."""
     d = Path(run_dir)
-    cfg = read_json(d / "config.json") or {}
+    cfg = read_json(d / CONFIG_FILE) or {}
     train = float(cfg.get("wall_time") or 0.0) + float(cfg.get("eval_wall_time") or 0.0)
     evals = 0.0
     for dens in densities:
-        for path in [d / f"eval_{dens}.json", *sorted(d.glob(f"eval_r*_{dens}.json"))]:
+        for path in [d / eval_file_name(dens), *sorted(d.glob(eval_file_name(f"r*_{dens}")))]:
             evals += float((read_json(path) or {}).get("wall_time_s") or 0.0)
     return train, evals
 

@@ -32,11 +32,13 @@ from pathlib import Path
 
 from mergelab.training.checkpoint import nan_to_none, atomic_write_bytes, atomic_write_text, read_json
 from mergestudy.experiments.sweep import MARKER
+from mergelab.training.run_files import CONFIG_FILE, EVAL_LOG_FILE, LOG_FILE, POLICY_FILE, eval_file_name
 
 RUNS_FILE = "runs.md"
 """The provenance table :func:`runs_table` writes, in the data directory."""
-RUN_FILES = ("policy.pt", "config.json", "log.csv", "eval_log.csv")
-"""A run's small files besides its final evaluations and the sweep's marker (written last)."""
+COLLECTED_FILES = (POLICY_FILE, CONFIG_FILE, LOG_FILE, EVAL_LOG_FILE)
+"""A run's small files besides its final evaluations and the sweep's marker (written last): the files of
+:data:`mergelab.training.run_files.RUN_FILES` except the checkpoint."""
 ACTIONS = ("copied", "skipped", "conflict")
 """What :func:`collect` did with a run."""
 RUNS_HEADER = """# Provenance of every committed training run
@@ -73,7 +75,7 @@ def small_files(densities=None) -> list[str]:
     from mergestudy.experiments.worker import eval_file
 
     densities = _campaign().densities if densities is None else densities
-    return [*RUN_FILES, *(eval_file("", d).name for d in densities), MARKER]
+    return [*COLLECTED_FILES, *(eval_file("", d).name for d in densities), MARKER]
 
 
 def finished_runs(campaign_dir: str | os.PathLike) -> list[Path]:
@@ -165,15 +167,15 @@ def _collect_one(src: Path, rel: Path, into: Path, root: Path, names: list[str],
     run = rel.as_posix()
     if dst.exists() and not dst.is_dir():
         return Collected(run, "conflict", f"{dst} is a file; left as it is")
-    theirs = dst / "policy.pt"
-    if theirs.is_file() and theirs.read_bytes() != (src / "policy.pt").read_bytes():
-        return Collected(run, "conflict", f"{theirs} differs from {src / 'policy.pt'}; nothing written (move one "
+    theirs = dst / POLICY_FILE
+    if theirs.is_file() and theirs.read_bytes() != (src / POLICY_FILE).read_bytes():
+        return Collected(run, "conflict", f"{theirs} differs from {src / POLICY_FILE}; nothing written (move one "
                          "of them away to collect this run)")
     # a risk-conditioned run's evaluations at further risk preferences (eval_r<risk>_<density>.json) too
-    extras = sorted(f.name for f in src.glob("eval_r*_*.json") if f.name not in names)
+    extras = sorted(f.name for f in src.glob(eval_file_name("r*_*")) if f.name not in names)
     names = [*names[:-1], *extras, names[-1]]
     present = [n for n in names if (src / n).is_file()]
-    policy = (into.resolve() / rel / "policy.pt").relative_to(root).as_posix()
+    policy = (into.resolve() / rel / POLICY_FILE).relative_to(root).as_posix()
     contents = _contents(src, present, policy)
     todo = [n for n in present if not (dst / n).exists()]
     kept = [n for n in present if (dst / n).exists() and (dst / n).read_bytes() != contents[n]]
@@ -239,10 +241,10 @@ def table_runs(data_dir: str | os.PathLike) -> list[Path]:
     data = Path(data_dir)
     densities = _campaign().densities
     found = []
-    for cfg_path in data.rglob("config.json"):
+    for cfg_path in data.rglob(CONFIG_FILE):
         d = cfg_path.parent
         cfg = read_json(cfg_path)
-        if not (d / "policy.pt").is_file() or not isinstance(cfg, dict):
+        if not (d / POLICY_FILE).is_file() or not isinstance(cfg, dict):
             continue
         if not cfg.get("segments") or cfg.get("wall_time") is None or _final_evaluations(d, densities) is None:
             continue
@@ -274,7 +276,7 @@ def run_row(run_dir: str | os.PathLike, name: str) -> str:
     and the cores.
     """
     d = Path(run_dir)
-    cfg = read_json(d / "config.json") or {}
+    cfg = read_json(d / CONFIG_FILE) or {}
     segs = cfg.get("segments") or []
     command = " ; ".join(str(s.get("command", "")) for s in segs)
     commits = ", ".join(c[:7] for c in _dedupe([cfg.get("commit"), *(s.get("commit") for s in reversed(segs))]))

@@ -55,6 +55,7 @@ import numpy as np
 
 from mergelab.training.checkpoint import atomic_write_json, git_commit, read_json
 from mergestudy.experiments.seed_lists import parse_list, parse_seeds  # noqa: F401  (also this module's API)
+from mergelab.training.run_files import CHECKPOINT_FILE, CONFIG_FILE, LOG_FILE, POLICY_FILE, seed_dir_name
 
 BACKENDS = ("local", "ray")
 STATUS_FILE = "sweep.json"
@@ -115,9 +116,9 @@ def run_state(run_dir: str | os.PathLike, steps: int) -> str:
     """``"finished"``, ``"resume"`` or ``"new"`` for a run directory asked to reach ``steps`` (module docstring)."""
     d = Path(run_dir)
     marker = read_json(d / MARKER)
-    if (d / "policy.pt").exists() and marker is not None and int(marker.get("env_steps", -1)) >= steps:
+    if (d / POLICY_FILE).exists() and marker is not None and int(marker.get("env_steps", -1)) >= steps:
         return "finished"
-    return "resume" if (d / "checkpoint.pt").exists() else "new"
+    return "resume" if (d / CHECKPOINT_FILE).exists() else "new"
 
 
 def spec_state(spec: RunSpec) -> str:
@@ -172,7 +173,7 @@ def execute_run(spec: dict) -> dict:
     rc, tail, wall = _launch(cmd, d, "train")
     record.update(command=cmd, returncode=rc, stderr_tail=tail, wall_time_s=wall,
                   action="resumed" if state == "resume" else "fresh", ended=_now())
-    if rc == 0 and not (d / "policy.pt").exists():
+    if rc == 0 and not (d / POLICY_FILE).exists():
         rc, record["stderr_tail"] = None, tail + f"\nexit code 0 but no {d / 'policy.pt'} was written"
     if rc == 130:
         return {**record, "status": "interrupted"}
@@ -225,7 +226,7 @@ def _evaluated(s: RunSpec, record: dict) -> dict:
 
 def _mismatch(d: Path, s: RunSpec) -> str:
     """Why the checkpoint in ``d`` is not the run ``s`` asks for ('' if it is)."""
-    cfg = read_json(d / "config.json")
+    cfg = read_json(d / CONFIG_FILE)
     if cfg is None:
         return f"{d / 'checkpoint.pt'} exists but {d / 'config.json'} is missing or unreadable"
     train = cfg.get("train", {})
@@ -239,7 +240,7 @@ def _mismatch(d: Path, s: RunSpec) -> str:
 
 def last_env_steps(d: Path) -> int | None:
     try:
-        rows = list(csv.DictReader(io.StringIO((d / "log.csv").read_text())))
+        rows = list(csv.DictReader(io.StringIO((d / LOG_FILE).read_text())))
         return int(float(rows[-1]["env_steps"])) if rows else None
     except (OSError, KeyError, ValueError):
         return None
@@ -341,7 +342,7 @@ class SweepConfig:
 
     def runs(self) -> list[RunSpec]:
         """Every (method, seed), method-major."""
-        return [RunSpec(a, k, int(self.steps), self.density, str(self.out / a / f"seed{k}"), self.fields_for(a),
+        return [RunSpec(a, k, int(self.steps), self.density, str(self.out / a / seed_dir_name(k)), self.fields_for(a),
                         self.command)
                 for a in self.algos for k in self.seeds]
 

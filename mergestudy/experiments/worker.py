@@ -30,6 +30,8 @@ import signal
 import sys
 from pathlib import Path
 
+from mergelab.training.run_files import POLICY_FILE, eval_file_name
+
 EVALUATION_KEYS = ("densities", "episodes", "seed_base", "risk", "extra_risks")
 """The fields of a run's ``evaluation`` (see the module docstring; ``extra_risks`` may be absent)."""
 
@@ -45,7 +47,7 @@ def evaluation_targets(evaluation: dict) -> list[tuple[str, str, float | None]]:
 
 def eval_file(out: str | os.PathLike, density: str) -> Path:
     """Where a run's final evaluation at ``density`` lies (where ``mergelab table`` reads it)."""
-    return Path(out) / f"eval_{density}.json"
+    return Path(out) / eval_file_name(density)
 
 
 def missing_evaluations(out: str | os.PathLike, evaluation: dict) -> list[str]:
@@ -55,7 +57,7 @@ def missing_evaluations(out: str | os.PathLike, evaluation: dict) -> list[str]:
     from mergestudy.tables.results_table import Run, cached_evaluation
 
     targets = evaluation_targets(evaluation)
-    if not (Path(out) / "policy.pt").exists():
+    if not (Path(out) / POLICY_FILE).exists():
         return [name for name, _, _ in targets]
     run = Run("?", 0, Path(out), "")
     missing = []
@@ -86,10 +88,10 @@ def evaluate_run(out: str | os.PathLike, evaluation: dict) -> list[str]:
     for name, density, risk in evaluation_targets(evaluation):
         if name not in todo:
             continue
-        rep = evaluate(policy=Path(out) / "policy.pt", density=density, episodes=int(evaluation["episodes"]),
+        rep = evaluate(policy=Path(out) / POLICY_FILE, density=density, episodes=int(evaluation["episodes"]),
                        seed_base=int(evaluation["seed_base"]), risk=risk)
         atomic_write_json(eval_file(out, name), rep)
-        print(f"eval_{name}.json: {rep['episodes']} episodes, {rep['wall_time_s']:.1f} s", flush=True)
+        print(f"{eval_file_name(name)}: {rep['episodes']} episodes, {rep['wall_time_s']:.1f} s", flush=True)
     return todo
 
 

@@ -46,6 +46,7 @@ from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
 from mergestudy.figures import sweep_figures as PR
 from mergestudy.figures.dial_figures import FIGURES as DIAL_FIGURES
+from mergelab.training.run_files import CONFIG_FILE, EVAL_LOG_FILE, LOG_FILE
 
 TRAINING_COLUMNS = ("return", "cost", "success", "crash")
 """``log.csv`` columns of the paper's training-curve figure."""
@@ -122,9 +123,9 @@ def _set_figure(runs: list[R.Run], which: str, kind: str, smooth: int, confidenc
     methods, words = SETS[which]
     chosen = [r for r in runs if r.method in methods]
     if kind == "training":
-        columns, log_name, what = TRAINING_COLUMNS, "log.csv", "training episodes"
+        columns, log_name, what = TRAINING_COLUMNS, LOG_FILE, "training episodes"
     else:
-        columns, log_name, what = EVAL_COLUMNS, "eval_log.csv", "greedy evaluation during training"
+        columns, log_name, what = EVAL_COLUMNS, EVAL_LOG_FILE, "greedy evaluation during training"
     curves = C.training_curves(chosen, columns, smooth=smooth, confidence=confidence, log_name=log_name)
     curves = {m: curves[m] for m in methods if m in curves}
     missing = [m for m in methods if m not in curves]
@@ -151,7 +152,7 @@ def _set_figure(runs: list[R.Run], which: str, kind: str, smooth: int, confidenc
 def _episodes_per_point(runs: list[R.Run]) -> str:
     counts = set()
     for r in runs:
-        log = C.read_log(r.path / "eval_log.csv") if (r.path / "eval_log.csv").exists() else {}
+        log = C.read_log(r.path / EVAL_LOG_FILE) if (r.path / EVAL_LOG_FILE).exists() else {}
         counts.update(int(v) for v in log.get("episodes", []) if np.isfinite(v))
     return "/".join(str(c) for c in sorted(counts))
 
@@ -368,7 +369,7 @@ def _shield_runs(results: list[R.Run], shielded: list[R.Run]) -> list[R.Run]:
     for r in [r for m in SHIELD_REFERENCES for r in results if r.method == m] + shielded:
         if r.agent:
             continue
-        shield = (read_json(r.path / "config.json") or {}).get("shield") or ("none" if r.method == "sacd-lag"
+        shield = (read_json(r.path / CONFIG_FILE) or {}).get("shield") or ("none" if r.method == "sacd-lag"
                                                                              else r.method)
         words = "no shield" if shield == "none" else f"{'MPC' if shield == 'mpc' else shield} shield"
         # a group whose directory is not its shield's name is a variant (another rule, another buffer): say so
@@ -421,7 +422,7 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     for kind in ("training", "eval"):
         for which in SETS:
             fig, missing = _set_figure(results, which, kind, smooth, confidence, refs)
-            log = "log.csv" if kind == "training" else "eval_log.csv"
+            log = LOG_FILE if kind == "training" else EVAL_LOG_FILE
             save(f"{kind}_{which}", fig, f"missing {', '.join(missing)}: no results/<method>/seed<k>/ with "
                                          f"policy.pt and {log}" if missing else "")
     for parameter in ("sigma", "eta"):

@@ -39,6 +39,7 @@ from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
 from mergelab.training.checkpoint import atomic_write_bytes
 from mergestudy.tables.curves import cumulative_collisions
+from mergelab.training.run_files import CONFIG_FILE, LOG_FILE
 
 CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "crash ratio",
                 "success": "success ratio"}
@@ -201,11 +202,11 @@ def training_logs(out: str | os.PathLike) -> list[tuple[str, int, Path]]:
     from mergelab.training.checkpoint import read_json
 
     found = []
-    for log in Path(out).glob("*/seed*/log.csv"):
+    for log in Path(out).glob(f"*/seed*/{LOG_FILE}"):
         m = re.fullmatch(r"seed(\d+)", log.parent.name)
         if not m:
             continue
-        config = read_json(log.parent / "config.json")
+        config = read_json(log.parent / CONFIG_FILE)
         label = str((config.get("label") if isinstance(config, dict) else None) or log.parent.parent.name)
         found.append((log.parent.parent.name, label, int(m.group(1)), log))
     return [(label, seed, path) for _, label, seed, path in sorted(found, key=lambda t: (t[0], t[2]))]

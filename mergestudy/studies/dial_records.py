@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from mergelab.training.checkpoint import read_json
+from mergelab.training.run_files import CONFIG_FILE, POLICY_FILE
 
 
 def _rows(path: Path) -> list[dict] | None:
@@ -23,7 +24,7 @@ def _rows(path: Path) -> list[dict] | None:
     rows = rep.get("per_episode") if isinstance(rep, dict) else None
     if not isinstance(rows, list) or not rows:
         return None
-    policy = path.parent / "policy.pt"
+    policy = path.parent / POLICY_FILE
     if policy.exists() and not evaluated_policy(rep, path, policy):
         return None
     for r in rows:
@@ -44,7 +45,7 @@ def _seed_dirs(group: Path) -> list[tuple[int, Path]]:
 
 def _env_override(seed_dir: Path, key: str):
     """``train.env.<key>`` of a run's ``config.json`` as written (``{}`` where there is none)."""
-    cfg = read_json(seed_dir / "config.json") if (seed_dir / "config.json").exists() else None
+    cfg = read_json(seed_dir / CONFIG_FILE) if (seed_dir / CONFIG_FILE).exists() else None
     return ((cfg or {}).get("train") or {}).get("env", {}).get(key, {}) if isinstance(cfg, dict) else {}
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.logs import read_log
 from mergestudy.tables.results_table import Run, method_sort_key
+from mergelab.training.run_files import CONFIG_FILE, LOG_FILE
 
 CURVE_COLUMNS = ("return", "cost", "crash")
 """``log.csv`` columns of the paper's training-curve figure: average reward, average cost, crash ratio."""
@@ -93,7 +94,7 @@ def seed_band(steps: list[np.ndarray], values: list[np.ndarray], confidence: flo
 
 
 def training_curves(runs: list[Run], columns: Iterable[str] = CURVE_COLUMNS, smooth: int = 1,
-                    confidence: float = 0.95, log_name: str = "log.csv") -> dict:
+                    confidence: float = 0.95, log_name: str = LOG_FILE) -> dict:
     """Each method's training curves, mean and t-interval over seeds, against env steps.
 
     Parameters
@@ -177,8 +178,8 @@ def collision_curves(runs: list[Run], confidence: float = 0.95) -> dict:
     for method in dict.fromkeys(r.method for r in runs if not r.agent):
         found = []
         for r in runs:
-            if r.method == method and (r.path / "log.csv").exists():
-                log = read_log(r.path / "log.csv")
+            if r.method == method and (r.path / LOG_FILE).exists():
+                log = read_log(r.path / LOG_FILE)
                 if has_collision_counts(log):
                     found.append((r, cumulative_collisions(log)))
         if not found:
@@ -248,7 +249,7 @@ def _main_sigma(runs: list[Run]) -> float:
     from mergelab.training.checkpoint import read_json
 
     for r in runs:
-        cfg = read_json(r.path / "config.json") or {}
+        cfg = read_json(r.path / CONFIG_FILE) or {}
         env = (cfg.get("train") or {}).get("env") if isinstance(cfg.get("train"), dict) else None
         if isinstance(env, dict) and isinstance(env.get("sigma"), (int, float)):
             return float(env["sigma"])

@@ -8,6 +8,7 @@ from pathlib import Path
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.ui.deferred import DeferredChoices
 from mergelab.ui import arguments as C
+from mergelab.training.run_files import POLICY_FILE
 
 # mergelab.training.evaluation imports torch: its names are read only when a choice is checked or shown
 _EVALUATE = "mergelab.training.evaluation"
@@ -43,7 +44,7 @@ def check(args: argparse.Namespace) -> None:
     """Every argument, before anything runs (see :mod:`mergelab.ui.arguments`)."""
     policy = None if args.policy is None else Path(args.policy)
     if policy is not None:
-        policy = C.existing_file("--policy", policy / "policy.pt" if policy.is_dir() else policy)
+        policy = C.existing_file("--policy", policy / POLICY_FILE if policy.is_dir() else policy)
     args.density = C.density("--density", args.density)
     C.integer("--episodes", args.episodes, 1, C.MAX_EPISODES)
     C.optional(C.seed, "--seed-base", args.seed_base)

@@ -6,6 +6,7 @@ import os
 
 from mergelab.sim.shield_names import SHIELDS
 from mergelab.ui import arguments as C
+from mergelab.training.run_files import POLICY_FILE
 
 POLICIES = ("idle", "random", "gap")
 MAX_FPS = 100
@@ -55,7 +56,7 @@ def check(args) -> None:
         if not os.path.exists(args.policy):
             raise ValueError(f"--policy {args.policy!r}: expected one of {list(POLICIES)} or an existing "
                              "policy file or run directory")
-        policy = os.path.join(args.policy, "policy.pt") if os.path.isdir(args.policy) else args.policy
+        policy = os.path.join(args.policy, POLICY_FILE) if os.path.isdir(args.policy) else args.policy
         C.existing_file("--policy", policy)
     args.density = C.density("--density", args.density)
     C.seed("--seed", args.seed)
