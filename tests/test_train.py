@@ -216,7 +216,7 @@ def test_checkpoint_errors_name_the_path_and_the_expectation(runs, tmp_path):
     (["--config", "n_step=1"], "unknown or method-controlled SACD-λ-TM option(s) ['n_step']"),
     (["--config", "bogus=3"], "unknown or method-controlled SACD-λ-TM option(s) ['bogus']"),
     (["--config", "batch_size"], "expected key=value"),
-    (["--config", "batch_size=0"], "batch_size=0 must be an integer >= 1"),
+    (["--config", "batch_size=0"], "batch_size=0; expected an integer >= 1"),
     (["--config", "env.bogus=1"], "unknown config key(s) ['bogus']"),
 ])
 def test_bad_train_arguments_are_clean_errors(argv, text, tmp_path, capsys):

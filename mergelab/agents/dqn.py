@@ -21,7 +21,6 @@ training loop, checkpoints and evaluation serve both.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import asdict, dataclass, fields
 from typing import Sequence
 
@@ -33,6 +32,7 @@ from torch.nn import functional as F
 from mergelab.agents.networks import DEFAULT_HIDDEN, mlp, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd import NonFiniteLossError
+from mergelab.core.checks import check_integer, check_number
 
 STATE_FORMAT = "mergelab.dueling-dqn/v1"
 POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
@@ -80,13 +80,10 @@ class DQNConfig:
         checks = [("lr", self.lr, 0, 1), ("gamma", self.gamma, 0, 0.999999), ("tau", self.tau, 0, 1),
                   ("epsilon_start", self.epsilon_start, 0, 1), ("epsilon_end", self.epsilon_end, 0, 1)]
         for name, v, lo, hi in checks:
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                raise ValueError(f"{name}={v!r} must be a number in [{lo}, {hi}]")
+            check_number(name, v, lo, hi, expected=f"a number in [{lo}, {hi}]")
         for name in ("n_step", "buffer_size", "batch_size", "epsilon_decay_steps", "update_every",
                      "gradient_steps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r} must be an integer >= 1")
+            check_integer(name, getattr(self, name), 1)
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive layer widths")
 

@@ -67,6 +67,7 @@ import numpy as np
 
 from mergelab.agents.frenet import quartic_longitudinal, quintic_lateral, ramp_centre
 from mergelab.core import actions as A
+from mergelab.core.checks import check_number
 
 G = 9.81
 """Gravitational acceleration [m/s^2]."""
@@ -174,14 +175,10 @@ class LatticeConfig:
             setattr(self, name, values)
         for name in ("horizon", "dt", "decision_period", "a_max", "a_lat_max", "kappa_max", "length",
                      "width", "committed_time"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}={value!r}: expected a finite number > 0")
+            check_number(name, getattr(self, name), 0, open_low=True)
         for name in ("margin_x", "time_gap", "margin_y", "follower_reaction", "road_margin", "entry_margin",
                      "k_j", "k_t", "k_d", "k_v"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}={value!r}: expected a finite number >= 0")
+            check_number(name, getattr(self, name), 0)
         if min(self.end_times) <= 0 or max(self.end_times) > self.horizon:
             raise ValueError(f"end_times={self.end_times!r}: expected times in (0, horizon={self.horizon}]")
         if min(self.lateral_times) <= 0:

@@ -18,6 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from mergelab.core.checks import check_integer
+
 DEFAULT_HIDDEN: tuple[int, ...] = (256, 256)
 
 
@@ -31,8 +33,7 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int] = DEFAULT_HIDDEN) -> nn
     """
     dims = [in_dim, *hidden, out_dim]
     for name, d in zip(["in_dim", *[f"hidden[{i}]" for i in range(len(hidden))], "out_dim"], dims):
-        if isinstance(d, bool) or not isinstance(d, int) or d < 1:
-            raise ValueError(f"{name}={d!r} must be a positive integer")
+        check_integer(name, d, 1, expected="a positive integer")
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(dims[:-1], dims[1:])):
         layers.append(nn.Linear(a, b))

@@ -17,9 +17,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 from torch import nn
+
+from mergelab.core.checks import check_integer, check_number
 
 POLICY_FORMAT = "mergelab.ppo-policy/v1"
 SB3_PREFIXES = ("mlp_extractor.policy_net.", "action_net.")
@@ -61,18 +62,15 @@ class PPOConfig:
     def __post_init__(self) -> None:
         self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
         for name in ("n_steps", "batch_size", "n_epochs"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name}={v!r} must be an integer >= 1")
+            check_integer(name, getattr(self, name), 1)
         if self.n_steps < 2:
             raise ValueError(f"n_steps={self.n_steps!r} must be >= 2 (SB3 normalises advantages over a rollout)")
         for name, lo, hi in (("learning_rate", 0, 1), ("gamma", 0, 1), ("gae_lambda", 0, 1),
                              ("clip_range", 0, 10), ("max_grad_norm", 0, math.inf)):
-            if not _number_in(getattr(self, name), lo, hi, open_low=True):
-                raise ValueError(f"{name}={getattr(self, name)!r} must be a number in ({lo}, {hi}]")
+            check_number(name, getattr(self, name), lo, hi, open_low=True, finite=False,
+                         expected=f"a number in ({lo}, {hi}]")
         for name in ("ent_coef", "vf_coef"):
-            if not _number_in(getattr(self, name), 0, 10, open_low=False):
-                raise ValueError(f"{name}={getattr(self, name)!r} must be a number in [0, 10]")
+            check_number(name, getattr(self, name), 0, 10, expected="a number in [0, 10]")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive layer widths")
 
@@ -83,12 +81,6 @@ class PPOConfig:
                                            "device")}
         kw["policy_kwargs"] = {"net_arch": list(self.hidden_sizes)}
         return kw
-
-
-def _number_in(v, lo: float, hi: float, open_low: bool) -> bool:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) and v != math.inf:
-        return False
-    return (lo < v if open_low else lo <= v) and v <= hi
 
 
 class PPOActor(nn.Module):

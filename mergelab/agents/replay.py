@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from mergelab.core.checks import check_integer, check_number
+
 
 @dataclass
 class Batch:
@@ -79,12 +81,6 @@ class Batch:
         return int(self.actions.shape[0])
 
 
-def _check_positive_int(name: str, value, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name}={value!r} must be an integer >= {minimum}")
-    return int(value)
-
-
 class NStepReplayBuffer:
     """Circular replay buffer of n-step transitions.
 
@@ -105,12 +101,10 @@ class NStepReplayBuffer:
     _ARRAYS = ("obs", "actions", "rewards", "costs", "next_obs", "discounts", "dones", "etas")
 
     def __init__(self, capacity: int, obs_dim: int, n: int = 1, gamma: float = 0.99, seed: int = 0):
-        self.capacity = _check_positive_int("capacity", capacity)
-        self.obs_dim = _check_positive_int("obs_dim", obs_dim)
-        self.n = _check_positive_int("n", n)
-        if not np.isfinite(gamma) or not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma={gamma!r} must be a number in [0, 1]")
-        self.gamma = float(gamma)
+        self.capacity = check_integer("capacity", capacity, 1)
+        self.obs_dim = check_integer("obs_dim", obs_dim, 1)
+        self.n = check_integer("n", n, 1)
+        self.gamma = check_number("gamma", gamma, 0.0, 1.0)
         self.obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
         self.next_obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
         self.actions = np.zeros(self.capacity, dtype=np.int64)
@@ -164,8 +158,7 @@ class NStepReplayBuffer:
         """
         obs = self._check_obs("obs", obs)
         next_obs = self._check_obs("next_obs", next_obs)
-        if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or action < 0:
-            raise ValueError(f"action={action!r} must be a non-negative integer")
+        check_integer("action", action, 0, expected="a non-negative integer")
         for name, value in (("reward", reward), ("cost", cost), ("eta", eta)):
             if not np.isfinite(value):
                 raise ValueError(f"{name}={value!r} must be a finite float")
@@ -224,7 +217,7 @@ class NStepReplayBuffer:
     # ---------------------------------------------------------------- sampling
     def sample(self, batch_size: int, device: str | torch.device = "cpu") -> Batch:
         """Draw ``batch_size`` stored transitions uniformly, with replacement."""
-        batch_size = _check_positive_int("batch_size", batch_size)
+        batch_size = check_integer("batch_size", batch_size, 1)
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer (size=0)")
         idx = self._rng.integers(0, self.size, size=batch_size)

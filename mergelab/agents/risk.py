@@ -34,6 +34,7 @@ import torch
 from mergelab.agents.replay import Batch
 from mergelab.agents.sacd import SACD, SACDConfig
 from mergelab.agents.sacd import STATE_FORMAT as SACD_STATE_FORMAT
+from mergelab.core.checks import check_integer
 
 
 @dataclass(frozen=True)
@@ -52,8 +53,7 @@ class RiskConditioning:
     def __post_init__(self) -> None:
         if not 0 <= self.eta_low < self.eta_high:
             raise ValueError(f"eta_low={self.eta_low!r}, eta_high={self.eta_high!r}: expected 0 <= low < high")
-        if isinstance(self.n_bins, bool) or not isinstance(self.n_bins, int) or self.n_bins < 1:
-            raise ValueError(f"n_bins={self.n_bins!r} must be an integer >= 1")
+        check_integer("n_bins", self.n_bins, 1)
         if not self.eta_scale > 0:
             raise ValueError(f"eta_scale={self.eta_scale!r} must be > 0")
 

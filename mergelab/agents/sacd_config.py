@@ -7,10 +7,10 @@ where a field departs from the paper.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numpy as np
+
+from mergelab.core.checks import check_integer, check_number, is_integer
 
 LAMBDA_COST_ESTIMATES = ("policy", "batch", "episode")
 """What the multiplier compares with eta (:attr:`SACDConfig.lambda_cost_estimate`)."""
@@ -128,40 +128,28 @@ class SACDConfig:
         if isinstance(self.hidden_sizes, (str, bytes)) or not hasattr(self.hidden_sizes, "__iter__"):
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive integers")
         self.hidden_sizes = tuple(self.hidden_sizes)
-        if not self.hidden_sizes or any(isinstance(h, bool) or not isinstance(h, int) or h < 1
-                                        for h in self.hidden_sizes):
+        if not self.hidden_sizes or any(not is_integer(h) or h < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive integers")
         for name in ("lr_policy", "lr_critic", "lr_cost_critic", "lr_alpha", "lr_lambda"):
-            _require(name, getattr(self, name), 0.0, math.inf, "a finite learning rate >= 0")
-        _require("gamma", self.gamma, 0.0, 1.0, "in [0, 1]")
-        _require("tau", self.tau, 0.0, 1.0, "in [0, 1]")
-        _require("target_entropy_ratio", self.target_entropy_ratio, 0.0, 1.0, "in [0, 1]")
-        _require("init_alpha", self.init_alpha, 1e-12, math.inf, "a finite number > 0")
-        _require("lambda_init", self.lambda_init, 0.0, math.inf, "a finite number >= 0")
+            check_number(name, getattr(self, name), 0.0, expected="a finite learning rate >= 0")
+        check_number("gamma", self.gamma, 0.0, 1.0, expected="a number in [0, 1]")
+        check_number("tau", self.tau, 0.0, 1.0, expected="a number in [0, 1]")
+        check_number("target_entropy_ratio", self.target_entropy_ratio, 0.0, 1.0, expected="a number in [0, 1]")
+        check_number("init_alpha", self.init_alpha, 1e-12, expected="a finite number > 0")
+        check_number("lambda_init", self.lambda_init, 0.0)
         if self.lambda_cost_estimate not in LAMBDA_COST_ESTIMATES:
             raise ValueError(
                 f"lambda_cost_estimate={self.lambda_cost_estimate!r}; expected one of {LAMBDA_COST_ESTIMATES}"
             )
         for name in ("n_step", "buffer_size", "batch_size", "update_every", "gradient_steps", "episode_window"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r} must be an integer >= 1")
-        if isinstance(self.learning_starts, bool) or not isinstance(self.learning_starts, int) \
-                or self.learning_starts < 0:
-            raise ValueError(f"learning_starts={self.learning_starts!r} must be an integer >= 0")
+            check_integer(name, getattr(self, name), 1)
+        check_integer("learning_starts", self.learning_starts, 0)
         if self.stored_action not in STORED_ACTIONS:
             raise ValueError(f"stored_action={self.stored_action!r}; expected one of {STORED_ACTIONS}")
         if not isinstance(self.fused_update, bool):
             raise ValueError(f"fused_update={self.fused_update!r} must be True or False")
         if self.max_grad_norm is not None:
-            _require("max_grad_norm", self.max_grad_norm, 1e-12, math.inf, "None or a number > 0")
-
-
-def _require(name: str, value, lo: float, hi: float, expected: str) -> None:
-    ok = isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) \
-        and math.isfinite(value) and lo <= value <= hi
-    if not ok:
-        raise ValueError(f"{name}={value!r} must be {expected}")
+            check_number("max_grad_norm", self.max_grad_norm, 1e-12, expected="None or a finite number > 0")
 
 
 __all__ = ["LAMBDA_COST_ESTIMATES", "STORED_ACTIONS", "SACDConfig"]

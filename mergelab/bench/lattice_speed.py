@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
 from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 
@@ -43,8 +44,7 @@ def measure(density="low", episodes: int = 20, seed: int = FINAL_EVAL_SEED_BASE,
     import mergelab.sim.registration  # noqa: F401
     from mergelab.agents.lattice import LatticePlanner
 
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
+    check_integer("episodes", episodes, 1)
     env = gym.make("mergelab/OnRampMerge-v0", config={"density": density})
     base = env.unwrapped
     planner = LatticePlanner(config)

@@ -52,13 +52,13 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
     from mergelab.bench.update_cost import compute_bound, time_updates
     from mergelab.bench.env_speed import decisions_per_second
     from mergelab.training.config import TrainConfig
+    from mergelab.core.checks import check_integer
     from mergelab.training.harness import deterministic_torch
     from mergelab.training.offpolicy import OffPolicyTrainer as Trainer
     from mergelab.sim.factory import make_env
 
     for name, v in (("decisions", decisions), ("rounds", rounds), ("updates", updates)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"{name}={v!r}; expected an integer >= 1")
+        check_integer(name, v, 1)
     config = TrainConfig(algo=algo, steps=10**9, seed=seed, threads=threads,
                          agent={"hidden_sizes": tuple(hidden), "batch_size": batch_size,
                                "learning_starts": batch_size})

@@ -13,10 +13,10 @@ same user a look-ahead for the paper's shield.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 from mergelab.core import fuzzy
+from mergelab.core.checks import check_number
 
 DEFAULT_RISK = 50.0
 """Risk preference [%] of a neutral user, used when neither a fixed eta nor a risk is given."""
@@ -31,9 +31,7 @@ def check_risk(risk) -> float:
         Naming the value and the range.
     """
     lo, hi = fuzzy.RISK.low, fuzzy.RISK.high
-    if isinstance(risk, (bool,)) or not isinstance(risk, numbers.Real) or not lo <= float(risk) <= hi:
-        raise ValueError(f"risk={risk!r}; expected a number in [{lo:g}, {hi:g}] (percent)")
-    return float(risk)
+    return check_number("risk", risk, lo, hi, expected=f"a number in [{lo:g}, {hi:g}] (percent)")
 
 
 def check_eta(eta) -> float:
@@ -44,9 +42,7 @@ def check_eta(eta) -> float:
     ValueError
         Naming the value and what was expected.
     """
-    if isinstance(eta, bool) or not isinstance(eta, numbers.Real) or not math.isfinite(eta) or eta < 0:
-        raise ValueError(f"cost_limit={eta!r}; expected a finite number >= 0")
-    return float(eta)
+    return check_number("cost_limit", eta, 0)
 
 
 @dataclass(frozen=True)

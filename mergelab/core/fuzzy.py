@@ -25,13 +25,13 @@ can be edited with :meth:`FuzzyCostLimit.with_rule` and
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 
+from mergelab.core.checks import check_integer, is_number
 from mergelab.core.fuzzy_sets import FuzzySet, LinguisticVariable, trap, tri
 
 __all__ = [
@@ -152,8 +152,7 @@ class FuzzyCostLimit:
     resolution: int = RESOLUTION
 
     def __post_init__(self) -> None:
-        if isinstance(self.resolution, bool) or not isinstance(self.resolution, numbers.Integral) or self.resolution < 3:
-            raise ValueError(f"resolution must be an integer >= 3; got {self.resolution!r}")
+        check_integer("resolution", self.resolution, 3)
         rules = dict(self.rules)
         if not rules:
             raise ValueError("rules must name at least one (risk, density) -> eta rule; got none")
@@ -293,7 +292,7 @@ class FuzzyCostLimit:
             For inputs outside their universes, NaN or non-numbers, and for
             inputs that fire no rule (an edited system may leave gaps).
         """
-        if _is_scalar(density) and _is_scalar(risk):
+        if is_number(density) and is_number(risk):
             return self._cost_limit_scalar(density, risk)
         rho, r = np.broadcast_arrays(self.density.check(density), self.risk.check(risk))
         flat_rho, flat_r = rho.ravel(), r.ravel()
@@ -335,10 +334,6 @@ class FuzzyCostLimit:
             f"so the aggregated set is empty and its centroid undefined; add a rule or widen a set "
             f"(rules: {dict(self.rules)})"
         )
-
-
-def _is_scalar(x) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
 def default_cost_limit(resolution: int = RESOLUTION) -> FuzzyCostLimit:

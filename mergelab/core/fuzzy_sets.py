@@ -9,10 +9,11 @@ input lies in its universe. :mod:`mergelab.core.fuzzy` builds the inference on t
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
+
+from mergelab.core.checks import is_number
 
 __all__ = ["tri", "trap", "FuzzySet", "LinguisticVariable"]
 
@@ -191,7 +192,7 @@ class LinguisticVariable:
 
     def check_scalar(self, value, label: str | None = None) -> float:
         """Fast :meth:`check` for one Python or numpy real number."""
-        if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+        if is_number(value):
             x = float(value)
             if self.low <= x <= self.high:
                 return x

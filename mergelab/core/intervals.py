@@ -16,6 +16,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from mergelab.core.checks import check_integer, check_number
+
 BOOTSTRAP_RESAMPLES = 10_000
 """Bootstrap resamples of a mean: percentiles at 2.5 % and 97.5 % move by well under 1 % of the width."""
 _CHUNK = 1_000_000
@@ -27,10 +29,8 @@ ONE_SEED = "bootstrap over episodes (one seed: evaluation noise only)"
 
 def check_confidence(confidence: float) -> float:
     """``confidence`` as a float, if it is a number strictly between 0 and 1; else ``ValueError``."""
-    ok = isinstance(confidence, (int, float)) and not isinstance(confidence, bool)
-    if not ok or not math.isfinite(confidence) or not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence={confidence!r}; expected a number in (0, 1), e.g. 0.95")
-    return float(confidence)
+    return check_number("confidence", confidence, 0.0, 1.0, open_low=True, open_high=True,
+                        expected="a number in (0, 1), e.g. 0.95")
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -68,9 +68,8 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     >>> round(lo, 4), round(hi, 4)
     (0.0014, 0.018)
     """
-    for name, v in (("successes", successes), ("n", n)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ValueError(f"{name}={v!r}; expected an integer")
+    check_integer("successes", successes)
+    check_integer("n", n)
     if n < 1 or not 0 <= successes <= n:
         raise ValueError(f"successes={successes!r}, n={n!r}; expected 0 <= successes <= n and n >= 1")
     z = NormalDist().inv_cdf(0.5 + check_confidence(confidence) / 2.0)
@@ -122,8 +121,7 @@ def bootstrap_mean_interval(values: Iterable[float], confidence: float = 0.95,
         raise ValueError(f"values has {x.size} value(s); a bootstrap of the mean needs at least 2")
     if not np.all(np.isfinite(x)):
         raise ValueError(f"values={x.tolist()!r}; expected finite numbers")
-    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
-        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
+    resamples = check_integer("resamples", resamples, 1)
     alpha = 1.0 - check_confidence(confidence)
     rng = np.random.default_rng(seed)
     n, means, done = len(x), np.empty(int(resamples)), 0
@@ -196,9 +194,7 @@ def _series(groups, weights) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def _resamples(resamples) -> int:
-    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
-        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
-    return int(resamples)
+    return check_integer("resamples", resamples, 1)
 
 
 def hierarchical_bootstrap(groups: Sequence[Sequence[float]], confidence: float = 0.95,

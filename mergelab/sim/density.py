@@ -21,6 +21,8 @@ import numbers
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
+
 DENSITY_PRESETS = {"low": (0.5, 0.7), "medium": (0.5, 1.0), "high": (0.8, 1.0)}
 """Preset name -> the interval rho is drawn from (see the table above for which ends are open)."""
 DENSITY_NAMES = tuple(DENSITY_PRESETS)
@@ -95,8 +97,7 @@ def mean_cost_limit(risk: float, density="medium", points: int = 501) -> float:
     from mergelab.core.eta import check_risk
 
     risk = check_risk(risk)
-    if isinstance(points, bool) or not isinstance(points, numbers.Integral) or points < 2:
-        raise ValueError(f"points={points!r}; expected an integer >= 2")
+    points = check_integer("points", points, 2)
     density = parse_density(density)
     if isinstance(density, str):
         lo, hi = DENSITY_PRESETS[density]

@@ -11,11 +11,11 @@ other, and a NaN one would put every vehicle at NaN positions).
 
 from __future__ import annotations
 
-import math
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 
+from mergelab.core.checks import check_integer, check_number
 from mergelab.sim.density import DENSITY_PRESETS, validate_rho
 from mergelab.sim.shield_names import PREDICTORS
 
@@ -39,19 +39,13 @@ def _fail(key: str, value, expected: str) -> None:
 
 
 def _integer(key: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, Integral) or not lo <= value <= hi:
-        _fail(key, value, f"an integer in {lo}..{hi}")
-    return int(value)
+    """An integer in ``lo..hi``, or ``config key=value; expected an integer in lo..hi``."""
+    return check_integer(f"config {key}", value, lo, hi)
 
 
 def _number(key: str, value, lo: float, hi: float, lo_open: bool = False) -> float:
     """A finite real in [lo, hi] (or (lo, hi] with ``lo_open``); bools are not numbers here."""
-    ok = isinstance(value, Real) and not isinstance(value, (bool, np.bool_)) and math.isfinite(value)
-    if ok:
-        ok = (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        _fail(key, value, f"a finite number in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
-    return float(value)
+    return check_number(f"config {key}", value, lo, hi, open_low=lo_open)
 
 
 def _mapping(key: str, value, allowed) -> dict:

@@ -69,6 +69,7 @@ import gymnasium as gym
 import numpy as np
 
 from mergelab.core import actions as A
+from mergelab.core.checks import check_integer, check_number, is_integer
 from mergelab.sim.shield import ActionShield, ShieldParams, ShieldWrapper
 from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 
@@ -139,18 +140,13 @@ class HorizonOptions:
 
     def __post_init__(self) -> None:
         for name in ("brake", "dt", "lane_half_width"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"HorizonOptions.{name}={value!r}: expected a finite number > 0")
+            check_number(f"HorizonOptions.{name}", getattr(self, name), 0, open_low=True)
         for name in ("margin", "reaction_time"):
-            m = getattr(self, name)
-            if isinstance(m, bool) or not (isinstance(m, (int, float)) and math.isfinite(m) and m >= 0):
-                raise ValueError(f"HorizonOptions.{name}={m!r}: expected a finite number >= 0")
-        b = self.braking_step
-        if b is not None and (isinstance(b, bool) or not isinstance(b, (int, np.integer)) or b < 1):
-            raise ValueError(f"HorizonOptions.braking_step={b!r}: expected None or an integer >= 1")
+            check_number(f"HorizonOptions.{name}", getattr(self, name), 0)
+        if self.braking_step is not None:
+            check_integer("HorizonOptions.braking_step", self.braking_step, 1, expected="None or an integer >= 1")
         u = self.unexpected_replacement
-        if u is not None and (isinstance(u, bool) or not isinstance(u, (int, np.integer)) or u not in A.ACTION_NAMES
+        if u is not None and (not is_integer(u) or u not in A.ACTION_NAMES
                               or u == A.RIGHT):
             raise ValueError(f"HorizonOptions.unexpected_replacement={u!r}: expected None or an action index in "
                              "0..4 other than RIGHT")
@@ -159,7 +155,7 @@ class HorizonOptions:
                 raise ValueError(f"HorizonOptions.{name}={getattr(self, name)!r}: expected True or False")
         reps = tuple(self.replacements) if isinstance(self.replacements, (tuple, list)) else ()
         if not reps or len(set(reps)) != len(reps) or any(
-                isinstance(a, bool) or not isinstance(a, (int, np.integer)) or a not in A.ACTION_NAMES for a in reps):
+                not is_integer(a) or a not in A.ACTION_NAMES for a in reps):
             raise ValueError(f"HorizonOptions.replacements={self.replacements!r}: expected distinct action "
                              "indices in 0..4")
         object.__setattr__(self, "replacements", tuple(int(a) for a in reps))

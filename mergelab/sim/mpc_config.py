@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mergelab.core import dynamics as D
+from mergelab.core.checks import check_number
 
 G = 9.81
 """Gravitational acceleration [m/s^2]."""
@@ -86,13 +87,9 @@ class MPCConfig:
         self.horizon = int(self.horizon)
         for name in ("dt", "a_max", "delta_max", "l_f", "l_r", "eps_abs", "eps_rel", "rho",
                      "fallback_lookahead", "fallback_heading_time"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
-                raise ValueError(f"{name}={value!r}: expected a finite number > 0")
+            check_number(name, getattr(self, name), 0, open_low=True)
         for name in ("q_x", "q_y", "q_v", "q_phi", "p_a", "p_delta"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value >= 0 and math.isfinite(value)):
-                raise ValueError(f"{name}={value!r}: expected a finite weight >= 0")
+            check_number(name, getattr(self, name), 0, expected="a finite weight >= 0")
         if self.p_a <= 0 or self.p_delta <= 0:
             raise ValueError(f"p_a={self.p_a!r}, p_delta={self.p_delta!r}: control weights must be > 0 "
                              "(they keep the QP strictly convex)")

@@ -33,7 +33,6 @@ would execute that IDLE.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -42,6 +41,7 @@ import numpy as np
 
 from mergelab.core import actions as A
 from mergelab.core import costs
+from mergelab.core.checks import check_integer, check_number
 from mergelab.sim.predictors import SimplePredictor, others_constant_velocity, sigma_row
 from mergelab.sim.shield_names import PREDICTORS
 
@@ -90,15 +90,11 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         for name in ("sigma", "horizon"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"ShieldParams.{name}={value!r}: expected an integer >= 1")
+            check_integer(f"ShieldParams.{name}", getattr(self, name), 1)
         if self.sigma > self.horizon:
             raise ValueError(f"ShieldParams.sigma={self.sigma} must be in 1..horizon={self.horizon}")
         for name in ("d_y", "d_x", "dt", "lane_half_width"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"ShieldParams.{name}={value!r}: expected a finite number > 0")
+            check_number(f"ShieldParams.{name}", getattr(self, name), 0, open_low=True)
 
 
 # ---------------------------------------------------------------- the three rules

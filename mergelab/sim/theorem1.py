@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from mergelab.core import actions as A
+from mergelab.core.checks import check_integer, check_number
 from mergelab.core.intervals import wilson_interval
 from mergelab.sim.horizon_shield import HorizonOptions, wrap_shield
 from mergelab.sim.shield import ShieldParams
@@ -173,11 +174,9 @@ def check_theorem1(env_fn: Callable[[], gym.Env], policy: Callable[[int], Callab
     -------
     Theorem1Result
     """
-    for name, value in (("n_states", n_states), ("n_rollouts", n_rollouts)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name}={value!r}: expected an integer >= 1")
-    if not (isinstance(gamma, (int, float)) and 0 < gamma <= 1):
-        raise ValueError(f"gamma={gamma!r}: expected a number in (0, 1]")
+    check_integer("n_states", n_states, 1)
+    check_integer("n_rollouts", n_rollouts, 1)
+    check_number("gamma", gamma, 0, 1, open_low=True, expected="a number in (0, 1]")
     if branch not in ("auto", "copy", "replay"):
         raise ValueError(f"branch={branch!r}: expected 'auto', 'copy' or 'replay'")
     if predictor not in PREDICTORS:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
 from mergelab.core.eta import CostLimitRule
 from mergelab.training.methods import METHODS, Method, get_method
 from mergelab.sim.density import parse_density
@@ -24,15 +25,6 @@ RISK_RANGE = (0.0, 100.0)
 """Risk preferences [%] a risk-conditioned policy is trained over (drawn uniformly per episode)."""
 SHIELD_CHOICES = ("auto", "none", *SHIELDS)
 """``TrainConfig.shield``: the method's own (``auto``), none, or a shield by name."""
-
-
-def positive_int(name: str, value, maximum: int | None = None) -> int:
-    """``value`` if it is an integer in [1, maximum]; else a ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1 \
-            or (maximum is not None and value > maximum):
-        bound = f" and <= {maximum}" if maximum is not None else ""
-        raise ValueError(f"{name}={value!r}; expected an integer >= 1{bound}")
-    return int(value)
 
 
 @dataclass
@@ -101,17 +93,13 @@ class TrainConfig:
         self._check_agent(method)
 
     def _check_counts(self) -> None:
-        self.steps = positive_int("steps", self.steps, MAX_STEPS)
-        for name in ("epoch_steps", "checkpoint_every", "eval_episodes"):
-            setattr(self, name, positive_int(name, getattr(self, name), MAX_STEPS))
-        self.threads = positive_int("threads", self.threads, 1024)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < SEED_BOUND:
-            raise ValueError(f"seed={self.seed!r}; expected an integer in [0, 2**32)")
-        self.seed = int(self.seed)
-        if isinstance(self.eval_every, bool) or not isinstance(self.eval_every, (int, np.integer)) \
-                or not 0 <= self.eval_every <= MAX_STEPS:
-            raise ValueError(f"eval_every={self.eval_every!r}; expected an integer >= 0 (0: no evaluation)")
-        self.eval_every = int(self.eval_every)
+        for name in ("steps", "epoch_steps", "checkpoint_every", "eval_episodes"):
+            setattr(self, name, check_integer(name, getattr(self, name), 1, MAX_STEPS,
+                                              expected=f"an integer >= 1 and <= {MAX_STEPS}"))
+        self.threads = check_integer("threads", self.threads, 1, 1024, expected="an integer >= 1 and <= 1024")
+        self.seed = check_integer("seed", self.seed, 0, SEED_BOUND - 1, expected="an integer in [0, 2**32)")
+        self.eval_every = check_integer("eval_every", self.eval_every, 0, MAX_STEPS,
+                                        expected="an integer >= 0 (0: no evaluation)")
         if not isinstance(self.risk_conditioned, (bool, np.bool_)):
             raise ValueError(f"risk_conditioned={self.risk_conditioned!r}; expected True or False")
         self.risk_conditioned = bool(self.risk_conditioned)

@@ -45,6 +45,7 @@ import numpy as np
 import torch
 
 from mergelab.training import checkpoint as ckpt
+from mergelab.core.checks import check_integer
 from mergelab.core.eta import CostLimitRule, check_risk
 from mergelab.training.config import SHIELD_CHOICES
 from mergelab.training.methods import AGENTS, get_method, make_agent_policy
@@ -231,8 +232,7 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
     """
     from tqdm.auto import tqdm
 
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
+    episodes = check_integer("episodes", episodes, 1)
     env = make_env(density, env_config, shield, conditioning)
     base = env.unwrapped
     rows = []
@@ -339,8 +339,7 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         raise ValueError("give exactly one of policy (a trained policy file) and agent "
                          f"(one of {list(AGENTS)}); got policy={policy!r}, agent={agent!r}")
     density = parse_density(density)
-    if isinstance(seed_base, bool) or not isinstance(seed_base, (int, np.integer)) or seed_base < 0:
-        raise ValueError(f"seed_base={seed_base!r}; expected an integer >= 0")
+    seed_base = check_integer("seed_base", seed_base, 0)
     conditioning = None
     if policy is not None:
         loaded = load_policy_file(policy, method=method)

@@ -3,7 +3,9 @@
 Every subcommand checks all of its arguments (type, range, finiteness, paths)
 before it starts any work or writes anything. A failed check raises
 ``ValueError`` with one line that names the argument, its value and what was
-expected; :func:`mergelab.ui.cli.main` prints it on stderr and exits with code 2.
+expected; :func:`mergelab.ui.cli.main` prints it on stderr and exits with code 2. Counts and numbers
+are checked by :func:`mergelab.core.checks.check_integer` and :func:`~mergelab.core.checks.check_number`
+(:func:`integer` and :func:`number` name the flag).
 
 The upper bounds are sanity limits, far above any useful value (the paper
 evaluates 400 episodes), so that a typo such as ``--episodes 10000000000`` is
@@ -12,11 +14,11 @@ refused at once instead of running for years or overflowing.
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from mergelab.core.checks import check_integer, check_number
 from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.seeds import SEED_BOUND
 from mergelab.training.run_files import LOG_FILE, eval_file_name
@@ -38,19 +40,14 @@ def _bad(flag: str, value, expected: str) -> ValueError:
 
 
 def integer(flag: str, value, lo: int, hi: int) -> int:
-    """``value`` as an int in ``lo..hi`` (booleans are not integers here)."""
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise _bad(flag, value, f"an integer in {lo}..{hi}")
-    return value
+    """``value`` as an int in ``lo..hi`` (booleans are not integers here), or ``--flag value: expected an
+    integer in lo..hi``."""
+    return check_integer(flag, value, lo, hi)
 
 
 def number(flag: str, value, lo: float, hi: float, open_lo: bool = False, open_hi: bool = False) -> float:
     """``value`` as a finite float in the interval (brackets as given by ``open_lo`` / ``open_hi``)."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > lo if open_lo else value >= lo) and (value < hi if open_hi else value <= hi)
-    if not ok:
-        raise _bad(flag, value, f"a finite number in {'(' if open_lo else '['}{lo:g}, {hi:g}{')' if open_hi else ']'}")
-    return float(value)
+    return check_number(flag, value, lo, hi, open_low=open_lo, open_high=open_hi)
 
 
 def optional(check, flag: str, value, *args, **kwargs):

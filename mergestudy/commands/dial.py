@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mergelab.core.checks import check_integer
 from mergelab.training.seeds import FRONTIER_SEED_BASE
 from mergelab.ui import arguments as C
 from mergestudy.paper.tables import DENSITIES
@@ -71,8 +72,7 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
     if args.gap_jitter and args.frontier is None:
         raise ValueError(f"--gap-jitter {args.gap_jitter!r}: only with --frontier (it sets the frontier's scenes)")
     if args.frontier is not None:
-        if isinstance(args.frontier, bool) or args.frontier < 2:
-            raise ValueError(f"--frontier {args.frontier!r}: expected a number of episodes >= 2")
+        check_integer("--frontier", args.frontier, 2, expected="a number of episodes >= 2")
         from mergestudy.studies.dial_scenes import frontier_name
 
         stem = frontier_name(args.gap_jitter)

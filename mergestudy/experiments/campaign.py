@@ -78,6 +78,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mergelab.core.checks import check_integer
 from mergelab.core.costs import TIGHT_MERGE_ON
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergestudy.paper.tables import DENSITIES
@@ -151,9 +152,8 @@ class Group:
         own = sorted(set(self.train) & set(OWN_FIELDS))
         if own:
             raise ValueError(f"group {self.name!r}: train options {own} are set by the campaign itself")
-        if self.eval_episodes is not None and (isinstance(self.eval_episodes, bool)
-                                               or not isinstance(self.eval_episodes, int) or self.eval_episodes < 1):
-            raise ValueError(f"group {self.name!r}: eval_episodes={self.eval_episodes!r}; expected an integer >= 1")
+        if self.eval_episodes is not None:
+            check_integer(f"group {self.name!r}: eval_episodes", self.eval_episodes, 1)
         if self.extra_risks and (self.eval_risk is None or not self.train.get("risk_conditioned")):
             raise ValueError(f"group {self.name!r}: extra_risks are for a risk-conditioned group with an eval_risk")
         bad = sorted(set(self.needs) - set(NEEDS))
@@ -409,8 +409,8 @@ def plan(campaign: Campaign, out: str | os.PathLike, only: list[str] | None = No
     """
     from mergestudy.experiments.worker import missing_evaluations
 
-    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
-        raise ValueError(f"--jobs {jobs!r}; expected an integer >= 1")
+    if jobs is not None:
+        check_integer("--jobs", jobs, 1)
     if backend not in BACKENDS:
         raise ValueError(f"--backend {backend!r}; expected one of {list(BACKENDS)}")
     if address is not None and backend != "ray":

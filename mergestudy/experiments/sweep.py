@@ -51,8 +51,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 
+from mergelab.core.checks import check_integer, is_integer
 from mergelab.training.checkpoint import atomic_write_json, git_commit, read_json
 from mergestudy.experiments.seed_lists import parse_list, parse_seeds  # noqa: F401  (also this module's API)
 from mergelab.training.run_files import CHECKPOINT_FILE, CONFIG_FILE, LOG_FILE, POLICY_FILE, seed_dir_name
@@ -301,14 +301,12 @@ class SweepConfig:
         self.seeds = parse_seeds(self.seeds) if isinstance(self.seeds, str) else list(self.seeds)
         if not self.algos or len(set(self.algos)) != len(self.algos):
             raise ValueError(f"algos={self.algos!r}; expected a non-empty list without repeats")
-        if not self.seeds or any(isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0
-                                 for k in self.seeds) or len(set(self.seeds)) != len(self.seeds):
+        if not self.seeds or any(not is_integer(k) or k < 0 for k in self.seeds) \
+                or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"seeds={self.seeds!r}; expected distinct integers >= 0")
         self.seeds = [int(k) for k in self.seeds]
         for name in ("steps",) + (("jobs",) if self.jobs is not None else ()):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name}={v!r}; expected an integer >= 1")
+            check_integer(name, getattr(self, name), 1)
         if self.backend not in BACKENDS:
             raise ValueError(f"backend={self.backend!r}; expected one of {list(BACKENDS)}")
         if self.address is not None and self.backend != "ray":

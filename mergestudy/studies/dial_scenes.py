@@ -18,10 +18,10 @@ merge from a safer one, and a choice of gaps, so that a cautious car can wait fo
 from __future__ import annotations
 
 import itertools
-import numbers
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
 from mergelab.training.seeds import FRONTIER_SEED_BASE, GAP_SEED_BASE
 
 FRONTIER_TOLERANCES = (1.0, 4.0, 10.0)
@@ -59,12 +59,6 @@ def cost_anatomy(rows: list[dict]) -> dict:
         "success_cost": float(cost[ok].mean()) if ok.any() else None,
         "success_cost_positive": float((cost[ok] > 0).mean()) if ok.any() else None,
     }
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name}={value!r}; expected an integer >= {low}")
-    return int(value)
 
 
 def main_lane_gaps(env, window: tuple[float, float] = (-150.0, 20.0)) -> tuple[np.ndarray, np.ndarray]:
@@ -110,10 +104,10 @@ def gap_spread(density="medium", scenes: int = 100, at_steps=(0, 5, 10), seed_ba
     from mergelab.sim.factory import make_env
 
     density = parse_density(density)
-    scenes = _check_int("scenes", scenes, 1)
-    seed_base = _check_int("seed_base", seed_base, 0)
+    scenes = check_integer("scenes", scenes, 1)
+    seed_base = check_integer("seed_base", seed_base, 0)
     try:
-        steps = sorted(_check_int("at_steps", s, 0) for s in at_steps)
+        steps = sorted(check_integer("at_steps", s, 0) for s in at_steps)
     except TypeError:
         raise ValueError(f"at_steps={at_steps!r}; expected a list of integers >= 0") from None
     if not steps or len(set(steps)) != len(steps):
@@ -180,8 +174,8 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     from mergelab.training.evaluation import run_episodes
     from mergestudy.stats import bootstrap_mean_interval
 
-    episodes = _check_int("episodes", episodes, 2)
-    seed_base = _check_int("seed_base", seed_base, 0)
+    episodes = check_integer("episodes", episodes, 2)
+    seed_base = check_integer("seed_base", seed_base, 0)
     try:
         tols = [float(t) for t in tolerances]
     except (TypeError, ValueError):

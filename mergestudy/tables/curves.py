@@ -23,6 +23,8 @@ from typing import Iterable
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
+from mergelab.core.intervals import check_confidence
 from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.logs import read_log
 from mergestudy.tables.results_table import Run, method_sort_key
@@ -34,8 +36,7 @@ CURVE_COLUMNS = ("return", "cost", "crash")
 
 def moving_average(y: np.ndarray, window: int) -> np.ndarray:
     """Trailing mean over the last ``window`` non-NaN values up to each point (``window`` 1: unchanged)."""
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window={window!r}; expected an integer >= 1")
+    window = check_integer("window", window, 1)
     y = np.asarray(y, dtype=float)
     out = np.full_like(y, np.nan)
     for i in range(len(y)):
@@ -57,8 +58,7 @@ def t_interval(samples: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarra
     """
     from scipy import stats
 
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence={confidence!r}; expected a number in (0, 1)")
+    confidence = check_confidence(confidence)
     x = np.atleast_2d(np.asarray(samples, dtype=float))
     n = np.sum(~np.isnan(x), axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):

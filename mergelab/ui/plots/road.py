@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from mergelab.core import actions as A
+from mergelab.core.checks import check_number
 
 LANE_COLOUR = "#555555"
 EGO_COLOUR = "#2ca02c"
@@ -222,8 +223,7 @@ def animation_html(anim, fps: float | None = None) -> str:
 
     if fps is None:
         fps = 1000.0 / float(getattr(anim, "_interval", 200))
-    if not (isinstance(fps, (int, float)) and np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps={fps!r}; expected a finite number > 0")
+    check_number("fps", fps, 0, open_low=True)
     fd, tmp = tempfile.mkstemp(suffix=".gif")
     os.close(fd)
     try:
