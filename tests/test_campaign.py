@@ -160,7 +160,7 @@ def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
         assert lines["sensitivity/sigma1/seed0"] == "new"
     else:  # the sigma runs wait for the shield to take the environment's sigma
         assert lines["sensitivity/sigma1/seed0"] == "blocked" and "blocked sensitivity/sigma1:" in text
-    assert sorted(str(p) for p in out.rglob("*")) == before and not (out / C.STATUS_FILE).exists()
+    assert sorted(str(p) for p in out.rglob("*")) == before and not (out / C.CAMPAIGN_STATUS_FILE).exists()
 
 
 def test_estimate_counts_spent_and_remaining_core_hours(tmp_path):
@@ -232,7 +232,7 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, text):
 def test_bad_directories_and_options_without_a_preset(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     (tmp_path / "sweep").mkdir()
-    (tmp_path / "sweep" / S.STATUS_FILE).write_text("{}")
+    (tmp_path / "sweep" / S.SWEEP_STATUS_FILE).write_text("{}")
     for argv, text in ((["--preset", "paper", "--out", str(tmp_path / "file")], "is a file"),
                        (["--preset", "paper", "--out", str(tmp_path / "sweep")], "holds a sweep"),
                        (["--out", str(tmp_path / "x"), "--only", "results"], "--only"),
@@ -265,7 +265,7 @@ def _check_tiny(out: Path, records: dict) -> None:
         assert records[name]["status"] == "finished" and records[name]["evaluated"] == ["medium"]
     cfg = json.loads((out / "dial" / "risk10" / "seed0" / "config.json").read_text())
     assert cfg["method"] == "sacd-lag" and cfg["train"]["risk"] == 10.0 and cfg["train"]["steps"] == 300
-    status = json.loads((out / C.STATUS_FILE).read_text())
+    status = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())
     assert status["summary"]["finished"] == 2 and status["compute"]["finished_runs"] == 2
     spent = sum(status["runs"][n]["train_core_s"] + status["runs"][n]["eval_core_s"] for n in TINY_RUNS)
     assert spent > 0 and status["compute"]["core_hours"] == pytest.approx(spent / 3600)
@@ -273,18 +273,18 @@ def _check_tiny(out: Path, records: dict) -> None:
 
 
 def test_tiny_campaign_end_to_end_and_resumed(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(C.PRESETS, "tiny", TINY)
+    monkeypatch.setitem(C.CAMPAIGN_PRESETS, "tiny", TINY)
     out = tmp_path / "c"
     argv = ["sweep", "--preset", "tiny", "--out", str(out), "--jobs", "2", "--no-progress"]
     assert cli.main(argv) == 0
-    status = json.loads((out / C.STATUS_FILE).read_text())
+    status = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())
     _check_tiny(out, status["runs"])
     assert "campaign: 2/2 runs finished (0 already were)" in capsys.readouterr().out
     # an evaluation removed: the same command makes only it again, training is skipped
     (out / "results" / "sacd" / "seed0" / "eval_medium.json").unlink()
     stamp = (out / "dial" / "risk10" / "seed0" / "eval_medium.json").stat().st_mtime_ns
     assert cli.main(argv) == 0
-    runs = json.loads((out / C.STATUS_FILE).read_text())["runs"]
+    runs = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())["runs"]
     assert runs["results/sacd/seed0"]["action"] == "evaluated" and runs["results/sacd/seed0"]["evaluated"] == ["medium"]
     assert runs["dial/risk10/seed0"]["action"] == "skipped"
     assert (out / "dial" / "risk10" / "seed0" / "eval_medium.json").stat().st_mtime_ns == stamp
@@ -299,7 +299,7 @@ def test_tiny_campaign_on_ray(tmp_path, local_ray):
     listening = {n["NodeManagerAddress"] for n in local_ray.nodes()}
     assert listening == {"127.0.0.1"} and result.failed == []
     _check_tiny(tmp_path, result.records)
-    status = json.loads((tmp_path / C.STATUS_FILE).read_text())
+    status = json.loads((tmp_path / C.CAMPAIGN_STATUS_FILE).read_text())
     assert status["backend"] == "ray" and status["runs"]["results/sacd/seed0"]["command"][0] == sys.executable
 
 
@@ -331,17 +331,17 @@ def test_a_conditioned_group_is_evaluated_at_every_risk_end_to_end(tmp_path, mon
     tiny = C.Campaign("tinydial", steps=300, densities=("medium",), eval_episodes=3, groups=(
         C.Group("dial/conditioned", ("sacd-lag",), (0,), {**SMALL, "risk_conditioned": True}, flat=True,
                 eval_risk=50.0, extra_risks=(10.0, 90.0)),))
-    monkeypatch.setitem(C.PRESETS, "tinydial", tiny)
+    monkeypatch.setitem(C.CAMPAIGN_PRESETS, "tinydial", tiny)
     out = tmp_path / "c"
     argv = ["sweep", "--preset", "tinydial", "--out", str(out), "--jobs", "1", "--no-progress"]
     assert cli.main(argv) == 0
     run = out / "dial" / "conditioned" / "seed0"
     risks = {n: json.loads((run / f"eval_{n}.json").read_text())["risk"] for n in ("medium", "r10_medium", "r90_medium")}
     assert risks == {"medium": 50.0, "r10_medium": 10.0, "r90_medium": 90.0}
-    assert json.loads((out / C.STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]["status"] == "finished"
+    assert json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]["status"] == "finished"
     (run / "eval_r90_medium.json").unlink()  # one report lost: only it is made again
     stamp = (run / "eval_r10_medium.json").stat().st_mtime_ns
     assert cli.main(argv) == 0
-    rec = json.loads((out / C.STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]
+    rec = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]
     assert rec["status"] == "finished" and rec["evaluated"] == ["r90_medium"]
     assert (run / "eval_r90_medium.json").exists() and (run / "eval_r10_medium.json").stat().st_mtime_ns == stamp

@@ -13,7 +13,7 @@ import torch
 import mergelab  # noqa: F401
 from mergelab.training import checkpoint as ckpt
 from mergelab.ui.cli import main
-from mergelab.training.evaluation import METRICS, evaluate, load_policy_file, load_policy_fn, metrics
+from mergelab.training.evaluation import EVALUATION_METRICS, evaluate, load_policy_file, load_policy_fn, metrics
 from mergelab.training.offpolicy import OffPolicyTrainer as Trainer
 from mergelab.training.trainer import TrainConfig
 
@@ -32,7 +32,7 @@ def trained(tmp_path_factory):
 
 
 def check_metrics(m: dict, episodes: int) -> None:
-    assert set(METRICS) <= set(m) and m["episodes"] == episodes
+    assert set(EVALUATION_METRICS) <= set(m) and m["episodes"] == episodes
     assert isinstance(m["success_rate"], float) and 0.0 <= m["success_rate"] <= 100.0
     assert isinstance(m["collision_rate"], float) and 0.0 <= m["collision_rate"] <= 1.0
     assert isinstance(m["average_cost"], float) and m["average_cost"] >= 0.0

@@ -112,7 +112,7 @@ def test_collision_curves_average_the_seeds_counts(campaign):
 
 
 def test_eval_log_curves(campaign):
-    curves = C.training_curves(R.discover_runs(campaign / "results"), K.EVAL_COLUMNS, log_name="eval_log.csv")
+    curves = C.training_curves(R.discover_runs(campaign / "results"), K.EVAL_FIGURE_COLUMNS, log_name="eval_log.csv")
     assert list(curves["sacd-lag-tm"]["env_steps"]) == [1500, 3000]
     assert np.allclose(curves["sacd-lag-tm"]["success_rate"]["mean"], [53.0, 53.0])  # 50 + (1, 3, 5)
 
@@ -149,7 +149,7 @@ def test_plot_campaign_draws_every_figure_whose_inputs_exist(campaign):
     (campaign / "figures").mkdir()
     (campaign / "figures" / "cost_histogram.png").write_bytes(b"old")  # replaced
     drawn = {d.name: d for d in K.plot_campaign(campaign, smooth=2)}
-    assert list(drawn) == list(K.FIGURES)
+    assert list(drawn) == list(K.CAMPAIGN_FIGURES)
     absent = {"eta_final", "eta_training", "dial_pareto", "dial_tight_pareto", "eta_cost"}
     for name, d in drawn.items():
         if name in absent:
@@ -211,7 +211,7 @@ def test_figure_functions_draw_what_they_are_given(campaign):
 def test_plot_all_command(campaign, capsys):
     assert cli.main(["plot", str(campaign), "--all", "--smooth", "2"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == len(K.FIGURES)
+    assert len(lines) == len(K.CAMPAIGN_FIGURES)
     assert lines[0].startswith(f"wrote {campaign / 'figures' / 'training_comparative.png'} (missing dueling-dqn")
     assert [ln.split(".png")[0].split("/")[-1] for ln in lines if ln.startswith("no ")] == [
         "no eta_final", "no eta_training", "no dial_pareto", "no dial_tight_pareto", "no eta_cost"]

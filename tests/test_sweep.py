@@ -52,7 +52,7 @@ def swept(tmp_path_factory):
               for n, r in first.records.items() if r["status"] == "finished"}
     rc = cli.main(["sweep", "--algos", ",".join(ALGOS), "--seeds", "0-1", "--steps", str(STEPS), "--out", str(out),
                    "--no-progress", "--", *EXTRA])
-    second = json.loads((out / S.STATUS_FILE).read_text())
+    second = json.loads((out / S.SWEEP_STATUS_FILE).read_text())
     return {"out": out, "first": first, "first_status": first_status, "stamps": stamps, "rc": rc, "second": second}
 
 

@@ -34,8 +34,8 @@ from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd import NonFiniteLossError
 from mergelab.core.checks import check_integer, check_number
 
-STATE_FORMAT = "mergelab.dueling-dqn/v1"
-POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
+DQN_STATE_FORMAT = "mergelab.dueling-dqn/v1"
+DQN_POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
 
 
 @dataclass
@@ -191,16 +191,16 @@ class DuelingDQN:
                 "entropy": 0.0, "qc_mean": 0.0, "epsilon": self.epsilon, "q_mean": q.mean().item()}
 
     def state_dict(self) -> dict:
-        return {"format": STATE_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+        return {"format": DQN_STATE_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
                 "seed": self.seed, "config": asdict(self.config), "q": self.q.state_dict(),
                 "q_target": self.q_target.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "updates": self.updates, "explore_steps": self.explore_steps,
                 "rng": self._rng.bit_generator.state}
 
     def load_state_dict(self, state: dict) -> None:
-        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+        if not isinstance(state, dict) or state.get("format") != DQN_STATE_FORMAT:
             found = state.get("format") if isinstance(state, dict) else type(state).__name__
-            raise ValueError(f"state format={found!r}; expected {STATE_FORMAT!r}")
+            raise ValueError(f"state format={found!r}; expected {DQN_STATE_FORMAT!r}")
         cfg = DQNConfig(**{f.name: state["config"][f.name] for f in fields(DQNConfig) if f.name in state["config"]})
         if (state["obs_dim"], state["n_actions"], cfg.hidden_sizes) != (self.obs_dim, self.n_actions,
                                                                        self.config.hidden_sizes):
@@ -215,16 +215,16 @@ class DuelingDQN:
 
     def policy_state(self) -> dict:
         """The greedy policy (the Q network) alone, small, for ``data/``; see :func:`load_q_policy`."""
-        return {"format": POLICY_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+        return {"format": DQN_POLICY_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
                 "hidden_sizes": tuple(self.config.hidden_sizes),
                 "state_dict": {k: v.detach().cpu().clone() for k, v in self.q.state_dict().items()}}
 
 
 def load_q_policy(state: dict) -> DuelingQNetwork:
     """Rebuild the greedy Q network of :meth:`DuelingDQN.policy_state` (eval mode; act with ``.greedy``)."""
-    if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT:
+    if not isinstance(state, dict) or state.get("format") != DQN_POLICY_FORMAT:
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"policy format={found!r}; expected {POLICY_FORMAT!r}")
+        raise ValueError(f"policy format={found!r}; expected {DQN_POLICY_FORMAT!r}")
     net = DuelingQNetwork(int(state["obs_dim"]), int(state["n_actions"]), tuple(state["hidden_sizes"]))
     try:
         net.load_state_dict(state["state_dict"])

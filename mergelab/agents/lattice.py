@@ -68,12 +68,8 @@ import numpy as np
 from mergelab.agents.frenet import quartic_longitudinal, quintic_lateral, ramp_centre
 from mergelab.core import actions as A
 from mergelab.core.checks import check_number
-
-G = 9.81
-"""Gravitational acceleration [m/s^2]."""
-
-MAIN_EDGES = (("a", "b"), ("b", "c"), ("c", "d"))
-"""Edges of the main lane (lane id 0) of :mod:`mergelab.sim.env`'s road."""
+from mergelab.core.dynamics import G
+from mergelab.sim.env import MAIN_EDGES
 
 
 @dataclass

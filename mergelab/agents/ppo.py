@@ -22,7 +22,7 @@ from torch import nn
 
 from mergelab.core.checks import check_integer, check_number
 
-POLICY_FORMAT = "mergelab.ppo-policy/v1"
+PPO_POLICY_FORMAT = "mergelab.ppo-policy/v1"
 SB3_PREFIXES = ("mlp_extractor.policy_net.", "action_net.")
 
 
@@ -121,7 +121,7 @@ def policy_state_from_sb3(sb3_policy, obs_dim: int, n_actions: int, hidden_sizes
             keep["policy_net." + k[len("mlp_extractor.policy_net."):]] = v.detach().cpu().clone()
         elif k.startswith("action_net."):
             keep[k] = v.detach().cpu().clone()
-    return {"format": POLICY_FORMAT, "obs_dim": int(obs_dim), "n_actions": int(n_actions),
+    return {"format": PPO_POLICY_FORMAT, "obs_dim": int(obs_dim), "n_actions": int(n_actions),
             "hidden_sizes": tuple(int(h) for h in hidden_sizes), "activation": "tanh", "state_dict": keep}
 
 
@@ -133,9 +133,9 @@ def load_ppo_policy(state: dict) -> PPOActor:
     ValueError
         If ``state`` is not a PPO policy state, or its weights do not fit its shapes.
     """
-    if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT:
+    if not isinstance(state, dict) or state.get("format") != PPO_POLICY_FORMAT:
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"policy format={found!r}; expected {POLICY_FORMAT!r}")
+        raise ValueError(f"policy format={found!r}; expected {PPO_POLICY_FORMAT!r}")
     actor = PPOActor(int(state["obs_dim"]), int(state["n_actions"]), tuple(state["hidden_sizes"]))
     try:
         actor.load_state_dict(state["state_dict"])

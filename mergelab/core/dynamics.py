@@ -28,6 +28,8 @@ L_R = 2.5
 """Distance from the centre of gravity to the rear axle [m] (highway-env: LENGTH / 2)."""
 NX, NU = 4, 2
 """Sizes of the state and the control."""
+G = 9.81
+"""Gravitational acceleration [m/s^2]: the bounds on acceleration are fractions of it (0.5 g)."""
 
 
 def slip_angle(delta, l_f: float = L_F, l_r: float = L_R):

@@ -11,9 +11,8 @@ import gymnasium as gym
 
 from mergelab.sim.density import parse_density
 from mergelab.sim.horizon_shield import wrap_shield
+from mergelab.sim.registration import ENV_ID
 from mergelab.sim.shield_names import SHIELDS
-
-ENV_ID = "mergelab/OnRampMerge-v0"
 
 
 def make_env(density="medium", env_overrides: dict | None = None, shield: str | None = None,

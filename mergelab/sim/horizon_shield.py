@@ -70,13 +70,13 @@ import numpy as np
 
 from mergelab.core import actions as A
 from mergelab.core.checks import check_integer, check_number, is_integer
+from mergelab.core.dynamics import G
 from mergelab.sim.shield import ActionShield, ShieldParams, ShieldWrapper
 from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 
 HORIZON_SITUATIONS = ("merge", "rear", "front", "obstacle", "unexpected")
 """Why an action is unsafe: the kind of its first predicted contact (the paper's shield numbers its
 situations, :data:`mergelab.sim.shield.SITUATIONS`)."""
-G = 9.81
 
 
 @dataclass(frozen=True)

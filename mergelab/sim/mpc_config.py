@@ -9,9 +9,7 @@ import numpy as np
 
 from mergelab.core import dynamics as D
 from mergelab.core.checks import check_number
-
-G = 9.81
-"""Gravitational acceleration [m/s^2]."""
+from mergelab.core.dynamics import G
 
 
 @dataclass

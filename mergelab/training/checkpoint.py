@@ -34,7 +34,7 @@ from mergelab.training.run_files import CHECKPOINT_FILE
 
 CHECKPOINT_KIND = "mergelab.checkpoint/1"
 POLICY_KIND = "mergelab.policy-file/1"
-KINDS = (CHECKPOINT_KIND, POLICY_KIND)
+FILE_KINDS = (CHECKPOINT_KIND, POLICY_KIND)
 
 
 def atomic_write_bytes(path: str | os.PathLike, write) -> Path:
@@ -96,15 +96,15 @@ def save(obj: dict, path: str | os.PathLike) -> Path:
     Raises
     ------
     ValueError
-        If ``obj`` is not a dict whose ``"kind"`` is one of :data:`KINDS`.
+        If ``obj`` is not a dict whose ``"kind"`` is one of :data:`FILE_KINDS`.
     """
-    if not isinstance(obj, dict) or obj.get("kind") not in KINDS:
+    if not isinstance(obj, dict) or obj.get("kind") not in FILE_KINDS:
         found = obj.get("kind") if isinstance(obj, dict) else type(obj).__name__
-        raise ValueError(f"refusing to save kind={found!r}; expected one of {KINDS}")
+        raise ValueError(f"refusing to save kind={found!r}; expected one of {FILE_KINDS}")
     return atomic_write_bytes(path, lambda f: torch.save(obj, f))
 
 
-def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = KINDS, method: str | None = None) -> dict:
+def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = FILE_KINDS, method: str | None = None) -> dict:
     """Load and validate a checkpoint or policy file.
 
     Parameters

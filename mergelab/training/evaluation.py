@@ -55,7 +55,7 @@ from mergelab.sim.factory import make_env
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.training.run_files import POLICY_FILE
 
-METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
+EVALUATION_METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
            "interventions_per_episode")
 
 
@@ -107,8 +107,8 @@ def rebuild_policy(state: dict) -> torch.nn.Module:
     from mergelab.agents import load_policy
     from mergelab.agents import dqn, ppo, sacd
 
-    loaders = {sacd.POLICY_FORMAT: load_policy, dqn.POLICY_FORMAT: dqn.load_q_policy,
-               ppo.POLICY_FORMAT: ppo.load_ppo_policy}
+    loaders = {sacd.POLICY_FORMAT: load_policy, dqn.DQN_POLICY_FORMAT: dqn.load_q_policy,
+               ppo.PPO_POLICY_FORMAT: ppo.load_ppo_policy}
     fmt = state.get("format") if isinstance(state, dict) else None
     if fmt not in loaders:
         raise ValueError(f"policy format={fmt!r}; expected one of {list(loaders)}")

@@ -26,7 +26,7 @@ def epilog() -> str:
     from mergestudy.experiments import campaign as C
 
     lines = [EXAMPLES]
-    for name, c in C.PRESETS.items():
+    for name, c in C.CAMPAIGN_PRESETS.items():
         lines.append(textwrap.fill(f"--preset {name}: {len(c.specs('.'))} runs of {c.steps} env steps (evaluated greedily on "
                      f"{C.DURING_TRAINING['eval_episodes']} episodes every {C.DURING_TRAINING['eval_every']} steps "
                      f"during training), each then evaluated on {c.eval_episodes} episodes (seeds {c.seed_base} + i) "
@@ -62,7 +62,7 @@ def register(subparsers) -> None:
         "adds arguments for one method only (methods take different --config keys). --preset paper runs the "
         "paper's whole campaign instead (below).",
         formatter_class=_EpilogAsWritten)
-    p.add_argument("--preset", choices=DeferredChoices("mergestudy.experiments.campaign", "PRESETS"), metavar="CAMPAIGN",
+    p.add_argument("--preset", choices=DeferredChoices("mergestudy.experiments.campaign", "CAMPAIGN_PRESETS"), metavar="CAMPAIGN",
                    help="run a whole campaign: %(choices)s (excludes --algos, --steps, --density, --for and "
                    "train arguments)")
     p.add_argument("--only", help="with --preset: comma-separated groups (a name, a directory above groups, "
@@ -188,7 +188,7 @@ def run_preset(args: argparse.Namespace) -> int:
         raise ValueError(f"--preset {args.preset} sets every run itself; {', '.join(given)} cannot be given with it")
     only = None if args.only is None else parse_list(args.only, "--only")
     seeds = None if args.seeds is None else parse_seeds(args.seeds)
-    plan = C.plan(C.PRESETS[args.preset], args.out, only, seeds, args.jobs, args.backend, args.address,
+    plan = C.plan(C.CAMPAIGN_PRESETS[args.preset], args.out, only, seeds, args.jobs, args.backend, args.address,
                   command=invocation())
     if args.dry_run:
         print(CR.format_plan(plan, args.jobs), end="")
@@ -198,7 +198,7 @@ def run_preset(args: argparse.Namespace) -> int:
         result = CR.run_campaign(plan, args.jobs, args.backend, args.address, progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"\ncampaign interrupted; each running run wrote a checkpoint where it stopped. Run the same command "
-              f"again to resume (status in {plan.out / C.STATUS_FILE})", file=sys.stderr)
+              f"again to resume (status in {plan.out / C.CAMPAIGN_STATUS_FILE})", file=sys.stderr)
         return 130
     rc = report(result, "campaign")
     blocked = [n for n, r in result.records.items() if r["status"] == "blocked"]

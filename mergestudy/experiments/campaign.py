@@ -84,10 +84,10 @@ from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergestudy.paper.tables import DENSITIES
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import BACKENDS, OWN_FIELDS, RunSpec, last_env_steps, spec_state
-from mergestudy.experiments.sweep import STATUS_FILE as SWEEP_STATUS_FILE
+from mergestudy.experiments.sweep import SWEEP_STATUS_FILE
 from mergelab.training.run_files import seed_dir_name
 
-STATUS_FILE = "campaign.json"
+CAMPAIGN_STATUS_FILE = "campaign.json"
 """A campaign's record of every run, in its output directory."""
 DURING_TRAINING = {"eval_every": 2500, "eval_episodes": 100}
 """The greedy evaluation during training every run of the paper's campaign makes."""
@@ -356,7 +356,7 @@ PAPER = Campaign("paper", steps=50_000, groups=(
           flat=True),
 ))
 """The paper's experiments (module docstring)."""
-PRESETS = {"paper": PAPER}
+CAMPAIGN_PRESETS = {"paper": PAPER}
 """``mergelab sweep --preset NAME`` campaigns."""
 
 
@@ -459,6 +459,6 @@ def _validate(pairs: list[tuple[Group, RunSpec]]) -> None:
             raise ValueError(f"run {s.name}: {err}") from None
 
 
-__all__ = ["Campaign", "DURING_TRAINING", "EPISODES_PER_CORE_S", "Entry", "Group", "NEEDS",
-           "PAPER", "PAPER_METHODS", "PRESETS", "Plan", "STATES", "STATUS_FILE", "STEPS_PER_CORE_S", "plan"]
+__all__ = ["CAMPAIGN_PRESETS", "CAMPAIGN_STATUS_FILE", "Campaign", "DURING_TRAINING", "EPISODES_PER_CORE_S", "Entry", "Group", "NEEDS",
+           "PAPER", "PAPER_METHODS", "Plan", "STATES", "STEPS_PER_CORE_S", "plan"]
 

@@ -8,7 +8,7 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
-from mergestudy.experiments.campaign import EPISODES_PER_CORE_S, STATES, STATUS_FILE, STEPS_PER_CORE_S, Plan, runs_text
+from mergestudy.experiments.campaign import EPISODES_PER_CORE_S, STATES, CAMPAIGN_STATUS_FILE, STEPS_PER_CORE_S, Plan, runs_text
 from mergestudy.paper.tables import DENSITIES
 from mergelab.training.checkpoint import read_json
 from mergestudy.experiments.seed_lists import seed_ranges
@@ -136,7 +136,7 @@ def run_campaign(p: Plan, jobs: int | None = None, backend: str = "local", addre
     c = p.campaign
     doc = {"campaign": {**asdict(c), "groups": [asdict(g) for g in p.groups()]}, "out": str(p.out), "jobs": jobs,
            "address": address, "command": p.entries[0].spec.command if p.entries else ""}
-    return run_specs(runnable, p.out / STATUS_FILE, doc, backend, jobs, address, progress, held,
+    return run_specs(runnable, p.out / CAMPAIGN_STATUS_FILE, doc, backend, jobs, address, progress, held,
                      extra=lambda records: {"compute": compute(records, c.densities)})
 
 

@@ -53,9 +53,9 @@ Wall times were measured with other runs sharing the machine's two cores.
 
 
 def _campaign():
-    from mergestudy.experiments.campaign import PRESETS
+    from mergestudy.experiments.campaign import CAMPAIGN_PRESETS
 
-    return PRESETS["paper"]
+    return CAMPAIGN_PRESETS["paper"]
 
 
 def _key(path: Path) -> tuple[str, ...]:

@@ -58,7 +58,7 @@ from mergestudy.experiments.seed_lists import parse_list, parse_seeds  # noqa: F
 from mergelab.training.run_files import CHECKPOINT_FILE, CONFIG_FILE, LOG_FILE, POLICY_FILE, seed_dir_name
 
 BACKENDS = ("local", "ray")
-STATUS_FILE = "sweep.json"
+SWEEP_STATUS_FILE = "sweep.json"
 """The sweep's record of every run, in the sweep's output directory."""
 MARKER = "done.json"
 """Written in a run directory after ``mergelab train`` exited cleanly there."""
@@ -400,7 +400,7 @@ def run_sweep(config: SweepConfig, progress: bool = True) -> SweepResult:
     config.validate()
     config.out.mkdir(parents=True, exist_ok=True)
     doc = {"config": {**asdict(config), "out": str(config.out)}}
-    return run_specs(config.runs(), config.out / STATUS_FILE, doc, config.backend, config.jobs, config.address,
+    return run_specs(config.runs(), config.out / SWEEP_STATUS_FILE, doc, config.backend, config.jobs, config.address,
                      progress)
 
 
@@ -525,5 +525,5 @@ def _failed_record(s: RunSpec, err: Exception) -> dict:
             "returncode": None, "stderr_tail": f"{type(err).__name__}: {err}"[-2000:], "ended": _now()}
 
 
-__all__ = ["BACKENDS", "MARKER", "RunSpec", "STATUS_FILE", "SweepConfig", "SweepResult", "execute_run",
+__all__ = ["BACKENDS", "MARKER", "RunSpec", "SWEEP_STATUS_FILE", "SweepConfig", "SweepResult", "execute_run",
            "parse_list", "parse_seeds", "run_specs", "run_state", "run_sweep", "spec_state", "train_command"]

@@ -45,16 +45,16 @@ from mergelab.sim.density import DENSITY_NAMES
 from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
 from mergestudy.figures import sweep_figures as PR
-from mergestudy.figures.dial_figures import FIGURES as DIAL_FIGURES
+from mergestudy.figures.dial_figures import DIAL_FIGURES
 from mergelab.training.run_files import CONFIG_FILE, EVAL_LOG_FILE, LOG_FILE
 
 TRAINING_COLUMNS = ("return", "cost", "success", "crash")
 """``log.csv`` columns of the paper's training-curve figure."""
-EVAL_COLUMNS = ("success_rate", "collision_rate", "average_cost")
+EVAL_FIGURE_COLUMNS = ("success_rate", "collision_rate", "average_cost")
 """``eval_log.csv`` columns of the evaluation-during-training figures (and the final metrics)."""
 TITLES = {"return": "average reward", "cost": "average cost", "success": "success ratio", "crash": "crash ratio",
           "success_rate": "success rate (%)", "collision_rate": "collision rate", "average_cost": "average cost"}
-BOUNDS = {"cost": (0.0, np.inf), "success": (0.0, 1.0), "crash": (0.0, 1.0), "success_rate": (0.0, 100.0),
+CAMPAIGN_BOUNDS = {"cost": (0.0, np.inf), "success": (0.0, 1.0), "crash": (0.0, 1.0), "success_rate": (0.0, 100.0),
           "collision_rate": (0.0, 1.0), "average_cost": (0.0, np.inf), "collisions": (0.0, np.inf)}
 """Where a value can lie; drawn intervals are clipped to it (a t-interval from few seeds is not)."""
 REFERENCE_AGENTS = ("gap", "lattice")
@@ -65,7 +65,7 @@ COLOURS = {"dueling-dqn": "C0", "sacd": "C1", "ppo": "C2", "sacd-lag": "C4", "sa
 """One colour per method in every figure, distinct within each study; the paper's method in red."""
 SETS = {"comparative": (C.COMPARATIVE, "comparative study"), "ablation": (C.ABLATION, "ablation study")}
 
-FIGURES = {
+CAMPAIGN_FIGURES = {
     "training_comparative": "results/<method>/seed<k>/log.csv of " + ", ".join(C.COMPARATIVE),
     "training_ablation": "results/<method>/seed<k>/log.csv of " + ", ".join(C.ABLATION),
     "eval_comparative": "results/<method>/seed<k>/eval_log.csv of " + ", ".join(C.COMPARATIVE),
@@ -106,7 +106,7 @@ class Drawn:
 
 def figure_paths(root: str | os.PathLike) -> list[Path]:
     """Every file :func:`plot_campaign` may write."""
-    return [Path(root) / "figures" / f"{name}.png" for name in FIGURES]
+    return [Path(root) / "figures" / f"{name}.png" for name in CAMPAIGN_FIGURES]
 
 
 def _interval_words(confidence: float) -> str:
@@ -125,7 +125,7 @@ def _set_figure(runs: list[R.Run], which: str, kind: str, smooth: int, confidenc
     if kind == "training":
         columns, log_name, what = TRAINING_COLUMNS, LOG_FILE, "training episodes"
     else:
-        columns, log_name, what = EVAL_COLUMNS, EVAL_LOG_FILE, "greedy evaluation during training"
+        columns, log_name, what = EVAL_FIGURE_COLUMNS, EVAL_LOG_FILE, "greedy evaluation during training"
     curves = C.training_curves(chosen, columns, smooth=smooth, confidence=confidence, log_name=log_name)
     curves = {m: curves[m] for m in methods if m in curves}
     missing = [m for m in methods if m not in curves]
@@ -143,7 +143,7 @@ def _set_figure(runs: list[R.Run], which: str, kind: str, smooth: int, confidenc
         episodes = _episodes_per_point(chosen)
         if episodes:
             what += f", {episodes} episodes per point"
-    PR.plot_training_curves(curves, columns, axes=axes, confidence=confidence, titles=TITLES, bounds=BOUNDS,
+    PR.plot_training_curves(curves, columns, axes=axes, confidence=confidence, titles=TITLES, bounds=CAMPAIGN_BOUNDS,
                             legend_below=True, colours=COLOURS,
                             title=f"{words}, {what}: {_interval_words(confidence)}{_smooth_words(smooth)}")
     return fig, missing
@@ -159,7 +159,7 @@ def _episodes_per_point(runs: list[R.Run]) -> str:
 
 def _references(runs: list[R.Run], density: str = C.MAIN_TRAIN_DENSITY) -> dict:
     agents = [r for r in runs if r.agent and r.method in REFERENCE_AGENTS]
-    return C.final_metrics(agents, R.load_evaluations(agents, [density]), density, EVAL_COLUMNS)
+    return C.final_metrics(agents, R.load_evaluations(agents, [density]), density, EVAL_FIGURE_COLUMNS)
 
 
 # ---------------------------------------------------------------- sensitivity
@@ -178,11 +178,11 @@ def plot_final_against(final: dict, values: dict, parameter: str, density: str, 
     """
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(EVAL_COLUMNS), figsize=(3.6 * len(EVAL_COLUMNS), 3.0), squeeze=False)
+    fig, axes = plt.subplots(1, len(EVAL_FIGURE_COLUMNS), figsize=(3.6 * len(EVAL_FIGURE_COLUMNS), 3.0), squeeze=False)
     keys = sorted(final, key=lambda k: values[k])
     x = np.array([values[k] for k in keys], dtype=float)
-    for ax, col in zip(axes[0], EVAL_COLUMNS):
-        lo_b, hi_b = BOUNDS[col]
+    for ax, col in zip(axes[0], EVAL_FIGURE_COLUMNS):
+        lo_b, hi_b = CAMPAIGN_BOUNDS[col]
         mean = np.array([final[k][col]["mean"] for k in keys])
         lo = np.clip([final[k][col]["lower"] for k in keys], lo_b, hi_b)
         hi = np.clip([final[k][col]["upper"] for k in keys], lo_b, hi_b)
@@ -201,7 +201,7 @@ def plot_final_against(final: dict, values: dict, parameter: str, density: str, 
         ax.set_title(TITLES[col])
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
-    counts = sorted({final[k][EVAL_COLUMNS[0]]["n"] for k in keys})
+    counts = sorted({final[k][EVAL_FIGURE_COLUMNS[0]]["n"] for k in keys})
     seeds = f"{'/'.join(map(str, counts))} seed{'s' * (counts != [1])}"
     fig.suptitle(f"SACD-λ-TM, final evaluation at {density} density against {PARAMETER_WORDS[parameter]}: "
                  f"{_interval_words(confidence)} ({seeds})", fontsize=10)
@@ -217,7 +217,7 @@ def _sensitivity(root: Path, parameter: str, density: str, smooth: int, confiden
     groups = C.parameter_groups(root, parameter)
     runs = [r for _, _, rs in groups for r in rs]
     values = {key: v for v, key, _ in groups}
-    final = C.final_metrics(runs, R.load_evaluations(runs, [density]), density, EVAL_COLUMNS, confidence)
+    final = C.final_metrics(runs, R.load_evaluations(runs, [density]), density, EVAL_FIGURE_COLUMNS, confidence)
     fig_final = plot_final_against(final, values, parameter, density, confidence) if len(final) >= 2 else None
     curves = C.training_curves(runs, TRAINING_COLUMNS, smooth=smooth, confidence=confidence)
     curves = {key: curves[key] for _, key, _ in groups if key in curves}
@@ -227,7 +227,7 @@ def _sensitivity(root: Path, parameter: str, density: str, smooth: int, confiden
 
         fig_train, axes = plt.subplots(1, len(TRAINING_COLUMNS), figsize=(3.6 * len(TRAINING_COLUMNS), 3.0))
         PR.plot_training_curves(
-            curves, TRAINING_COLUMNS, axes=axes, confidence=confidence, titles=TITLES, bounds=BOUNDS,
+            curves, TRAINING_COLUMNS, axes=axes, confidence=confidence, titles=TITLES, bounds=CAMPAIGN_BOUNDS,
             legend_below=True,
             title=f"SACD-λ-TM trained with {PARAMETER_WORDS[parameter]} = "
                   f"{', '.join(f'{v:g}' for v, key, _ in groups if key in curves)}: training episodes, "
@@ -254,7 +254,7 @@ def plot_generalisation(grid: dict, confidence: float = 0.95, episodes: str = ""
     finite = mean[np.isfinite(mean)]
     vmin = float(np.floor(min(finite.min(), 95.0) / 5) * 5) if finite.size else 0.0
     im = ax.imshow(np.ma.masked_invalid(mean), cmap="viridis", vmin=vmin, vmax=100.0, aspect="auto")
-    lo_b, hi_b = BOUNDS["success_rate"]
+    lo_b, hi_b = CAMPAIGN_BOUNDS["success_rate"]
     for i in range(mean.shape[0]):
         for j in range(mean.shape[1]):
             n = int(grid["n"][i, j])
@@ -332,7 +332,7 @@ def plot_collision_bands(curves: dict, confidence: float = 0.95, title: str = ""
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    hi_b = BOUNDS["collisions"][1]
+    hi_b = CAMPAIGN_BOUNDS["collisions"][1]
     for method, c in curves.items():
         k = c["collisions"]
         n = len(c["seeds"])
@@ -381,7 +381,7 @@ def _shield_runs(results: list[R.Run], shielded: list[R.Run]) -> list[R.Run]:
 # ---------------------------------------------------------------- everything
 def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medium",
                   confidence: float = 0.95, dpi: int = DPI) -> list[Drawn]:
-    """Every figure of :data:`FIGURES` whose inputs exist, written into ``root/figures/``.
+    """Every figure of :data:`CAMPAIGN_FIGURES` whose inputs exist, written into ``root/figures/``.
 
     Parameters
     ----------
@@ -392,7 +392,7 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     Returns
     -------
     list of Drawn
-        One per figure, in the order of :data:`FIGURES`: the path written, or None and the inputs
+        One per figure, in the order of :data:`CAMPAIGN_FIGURES`: the path written, or None and the inputs
         that are missing. A figure drawn without some of its methods names them in its note.
 
     Raises
@@ -412,7 +412,7 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     def save(name: str, fig, note: str = "") -> None:
         if fig is None:
             stale = root / "figures" / f"{name}.png"
-            note = FIGURES[name].format(density=density)
+            note = CAMPAIGN_FIGURES[name].format(density=density)
             drawn.append(Drawn(name, None, note + (f"; {stale} is left from an earlier run" if stale.exists() else "")))
             return
         path = PR.save_figure(fig, root / "figures" / f"{name}.png", dpi=dpi)
@@ -444,5 +444,5 @@ def plot_campaign(root: str | os.PathLike, smooth: int = 1, density: str = "medi
     return drawn
 
 
-__all__ = ["BOUNDS", "Drawn", "EVAL_COLUMNS", "FIGURES", "TRAINING_COLUMNS", "figure_paths", "plot_campaign",
+__all__ = ["CAMPAIGN_BOUNDS", "CAMPAIGN_FIGURES", "Drawn", "EVAL_FIGURE_COLUMNS", "TRAINING_COLUMNS", "figure_paths", "plot_campaign",
            "plot_collision_bands", "plot_final_against", "plot_generalisation"]

@@ -10,7 +10,7 @@
 
 ``mergelab plot --all`` (:func:`mergestudy.figures.campaign_figures.plot_campaign`) draws the first two as
 ``dial_pareto.png``, ``dial_tight_pareto.png`` (the dial trained with the tight-merge cost) and
-``eta_cost.png``, through :data:`FIGURES`; :func:`dial_figures` draws the same files into any folder. The third
+``eta_cost.png``, through :data:`DIAL_FIGURES`; :func:`dial_figures` draws the same files into any folder. The third
 reads ``data/results/table.json`` and is drawn by lesson 07.
 """
 
@@ -222,7 +222,7 @@ def eta_figure(root: str | os.PathLike, density: str = "medium", confidence: flo
     return plot_eta(table) if any(v["rows"] for v in table["variants"]) else None
 
 
-FIGURES = {"dial_pareto": lambda root, d, c: dial_figure(root, d, c, "dial"),
+DIAL_FIGURES = {"dial_pareto": lambda root, d, c: dial_figure(root, d, c, "dial"),
            "dial_tight_pareto": lambda root, d, c: dial_figure(root, d, c, "dial-tight"),
            "eta_cost": eta_figure}
 """File stem -> how to draw it from ``(root, density, confidence)``; shared by :func:`dial_figures` and
@@ -247,7 +247,7 @@ def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = No
     root = Path(root)
     out_dir = root / "figures" if out_dir is None else Path(out_dir)
     drawn: dict[str, Path | None] = {}
-    for name, draw in FIGURES.items():
+    for name, draw in DIAL_FIGURES.items():
         fig = draw(root, density, confidence)
         drawn[name] = None if fig is None else save_figure(fig, out_dir / f"{name}.png", dpi=dpi)
         if fig is not None:
@@ -255,5 +255,5 @@ def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = No
     return drawn
 
 
-__all__ = ["FIGURES", "dial_figure", "dial_figures", "eta_figure", "plot_dial_pareto", "plot_eta",
+__all__ = ["DIAL_FIGURES", "dial_figure", "dial_figures", "eta_figure", "plot_dial_pareto", "plot_eta",
            "plot_limits_beside_methods"]

@@ -25,9 +25,8 @@ from mergestudy.studies import risk_dial as D
 from mergelab.training.checkpoint import read_json
 from mergestudy.tables.curves import read_log
 from mergestudy.stats import BOOTSTRAP_RESAMPLES, check_confidence, separated
+from mergestudy.experiments.campaign import ETAS
 
-ETAS = (0.1, 0.05, 0.01, 0.001)
-"""The fixed cost limits of the sensitivity study (as :data:`mergestudy.experiments.campaign.ETAS`)."""
 ETA_VARIANTS = {"sensitivity": "the paper's multiplier (λ driven by the cost critic's estimate)",
                 "binding": "mergelab's episode-cost multiplier (λ driven by the cost of recent training episodes)"}
 """The two eta studies: folder of the data root and what drives their multiplier."""

@@ -53,6 +53,9 @@ from mergestudy.studies.dial_records import (seed_points, metric_values, as_trai
                                     trained_cost)
 from mergelab.training.provenance import invocation
 from mergestudy.paper.tables import DENSITIES
+from mergestudy.experiments.campaign import DIAL_RISKS
+from mergestudy.claims.verdicts import VERDICTS
+from mergestudy.tables.results_table import WILSON
 from mergestudy.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check_confidence,
                                 hierarchical_bootstrap, hierarchical_resamples, percentile_interval, separated,
                                 seeds_to_separate, wilson_interval)
@@ -60,18 +63,14 @@ from mergestudy.stats import (BOOTSTRAP_RESAMPLES, HIERARCHICAL, ONE_SEED, check
 GROUPS = {"dial": "the paper's cost",
           "dial-tight": "the paper's cost plus the tight-merge term c_h, success judged on that cost as in training"}
 """The dial's groups of runs (directories of a data root) and the cost each was trained under."""
-DIAL_RISKS = (10, 50, 90)
-"""The dial's users [%]: conservative, neutral, aggressive (as :data:`mergestudy.experiments.campaign.DIAL_RISKS`)."""
 KINDS = ("per-level", "conditioned")
 """The two kinds of dial policy: one run per level (``dial/risk<r>``), one risk-conditioned run
 (``dial/conditioned``)."""
 SUCCESS_GOAL = 97.0
 """Success rate [%] the dial may not trade away at any level (goal d)."""
-VERDICTS = ("holds", "fails", "undecided", "no data")
 DIFFERENCES = {"cost": ("cost", 10, 90, "cost(risk 10) − cost(risk 90)"),
                "time_to_merge": ("time_to_merge", 90, 10, "time to merge(risk 90) − time to merge(risk 10)")}
 """``name -> (metric, minuend risk, subtrahend risk, words)``; the paper's claim is that each is negative."""
-WILSON = "wilson, pooled episodes"
 
 
 def check_resamples(resamples) -> int:
