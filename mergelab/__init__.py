@@ -5,20 +5,20 @@ statistics, tables, claims, studies, reports) lives beside it in ``mergestudy``,
 which imports ``mergelab`` and never the other way round. The method is built in
 layers, lowest first; each imports only the layers below it:
 
-========== =========================================== =============================
-folder     what                                         uses
-========== =========================================== =============================
-``core``   bicycle model, fuzzy cost limits, CMDP,      numpy, scipy
-           reward and cost terms, action names
-``sim``    the scenario on highway-env, the MPC,        highway-env, osqp
-           the action shield, observation wrappers
-``agents`` decision makers: SACD, Dueling DQN, PPO's    torch (the learners)
-           actor, the Lattice planner, scripted drivers
-``training`` the method registry, training and resuming   everything below
-           one run, evaluation, checkpoints, logs
-``bench``  the method's speed (``mergelab bench``)       everything below
-``ui``     the ``mergelab`` command, plots, widgets     everything below
-========== =========================================== =============================
+============ ============================================= ====================
+folder       what                                          uses
+============ ============================================= ====================
+``core``     bicycle model, fuzzy cost limits, CMDP,       numpy, scipy
+             reward and cost terms, action names, checks
+``sim``      the scenario on highway-env, the MPC,         highway-env, osqp
+             the action shields, observation wrappers
+``agents``   decision makers: SACD, Dueling DQN, PPO's     torch (the learners)
+             actor, the Lattice planner, scripted drivers
+``training`` the method registry, training and resuming    everything below
+             one run, evaluation, checkpoints, logs, seeds
+``bench``    the method's speed (``mergelab bench``)       everything below
+``ui``       the ``mergelab`` command, plots, widgets      everything below
+============ ============================================= ====================
 
 Short imports name the modules a lesson or a user reaches for first::
 
