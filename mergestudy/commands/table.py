@@ -7,6 +7,7 @@ import argparse
 import re
 from pathlib import Path
 
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.ui import arguments as C
 from mergestudy.paper.tables import DENSITIES
 
@@ -28,7 +29,7 @@ def register(subparsers) -> None:
     p.add_argument("--densities", default=",".join(DENSITIES),
                    help=f"comma-separated (default {','.join(DENSITIES)})")
     p.add_argument("--agents", default="", help="hand-written agents to evaluate once and add (e.g. lattice)")
-    p.add_argument("--seed-base", type=int, help="first evaluation seed (default mergelab.training.evaluation's)")
+    p.add_argument("--seed-base", type=int, help=f"first evaluation seed (default {FINAL_EVAL_SEED_BASE})")
     p.add_argument("--jobs", type=int, help="evaluations at once (default os.cpu_count(); 1: in this process)")
     p.add_argument("--confidence", type=float, default=0.95,
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
