@@ -83,7 +83,7 @@ class DQNConfig:
             check_number(name, v, lo, hi, expected=f"a number in [{lo}, {hi}]")
         for name in ("n_step", "buffer_size", "batch_size", "epsilon_decay_steps", "update_every",
                      "gradient_steps"):
-            check_integer(name, getattr(self, name), 1)
+            setattr(self, name, check_integer(name, getattr(self, name), 1))
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive layer widths")
 

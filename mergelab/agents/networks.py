@@ -31,9 +31,8 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int] = DEFAULT_HIDDEN) -> nn
     ValueError
         If a dimension is not a positive integer.
     """
-    dims = [in_dim, *hidden, out_dim]
-    for name, d in zip(["in_dim", *[f"hidden[{i}]" for i in range(len(hidden))], "out_dim"], dims):
-        check_integer(name, d, 1, expected="a positive integer")
+    names = ["in_dim", *[f"hidden[{i}]" for i in range(len(hidden))], "out_dim"]
+    dims = [check_integer(name, d, 1, expected="a positive integer") for name, d in zip(names, [in_dim, *hidden, out_dim])]
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(dims[:-1], dims[1:])):
         layers.append(nn.Linear(a, b))

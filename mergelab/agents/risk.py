@@ -53,7 +53,7 @@ class RiskConditioning:
     def __post_init__(self) -> None:
         if not 0 <= self.eta_low < self.eta_high:
             raise ValueError(f"eta_low={self.eta_low!r}, eta_high={self.eta_high!r}: expected 0 <= low < high")
-        check_integer("n_bins", self.n_bins, 1)
+        object.__setattr__(self, "n_bins", check_integer("n_bins", self.n_bins, 1))
         if not self.eta_scale > 0:
             raise ValueError(f"eta_scale={self.eta_scale!r} must be > 0")
 

@@ -130,6 +130,7 @@ class SACDConfig:
         self.hidden_sizes = tuple(self.hidden_sizes)
         if not self.hidden_sizes or any(not is_integer(h) or h < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive integers")
+        self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
         for name in ("lr_policy", "lr_critic", "lr_cost_critic", "lr_alpha", "lr_lambda"):
             check_number(name, getattr(self, name), 0.0, expected="a finite learning rate >= 0")
         check_number("gamma", self.gamma, 0.0, 1.0, expected="a number in [0, 1]")
@@ -142,8 +143,8 @@ class SACDConfig:
                 f"lambda_cost_estimate={self.lambda_cost_estimate!r}; expected one of {LAMBDA_COST_ESTIMATES}"
             )
         for name in ("n_step", "buffer_size", "batch_size", "update_every", "gradient_steps", "episode_window"):
-            check_integer(name, getattr(self, name), 1)
-        check_integer("learning_starts", self.learning_starts, 0)
+            setattr(self, name, check_integer(name, getattr(self, name), 1))
+        self.learning_starts = check_integer("learning_starts", self.learning_starts, 0)
         if self.stored_action not in STORED_ACTIONS:
             raise ValueError(f"stored_action={self.stored_action!r}; expected one of {STORED_ACTIONS}")
         if not isinstance(self.fused_update, bool):

@@ -153,7 +153,8 @@ class Group:
         if own:
             raise ValueError(f"group {self.name!r}: train options {own} are set by the campaign itself")
         if self.eval_episodes is not None:
-            check_integer(f"group {self.name!r}: eval_episodes", self.eval_episodes, 1)
+            object.__setattr__(self, "eval_episodes",
+                               check_integer(f"group {self.name!r}: eval_episodes", self.eval_episodes, 1))
         if self.extra_risks and (self.eval_risk is None or not self.train.get("risk_conditioned")):
             raise ValueError(f"group {self.name!r}: extra_risks are for a risk-conditioned group with an eval_risk")
         bad = sorted(set(self.needs) - set(NEEDS))
