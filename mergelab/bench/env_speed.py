@@ -11,6 +11,8 @@ import time
 
 import numpy as np
 
+from mergelab.sim.env_config import CONTROLLERS
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -20,8 +22,8 @@ def register(subparsers) -> None:
         "and print both and their ratio.")
     p.add_argument("--decisions", type=int, default=1500, help="decisions per environment per round (default 1500)")
     p.add_argument("--rounds", type=int, default=3, help="alternating rounds; the median is reported (default 3)")
-    p.add_argument("--controller", choices=("default", "mpc", "highway"), default="default",
-                   help="ego low-level controller of OnRampMerge-v0 (default: the env's default)")
+    p.add_argument("--controller", choices=("default", *CONTROLLERS), default="default",
+                   help="ego low-level controller of OnRampMerge-v0: %(choices)s (default: the env's default)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 

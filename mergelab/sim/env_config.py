@@ -29,6 +29,8 @@ MAX_SPEED = 40.0
 """Highest initial speed [m/s] (the decisions' reference speeds stop at 30 m/s)."""
 MAX_SCREEN = 10_000
 """Largest rendered picture side [px]."""
+CONTROLLERS = ("mpc", "highway")
+"""The ego's low-level control (``config["controller"]``): the MPC, or highway-env's own PID."""
 OBSERVATION_KEYS = ("vehicles_count", "perception_distance", "ego_x_scale", "x_scale", "y_scale", "v_scale")
 BOOL_KEYS = ("show_trajectories", "render_agent", "manual_control", "real_time_rendering",
              "neighbour_vehicles_connected_lanes")
@@ -122,7 +124,7 @@ def _check_models(cfg: dict) -> None:
     from mergelab.core import costs
     from mergelab.sim.mpc import MPCConfig
 
-    for key, allowed in (("controller", ("mpc", "highway")), ("predictor", PREDICTORS)):
+    for key, allowed in (("controller", CONTROLLERS), ("predictor", PREDICTORS)):
         if not isinstance(cfg[key], str) or cfg[key] not in allowed:
             _fail(key, cfg[key], f"one of {list(allowed)}")
     action = cfg["action"]

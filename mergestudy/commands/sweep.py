@@ -76,8 +76,9 @@ def register(subparsers) -> None:
     p.add_argument("--density", default="medium", help="training density (default medium, as the paper)")
     p.add_argument("--out", required=True, help="sweep (or campaign) directory")
     p.add_argument("--jobs", type=int, help="runs at once (default: os.cpu_count() locally; Ray: the cluster's CPUs)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local processes (standard library) or Ray tasks (pip install 'mergelab[ray]')")
+    p.add_argument("--backend", choices=DeferredChoices("mergestudy.experiments.sweep", "BACKENDS"), default="local",
+                   metavar="BACKEND", help="%(choices)s: local processes (standard library) or Ray tasks "
+                   "(pip install 'mergelab[ray]')")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     p.add_argument("--for", dest="method_extra", nargs=2, action="append", default=[], metavar=("METHOD", "ARGS"),
                    help="extra mergelab train arguments for one method only, as one quoted string, e.g. "
