@@ -56,7 +56,8 @@ from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.training.run_files import POLICY_FILE
 
 EVALUATION_METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
-           "interventions_per_episode")
+                      "interventions_per_episode")
+"""The metrics every evaluation report holds (the table in the module docstring)."""
 
 
 @dataclass
