@@ -20,6 +20,8 @@ from mergestudy.experiments import campaign as C
 from mergestudy.experiments import campaign_plan as CR
 from mergestudy.experiments import sweep as S
 from mergestudy.experiments.worker import missing_evaluations
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergestudy.paper.tables import DENSITIES
 from mergelab.ui import cli
 
 HAND_RUN = ["sweep", "--algos", "sacd-lag,sacd,sacd-lag-m,ppo,sacd-lag-simple,dueling-dqn", "--seeds", "0-2",
@@ -42,7 +44,7 @@ def _finish(d: Path, steps: int = 50_000, evals=(), episodes: int = 400) -> None
     (d / "config.json").write_text(json.dumps({"wall_time": 900.0, "eval_wall_time": 100.0}))
     for dens in evals:
         (d / f"eval_{dens}.json").write_text(json.dumps(
-            {"seed_base": C.EVAL_SEED_BASE, "episodes": episodes, "per_episode": [{}] * episodes,
+            {"seed_base": FINAL_EVAL_SEED_BASE, "episodes": episodes, "per_episode": [{}] * episodes,
              "wall_time_s": 50.0}))
 
 
@@ -87,9 +89,7 @@ def test_paper_groups_are_the_experiments():
     assert (ev["episodes"], ev["risk"], ev["extra_risks"]) == (1000, 50.0, [10.0, 90.0])
     assert C.PAPER.evaluation(groups["results"])["episodes"] == 400
     assert (C.PAPER.steps, C.PAPER.densities, C.PAPER.eval_episodes) == (50_000, ("high", "medium", "low"), 400)
-    from mergelab.training.evaluation import DEFAULT_SEED_BASE
-
-    assert C.PAPER.seed_base == DEFAULT_SEED_BASE  # the seeds `mergelab evaluate` uses by default
+    assert C.PAPER.seed_base == FINAL_EVAL_SEED_BASE  # the seeds `mergelab evaluate` uses by default
 
 
 def test_paper_runs_are_seed_major_with_results_first(tmp_path):
@@ -131,7 +131,7 @@ def test_results_runs_are_the_hand_typed_sweeps_runs(tmp_path):
         assert s.config() == h.config() and s.out == h.out and s.steps == h.steps
     # a run that sweep finished, one it left with a checkpoint, one it has not started
     done, part = Path(hand[0].out), Path(hand[1].out)
-    _finish(done, evals=C.DENSITIES)
+    _finish(done, evals=DENSITIES)
     part.mkdir(parents=True)
     (part / "checkpoint.pt").write_bytes(b"x")
     states = {(h.algo, h.seed): S.run_state(h.out, h.steps) for h in hand[:3]}
@@ -141,9 +141,9 @@ def test_results_runs_are_the_hand_typed_sweeps_runs(tmp_path):
 
 def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "campaign"
-    _finish(out / "results" / "sacd-lag-tm" / "seed0", evals=C.DENSITIES)
+    _finish(out / "results" / "sacd-lag-tm" / "seed0", evals=DENSITIES)
     _finish(out / "results" / "sacd" / "seed1", evals=["medium"])  # trained, two evaluations missing
-    _finish(out / "dial" / "risk10" / "seed2", evals=C.DENSITIES, episodes=100)  # evaluations too short
+    _finish(out / "dial" / "risk10" / "seed2", evals=DENSITIES, episodes=100)  # evaluations too short
     (out / "results" / "ppo" / "seed0").mkdir(parents=True)
     (out / "results" / "ppo" / "seed0" / "checkpoint.pt").write_bytes(b"x")
     before = sorted(str(p) for p in out.rglob("*"))
@@ -160,11 +160,11 @@ def test_dry_run_reports_finished_runs_and_writes_nothing(tmp_path, capsys):
         assert lines["sensitivity/sigma1/seed0"] == "new"
     else:  # the sigma runs wait for the shield to take the environment's sigma
         assert lines["sensitivity/sigma1/seed0"] == "blocked" and "blocked sensitivity/sigma1:" in text
-    assert sorted(str(p) for p in out.rglob("*")) == before and not (out / C.STATUS_FILE).exists()
+    assert sorted(str(p) for p in out.rglob("*")) == before and not (out / C.CAMPAIGN_STATUS_FILE).exists()
 
 
 def test_estimate_counts_spent_and_remaining_core_hours(tmp_path):
-    _finish(tmp_path / "results" / "sacd" / "seed0", evals=C.DENSITIES)
+    _finish(tmp_path / "results" / "sacd" / "seed0", evals=DENSITIES)
     p = C.plan(C.PAPER, tmp_path, only=["results"], seeds=[0])
     est = CR.estimate(p)
     assert est["spent_core_hours"] == pytest.approx((900 + 100 + 3 * 50) / 3600)
@@ -175,7 +175,7 @@ def test_estimate_counts_spent_and_remaining_core_hours(tmp_path):
 
 
 def test_missing_evaluations_follow_seeds_length_age_and_risk(tmp_path):
-    ev = {"densities": ["medium", "high"], "episodes": 400, "seed_base": C.EVAL_SEED_BASE, "risk": None}
+    ev = {"densities": ["medium", "high"], "episodes": 400, "seed_base": FINAL_EVAL_SEED_BASE, "risk": None}
     assert missing_evaluations(tmp_path, ev) == ["medium", "high"]  # no policy
     _finish(tmp_path, evals=["medium"])
     assert missing_evaluations(tmp_path, ev) == ["high"]
@@ -188,7 +188,7 @@ def test_missing_evaluations_follow_seeds_length_age_and_risk(tmp_path):
 def test_extra_risks_are_their_own_files_and_must_match_their_risk(tmp_path):
     from mergestudy.experiments.worker import evaluation_targets
 
-    ev = {"densities": ["medium"], "episodes": 10, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
+    ev = {"densities": ["medium"], "episodes": 10, "seed_base": FINAL_EVAL_SEED_BASE, "risk": 50.0,
           "extra_risks": [10.0, 90.0]}
     assert evaluation_targets(ev) == [("medium", "medium", 50.0), ("r10_medium", "medium", 10.0),
                                       ("r90_medium", "medium", 90.0)]
@@ -196,7 +196,7 @@ def test_extra_risks_are_their_own_files_and_must_match_their_risk(tmp_path):
     assert missing_evaluations(tmp_path, ev) == ["medium", "r10_medium", "r90_medium"]
     for name, risk in (("medium", 50.0), ("r10_medium", 10.0), ("r90_medium", 50.0)):  # the last: wrong risk
         (tmp_path / f"eval_{name}.json").write_text(json.dumps(
-            {"seed_base": C.EVAL_SEED_BASE, "episodes": 10, "per_episode": [{}] * 10, "risk": risk}))
+            {"seed_base": FINAL_EVAL_SEED_BASE, "episodes": 10, "per_episode": [{}] * 10, "risk": risk}))
     assert missing_evaluations(tmp_path, ev) == ["r90_medium"]
     assert missing_evaluations(tmp_path, {**ev, "episodes": 20}) == ["medium", "r10_medium", "r90_medium"]
 
@@ -232,7 +232,7 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, text):
 def test_bad_directories_and_options_without_a_preset(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     (tmp_path / "sweep").mkdir()
-    (tmp_path / "sweep" / S.STATUS_FILE).write_text("{}")
+    (tmp_path / "sweep" / S.SWEEP_STATUS_FILE).write_text("{}")
     for argv, text in ((["--preset", "paper", "--out", str(tmp_path / "file")], "is a file"),
                        (["--preset", "paper", "--out", str(tmp_path / "sweep")], "holds a sweep"),
                        (["--out", str(tmp_path / "x"), "--only", "results"], "--only"),
@@ -260,12 +260,12 @@ def _check_tiny(out: Path, records: dict) -> None:
         d = out / name
         rep = json.loads((d / "eval_medium.json").read_text())
         assert (d / "policy.pt").exists() and (d / S.MARKER).exists() and not (d / "eval_high.json").exists()
-        assert rep["episodes"] == len(rep["per_episode"]) == 5 and rep["seed_base"] == C.EVAL_SEED_BASE
+        assert rep["episodes"] == len(rep["per_episode"]) == 5 and rep["seed_base"] == FINAL_EVAL_SEED_BASE
         assert rep["density"] == "medium" and set(rep["metrics"]) >= {"success_rate", "average_cost"}
         assert records[name]["status"] == "finished" and records[name]["evaluated"] == ["medium"]
     cfg = json.loads((out / "dial" / "risk10" / "seed0" / "config.json").read_text())
     assert cfg["method"] == "sacd-lag" and cfg["train"]["risk"] == 10.0 and cfg["train"]["steps"] == 300
-    status = json.loads((out / C.STATUS_FILE).read_text())
+    status = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())
     assert status["summary"]["finished"] == 2 and status["compute"]["finished_runs"] == 2
     spent = sum(status["runs"][n]["train_core_s"] + status["runs"][n]["eval_core_s"] for n in TINY_RUNS)
     assert spent > 0 and status["compute"]["core_hours"] == pytest.approx(spent / 3600)
@@ -273,18 +273,18 @@ def _check_tiny(out: Path, records: dict) -> None:
 
 
 def test_tiny_campaign_end_to_end_and_resumed(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(C.PRESETS, "tiny", TINY)
+    monkeypatch.setitem(C.CAMPAIGN_PRESETS, "tiny", TINY)
     out = tmp_path / "c"
     argv = ["sweep", "--preset", "tiny", "--out", str(out), "--jobs", "2", "--no-progress"]
     assert cli.main(argv) == 0
-    status = json.loads((out / C.STATUS_FILE).read_text())
+    status = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())
     _check_tiny(out, status["runs"])
     assert "campaign: 2/2 runs finished (0 already were)" in capsys.readouterr().out
     # an evaluation removed: the same command makes only it again, training is skipped
     (out / "results" / "sacd" / "seed0" / "eval_medium.json").unlink()
     stamp = (out / "dial" / "risk10" / "seed0" / "eval_medium.json").stat().st_mtime_ns
     assert cli.main(argv) == 0
-    runs = json.loads((out / C.STATUS_FILE).read_text())["runs"]
+    runs = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())["runs"]
     assert runs["results/sacd/seed0"]["action"] == "evaluated" and runs["results/sacd/seed0"]["evaluated"] == ["medium"]
     assert runs["dial/risk10/seed0"]["action"] == "skipped"
     assert (out / "dial" / "risk10" / "seed0" / "eval_medium.json").stat().st_mtime_ns == stamp
@@ -299,7 +299,7 @@ def test_tiny_campaign_on_ray(tmp_path, local_ray):
     listening = {n["NodeManagerAddress"] for n in local_ray.nodes()}
     assert listening == {"127.0.0.1"} and result.failed == []
     _check_tiny(tmp_path, result.records)
-    status = json.loads((tmp_path / C.STATUS_FILE).read_text())
+    status = json.loads((tmp_path / C.CAMPAIGN_STATUS_FILE).read_text())
     assert status["backend"] == "ray" and status["runs"]["results/sacd/seed0"]["command"][0] == sys.executable
 
 
@@ -318,7 +318,7 @@ def test_evaluate_run_writes_each_extra_risk_at_its_risk(tmp_path):
     from mergestudy.experiments.worker import evaluate_run
 
     shutil.copy(Path(__file__).parents[1] / "data/risk/risk-conditioned/policy.pt", tmp_path / "policy.pt")
-    ev = {"densities": ["medium"], "episodes": 2, "seed_base": C.EVAL_SEED_BASE, "risk": 50.0,
+    ev = {"densities": ["medium"], "episodes": 2, "seed_base": FINAL_EVAL_SEED_BASE, "risk": 50.0,
           "extra_risks": [90.0]}
     assert evaluate_run(tmp_path, ev) == ["medium", "r90_medium"]
     reps = {n: json.loads((tmp_path / f"eval_{n}.json").read_text()) for n in ("medium", "r90_medium")}
@@ -331,17 +331,17 @@ def test_a_conditioned_group_is_evaluated_at_every_risk_end_to_end(tmp_path, mon
     tiny = C.Campaign("tinydial", steps=300, densities=("medium",), eval_episodes=3, groups=(
         C.Group("dial/conditioned", ("sacd-lag",), (0,), {**SMALL, "risk_conditioned": True}, flat=True,
                 eval_risk=50.0, extra_risks=(10.0, 90.0)),))
-    monkeypatch.setitem(C.PRESETS, "tinydial", tiny)
+    monkeypatch.setitem(C.CAMPAIGN_PRESETS, "tinydial", tiny)
     out = tmp_path / "c"
     argv = ["sweep", "--preset", "tinydial", "--out", str(out), "--jobs", "1", "--no-progress"]
     assert cli.main(argv) == 0
     run = out / "dial" / "conditioned" / "seed0"
     risks = {n: json.loads((run / f"eval_{n}.json").read_text())["risk"] for n in ("medium", "r10_medium", "r90_medium")}
     assert risks == {"medium": 50.0, "r10_medium": 10.0, "r90_medium": 90.0}
-    assert json.loads((out / C.STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]["status"] == "finished"
+    assert json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]["status"] == "finished"
     (run / "eval_r90_medium.json").unlink()  # one report lost: only it is made again
     stamp = (run / "eval_r10_medium.json").stat().st_mtime_ns
     assert cli.main(argv) == 0
-    rec = json.loads((out / C.STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]
+    rec = json.loads((out / C.CAMPAIGN_STATUS_FILE).read_text())["runs"]["dial/conditioned/seed0"]
     assert rec["status"] == "finished" and rec["evaluated"] == ["r90_medium"]
     assert (run / "eval_r90_medium.json").exists() and (run / "eval_r10_medium.json").stat().st_mtime_ns == stamp

@@ -13,6 +13,7 @@ import pytest
 from PIL import Image
 from scipy import stats
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
 from mergelab.ui import cli
@@ -111,7 +112,7 @@ def test_collision_curves_average_the_seeds_counts(campaign):
 
 
 def test_eval_log_curves(campaign):
-    curves = C.training_curves(R.discover_runs(campaign / "results"), K.EVAL_COLUMNS, log_name="eval_log.csv")
+    curves = C.training_curves(R.discover_runs(campaign / "results"), K.EVAL_FIGURE_COLUMNS, log_name="eval_log.csv")
     assert list(curves["sacd-lag-tm"]["env_steps"]) == [1500, 3000]
     assert np.allclose(curves["sacd-lag-tm"]["success_rate"]["mean"], [53.0, 53.0])  # 50 + (1, 3, 5)
 
@@ -127,7 +128,7 @@ def test_the_main_runs_stand_in_for_sigma_5_and_train_medium(campaign):
     gen = C.generalisation_groups(campaign)
     assert [(d, len(runs)) for d, runs in gen] == [("low", 2), ("medium", 3)]
     runs = [r for _, rs in gen for r in rs]
-    grid = C.generalisation_grid(gen, R.load_evaluations(runs, C.DENSITY_ORDER))
+    grid = C.generalisation_grid(gen, R.load_evaluations(runs, DENSITY_NAMES))
     assert grid["train"] == ["low", "medium"] and grid["test"] == ["low", "medium", "high"]
     assert np.allclose(grid["mean"], [[98.5, 90.0, 80.0], [100.0, 95.0, 94.0]])
     assert grid["n"].tolist() == [[2, 2, 2], [3, 3, 3]]
@@ -148,7 +149,7 @@ def test_plot_campaign_draws_every_figure_whose_inputs_exist(campaign):
     (campaign / "figures").mkdir()
     (campaign / "figures" / "cost_histogram.png").write_bytes(b"old")  # replaced
     drawn = {d.name: d for d in K.plot_campaign(campaign, smooth=2)}
-    assert list(drawn) == list(K.FIGURES)
+    assert list(drawn) == list(K.CAMPAIGN_FIGURES)
     absent = {"eta_final", "eta_training", "dial_pareto", "dial_tight_pareto", "eta_cost"}
     for name, d in drawn.items():
         if name in absent:
@@ -197,7 +198,7 @@ def test_figure_functions_draw_what_they_are_given(campaign):
         "SACD (2 seeds; final 40, 40)", "SACD-λ-TM (3 seeds; final 4, 5, 6)"]
     plt.close(fig)
     gen = C.generalisation_groups(campaign)
-    grid = C.generalisation_grid(gen, R.load_evaluations([r for _, rs in gen for r in rs], C.DENSITY_ORDER))
+    grid = C.generalisation_grid(gen, R.load_evaluations([r for _, rs in gen for r in rs], DENSITY_NAMES))
     fig = K.plot_generalisation(grid)
     texts = [t.get_text() for t in fig.axes[0].texts]
     assert len(texts) == 6 and texts[0].startswith("98.5 %\n[") and texts[0].endswith("2 seeds")
@@ -210,7 +211,7 @@ def test_figure_functions_draw_what_they_are_given(campaign):
 def test_plot_all_command(campaign, capsys):
     assert cli.main(["plot", str(campaign), "--all", "--smooth", "2"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == len(K.FIGURES)
+    assert len(lines) == len(K.CAMPAIGN_FIGURES)
     assert lines[0].startswith(f"wrote {campaign / 'figures' / 'training_comparative.png'} (missing dueling-dqn")
     assert [ln.split(".png")[0].split("/")[-1] for ln in lines if ln.startswith("no ")] == [
         "no eta_final", "no eta_training", "no dial_pareto", "no dial_tight_pareto", "no eta_cost"]

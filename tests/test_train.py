@@ -132,11 +132,10 @@ def test_same_seed_same_first_1000_steps_and_another_seed_differs(runs, tmp_path
 
 
 def test_a_training_seed_is_never_a_report_seed(monkeypatch):
-    from mergestudy.studies import dial_scenes as anatomy
-    from mergelab.training import evaluation as evaluate
-    from mergelab.training import harness
+    from mergelab.training import harness, seeds
 
-    bases = [evaluate.DEFAULT_SEED_BASE, anatomy.GAP_SEED_BASE, anatomy.FRONTIER_SEED_BASE, 0]
+    bases = [seeds.FINAL_EVAL_SEED_BASE, seeds.CONFIRMATORY_SEED_BASE, seeds.GAP_SEED_BASE,
+             seeds.FRONTIER_SEED_BASE, seeds.EXAMPLE_SEED_BASE]
     assert all(any(lo <= b < hi for lo, hi in harness.REPORT_SEEDS) for b in bases)
     plain = [episode_seed(SEED, k) for k in range(3)]
     monkeypatch.setattr(harness, "REPORT_SEEDS", ((plain[1], plain[1] + 1),))  # episode 1's hash is reserved
@@ -217,7 +216,7 @@ def test_checkpoint_errors_name_the_path_and_the_expectation(runs, tmp_path):
     (["--config", "n_step=1"], "unknown or method-controlled SACD-λ-TM option(s) ['n_step']"),
     (["--config", "bogus=3"], "unknown or method-controlled SACD-λ-TM option(s) ['bogus']"),
     (["--config", "batch_size"], "expected key=value"),
-    (["--config", "batch_size=0"], "batch_size=0 must be an integer >= 1"),
+    (["--config", "batch_size=0"], "batch_size=0; expected an integer >= 1"),
     (["--config", "env.bogus=1"], "unknown config key(s) ['bogus']"),
 ])
 def test_bad_train_arguments_are_clean_errors(argv, text, tmp_path, capsys):

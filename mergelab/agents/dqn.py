@@ -21,7 +21,6 @@ training loop, checkpoints and evaluation serve both.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import asdict, dataclass, fields
 from typing import Sequence
 
@@ -33,9 +32,10 @@ from torch.nn import functional as F
 from mergelab.agents.networks import DEFAULT_HIDDEN, mlp, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd import NonFiniteLossError
+from mergelab.core.checks import check_integer, check_number
 
-STATE_FORMAT = "mergelab.dueling-dqn/v1"
-POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
+DQN_STATE_FORMAT = "mergelab.dueling-dqn/v1"
+DQN_POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
 
 
 @dataclass
@@ -80,13 +80,10 @@ class DQNConfig:
         checks = [("lr", self.lr, 0, 1), ("gamma", self.gamma, 0, 0.999999), ("tau", self.tau, 0, 1),
                   ("epsilon_start", self.epsilon_start, 0, 1), ("epsilon_end", self.epsilon_end, 0, 1)]
         for name, v, lo, hi in checks:
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                raise ValueError(f"{name}={v!r} must be a number in [{lo}, {hi}]")
+            check_number(name, v, lo, hi, expected=f"a number in [{lo}, {hi}]")
         for name in ("n_step", "buffer_size", "batch_size", "epsilon_decay_steps", "update_every",
                      "gradient_steps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r} must be an integer >= 1")
+            setattr(self, name, check_integer(name, getattr(self, name), 1))
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive layer widths")
 
@@ -194,16 +191,16 @@ class DuelingDQN:
                 "entropy": 0.0, "qc_mean": 0.0, "epsilon": self.epsilon, "q_mean": q.mean().item()}
 
     def state_dict(self) -> dict:
-        return {"format": STATE_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+        return {"format": DQN_STATE_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
                 "seed": self.seed, "config": asdict(self.config), "q": self.q.state_dict(),
                 "q_target": self.q_target.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "updates": self.updates, "explore_steps": self.explore_steps,
                 "rng": self._rng.bit_generator.state}
 
     def load_state_dict(self, state: dict) -> None:
-        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+        if not isinstance(state, dict) or state.get("format") != DQN_STATE_FORMAT:
             found = state.get("format") if isinstance(state, dict) else type(state).__name__
-            raise ValueError(f"state format={found!r}; expected {STATE_FORMAT!r}")
+            raise ValueError(f"state format={found!r}; expected {DQN_STATE_FORMAT!r}")
         cfg = DQNConfig(**{f.name: state["config"][f.name] for f in fields(DQNConfig) if f.name in state["config"]})
         if (state["obs_dim"], state["n_actions"], cfg.hidden_sizes) != (self.obs_dim, self.n_actions,
                                                                        self.config.hidden_sizes):
@@ -218,16 +215,16 @@ class DuelingDQN:
 
     def policy_state(self) -> dict:
         """The greedy policy (the Q network) alone, small, for ``data/``; see :func:`load_q_policy`."""
-        return {"format": POLICY_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+        return {"format": DQN_POLICY_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,
                 "hidden_sizes": tuple(self.config.hidden_sizes),
                 "state_dict": {k: v.detach().cpu().clone() for k, v in self.q.state_dict().items()}}
 
 
 def load_q_policy(state: dict) -> DuelingQNetwork:
     """Rebuild the greedy Q network of :meth:`DuelingDQN.policy_state` (eval mode; act with ``.greedy``)."""
-    if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT:
+    if not isinstance(state, dict) or state.get("format") != DQN_POLICY_FORMAT:
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"policy format={found!r}; expected {POLICY_FORMAT!r}")
+        raise ValueError(f"policy format={found!r}; expected {DQN_POLICY_FORMAT!r}")
     net = DuelingQNetwork(int(state["obs_dim"]), int(state["n_actions"]), tuple(state["hidden_sizes"]))
     try:
         net.load_state_dict(state["state_dict"])

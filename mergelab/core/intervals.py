@@ -39,6 +39,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from mergelab.core.checks import check_integer, check_number
+
 BOOTSTRAP_RESAMPLES = 10_000
 """Bootstrap resamples of a mean: percentiles at 2.5 % and 97.5 % move by well under 1 % of the width."""
 _CHUNK = 1_000_000
@@ -52,10 +54,8 @@ ONE_SEED_WILSON = "wilson over episodes (one seed: evaluation noise only)"
 
 def check_confidence(confidence: float) -> float:
     """``confidence`` as a float, if it is a number strictly between 0 and 1; else ``ValueError``."""
-    ok = isinstance(confidence, (int, float)) and not isinstance(confidence, bool)
-    if not ok or not math.isfinite(confidence) or not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence={confidence!r}; expected a number in (0, 1), e.g. 0.95")
-    return float(confidence)
+    return check_number("confidence", confidence, 0.0, 1.0, open_low=True, open_high=True,
+                        expected="a number in (0, 1), e.g. 0.95")
 
 
 def _clip(lo: float, hi: float, bounds: tuple[float | None, float | None]) -> tuple[float, float]:
@@ -240,9 +240,8 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     >>> round(lo, 4), round(hi, 4)
     (0.0014, 0.018)
     """
-    for name, v in (("successes", successes), ("n", n)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ValueError(f"{name}={v!r}; expected an integer")
+    check_integer("successes", successes)
+    check_integer("n", n)
     if n < 1 or not 0 <= successes <= n:
         raise ValueError(f"successes={successes!r}, n={n!r}; expected 0 <= successes <= n and n >= 1")
     z = NormalDist().inv_cdf(0.5 + check_confidence(confidence) / 2.0)
@@ -255,9 +254,7 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
 
 
 def _resamples(resamples) -> int:
-    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
-        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
-    return int(resamples)
+    return check_integer("resamples", resamples, 1)
 
 
 def _resampled_means(x: np.ndarray, resamples: int, rng: np.random.Generator) -> np.ndarray:

@@ -69,13 +69,14 @@ import gymnasium as gym
 import numpy as np
 
 from mergelab.core import actions as A
-from mergelab.sim.shield import PREDICTORS, ActionShield, ShieldParams, ShieldWrapper
+from mergelab.core.checks import check_integer, check_number, is_integer
+from mergelab.core.dynamics import G
+from mergelab.sim.shield import ActionShield, ShieldParams, ShieldWrapper
+from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 
-SITUATIONS = ("merge", "rear", "front", "obstacle", "unexpected")
-"""Why an action is unsafe: the kind of its first predicted contact."""
-SHIELDS = ("mpc", "simple", "horizon")
-"""Names of the shields :func:`wrap_shield` builds."""
-G = 9.81
+HORIZON_SITUATIONS = ("merge", "rear", "front", "obstacle", "unexpected")
+"""Why an action is unsafe: the kind of its first predicted contact (the paper's shield numbers its
+situations, :data:`mergelab.sim.shield.SITUATIONS`)."""
 
 
 @dataclass(frozen=True)
@@ -139,18 +140,13 @@ class HorizonOptions:
 
     def __post_init__(self) -> None:
         for name in ("brake", "dt", "lane_half_width"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"HorizonOptions.{name}={value!r}: expected a finite number > 0")
+            check_number(f"HorizonOptions.{name}", getattr(self, name), 0, open_low=True)
         for name in ("margin", "reaction_time"):
-            m = getattr(self, name)
-            if isinstance(m, bool) or not (isinstance(m, (int, float)) and math.isfinite(m) and m >= 0):
-                raise ValueError(f"HorizonOptions.{name}={m!r}: expected a finite number >= 0")
-        b = self.braking_step
-        if b is not None and (isinstance(b, bool) or not isinstance(b, (int, np.integer)) or b < 1):
-            raise ValueError(f"HorizonOptions.braking_step={b!r}: expected None or an integer >= 1")
+            check_number(f"HorizonOptions.{name}", getattr(self, name), 0)
+        if self.braking_step is not None:
+            check_integer("HorizonOptions.braking_step", self.braking_step, 1, expected="None or an integer >= 1")
         u = self.unexpected_replacement
-        if u is not None and (isinstance(u, bool) or not isinstance(u, (int, np.integer)) or u not in A.ACTION_NAMES
+        if u is not None and (not is_integer(u) or u not in A.ACTION_NAMES
                               or u == A.RIGHT):
             raise ValueError(f"HorizonOptions.unexpected_replacement={u!r}: expected None or an action index in "
                              "0..4 other than RIGHT")
@@ -159,7 +155,7 @@ class HorizonOptions:
                 raise ValueError(f"HorizonOptions.{name}={getattr(self, name)!r}: expected True or False")
         reps = tuple(self.replacements) if isinstance(self.replacements, (tuple, list)) else ()
         if not reps or len(set(reps)) != len(reps) or any(
-                isinstance(a, bool) or not isinstance(a, (int, np.integer)) or a not in A.ACTION_NAMES for a in reps):
+                not is_integer(a) or a not in A.ACTION_NAMES for a in reps):
             raise ValueError(f"HorizonOptions.replacements={self.replacements!r}: expected distinct action "
                              "indices in 0..4")
         object.__setattr__(self, "replacements", tuple(int(a) for a in reps))
@@ -241,7 +237,7 @@ class Assessment:
         objects and of the braking room (>= 0 iff safe).
     culprit : index into the shield's object list (vehicles, then obstacles) of the first
         contact, or None.
-    situation : one of :data:`SITUATIONS` when unsafe, else None.
+    situation : one of :data:`HORIZON_SITUATIONS` when unsafe, else None.
     """
 
     action: int
@@ -350,7 +346,7 @@ class HorizonDecision:
     Attributes
     ----------
     raw, executed : the agent's action and the one executed.
-    situation : why ``raw`` was replaced (one of :data:`SITUATIONS`), None when it is executed.
+    situation : why ``raw`` was replaced (one of :data:`HORIZON_SITUATIONS`), None when it is executed.
     chain : ``(situation,)`` when replaced, ``()`` otherwise (the paper's shield's field).
     unavoidable : no candidate was safe (the least unsafe one is executed).
     assessments : action -> :class:`Assessment`, for every action looked at.
@@ -462,7 +458,7 @@ class HorizonShieldWrapper(ShieldWrapper):
 
     :class:`mergelab.sim.shield.ShieldWrapper`'s loop with another shield: ``info["shield"] =
     {"raw", "executed", "situation", "chain", "unavoidable", "gap"}`` at every step
-    (``None`` after reset; ``situation`` is one of :data:`SITUATIONS` or None, ``gap`` the
+    (``None`` after reset; ``situation`` is one of :data:`HORIZON_SITUATIONS` or None, ``gap`` the
     executed action's predicted minimum gap [m]); at the end of an episode
     ``info["shield_counts"] = {"situation_merge", "situation_rear", "situation_front",
     "situation_obstacle", "interventions", "no_safe_action", "decisions"}``.
@@ -499,7 +495,7 @@ class HorizonShieldWrapper(ShieldWrapper):
 
     @staticmethod
     def _zero_counts() -> dict[str, int]:
-        return {**{f"situation_{s}": 0 for s in SITUATIONS}, "interventions": 0, "no_safe_action": 0,
+        return {**{f"situation_{s}": 0 for s in HORIZON_SITUATIONS}, "interventions": 0, "no_safe_action": 0,
                 "decisions": 0}
 
     def _count(self, decision: HorizonDecision) -> None:
@@ -513,7 +509,7 @@ class HorizonShieldWrapper(ShieldWrapper):
 
 def wrap_shield(env: gym.Env, shield: str, params: ShieldParams | None = None,
                 options: HorizonOptions | None = None) -> gym.Wrapper:
-    """``env`` in the shield named ``shield`` (:data:`SHIELDS`).
+    """``env`` in the shield named ``shield`` (:data:`~mergelab.sim.shield_names.SHIELDS`).
 
     ``"mpc"`` / ``"simple"``: the paper's rules (:class:`~mergelab.sim.shield.ShieldWrapper`
     with that predictor and ``params``); ``"horizon"``: :class:`HorizonShieldWrapper` with ``options``.
@@ -525,6 +521,6 @@ def wrap_shield(env: gym.Env, shield: str, params: ShieldParams | None = None,
     return ShieldWrapper(env, predictor=shield, params=params)
 
 
-__all__ = ["SHIELDS", "SITUATIONS", "Assessment", "HorizonDecision", "HorizonOptions", "HorizonShield",
+__all__ = ["HORIZON_SITUATIONS", "Assessment", "HorizonDecision", "HorizonOptions", "HorizonShield",
            "HorizonShieldWrapper", "Scene", "assess", "braking_room", "choose", "rectangle_clearance",
            "wrap_shield"]

@@ -33,7 +33,6 @@ would execute that IDLE.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -42,7 +41,9 @@ import numpy as np
 
 from mergelab.core import actions as A
 from mergelab.core import costs
+from mergelab.core.checks import check_integer, check_number
 from mergelab.sim.predictors import SimplePredictor, others_constant_velocity, sigma_row
+from mergelab.sim.shield_names import PREDICTORS
 
 SITUATIONS = (1, 2, 3)
 """The situations, in the order (priority) in which they are checked."""
@@ -50,7 +51,6 @@ TRIGGERS = {1: (A.LEFT,), 2: (A.RIGHT,), 3: (A.FASTER, A.IDLE)}
 """The actions each situation looks at."""
 REPLACEMENT = {1: A.SLOWER, 2: A.IDLE, 3: A.SLOWER}
 """The safe action each situation puts in place of the agent's."""
-PREDICTORS = ("mpc", "simple")
 
 
 @dataclass(frozen=True)
@@ -90,15 +90,11 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         for name in ("sigma", "horizon"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"ShieldParams.{name}={value!r}: expected an integer >= 1")
+            check_integer(f"ShieldParams.{name}", getattr(self, name), 1)
         if self.sigma > self.horizon:
             raise ValueError(f"ShieldParams.sigma={self.sigma} must be in 1..horizon={self.horizon}")
         for name in ("d_y", "d_x", "dt", "lane_half_width"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"ShieldParams.{name}={value!r}: expected a finite number > 0")
+            check_number(f"ShieldParams.{name}", getattr(self, name), 0, open_low=True)
 
 
 # ---------------------------------------------------------------- the three rules

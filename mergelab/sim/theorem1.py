@@ -26,12 +26,11 @@ import gymnasium as gym
 import numpy as np
 
 from mergelab.core import actions as A
+from mergelab.core.checks import check_integer, check_number
 from mergelab.core.intervals import wilson_interval
 from mergelab.sim.horizon_shield import HorizonOptions, wrap_shield
-from mergelab.sim.shield import PREDICTORS, ShieldParams
-
-SHIELDS = ("mpc", "simple", "horizon")
-"""The shields :func:`check_theorem1` can check: the paper's rules with either predictor, the horizon shield."""
+from mergelab.sim.shield import ShieldParams
+from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 
 
 @dataclass
@@ -166,7 +165,7 @@ def check_theorem1(env_fn: Callable[[], gym.Env], policy: Callable[[int], Callab
         the copies' OSQP solvers start without the original's warm start, a
         difference within the solver tolerance, the same for both branches);
         "auto" copies when the env can be copied and replays otherwise.
-    shield : None (the paper's rules with ``predictor``), or one of :data:`SHIELDS`:
+    shield : None (the paper's rules with ``predictor``), or one of :data:`~mergelab.sim.shield_names.SHIELDS`:
         "mpc" / "simple" (the paper's rules with that predictor and ``params``) or
         "horizon" (:class:`~mergelab.sim.horizon_shield.HorizonShieldWrapper` with ``options``).
     options : the horizon shield's options (default ``HorizonOptions()``).
@@ -175,11 +174,9 @@ def check_theorem1(env_fn: Callable[[], gym.Env], policy: Callable[[int], Callab
     -------
     Theorem1Result
     """
-    for name, value in (("n_states", n_states), ("n_rollouts", n_rollouts)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name}={value!r}: expected an integer >= 1")
-    if not (isinstance(gamma, (int, float)) and 0 < gamma <= 1):
-        raise ValueError(f"gamma={gamma!r}: expected a number in (0, 1]")
+    check_integer("n_states", n_states, 1)
+    check_integer("n_rollouts", n_rollouts, 1)
+    check_number("gamma", gamma, 0, 1, open_low=True, expected="a number in (0, 1]")
     if branch not in ("auto", "copy", "replay"):
         raise ValueError(f"branch={branch!r}: expected 'auto', 'copy' or 'replay'")
     if predictor not in PREDICTORS:
@@ -255,4 +252,4 @@ def _draw_state(env_fn, wrap, policy, ep_seed: int, max_steps: int, rng: np.rand
     return (raws, *hits[int(rng.integers(len(hits)))])
 
 
-__all__ = ["SHIELDS", "Theorem1Result", "Theorem1State", "check_theorem1", "wilson_interval"]
+__all__ = ["Theorem1Result", "Theorem1State", "check_theorem1", "wilson_interval"]

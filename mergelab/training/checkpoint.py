@@ -30,10 +30,11 @@ from pathlib import Path
 import torch
 
 from mergelab.training.provenance import invocation, record_invocation  # noqa: F401  (re-exported)
+from mergelab.training.run_files import CHECKPOINT_FILE
 
 CHECKPOINT_KIND = "mergelab.checkpoint/1"
 POLICY_KIND = "mergelab.policy-file/1"
-KINDS = (CHECKPOINT_KIND, POLICY_KIND)
+FILE_KINDS = (CHECKPOINT_KIND, POLICY_KIND)
 
 
 def atomic_write_bytes(path: str | os.PathLike, write) -> Path:
@@ -95,15 +96,15 @@ def save(obj: dict, path: str | os.PathLike) -> Path:
     Raises
     ------
     ValueError
-        If ``obj`` is not a dict whose ``"kind"`` is one of :data:`KINDS`.
+        If ``obj`` is not a dict whose ``"kind"`` is one of :data:`FILE_KINDS`.
     """
-    if not isinstance(obj, dict) or obj.get("kind") not in KINDS:
+    if not isinstance(obj, dict) or obj.get("kind") not in FILE_KINDS:
         found = obj.get("kind") if isinstance(obj, dict) else type(obj).__name__
-        raise ValueError(f"refusing to save kind={found!r}; expected one of {KINDS}")
+        raise ValueError(f"refusing to save kind={found!r}; expected one of {FILE_KINDS}")
     return atomic_write_bytes(path, lambda f: torch.save(obj, f))
 
 
-def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = KINDS, method: str | None = None) -> dict:
+def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = FILE_KINDS, method: str | None = None) -> dict:
     """Load and validate a checkpoint or policy file.
 
     Parameters
@@ -130,7 +131,7 @@ def load(path: str | os.PathLike, kinds: str | tuple[str, ...] = KINDS, method: 
     kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
     path = Path(path)
     if path.is_dir():
-        path = path / "checkpoint.pt"
+        path = path / CHECKPOINT_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file (expected a file of kind {' or '.join(kinds)})")
     try:

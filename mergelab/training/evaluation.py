@@ -45,18 +45,19 @@ import numpy as np
 import torch
 
 from mergelab.training import checkpoint as ckpt
+from mergelab.core.checks import check_integer
 from mergelab.core.eta import CostLimitRule, check_risk
+from mergelab.training.config import SHIELD_CHOICES
 from mergelab.training.methods import AGENTS, get_method, make_agent_policy
 from mergelab.sim.eta_observation import with_eta
-from mergelab.sim.factory import SHIELDS as SHIELD_NAMES
 from mergelab.sim.density import parse_density
 from mergelab.sim.factory import make_env
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergelab.training.run_files import POLICY_FILE
 
-SHIELDS = ("auto", "none", *SHIELD_NAMES)
-METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
-           "interventions_per_episode")
-DEFAULT_SEED_BASE = 100_000
-"""First evaluation seed; training episode seeds come from a SeedSequence, evaluation ones are these."""
+EVALUATION_METRICS = ("success_rate", "collision_rate", "average_cost", "average_time", "average_reward",
+                      "interventions_per_episode")
+"""The metrics every evaluation report holds (the table in the module docstring)."""
 
 
 @dataclass
@@ -107,8 +108,8 @@ def rebuild_policy(state: dict) -> torch.nn.Module:
     from mergelab.agents import load_policy
     from mergelab.agents import dqn, ppo, sacd
 
-    loaders = {sacd.POLICY_FORMAT: load_policy, dqn.POLICY_FORMAT: dqn.load_q_policy,
-               ppo.POLICY_FORMAT: ppo.load_ppo_policy}
+    loaders = {sacd.POLICY_FORMAT: load_policy, dqn.DQN_POLICY_FORMAT: dqn.load_q_policy,
+               ppo.PPO_POLICY_FORMAT: ppo.load_ppo_policy}
     fmt = state.get("format") if isinstance(state, dict) else None
     if fmt not in loaders:
         raise ValueError(f"policy format={fmt!r}; expected one of {list(loaders)}")
@@ -141,7 +142,7 @@ def load_policy_file(path: str | os.PathLike, method: str | None = None) -> Load
     """
     path = Path(path)
     if path.is_dir():
-        path = path / "policy.pt"
+        path = path / POLICY_FILE
     obj = ckpt.load(path, (ckpt.POLICY_KIND, ckpt.CHECKPOINT_KIND), method=method)
     try:
         network = rebuild_policy(obj["policy"])
@@ -215,14 +216,14 @@ def load_policy_fn(path: str | os.PathLike | LoadedPolicy, greedy: bool = True, 
 
 def resolve_shield(shield: str, default: str | None) -> str | None:
     """``"auto"`` -> the method's own shield ``default``; ``"none"`` -> None; else the predictor name."""
-    if shield not in SHIELDS:
-        raise ValueError(f"shield={shield!r}; expected one of {list(SHIELDS)}")
+    if shield not in SHIELD_CHOICES:
+        raise ValueError(f"shield={shield!r}; expected one of {list(SHIELD_CHOICES)}")
     if shield == "auto":
         return default
     return None if shield == "none" else shield
 
 
-def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE,
+def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_base: int = FINAL_EVAL_SEED_BASE,
                  shield: str | None = None, env_config: dict | None = None, progress: bool = False,
                  conditioning: dict | None = None) -> list[dict]:
     """Run ``policy(obs, unwrapped_env) -> action`` for ``episodes`` episodes with seeds ``seed_base + i``.
@@ -232,8 +233,7 @@ def run_episodes(policy: Callable, density="medium", episodes: int = 400, seed_b
     """
     from tqdm.auto import tqdm
 
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r}; expected an integer >= 1")
+    episodes = check_integer("episodes", episodes, 1)
     env = make_env(density, env_config, shield, conditioning)
     base = env.unwrapped
     rows = []
@@ -311,7 +311,7 @@ def metrics(rows: list[dict]) -> dict:
 
 
 def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, density="medium",
-             episodes: int = 400, seed_base: int = DEFAULT_SEED_BASE, stochastic: bool = False,
+             episodes: int = 400, seed_base: int = FINAL_EVAL_SEED_BASE, stochastic: bool = False,
              shield: str = "auto", method: str | None = None, progress: bool = False,
              risk: float | None = None) -> dict:
     """Evaluate a trained policy file (``policy``) or a hand-written ``agent``; returns the report dict.
@@ -325,7 +325,8 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
     density : "low", "medium", "high" or a float rho
     episodes, seed_base : episode ``i`` uses seed ``seed_base + i``.
     stochastic : sample from pi instead of acting greedily (seeded by ``seed_base``).
-    shield : "auto" (the method's own; none for hand-written agents), "none", "mpc" or "simple".
+    shield : one of :data:`~mergelab.training.config.SHIELD_CHOICES`: "auto" (the method's own; none for
+        hand-written agents), "none", or a shield by name.
     method : if given, the policy file must hold this method.
     risk : the user's risk preference [%]; required by a risk-conditioned policy (its eta input is
         ``cost_limit(rho, risk)`` of each episode), recorded for the others.
@@ -339,8 +340,7 @@ def evaluate(policy: str | os.PathLike | None = None, agent: str | None = None, 
         raise ValueError("give exactly one of policy (a trained policy file) and agent "
                          f"(one of {list(AGENTS)}); got policy={policy!r}, agent={agent!r}")
     density = parse_density(density)
-    if isinstance(seed_base, bool) or not isinstance(seed_base, (int, np.integer)) or seed_base < 0:
-        raise ValueError(f"seed_base={seed_base!r}; expected an integer >= 0")
+    seed_base = check_integer("seed_base", seed_base, 0)
     conditioning = None
     if policy is not None:
         loaded = load_policy_file(policy, method=method)

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mergelab.sim.density import DENSITY_NAMES
 from mergestudy.claims import verdicts as V
 from mergestudy.tables.curves import parameter_groups, read_log
 from mergestudy.stats import (ALPHA, SeedTest, paired_test, seed_interval, variance_ratio_test,
@@ -58,7 +59,7 @@ GEN_LOW_PAPER = 99.5
 FINAL_WINDOW = 10_000
 """Env steps at the end of the common budget whose logged episodes give the final return and cost."""
 SIGMA_LABELS = {"sigma1": "σ = 1", "sigma5": "σ = 5", "sigma10": "σ = 10"}
-TRAIN_LABELS = {f"train-{d}": f"trained at {d}" for d in ("low", "medium", "high")}
+TRAIN_LABELS = {f"train-{d}": f"trained at {d}" for d in DENSITY_NAMES}
 
 
 # ---------------------------------------------------------------- the runs
@@ -260,7 +261,7 @@ def _generalisation(results: dict, root: Path, confidence: float) -> list[V.Clai
                            numbers=f"{V.cell_text(table, 'train-low', low, 'success_rate')}; paper {GEN_LOW_PAPER:g}",
                            why=f"the paper's number lies {'inside' if inside else 'outside'} our interval"))
     spec = V.Order("gen-medium", GEN_SOURCE, GEN_MEDIUM_WORDS, "train-medium", ("train-low", "train-high"),
-                   (("success_rate", True),), ("low", "medium", "high"), "generalisation")
+                   (("success_rate", True),), DENSITY_NAMES, "generalisation")
     for b in spec.against:
         out += [V.order_claim(spec, table, b, "success_rate", True, d) for d in spec.densities]
     return out

@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mergelab.core.checks import check_integer
+from mergelab.training.seeds import FRONTIER_SEED_BASE
 from mergelab.ui import arguments as C
+from mergestudy.paper.tables import DENSITIES
 
-DENSITIES = ("high", "medium", "low")
-"""The densities the campaign evaluates at (the files read are ``eval_<density>.json``)."""
 TIGHT_BLOCK = "dial-tight/dial.md"
 """The block quoting the dial trained with the tight-merge cost, filled where a --readme file has one."""
-BLOCKS = ("dial/dial.md", "sensitivity/eta.md", TIGHT_BLOCK)
+DIAL_BLOCKS = ("dial/dial.md", "sensitivity/eta.md", TIGHT_BLOCK)
 """Every block a --readme file may hold (each file at least one): the dial, the cost limit against eta and the
 dial trained with the tight-merge cost, named by their paths under ROOT (``dial/dial.md`` is not
 ``dial-tight/dial.md``)."""
@@ -41,7 +42,7 @@ def register(subparsers) -> None:
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
     p.add_argument("--frontier", type=int, metavar="EPISODES",
                    help="also drive the scripted gap driver, careful to loose, EPISODES medium scenes each (seeds "
-                   "500000 + i), and write its time to merge against its cost with and without c_h to "
+                   f"{FRONTIER_SEED_BASE} + i), and write its time to merge against its cost with and without c_h to "
                    "ROOT/dial-tight/frontier.md, frontier.json (--out: frontier.md, frontier.json)")
     p.add_argument("--gap-jitter", type=float, default=0.0, metavar="S",
                    help="with --frontier: drive scenes whose gaps differ, each gap's v_rear / rho scaled by U[1 - S, "
@@ -77,8 +78,7 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
     if args.gap_jitter and args.frontier is None:
         raise ValueError(f"--gap-jitter {args.gap_jitter!r}: only with --frontier (it sets the frontier's scenes)")
     if args.frontier is not None:
-        if isinstance(args.frontier, bool) or args.frontier < 2:
-            raise ValueError(f"--frontier {args.frontier!r}: expected a number of episodes >= 2")
+        check_integer("--frontier", args.frontier, 2, expected="a number of episodes >= 2")
         from mergestudy.studies.dial_scenes import frontier_name
 
         stem = frontier_name(args.gap_jitter)
@@ -87,7 +87,7 @@ def check(args: argparse.Namespace) -> dict[str, Path]:
     if args.readme is not None:
         from mergestudy.reports.markdown_blocks import check_files
 
-        check_files(args.readme, BLOCKS)
+        check_files(args.readme, DIAL_BLOCKS)
     return paths
 
 
@@ -132,12 +132,12 @@ def run(args: argparse.Namespace) -> int:
     if args.readme is not None:
         from mergestudy.reports.markdown_blocks import check_files, report_body, update_files
 
-        made = {BLOCKS[0]: report_body(dial["md"].read_text(encoding="utf-8")),
-                BLOCKS[1]: report_body(eta["md"].read_text(encoding="utf-8"))}
+        made = {DIAL_BLOCKS[0]: report_body(dial["md"].read_text(encoding="utf-8")),
+                DIAL_BLOCKS[1]: report_body(eta["md"].read_text(encoding="utf-8"))}
         if tight is not None:  # without dial-tight runs, a dial-tight block is left as it is
             made[TIGHT_BLOCK] = report_body(tight["md"].read_text(encoding="utf-8"))
         plan = {path: {name: made[name] for name in names if name in made}
-                for path, names in check_files(args.readme, BLOCKS).items()}
+                for path, names in check_files(args.readme, DIAL_BLOCKS).items()}
         for path, changed in update_files(plan).items():
             print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")
     return 0

@@ -7,11 +7,13 @@ import argparse
 import re
 from pathlib import Path
 
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.ui import arguments as C
+from mergestudy.paper.tables import DENSITIES
 
 STUDY_BLOCKS = ("sensitivity/sigma.md", "generalisation/generalisation.md")
 """The blocks quoting the σ and generalisation studies' tables, filled where a --readme file has them."""
-BLOCKS = ("headline.md", "table.md", "claims.md", *STUDY_BLOCKS)
+TABLE_BLOCKS = ("headline.md", "table.md", "claims.md", *STUDY_BLOCKS)
 """Every block a --readme file may hold (each file at least one): the headline (the README's), the table, the
 claims' list and the studies' tables (the results document's)."""
 
@@ -31,9 +33,10 @@ def register(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=400,
                    help=f"evaluation episodes per run and density, 1..{C.MAX_EPISODES} (default 400); a cached "
                    "evaluation of more episodes is read (its first episodes), never replaced by a shorter one")
-    p.add_argument("--densities", default="high,medium,low", help="comma-separated (default high,medium,low)")
+    p.add_argument("--densities", default=",".join(DENSITIES),
+                   help=f"comma-separated (default {','.join(DENSITIES)})")
     p.add_argument("--agents", default="", help="hand-written agents to evaluate once and add (e.g. lattice)")
-    p.add_argument("--seed-base", type=int, help="first evaluation seed (default mergelab.training.evaluation's)")
+    p.add_argument("--seed-base", type=int, help=f"first evaluation seed (default {FINAL_EVAL_SEED_BASE})")
     p.add_argument("--jobs", type=int, help="evaluations at once (default os.cpu_count(); 1: in this process)")
     p.add_argument("--confidence", type=float, default=0.95,
                    help="coverage of every interval, strictly between 0 and 1 (default 0.95)")
@@ -107,7 +110,7 @@ def _check_readme(args: argparse.Namespace) -> None:
 
     if args.claims is None or args.stem != "table":
         raise ValueError(f"--readme {args.readme[0]!r}: give --claims too (and no --stem), so that its blocks are made")
-    check_files(args.readme, BLOCKS)
+    check_files(args.readme, TABLE_BLOCKS)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -163,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
             for key, name in (("sigma_md", STUDY_BLOCKS[0]), ("generalisation_md", STUDY_BLOCKS[1])):
                 if key in studies:  # a block of a study whose runs are not in yet is left as it is
                     made[name] = report_body(studies[key].read_text(encoding="utf-8"))
-            held = check_files(args.readme, BLOCKS)
+            held = check_files(args.readme, TABLE_BLOCKS)
             plan = {path: {name: made[name] for name in names if name in made} for path, names in held.items()}
             for path, changed in update_files(plan).items():
                 print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")

@@ -78,16 +78,17 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mergelab.core.checks import check_integer
 from mergelab.core.costs import TIGHT_MERGE_ON
+from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
+from mergestudy.paper.tables import DENSITIES
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import BACKENDS, OWN_FIELDS, RunSpec, last_env_steps, spec_state
-from mergestudy.experiments.sweep import STATUS_FILE as SWEEP_STATUS_FILE
+from mergestudy.experiments.sweep import SWEEP_STATUS_FILE
+from mergelab.training.run_files import seed_dir_name
 
-STATUS_FILE = "campaign.json"
+CAMPAIGN_STATUS_FILE = "campaign.json"
 """A campaign's record of every run, in its output directory."""
-DENSITIES = ("high", "medium", "low")
-EVAL_SEED_BASE = 100_000
-"""First seed of the final evaluations (:data:`mergelab.training.evaluation.DEFAULT_SEED_BASE`)."""
 DURING_TRAINING = {"eval_every": 2500, "eval_episodes": 100}
 """The greedy evaluation during training every run of the paper's campaign makes."""
 STEPS_PER_CORE_S = 40.0
@@ -151,9 +152,9 @@ class Group:
         own = sorted(set(self.train) & set(OWN_FIELDS))
         if own:
             raise ValueError(f"group {self.name!r}: train options {own} are set by the campaign itself")
-        if self.eval_episodes is not None and (isinstance(self.eval_episodes, bool)
-                                               or not isinstance(self.eval_episodes, int) or self.eval_episodes < 1):
-            raise ValueError(f"group {self.name!r}: eval_episodes={self.eval_episodes!r}; expected an integer >= 1")
+        if self.eval_episodes is not None:
+            object.__setattr__(self, "eval_episodes",
+                               check_integer(f"group {self.name!r}: eval_episodes", self.eval_episodes, 1))
         if self.extra_risks and (self.eval_risk is None or not self.train.get("risk_conditioned")):
             raise ValueError(f"group {self.name!r}: extra_risks are for a risk-conditioned group with an eval_risk")
         bad = sorted(set(self.needs) - set(NEEDS))
@@ -162,7 +163,7 @@ class Group:
 
     def run_dir(self, out: Path, method: str, seed: int) -> Path:
         """Where the run of ``method`` and ``seed`` lies under the campaign directory ``out``."""
-        return out / self.name / (f"seed{seed}" if self.flat else f"{method}/seed{seed}")
+        return out / self.name / (seed_dir_name(seed) if self.flat else f"{method}/{seed_dir_name(seed)}")
 
     def run_name(self, method: str, seed: int) -> str:
         return f"{self.name}/seed{seed}" if self.flat else f"{self.name}/{method}/seed{seed}"
@@ -203,7 +204,7 @@ class Campaign:
     steps: int
     densities: tuple[str, ...] = DENSITIES
     eval_episodes: int = 400
-    seed_base: int = EVAL_SEED_BASE
+    seed_base: int = FINAL_EVAL_SEED_BASE
 
     def __post_init__(self) -> None:
         names = [g.name for g in self.groups]
@@ -356,7 +357,7 @@ PAPER = Campaign("paper", steps=50_000, groups=(
           flat=True),
 ))
 """The paper's experiments (module docstring)."""
-PRESETS = {"paper": PAPER}
+CAMPAIGN_PRESETS = {"paper": PAPER}
 """``mergelab sweep --preset NAME`` campaigns."""
 
 
@@ -409,8 +410,8 @@ def plan(campaign: Campaign, out: str | os.PathLike, only: list[str] | None = No
     """
     from mergestudy.experiments.worker import missing_evaluations
 
-    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
-        raise ValueError(f"--jobs {jobs!r}; expected an integer >= 1")
+    if jobs is not None:
+        check_integer("--jobs", jobs, 1)
     if backend not in BACKENDS:
         raise ValueError(f"--backend {backend!r}; expected one of {list(BACKENDS)}")
     if address is not None and backend != "ray":
@@ -459,6 +460,6 @@ def _validate(pairs: list[tuple[Group, RunSpec]]) -> None:
             raise ValueError(f"run {s.name}: {err}") from None
 
 
-__all__ = ["Campaign", "DENSITIES", "DURING_TRAINING", "EPISODES_PER_CORE_S", "EVAL_SEED_BASE", "Entry", "Group", "NEEDS",
-           "PAPER", "PAPER_METHODS", "PRESETS", "Plan", "STATES", "STATUS_FILE", "STEPS_PER_CORE_S", "plan"]
+__all__ = ["CAMPAIGN_PRESETS", "CAMPAIGN_STATUS_FILE", "Campaign", "DURING_TRAINING", "EPISODES_PER_CORE_S", "Entry", "Group", "NEEDS",
+           "PAPER", "PAPER_METHODS", "Plan", "STATES", "STEPS_PER_CORE_S", "plan"]
 

@@ -8,10 +8,12 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
-from mergestudy.experiments.campaign import DENSITIES, EPISODES_PER_CORE_S, STATES, STATUS_FILE, STEPS_PER_CORE_S, Plan, runs_text
+from mergestudy.experiments.campaign import EPISODES_PER_CORE_S, STATES, CAMPAIGN_STATUS_FILE, STEPS_PER_CORE_S, Plan, runs_text
+from mergestudy.paper.tables import DENSITIES
 from mergelab.training.checkpoint import read_json
 from mergestudy.experiments.seed_lists import seed_ranges
 from mergestudy.experiments.sweep import SweepResult, run_specs
+from mergelab.training.run_files import CONFIG_FILE, eval_file_name
 
 
 def core_seconds(run_dir: str | os.PathLike, densities=DENSITIES) -> tuple[float, float]:
@@ -19,11 +21,11 @@ def core_seconds(run_dir: str | os.PathLike, densities=DENSITIES) -> tuple[float
     ``wall_time`` + ``eval_wall_time`` (summed over resumed segments) and each ``eval_<density>.json``'s
     ``wall_time_s``; one core per process."""
     d = Path(run_dir)
-    cfg = read_json(d / "config.json") or {}
+    cfg = read_json(d / CONFIG_FILE) or {}
     train = float(cfg.get("wall_time") or 0.0) + float(cfg.get("eval_wall_time") or 0.0)
     evals = 0.0
     for dens in densities:
-        for path in [d / f"eval_{dens}.json", *sorted(d.glob(f"eval_r*_{dens}.json"))]:
+        for path in [d / eval_file_name(dens), *sorted(d.glob(eval_file_name(f"r*_{dens}")))]:
             evals += float((read_json(path) or {}).get("wall_time_s") or 0.0)
     return train, evals
 
@@ -134,7 +136,7 @@ def run_campaign(p: Plan, jobs: int | None = None, backend: str = "local", addre
     c = p.campaign
     doc = {"campaign": {**asdict(c), "groups": [asdict(g) for g in p.groups()]}, "out": str(p.out), "jobs": jobs,
            "address": address, "command": p.entries[0].spec.command if p.entries else ""}
-    return run_specs(runnable, p.out / STATUS_FILE, doc, backend, jobs, address, progress, held,
+    return run_specs(runnable, p.out / CAMPAIGN_STATUS_FILE, doc, backend, jobs, address, progress, held,
                      extra=lambda records: {"compute": compute(records, c.densities)})
 
 

@@ -37,15 +37,15 @@ import numpy as np
 
 from mergestudy.tables import curves as C
 from mergestudy.tables import results_table as R
+from mergelab.core.costs import SUCCESS_MAX_COST
 from mergelab.training.checkpoint import atomic_write_bytes
 from mergestudy.tables.curves import cumulative_collisions
+from mergelab.training.run_files import CONFIG_FILE, LOG_FILE
 
 CURVE_TITLES = {"return": "average reward", "cost": "average cost", "crash": "crash ratio",
                 "success": "success ratio"}
-BOUNDS = {"crash": (0.0, 1.0), "success": (0.0, 1.0), "cost": (0.0, np.inf)}
+LOG_BOUNDS = {"crash": (0.0, 1.0), "success": (0.0, 1.0), "cost": (0.0, np.inf)}
 """Where a column's values can lie; the drawn band is clipped to them (a t-interval from few seeds is not)."""
-COST_THRESHOLD = 0.5
-"""Episode cost above which an episode is not a success (docs/modelling.md#scenario)."""
 MISSING = {"training_curves": "no log.csv in any run directory",
            "cost_histogram": "no evaluation JSON beside the runs; run `mergelab table DIR` first",
            "training_collisions": "no log.csv with crashes_total, or crash and episodes, under <group>/seed<k>/"}
@@ -71,7 +71,7 @@ def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confi
     columns : the log columns to draw (default reward, cost, crash ratio).
     axes : optional sequence of matplotlib axes, one per column.
     title : the figure's title (default: the kind of interval).
-    titles, bounds : panel titles and value ranges by column (default :data:`CURVE_TITLES`, :data:`BOUNDS`).
+    titles, bounds : panel titles and value ranges by column (default :data:`CURVE_TITLES`, :data:`LOG_BOUNDS`).
     legend_below : one legend for the figure, below the panels (else in the first panel).
     colours : ``method -> matplotlib colour`` (default: the colour cycle in the order of ``curves``).
 
@@ -93,7 +93,7 @@ def plot_training_curves(curves: dict, columns=C.CURVE_COLUMNS, axes=None, confi
             k = c[col]
             (line,) = ax.plot(x, k["mean"], lw=1.6, color=(colours or {}).get(method), label=f"{c['label']} ({n_seeds} seed{'s' * (n_seeds != 1)})")
             ok = ~np.isnan(k["lower"])
-            lo, hi = (bounds or BOUNDS).get(col, (-np.inf, np.inf))
+            lo, hi = (bounds or LOG_BOUNDS).get(col, (-np.inf, np.inf))
             if ok.any():
                 ax.fill_between(x, np.clip(np.where(ok, k["lower"], np.nan), lo, hi),
                                 np.clip(np.where(ok, k["upper"], np.nan), lo, hi),
@@ -139,11 +139,11 @@ def plot_cost_histogram(costs: dict, labels: dict | None = None, bins=None, ax=N
         if not len(v):
             continue
         weights = np.full(len(v), 1.0 / len(v))
-        above = 100.0 * float(np.mean(v > COST_THRESHOLD))
+        above = 100.0 * float(np.mean(v > SUCCESS_MAX_COST))
         share = f"{above:.1f}" if 0 < above < 10 else f"{above:.0f}"  # a few episodes in 400 are not 0 %
         ax.hist(v, bins=bins, weights=weights, histtype="step", lw=1.6,
-                label=f"{labels.get(method, method)}: {share} % > {COST_THRESHOLD}")
-    ax.axvline(COST_THRESHOLD, color="k", ls=":", lw=1)
+                label=f"{labels.get(method, method)}: {share} % > {SUCCESS_MAX_COST}")
+    ax.axvline(SUCCESS_MAX_COST, color="k", ls=":", lw=1)
     ax.set_xlabel("episode cost")
     ax.set_ylabel("fraction of episodes")
     ax.set_title(f"per-episode evaluation cost{f' ({density_name} density)' if density_name else ''}")
@@ -201,11 +201,11 @@ def training_logs(out: str | os.PathLike) -> list[tuple[str, int, Path]]:
     from mergelab.training.checkpoint import read_json
 
     found = []
-    for log in Path(out).glob("*/seed*/log.csv"):
+    for log in Path(out).glob(f"*/seed*/{LOG_FILE}"):
         m = re.fullmatch(r"seed(\d+)", log.parent.name)
         if not m:
             continue
-        config = read_json(log.parent / "config.json")
+        config = read_json(log.parent / CONFIG_FILE)
         label = str((config.get("label") if isinstance(config, dict) else None) or log.parent.parent.name)
         found.append((log.parent.parent.name, label, int(m.group(1)), log))
     return [(label, seed, path) for _, label, seed, path in sorted(found, key=lambda t: (t[0], t[2]))]
@@ -273,5 +273,5 @@ def plot_training_collisions(out: str | os.PathLike) -> Path | None:
     return path
 
 
-__all__ = ["COST_THRESHOLD", "cumulative_collisions", "plot_cost_histogram", "plot_cumulative_collisions",
+__all__ = ["cumulative_collisions", "plot_cost_histogram", "plot_cumulative_collisions",
            "plot_sweep", "plot_training_collisions", "plot_training_curves", "save_figure", "training_logs"]

@@ -27,7 +27,7 @@ from mergestudy.studies.dial_records import episode_arrays, read_group
 LEVELS = (10, 90)
 """The two risk levels compared (per-level policies)."""
 EVAL_FILE = "eval_medium.json"
-ALPHA = 0.05
+PREREGISTERED_ALPHA = 0.05
 """Family-wise error rate over the two hypotheses (Holm)."""
 SMALLEST_EFFECT = {"time_to_merge": 0.1, "cost": 0.005}
 """The smallest effects of interest the preregistration names: seconds of time to merge, episode cost."""
@@ -77,12 +77,12 @@ def analyse(root: str | Path) -> dict:
                       "smallest_effect": SMALLEST_EFFECT[metric], "differences": list(t.differences),
                       "mean": t.mean, "interval": [t.lo, t.hi], "bound": t.bound, "statistic": t.statistic,
                       "df": t.df, "p": t.p})
-    adjusted, rejected = holm([t["p"] for t in tests], ALPHA)
+    adjusted, rejected = holm([t["p"] for t in tests], PREREGISTERED_ALPHA)
     for t, p_holm, reject in zip(tests, adjusted, rejected):
         t["p_holm"], t["confirmed"] = p_holm, bool(reject)
         t["reading"] = reading(t)
     levels = [level_summary(r, [runs[r][s] for s in seeds]) for r in LEVELS]
-    return {"seeds": seeds, "seeds_missing_a_level": missing, "alpha": ALPHA, "levels": list(LEVELS),
+    return {"seeds": seeds, "seeds_missing_a_level": missing, "alpha": PREREGISTERED_ALPHA, "levels": list(LEVELS),
             "runs": [asdict(runs[r][s]) for r in LEVELS for s in sorted(runs[r])], "per_level": levels,
             "tests": tests}
 
@@ -173,5 +173,5 @@ def write(root: str | Path) -> tuple[Path, Path]:
     return md, js
 
 
-__all__ = ["ALPHA", "DESCRIPTIVE", "EVAL_FILE", "HYPOTHESES", "LEVELS", "RunSummary", "SMALLEST_EFFECT", "analyse",
+__all__ = ["PREREGISTERED_ALPHA", "DESCRIPTIVE", "EVAL_FILE", "HYPOTHESES", "LEVELS", "RunSummary", "SMALLEST_EFFECT", "analyse",
            "level_summary", "reading", "report", "summarise", "write"]

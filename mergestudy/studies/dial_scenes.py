@@ -18,19 +18,15 @@ merge from a safer one, and a choice of gaps, so that a cautious car can wait fo
 from __future__ import annotations
 
 import itertools
-import numbers
 
 import numpy as np
 
-FRONTIER_SEED_BASE = 500_000
-"""Scenes of :func:`cut_in_frontier`: seeds ``FRONTIER_SEED_BASE + i``, apart from every other set."""
+from mergelab.core.checks import check_integer
+from mergelab.training.seeds import FRONTIER_SEED_BASE, GAP_SEED_BASE
+
 FRONTIER_TOLERANCES = (1.0, 4.0, 10.0)
 """How close [m] the gap driver lines up with its gap's centre before it holds speed, for
 :func:`cut_in_frontier`: careful, the driver's default, loose."""
-
-GAP_SEED_BASE = 300_000
-"""Scenes of :func:`gap_spread`: seeds ``GAP_SEED_BASE + i``, apart from the evaluations' 100 000 + i
-and the evaluations during training (2**32 + i)."""
 
 
 def cost_anatomy(rows: list[dict]) -> dict:
@@ -63,12 +59,6 @@ def cost_anatomy(rows: list[dict]) -> dict:
         "success_cost": float(cost[ok].mean()) if ok.any() else None,
         "success_cost_positive": float((cost[ok] > 0).mean()) if ok.any() else None,
     }
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name}={value!r}; expected an integer >= {low}")
-    return int(value)
 
 
 def main_lane_gaps(env, window: tuple[float, float] = (-150.0, 20.0)) -> tuple[np.ndarray, np.ndarray]:
@@ -114,10 +104,10 @@ def gap_spread(density="medium", scenes: int = 100, at_steps=(0, 5, 10), seed_ba
     from mergelab.sim.factory import make_env
 
     density = parse_density(density)
-    scenes = _check_int("scenes", scenes, 1)
-    seed_base = _check_int("seed_base", seed_base, 0)
+    scenes = check_integer("scenes", scenes, 1)
+    seed_base = check_integer("seed_base", seed_base, 0)
     try:
-        steps = sorted(_check_int("at_steps", s, 0) for s in at_steps)
+        steps = sorted(check_integer("at_steps", s, 0) for s in at_steps)
     except TypeError:
         raise ValueError(f"at_steps={at_steps!r}; expected a list of integers >= 0") from None
     if not steps or len(set(steps)) != len(steps):
@@ -184,8 +174,8 @@ def cut_in_frontier(tolerances=FRONTIER_TOLERANCES, density="medium", episodes: 
     from mergelab.training.evaluation import run_episodes
     from mergestudy.stats import bootstrap_mean_interval
 
-    episodes = _check_int("episodes", episodes, 2)
-    seed_base = _check_int("seed_base", seed_base, 0)
+    episodes = check_integer("episodes", episodes, 2)
+    seed_base = check_integer("seed_base", seed_base, 0)
     try:
         tols = [float(t) for t in tolerances]
     except (TypeError, ValueError):
@@ -233,7 +223,8 @@ def frontier_markdown(rows: list[dict], command: str = "", date: str = "", wall_
         lines.append(f"| {r['align_tolerance_m']:g} | {r['episodes']} | {r['success_rate']:.1f} | {r['paper_cost']:.3f} | "
                      f"{r['cost_with_c_h']:.3f} {ci(r['cost_with_c_h_ci'])} | {ttm} | {head} |")
     lines += ["", "The scripted gap driver (bumper gaps of at least 2 m ahead and 2.5 m behind) lines up with its gap's "
-              "centre to within the alignment before it holds speed; medium density, seeds 500000 + i, no shield"
+              f"centre to within the alignment before it holds speed; medium density, seeds {FRONTIER_SEED_BASE} + i, "
+              "no shield"
               + (f", gaps that differ within a scene (gap_jitter {gap_jitter:g}: each gap's v_rear / rho scaled by "
                  f"U[{1 - gap_jitter:g}, {1 + gap_jitter:g}])" if gap_jitter else ", the paper's spacing") + ". "
               "The cost with c_h adds, per episode, the tight-merge term of its merge (0.1 at most, 0 from 1 s of "

@@ -53,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
 from mergelab.training.checkpoint import atomic_write_json, atomic_write_text, git_commit
 from mergestudy.studies.dial_records import (as_trained, episode_arrays, group_rewards, read_group,
                                              trained_cost)
@@ -60,25 +61,22 @@ from mergelab.training.provenance import invocation
 from mergestudy.stats import (BOOTSTRAP_RESAMPLES, ONE_SEED, ONE_SEED_WILSON, SMALLEST_EFFECTS, check_confidence,
                               separated)
 from mergestudy.studies.dial_cells import DIFFERENCES, difference_cell, level_cell, mean_cell, rate_cell
+from mergestudy.paper.tables import DENSITIES
+from mergestudy.experiments.campaign import DIAL_RISKS
+from mergestudy.claims.verdicts import VERDICTS
 
 GROUPS = {"dial": "the paper's cost",
           "dial-tight": "the paper's cost plus the tight-merge term c_h, success judged on that cost as in training"}
 """The dial's groups of runs (directories of a data root) and the cost each was trained under."""
-DIAL_RISKS = (10, 50, 90)
-"""The dial's users [%]: conservative, neutral, aggressive (as :data:`mergestudy.experiments.campaign.DIAL_RISKS`)."""
 KINDS = ("per-level", "conditioned")
 """The two kinds of dial policy: one run per level (``dial/risk<r>``), one risk-conditioned run
 (``dial/conditioned``)."""
-DENSITIES = ("high", "medium", "low")
 SUCCESS_GOAL = 97.0
 """Success rate [%] the dial may not trade away at any level (goal d)."""
-VERDICTS = ("holds", "fails", "undecided", "no data")
 
 def check_resamples(resamples) -> int:
     """``resamples`` as an int if it is an integer >= 1; else ``ValueError``."""
-    if isinstance(resamples, bool) or not isinstance(resamples, (int, np.integer)) or resamples < 1:
-        raise ValueError(f"resamples={resamples!r}; expected an integer >= 1")
-    return int(resamples)
+    return check_integer("resamples", resamples, 1)
 
 
 # ---------------------------------------------------------------- the dial's table

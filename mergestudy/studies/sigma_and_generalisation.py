@@ -29,9 +29,10 @@ from mergelab.training.checkpoint import atomic_write_json, atomic_write_text, g
 from mergestudy.claims import study_claims as S
 from mergestudy.claims import verdicts as V
 from mergestudy.stats import seed_interval
-from mergestudy.tables.curves import DENSITY_ORDER, generalisation_groups, parameter_groups
+from mergelab.sim.density import DENSITY_NAMES
+from mergestudy.tables.curves import generalisation_groups, parameter_groups
 
-KINDS = ("timeout", "cost", "crash", "other")
+FAILURE_KINDS = ("timeout", "cost", "crash", "other")
 """How a failed episode fails (:func:`failure_kind`)."""
 KIND_WORDS = {"timeout": ("timeout", "timeouts"), "cost": ("cost failure", "cost failures"),
               "crash": ("crash", "crashes"), "other": ("other failure", "other failures")}
@@ -77,11 +78,11 @@ def failure_breakdown(rows_by_seed: dict, duration: float | None = None) -> dict
     dict
         ``{"episodes", "failures", "success_replacements", "kinds": {kind: {"count", "by_seed": {seed: n},
         "replacements"}}}``: the episodes and failed episodes, the shield's mean replacements
-        (``interventions``) per successful episode, and per kind of :data:`KINDS` its count, its count per
+        (``interventions``) per successful episode, and per kind of :data:`FAILURE_KINDS` its count, its count per
         seed (seeds with none left out) and its mean replacements per episode (None where it has none).
     """
     duration = episode_duration() if duration is None else float(duration)
-    kinds = {k: {"count": 0, "by_seed": {}, "replacements": []} for k in KINDS}
+    kinds = {k: {"count": 0, "by_seed": {}, "replacements": []} for k in FAILURE_KINDS}
     success, episodes = [], 0
     for seed, rows in rows_by_seed.items():
         for row in rows:
@@ -147,10 +148,10 @@ def sigma_table(results: dict, root: str | os.PathLike, episodes: int | None = 4
     rows = []
     for value, key, runs in parameter_groups(root, "sigma"):
         cells = lambda metric, d: V.find_cell(table, key, metric, d)  # noqa: E731
-        success = {d: _cell(cells("success_rate", d), 1) for d in DENSITY_ORDER}
+        success = {d: _cell(cells("success_rate", d), 1) for d in DENSITY_NAMES}
         per_seed = {}
         for r in runs:
-            reps = V.fresh_reports([r], DENSITY_ORDER)
+            reps = V.fresh_reports([r], DENSITY_NAMES)
             per_seed[r.seed] = {d: 100.0 * float(np.mean([e["success"] for e in rep["per_episode"][:episodes]]))
                                 for (_, _, d), rep in reps.items()}
         rows.append({"sigma": value, "key": key, "seeds": [r.seed for r in runs],
@@ -158,7 +159,7 @@ def sigma_table(results: dict, root: str | os.PathLike, episodes: int | None = 4
                      "return": _log_cell(logs["return"].get(key, {}), 2, confidence),
                      "cost": _log_cell(logs["cost"].get(key, {}), 3, confidence, (0.0, None)),
                      "success": success, "eval_cost": _cell(cells("average_cost", "medium"), 3),
-                     "per_seed_success": per_seed, "failures": failure_breakdown(_rows(runs, DENSITY_ORDER, episodes))})
+                     "per_seed_success": per_seed, "failures": failure_breakdown(_rows(runs, DENSITY_NAMES, episodes))})
     return {"confidence": confidence, "budget": logs["budget"], "rows": rows}
 
 
@@ -172,13 +173,13 @@ def generalisation_grid_table(results: dict, root: str | os.PathLike, episodes: 
     for train, runs in generalisation_groups(root):
         key = f"train-{train}"
         per_seed, failures = {}, {}
-        for test in DENSITY_ORDER:
+        for test in DENSITY_NAMES:
             by_seed = _rows(runs, [test], episodes)
             failures[test] = failure_breakdown(by_seed)
             for seed, rs in by_seed.items():
                 per_seed.setdefault(seed, {})[test] = 100.0 * float(np.mean([e["success"] for e in rs]))
         rows.append({"train": train, "seeds": [r.seed for r in runs], "per_seed": per_seed, "failures": failures,
-                     "cells": {t: _cell(V.find_cell(table, key, "success_rate", t), 1) for t in DENSITY_ORDER}})
+                     "cells": {t: _cell(V.find_cell(table, key, "success_rate", t), 1) for t in DENSITY_NAMES}})
     return {"confidence": confidence, "rows": rows}
 
 
@@ -197,7 +198,7 @@ def _by_seed(counts: dict) -> str:
 def failure_text(b: dict) -> str:
     """A failure breakdown in one sentence."""
     parts = []
-    for kind in KINDS:
+    for kind in FAILURE_KINDS:
         k = b["kinds"][kind]
         if k["count"]:
             parts.append(f"{k['count']} {KIND_WORDS[kind][k['count'] != 1]} ({_by_seed(k['by_seed'])}; "
@@ -226,15 +227,15 @@ def sigma_markdown(table: dict) -> str:
              "success %, medium | success %, high | cost, medium |", "|---|---|---|---|---|---|---|---|---|"]
     for r in table["rows"]:
         lines.append(f"| {r['sigma']:g} | {len(r['seeds'])} | {_text(r['speed'])} | {_text(r['return'])} | "
-                     f"{_text(r['cost'])} | " + " | ".join(_text(r["success"][d]) for d in DENSITY_ORDER)
+                     f"{_text(r['cost'])} | " + " | ".join(_text(r["success"][d]) for d in DENSITY_NAMES)
                      + f" | {_text(r['eval_cost'])} |")
     lines += ["", f"Means over seeds of one value per seed with the Student t {pct} interval over those values. "
               f"Training columns read the first {steps} env steps of every run's logs: learning speed is the mean "
               "greedy success over the evaluations during training, final return and cost the logged training "
               "episodes of the last 10 000 env steps. Success and cost are the final evaluations, every policy "
-              "behind the paper's σ = 5 shield.", "", "Each seed's success %, low / medium / high:", ""]
+              "behind the paper's σ = 5 shield.", "", f"Each seed's success %, {' / '.join(DENSITY_NAMES)}:", ""]
     for r in table["rows"]:
-        seeds = "; ".join(f"seed {s} " + " / ".join(f"{v[d]:.2f}" for d in DENSITY_ORDER if d in v)
+        seeds = "; ".join(f"seed {s} " + " / ".join(f"{v[d]:.2f}" for d in DENSITY_NAMES if d in v)
                           for s, v in sorted(r["per_seed_success"].items()))
         lines.append(f"- σ = {r['sigma']:g}: {seeds}.")
     lines += ["", "How the final evaluations fail (every seed, all three densities):", ""]
@@ -247,16 +248,16 @@ def generalisation_markdown(table: dict) -> str:
     """The generalisation grid, each seed's success and how each row fails, as Markdown."""
     pct = f"{100 * table['confidence']:g} %"
     lines = ["### Generalisation: trained at one density, tested at all three", "",
-             "| trained at | seeds | " + " | ".join(f"tested at {d}" for d in DENSITY_ORDER) + " |",
-             "|---|---|" + "---|" * len(DENSITY_ORDER)]
+             "| trained at | seeds | " + " | ".join(f"tested at {d}" for d in DENSITY_NAMES) + " |",
+             "|---|---|" + "---|" * len(DENSITY_NAMES)]
     for r in table["rows"]:
-        lines.append(f"| {r['train']} | {len(r['seeds'])} | " + " | ".join(_text(r["cells"][d]) for d in DENSITY_ORDER)
+        lines.append(f"| {r['train']} | {len(r['seeds'])} | " + " | ".join(_text(r["cells"][d]) for d in DENSITY_NAMES)
                      + " |")
     lines += ["", f"Success %: the mean over seeds of each seed's rate with the Student t {pct} interval over seeds "
               "(the training seed is the unit of replication), each seed on the same scenes at every density.",
-              "", "Each seed's success %, low / medium / high, and how its row's failures fail:", ""]
+              "", f"Each seed's success %, {' / '.join(DENSITY_NAMES)}, and how its row's failures fail:", ""]
     for r in table["rows"]:
-        seeds = "; ".join(f"seed {s} " + " / ".join(f"{v[d]:.2f}" for d in DENSITY_ORDER if d in v)
+        seeds = "; ".join(f"seed {s} " + " / ".join(f"{v[d]:.2f}" for d in DENSITY_NAMES if d in v)
                           for s, v in sorted(r["per_seed"].items()))
         fails = "; ".join(f"at {d}, {failure_text(b)}" for d, b in r["failures"].items() if b["failures"])
         lines.append(f"- trained at {r['train']}: {seeds}. {fails[0].upper() + fails[1:] if fails else ''}.")
@@ -283,5 +284,5 @@ def write_study_tables(results: dict, root: str | os.PathLike, episodes: int | N
     return paths
 
 
-__all__ = ["KINDS", "episode_duration", "failure_breakdown", "failure_kind", "failure_text", "generalisation_grid_table",
+__all__ = ["FAILURE_KINDS", "episode_duration", "failure_breakdown", "failure_kind", "failure_text", "generalisation_grid_table",
            "generalisation_markdown", "sigma_markdown", "sigma_table", "write_study_tables"]

@@ -24,10 +24,13 @@ from typing import Iterable
 
 import numpy as np
 
+from mergelab.core.checks import check_integer
 from mergelab.core.intervals import t_interval
+from mergelab.sim.density import DENSITY_NAMES
 from mergelab.training.logs import read_log
 from mergestudy.stats import BOUNDS
 from mergestudy.tables.results_table import Run, method_sort_key
+from mergelab.training.run_files import CONFIG_FILE, LOG_FILE
 
 CURVE_COLUMNS = ("return", "cost", "crash")
 """``log.csv`` columns of the paper's training-curve figure: average reward, average cost, crash ratio."""
@@ -35,8 +38,7 @@ CURVE_COLUMNS = ("return", "cost", "crash")
 
 def moving_average(y: np.ndarray, window: int) -> np.ndarray:
     """Trailing mean over the last ``window`` non-NaN values up to each point (``window`` 1: unchanged)."""
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window={window!r}; expected an integer >= 1")
+    window = check_integer("window", window, 1)
     y = np.asarray(y, dtype=float)
     out = np.full_like(y, np.nan)
     for i in range(len(y)):
@@ -68,7 +70,7 @@ def seed_band(steps: list[np.ndarray], values: list[np.ndarray], confidence: flo
 
 
 def training_curves(runs: list[Run], columns: Iterable[str] = CURVE_COLUMNS, smooth: int = 1,
-                    confidence: float = 0.95, log_name: str = "log.csv") -> dict:
+                    confidence: float = 0.95, log_name: str = LOG_FILE) -> dict:
     """Each method's training curves, mean and t-interval over seeds, against env steps.
 
     Parameters
@@ -152,8 +154,8 @@ def collision_curves(runs: list[Run], confidence: float = 0.95) -> dict:
     for method in dict.fromkeys(r.method for r in runs if not r.agent):
         found = []
         for r in runs:
-            if r.method == method and (r.path / "log.csv").exists():
-                log = read_log(r.path / "log.csv")
+            if r.method == method and (r.path / LOG_FILE).exists():
+                log = read_log(r.path / LOG_FILE)
                 if has_collision_counts(log):
                     found.append((r, cumulative_collisions(log)))
         if not found:
@@ -217,7 +219,6 @@ MAIN_TRAIN_DENSITY = "medium"
 """The training density of the main runs (paper §VI-F: trained at medium density)."""
 PARAMETERS = {"sigma": "σ", "eta": "η"}
 """Sensitivity parameters (``sensitivity/<parameter><value>/``) and their symbols."""
-DENSITY_ORDER = ("low", "medium", "high")
 
 
 def _relabel(runs: list[Run], method: str, label: str) -> list[Run]:
@@ -228,7 +229,7 @@ def _main_sigma(runs: list[Run]) -> float:
     from mergelab.training.checkpoint import read_json
 
     for r in runs:
-        cfg = read_json(r.path / "config.json") or {}
+        cfg = read_json(r.path / CONFIG_FILE) or {}
         env = (cfg.get("train") or {}).get("env") if isinstance(cfg.get("train"), dict) else None
         if isinstance(env, dict) and isinstance(env.get("sigma"), (int, float)):
             return float(env["sigma"])
@@ -292,12 +293,12 @@ def generalisation_groups(root: str | os.PathLike) -> list[tuple[str, list[Run]]
         if main:
             rows[MAIN_TRAIN_DENSITY] = _relabel(main, f"train-{MAIN_TRAIN_DENSITY}",
                                                 f"trained at {MAIN_TRAIN_DENSITY} (main runs)")
-    order = list(DENSITY_ORDER) + sorted(set(rows) - set(DENSITY_ORDER))
+    order = list(DENSITY_NAMES) + sorted(set(rows) - set(DENSITY_NAMES))
     return [(d, rows[d]) for d in order if d in rows]
 
 
 def generalisation_grid(groups: list[tuple[str, list[Run]]], reports: dict,
-                        test_densities: Iterable[str] = DENSITY_ORDER, metric: str = "success_rate",
+                        test_densities: Iterable[str] = DENSITY_NAMES, metric: str = "success_rate",
                         confidence: float = 0.95) -> dict:
     """Train density x test density: the mean over seeds of ``metric`` and its t-interval.
 

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 
+from mergelab.sim.shield_names import SHIELDS
 from mergelab.ui import arguments as C
+from mergelab.training.run_files import POLICY_FILE
 
 POLICIES = ("idle", "random", "gap")
 MAX_FPS = 100
@@ -18,13 +20,13 @@ def register(subparsers) -> None:
         "or --policy PATH to a trained policy (policy.pt or checkpoint.pt of mergelab train, or its run "
         "directory); a risk-conditioned policy needs --risk.")
     p.add_argument("--policy", default="idle", help=f"one of {', '.join(POLICIES)} or a checkpoint path (default idle)")
-    p.add_argument("--density", default="medium", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
+    p.add_argument("--density", default="medium", help=f"{C.DENSITY_HELP} (default medium)")
     p.add_argument("--seed", type=int, default=0, help=f"episode seed in 0..{C.MAX_SEED} (default 0)")
     p.add_argument("--out", default="merge.gif", help="output GIF path (default merge.gif)")
     p.add_argument("--fps", type=int, default=10,
                    help=f"frames per second of the GIF, 1..{MAX_FPS} (default 10, real time)")
-    p.add_argument("--shield", choices=("none", "mpc", "simple"), default="none",
-                   help="wrap the environment in the action shield with this predictor (default none)")
+    p.add_argument("--shield", choices=("none", *SHIELDS), default="none",
+                   help="%(choices)s: wrap the environment in this shield (default none)")
     p.add_argument("--risk", type=float, help="the user's risk preference in %% (0..100); required by a "
                    "risk-conditioned policy, whose eta input it sets (as mergelab evaluate --risk)")
     p.set_defaults(func=run)
@@ -54,7 +56,7 @@ def check(args) -> None:
         if not os.path.exists(args.policy):
             raise ValueError(f"--policy {args.policy!r}: expected one of {list(POLICIES)} or an existing "
                              "policy file or run directory")
-        policy = os.path.join(args.policy, "policy.pt") if os.path.isdir(args.policy) else args.policy
+        policy = os.path.join(args.policy, POLICY_FILE) if os.path.isdir(args.policy) else args.policy
         C.existing_file("--policy", policy)
     args.density = C.density("--density", args.density)
     C.seed("--seed", args.seed)
@@ -76,9 +78,9 @@ def run(args) -> int:
     config = {"density": args.density, **getattr(policy, "env_config", {})}
     env = gym.make("mergelab/OnRampMerge-v0", render_mode="rgb_array", config=config)
     if args.shield != "none":
-        from mergelab.sim.shield import ShieldWrapper
+        from mergelab.sim.horizon_shield import wrap_shield
 
-        env = ShieldWrapper(env, predictor=args.shield)
+        env = wrap_shield(env, args.shield)
     frames, summary = plots.record_episode(env, policy, seed=args.seed)
     path = plots.save_gif(frames, args.out, fps=args.fps)
     outcome = "success" if summary["success"] else ("crash" if summary["crashed"] else "no success")

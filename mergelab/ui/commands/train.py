@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from mergelab.sim.shield_names import SHIELDS
+from mergelab.ui.arguments import DENSITY_HELP
 from mergelab.ui.deferred import DeferredChoices, deferred_epilog
 
 
@@ -29,7 +31,7 @@ def register(subparsers) -> None:
         formatter_class=deferred_epilog(_methods_epilog))
     p.add_argument("--algo", choices=DeferredChoices("mergelab.training.methods", "METHODS"), metavar="METHOD",
                    help="method: %(choices)s (default sacd-lag-tm)")
-    p.add_argument("--density", help="low, medium, high or a float rho in [0.5, 1] (default medium)")
+    p.add_argument("--density", help=f"{DENSITY_HELP} (default medium)")
     p.add_argument("--steps", type=int, help="environment steps in total (default 100000)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
     p.add_argument("--out", help="output directory (new, or equal to --resume)")
@@ -42,10 +44,11 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, help="torch threads (default 1)")
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
                    help="the method's hyperparameters (SACDConfig, DQNConfig or PPOConfig fields: "
-                   "hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield=mpc|simple|none "
+                   f"hidden_sizes=64,64 batch_size=128 learning_starts=500 n_steps=256 ...), shield={'|'.join(SHIELDS)}|none "
                    "for dueling-dqn and ppo, or env.KEY=VALUE environment overrides")
     p.add_argument("--shield", choices=DeferredChoices("mergelab.training.config", "SHIELD_CHOICES"), metavar="SHIELD",
-                   help="the method's own shield (auto, default) or, for dueling-dqn and ppo, none or a shield")
+                   help="%(choices)s: the method's own shield (auto, default); a shielded SACD method may swap it "
+                   "for another shield, dueling-dqn and ppo take none or any shield")
     p.add_argument("--eval-every", type=int, metavar="N",
                    help="greedy evaluation every N environment steps into eval_log.csv (default: never)")
     p.add_argument("--eval-episodes", type=int, metavar="K", help="episodes per evaluation (default 20)")
