@@ -158,9 +158,9 @@ def test_episode_estimate_moves_each_bin_with_its_own_episodes():
     before = agent.lambdas
     # bin 0 (eta 0.025): episodes cost 0.1, over the limit; bin 5 (eta 0.075): cost 0, within it
     for _ in range(3):
-        agent.record_episode(0.1, 0.025)
-        agent.record_episode(0.0, 0.075)
-    assert len(agent.recent_episodes) == 6 and agent._episode_capacity() == 2 * agent.conditioning.n_bins
+        agent.end_episode(0.1, 0.025)
+        agent.end_episode(0.0, 0.075)
+    assert len(agent.lagrange.episodes) == 6 and agent.lagrange.capacity == 2 * agent.conditioning.n_bins
     for _ in range(3):
         agent.update(batch_with([0.045] * 8))  # the batch's etas do not matter for this estimate
     after = agent.lambdas

@@ -102,29 +102,46 @@ def test_lambda_penalty_steers_the_policy_away_from_costly_actions():
 
 
 # ------------------------------------------------------------------- targets
+def losses_for_targets(ag: SACD, batch: Batch, y, y_c) -> dict[str, float]:
+    """The critic losses that targets ``y`` and ``y_c`` give with the agent's current critics."""
+    rows, a = torch.arange(len(batch.actions)), batch.actions
+    with torch.no_grad():
+        out = {"q1_loss": 0.5 * ((ag.q1(batch.obs)[rows, a] - y) ** 2).mean().item(),
+               "q2_loss": 0.5 * ((ag.q2(batch.obs)[rows, a] - y) ** 2).mean().item()}
+        if y_c is not None:
+            out["cost_loss"] = 0.5 * ((ag.qc(batch.obs)[rows, a] - y_c) ** 2).mean().item()
+    return out
+
+
+def assert_update_used_targets(ag: SACD, batch: Batch, y, y_c) -> None:
+    """One update reports the critic losses of exactly these targets (from the parameters before it)."""
+    want = losses_for_targets(ag, batch, y, y_c)
+    got = ag.update(batch)
+    for name, value in want.items():
+        assert got[name] == pytest.approx(value, rel=1e-5, abs=1e-7), name
+
+
 def test_cost_critic_target_is_built_from_costs_not_rewards():
-    ag = agent()
     # terminal transitions: the target is the immediate signal alone
-    y, y_c = ag.targets(random_batch(reward=5.0, cost=0.3, done=1.0))
-    assert torch.allclose(y, torch.full_like(y, 5.0)) and torch.allclose(y_c, torch.full_like(y_c, 0.3))
+    ag, batch = agent(), random_batch(reward=5.0, cost=0.3, done=1.0)
+    assert_update_used_targets(ag, batch, torch.full((32,), 5.0), torch.full((32,), 0.3))
     # bootstrapped transitions: cost + discount * sum_a pi(a|s') Q_c,targ(s', a)
-    batch = random_batch(reward=5.0, cost=0.3, done=0.0)
+    ag, batch = agent(), random_batch(reward=5.0, cost=0.3, done=0.0)
     set_constant(ag.qc_target, [0.1, 0.2, 0.3, 0.4, 0.5])
-    y, y_c = ag.targets(batch)
     v, vc = soft_value(ag, batch.next_obs)
-    assert torch.allclose(y_c, 0.3 + 0.99 * vc, atol=1e-6)
-    assert torch.allclose(y, 5.0 + 0.99 * v, atol=1e-6)
-    assert not torch.allclose(y_c, y)
+    right = losses_for_targets(ag, batch, 5.0 + 0.99 * v, 0.3 + 0.99 * vc)["cost_loss"]
+    from_rewards = losses_for_targets(ag, batch, 5.0 + 0.99 * v, 5.0 + 0.99 * vc)["cost_loss"]
+    assert from_rewards != pytest.approx(right, rel=1e-3)  # the check below tells the two apart
+    assert_update_used_targets(ag, batch, 5.0 + 0.99 * v, 0.3 + 0.99 * vc)
     # unconstrained SACD learns from reward - cost
     un = agent(constrained=False)
-    y_u, none = un.targets(random_batch(reward=5.0, cost=0.3, done=1.0))
-    assert none is None and torch.allclose(y_u, torch.full_like(y_u, 4.7))
+    assert_update_used_targets(un, random_batch(reward=5.0, cost=0.3, done=1.0), torch.full((32,), 4.7), None)
 
 
 @pytest.mark.parametrize("n", [1, 3])
 @pytest.mark.parametrize("end", ["terminated", "truncated"])
 def test_n_step_target_matches_hand_computation(n, end):
-    """A scripted 5-step episode through the buffer and the agent's targets, against numbers by hand."""
+    """A scripted 5-step episode through the buffer and the agent's update, against targets by hand."""
     gamma = 0.9
     ag = agent(gamma=gamma, n_step=n)
     buf = NStepReplayBuffer(10, OBS_DIM, n=n, gamma=gamma, seed=0)
@@ -134,7 +151,6 @@ def test_n_step_target_matches_hand_computation(n, end):
         buf.add(states[t], t, r[t], c[t], states[t + 1], end == "terminated" and t == 4,
                 end == "truncated" and t == 4)
     batch = buf.batch_at(np.arange(len(buf)))
-    y, y_c = ag.targets(batch)
     if n == 1:
         R, C = r, c
         disc, nxt = [0.9] * 5, [1, 2, 3, 4, 5]
@@ -150,18 +166,17 @@ def test_n_step_target_matches_hand_computation(n, end):
     mask = 1.0 - torch.tensor(done, dtype=torch.float32)
     expect_y = torch.tensor(R) + torch.tensor(disc) * mask * v
     expect_yc = torch.tensor(C) + torch.tensor(disc) * mask * vc
-    assert torch.allclose(y, expect_y, atol=1e-5), (y, expect_y)
-    assert torch.allclose(y_c, expect_yc, atol=1e-5), (y_c, expect_yc)
-    if end == "terminated":
-        assert torch.allclose(y[-1], torch.tensor(5.0)) and torch.allclose(y_c[-1], torch.tensor(0.1))
+    assert torch.allclose(batch.rewards, torch.tensor(R)) and torch.allclose(batch.costs, torch.tensor(C))
+    assert torch.allclose(batch.discounts, torch.tensor(disc)) and torch.equal(batch.dones, 1 - mask)
+    assert_update_used_targets(ag, batch, expect_y, expect_yc)
 
 
 def test_losses_match_a_from_scratch_computation():
     ag = agent(lambda_init=0.7)
     b = random_batch(16, seed=3, eta=0.02)
-    out = ag.losses(b)
     with torch.no_grad():
-        y, y_c = ag.targets(b)
+        v, vc = soft_value(ag, b.next_obs)
+        y, y_c = b.rewards + 0.99 * v, b.costs + 0.99 * vc
         a = b.actions
         q1, q2, qc = ag.q1(b.obs), ag.q2(b.obs), ag.qc(b.obs)
         p = torch.softmax(ag.policy(b.obs), -1)
@@ -175,9 +190,12 @@ def test_losses_match_a_from_scratch_computation():
             "policy_loss": (p * (alpha * logp - torch.min(q1, q2) + lam * qc)).sum(-1).mean(),
             "alpha_loss": (-alpha * ((p * logp).sum(-1) + 0.5 * math.log(N_ACTIONS))).mean(),
             "lambda_loss": -lam * ((p * qc).sum(-1).mean() - 0.02),
+            "entropy": -(p * logp).sum(-1).mean(),
+            "qc_mean": (p * qc).sum(-1).mean(),
         }
+    got = ag.update(b)  # reports the losses of the parameters before its step
     for name, value in expect.items():
-        assert torch.allclose(out[name].detach(), value, atol=1e-5), name
+        assert got[name] == pytest.approx(value.item(), abs=1e-5), name
 
 
 # ------------------------------------------------------- determinism, checkpoints
@@ -352,13 +370,13 @@ def test_episode_estimate_follows_recent_episode_costs_not_the_cost_critic():
     assert idle.update(batch)["lambda"] == pytest.approx(lam0)
     safe, risky = frozen(), frozen()
     for _ in range(3):
-        safe.record_episode(0.0, 0.05)
-        risky.record_episode(0.2, 0.05)
+        safe.end_episode(0.0, 0.05)
+        risky.end_episode(0.2, 0.05)
     assert safe.update(batch)["lambda"] < lam0 < risky.update(batch)["lambda"]
     # the window: only the last three episodes count (three safe ones after a risky past)
     for c in (5.0, 5.0, 0.0, 0.0, 0.0):
-        idle.record_episode(c, 0.05)
-    assert idle.recent_episodes == [(0.0, 0.05)] * 3
+        idle.end_episode(c, 0.05)
+    assert idle.lagrange.episodes == [(0.0, 0.05)] * 3
     assert idle.update(batch)["lambda"] < lam0
     # the policy loss still charges lambda * Q_c: the default estimate is untouched
     assert agent().config.lambda_cost_estimate == "policy"
@@ -367,18 +385,18 @@ def test_episode_estimate_follows_recent_episode_costs_not_the_cost_critic():
 def test_episode_memory_survives_a_checkpoint_and_old_checkpoints_load():
     ag = agent(lambda_cost_estimate="episode", episode_window=4)
     for c in (0.1, 0.2, 0.3):
-        ag.record_episode(c, 0.05)
+        ag.end_episode(c, 0.05)
     buf = io.BytesIO()
     torch.save(ag.state_dict(), buf)
     buf.seek(0)
     back = agent(lambda_cost_estimate="episode", episode_window=4)
     back.load_state_dict(torch.load(buf, weights_only=True))
-    assert back.recent_episodes == ag.recent_episodes  # float64: exact
+    assert back.lagrange.episodes == ag.lagrange.episodes  # float64: exact
     old = ag.state_dict()
     del old["recent_episodes"]  # written before the episode estimate existed
     fresh = agent()
     fresh.load_state_dict(old)
-    assert fresh.recent_episodes == []
+    assert fresh.lagrange.episodes == []
     with pytest.raises(ValueError, match="episode_window"):
         SACDConfig(episode_window=0)
     with pytest.raises(ValueError, match="lambda_cost_estimate"):

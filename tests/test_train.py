@@ -255,6 +255,6 @@ def test_the_trainer_hands_each_finished_episode_to_the_multiplier(runs):
     reads them); the agent keeps the last episode_window of them, and they are the harness's own."""
     tr = runs["straight"]
     window = tr.agent.config.episode_window
-    assert tr.episodes > 1 and len(tr.agent.recent_episodes) == min(tr.episodes, window)
+    assert tr.episodes > 1 and len(tr.agent.lagrange.episodes) == min(tr.episodes, window)
     last = list(tr.recent)[-1]
-    assert tr.agent.recent_episodes[-1] == pytest.approx((last["cost"], last["eta"]))
+    assert tr.agent.lagrange.episodes[-1] == pytest.approx((last["cost"], last["eta"]))

@@ -14,7 +14,7 @@ agent's own count of exploratory ``act`` calls (one per environment step), so a
 resumed run continues the schedule exactly.
 
 The agent has the interface of :class:`~mergelab.agents.sacd.SACD` (``act``,
-``update``, ``make_buffer``, ``state_dict``, ``policy_state``), so the same
+``update``, ``end_episode``, ``make_buffer``, ``state_dict``, ``policy_state``), so the same
 training loop, checkpoints and evaluation serve both.
 """
 
@@ -192,6 +192,9 @@ class DuelingDQN:
         return {"q1_loss": loss.item(), "q2_loss": 0.0, "cost_loss": 0.0, "policy_loss": 0.0,
                 "alpha_loss": 0.0, "lambda_loss": 0.0, "alpha": 0.0, "lambda": 0.0,
                 "entropy": 0.0, "qc_mean": 0.0, "epsilon": self.epsilon, "q_mean": q.mean().item()}
+
+    def end_episode(self, cost: float, eta: float) -> None:
+        """A training episode ended (nothing to remember: the cost is in the reward)."""
 
     def state_dict(self) -> dict:
         return {"format": STATE_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,

@@ -31,7 +31,6 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
-from mergelab.agents.replay import Batch
 from mergelab.agents.sacd import SACD, SACDConfig
 from mergelab.agents.sacd import STATE_FORMAT as SACD_STATE_FORMAT
 
@@ -70,7 +69,11 @@ class RiskConditioning:
 class RiskConditionedSACD(SACD):
     """:class:`SACD` whose last observation feature is ``eta / eta_scale``, with a multiplier per eta bin.
 
-    ``obs_dim`` includes the eta feature. Only the constrained mode makes sense here.
+    ``obs_dim`` includes the eta feature. Only the constrained mode makes sense here. The multiplier
+    table is the agent's :class:`~mergelab.agents.lagrange.Lagrange` with ``bins=conditioning``: each
+    sample pays its own bin's multiplier, and each bin's multiplier follows the mean violation of its
+    own samples (bins without samples in the batch do not move); with the ``"episode"`` estimate each
+    bin follows the remembered episodes whose eta falls in it (``episode_window`` per bin).
     """
 
     STATE_FORMAT = "mergelab.sacd-risk/1"
@@ -80,49 +83,21 @@ class RiskConditionedSACD(SACD):
         config = config if config is not None else SACDConfig()
         if not config.constrained:
             raise ValueError("RiskConditionedSACD needs a constrained config (constrained=True)")
-        super().__init__(obs_dim, n_actions, config, seed)
         self.conditioning = conditioning if conditioning is not None else RiskConditioning()
-        # replace the scalar multiplier by a table, each entry starting at lambda_0
-        self.lam = torch.full((self.conditioning.n_bins,), float(config.lambda_init), device=self.device,
-                              requires_grad=True)
-        self.optimizers["lambda"] = torch.optim.Adam([self.lam], lr=config.lr_lambda)
+        super().__init__(obs_dim, n_actions, config, seed, multiplier_bins=self.conditioning)
 
     def eta_of(self, obs: torch.Tensor) -> torch.Tensor:
         """The eta each observation carries."""
         return obs[:, -1] * self.conditioning.eta_scale
 
     @property
-    def lambda_(self) -> float:
-        """Mean of the multiplier table (for logs); see :attr:`lambdas` for the table."""
-        return self.lam.detach().mean().item()
-
-    @property
     def lambdas(self) -> np.ndarray:
-        return self.lam.detach().cpu().numpy().copy()
+        """The multiplier table, one entry per eta bin (:attr:`lambda_` is its mean, for logs)."""
+        return self.lagrange.values
 
     def lambda_for(self, eta: float) -> float:
         """The multiplier that applies to a cost limit ``eta``."""
-        return float(self.lam.detach()[self.conditioning.bin_of(torch.tensor([float(eta)]))][0])
-
-    def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Each sample pays its own bin's multiplier; each bin's multiplier follows the mean violation
-        of its own samples (bins without samples in the batch do not move). With the ``"episode"``
-        estimate each bin follows the mean of (episode cost - eta) over the remembered episodes whose
-        eta falls in it."""
-        bins = self.conditioning.bin_of(batch.etas)
-        if self.config.lambda_cost_estimate == "episode":
-            ep = self._episode_violations()  # (cost, eta) of the remembered episodes; none: no step
-            cost, eta = ep[:, 0], ep[:, 1]
-        else:
-            cost, eta = qc_i, batch.etas
-        own = self.conditioning.bin_of(eta)
-        n_bins = self.conditioning.n_bins
-        counts = torch.bincount(own, minlength=n_bins).to(cost.dtype)
-        violation = torch.zeros(n_bins, dtype=cost.dtype).index_add_(0, own, cost - eta)
-        return self.lam.detach()[bins], -(self.lam * (violation / counts.clamp(min=1.0))).sum()
-
-    def _episode_capacity(self) -> int:
-        return self.config.episode_window * self.conditioning.n_bins
+        return self.lagrange.for_eta(eta)
 
     def state_dict(self) -> dict:
         state = super().state_dict()

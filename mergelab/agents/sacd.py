@@ -1,10 +1,10 @@
 """Lagrangian SAC-Discrete (paper §V-A, Algorithm 2; docs/modelling.md#sacd).
 
 One :meth:`SACD.update` on a batch of n-step transitions
-``(s, a, R, C, s', discount = gamma**m, done)`` computes, with ``alpha`` the
+``(s, a, R, C, s', discount = gamma**m, done, eta)`` computes, with ``alpha`` the
 temperature (the paper's xi), ``lambda`` the Lagrange multiplier and ``eta`` the
-cost limit, every expectation over actions taken *exactly* under ``pi(.|s)``
-(discrete SAC needs no sampled actions):
+cost limit stored with each transition, every expectation over actions taken
+*exactly* under ``pi(.|s)`` (discrete SAC needs no sampled actions):
 
 * soft value of the next state, from the target critics
   ``V(s') = sum_a pi(a|s') [min_i Q_targ,i(s', a) - alpha log pi(a|s')]``;
@@ -15,9 +15,13 @@ cost limit, every expectation over actions taken *exactly* under ``pi(.|s)``
 * policy loss ``J_pi = mean_s sum_a pi(a|s) [alpha log pi(a|s) - min_i Q_i(s, a) + lambda Q_c(s, a)]``;
 * temperature loss ``G = mean_s sum_a pi(a|s) [-alpha (log pi(a|s) + H_target)]``
   with ``H_target = target_entropy_ratio * log |A|``;
-* multiplier loss ``J_lambda = -lambda (mean Q_c - eta)``: gradient descent raises
-  lambda while the cost estimate exceeds eta and lowers it otherwise;
-  after each step lambda is projected onto ``lambda >= 0``.
+* multiplier loss ``J_lambda = -lambda (mean Q_c - mean eta)``
+  (:class:`~mergelab.agents.lagrange.Lagrange`, which owns lambda, its optimiser and
+  the projection onto ``lambda >= 0``): gradient descent raises lambda while the
+  cost estimate exceeds eta and lowers it otherwise;
+
+then one gradient step on every loss and the Polyak update of the target critics.
+The update reads top to bottom in :meth:`SACD.update`, the only implementation.
 
 Unconstrained mode (the SACD baseline) has no cost critic and no lambda: it
 learns from ``R - C``, the reward minus the cost.
@@ -65,6 +69,17 @@ Paper notes (where the paper's equations are loose or silent, and what this modu
 * All losses are computed from the same parameters and then all optimisers step
   (Algorithm 2 lists the steps one after another; with learning rates of 1e-4 the
   difference is immaterial), so a non-finite loss leaves the agent untouched.
+
+What makes the update fast on a CPU, measured with ``mergelab bench train``: the
+eight network passes the algorithm needs (``pi`` and the target critics on ``s'``
+without gradients, ``pi`` and the critics on ``s`` with them) and one backward pass
+over the sum of the losses; then **one** Adam step for every parameter
+(:func:`adam_step`, torch's fused Adam kernel over the optimisers' own state, so
+checkpoints keep their format), **one** Polyak update of all target parameters, and
+**one** read-out of the statistics. Running the networks as one batched ensemble
+(stacked weights, ``vmap``, a shared wide first layer) measured no faster than the
+separate ``(256 x 256)`` products, which already run near the machine's
+matrix-product throughput.
 """
 
 from __future__ import annotations
@@ -72,13 +87,14 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import asdict, fields
+from typing import Callable
 
 import numpy as np
 import torch
 from torch import nn
+from torch.optim.adam import adam as functional_adam
 
-from mergelab.agents.fused import fused_update
-from mergelab.agents.losses import actor_losses
+from mergelab.agents.lagrange import Bins, Lagrange
 from mergelab.agents.networks import CategoricalPolicy, QNetwork, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd_config import (  # noqa: F401 (re-exported)
@@ -89,6 +105,8 @@ from mergelab.agents.sacd_config import (  # noqa: F401 (re-exported)
 
 STATE_FORMAT = "mergelab.sacd/1"
 POLICY_FORMAT = "mergelab.policy/1"
+LOSS_NAMES = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
+"""The losses of one update, in the order they are checked and reported."""
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -123,9 +141,12 @@ class SACD:
     seed : int
         Seeds the network initialisation and the action sampler (the global torch
         RNG is left untouched).
+    multiplier_bins : Bins, optional
+        One Lagrange multiplier per bin of eta instead of one (the risk-conditioned agent's table).
     """
 
-    def __init__(self, obs_dim: int, n_actions: int, config: SACDConfig | None = None, seed: int = 0):
+    def __init__(self, obs_dim: int, n_actions: int, config: SACDConfig | None = None, seed: int = 0,
+                 multiplier_bins: Bins | None = None):
         for name, v, lo in (("obs_dim", obs_dim, 1), ("n_actions", n_actions, 2)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise ValueError(f"{name}={v!r} must be an integer >= {lo}")
@@ -147,8 +168,9 @@ class SACD:
         self.qc_target = _frozen_copy(self.qc) if self.qc is not None else None
 
         self.log_alpha = torch.tensor(math.log(cfg.init_alpha), device=dev, requires_grad=True)
-        self.lam = torch.tensor(float(cfg.lambda_init) if cfg.constrained else 0.0, device=dev,
-                                requires_grad=cfg.constrained)
+        self.lagrange = Lagrange(cfg.lambda_init, cfg.lr_lambda, multiplier_bins, cfg.episode_window,
+                                 dev) if cfg.constrained else None
+        """The Lagrange multiplier (None in unconstrained mode)."""
 
         adam = torch.optim.Adam
         self.optimizers: dict[str, torch.optim.Optimizer] = {
@@ -159,11 +181,8 @@ class SACD:
         }
         if cfg.constrained:
             self.optimizers["qc"] = adam(self.qc.parameters(), lr=cfg.lr_cost_critic)
-            self.optimizers["lambda"] = adam([self.lam], lr=cfg.lr_lambda)
         self.updates = 0
         self._act_rng = torch.Generator(device="cpu").manual_seed(self.seed)
-        self.recent_episodes: list[tuple[float, float]] = []
-        """(cost, eta) of the last training episodes, for the ``"episode"`` cost estimate."""
 
     @classmethod
     def from_spaces(cls, observation_space, action_space, config: SACDConfig | None = None,
@@ -185,8 +204,8 @@ class SACD:
 
     @property
     def lambda_(self) -> float:
-        """The Lagrange multiplier (0 in unconstrained mode)."""
-        return self.lam.detach().item()
+        """The Lagrange multiplier (the table's mean for a table; 0 in unconstrained mode)."""
+        return self.lagrange.value if self.lagrange is not None else 0.0
 
     # --------------------------------------------------------------- acting
     @torch.inference_mode()
@@ -208,117 +227,111 @@ class SACD:
         a = a.cpu().numpy().astype(np.int64)
         return int(a[0]) if single else a
 
-    # --------------------------------------------------------------- losses
-    @torch.no_grad()
-    def targets(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The critic target ``y`` and (constrained) cost critic target ``y_c``, each ``(B,)``."""
-        _, probs, logp = self.policy.distribution(batch.next_obs)
-        alpha = self.log_alpha.exp()
-        q_next = torch.min(self.q1_target(batch.next_obs), self.q2_target(batch.next_obs))
-        v_next = (probs * (q_next - alpha * logp)).sum(-1)
-        bootstrap = batch.discounts * (1.0 - batch.dones)
-        if not self.config.constrained:
-            return batch.rewards - batch.costs + bootstrap * v_next, None
-        y = batch.rewards + bootstrap * v_next
-        vc_next = (probs * self.qc_target(batch.next_obs)).sum(-1)
-        y_c = batch.costs + bootstrap * vc_next
-        return y, y_c
-
-    def losses(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """Every loss of one update, from the current parameters, plus statistics (detached)."""
-        cfg = self.config
-        y, y_c = self.targets(batch)
-        a = batch.actions.long().unsqueeze(-1)
-        q1_all, q2_all = self.q1(batch.obs), self.q2(batch.obs)
-        out = {
-            "q1_loss": 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
-            "q2_loss": 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean(),
-        }
-        _, probs, logp = self.policy.distribution(batch.obs)
-        qc_all = self.qc(batch.obs) if cfg.constrained else None
-        return actor_losses(self, batch, out, a, probs, logp, q1_all, q2_all, qc_all, y_c)
-
-    def check_finite(self, losses: dict[str, float]) -> None:
-        """Raise :class:`NonFiniteLossError` for the first loss (in order) that is NaN or infinite."""
-        for name, value in losses.items():
-            if not math.isfinite(value):
-                raise NonFiniteLossError(name, value, self.updates)
-
-    def record_episode(self, cost: float, eta: float) -> None:
-        """Remember a finished training episode's undiscounted cost and its cost limit (the
-        ``"episode"`` cost estimate averages the last :attr:`SACDConfig.episode_window` of them)."""
-        self.recent_episodes.append((float(cost), float(eta)))
-        del self.recent_episodes[:-self._episode_capacity()]
-
-    def _episode_capacity(self) -> int:
-        return self.config.episode_window
-
-    def _episode_violations(self) -> torch.Tensor:
-        """``(k, 2)`` tensor of the remembered episodes' (cost, eta)."""
-        return torch.tensor(self.recent_episodes, dtype=self.lam.dtype, device=self.device).reshape(-1, 2)
-
-    def multiplier_terms(self, batch: Batch, qc_i: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The multiplier each sample is charged with (``(B,)``, detached) and the multiplier loss
-        ``J_lambda = -lambda mean_i (Q_c(s_i) - eta_i)``; ``qc_i`` is each sample's cost estimate and
-        ``eta_i`` (``batch.etas``) the cost limit stored with that transition. With the ``"episode"``
-        estimate the loss is ``-lambda (mean episode cost - mean eta)`` over the remembered episodes
-        (zero before the first episode ends)."""
-        lam = self.lam.detach().expand(qc_i.shape[0])
-        if self.config.lambda_cost_estimate == "episode":
-            ep = self._episode_violations()
-            gap = (ep[:, 0] - ep[:, 1]).mean() if len(ep) else torch.zeros((), dtype=self.lam.dtype)
-            return lam, -self.lam * gap
-        return lam, -self.lam * (qc_i.mean() - batch.etas.mean())
-
+    # --------------------------------------------------------------- learning
     def update(self, batch: Batch) -> dict[str, float]:
-        """One gradient step on every network, the temperature and the multiplier.
+        """One learning step of Algorithm 2 (lines 10-16) on ``batch``: every loss from the same parameters,
+        one gradient step on each, ``lambda <- max(0, lambda)``, the Polyak update of the target critics.
 
-        Returns
-        -------
-        dict
-            ``q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss, lambda_loss`` (this
-            update's losses), ``alpha, lambda`` (after the step), ``entropy`` (mean policy
-            entropy on the batch, nats), ``qc_mean`` (the cost estimate compared with eta).
-            In unconstrained mode ``cost_loss, lambda_loss, lambda, qc_mean`` are 0.
-
-        Raises
-        ------
-        NonFiniteLossError
-            If a loss is NaN or infinite; no parameter is changed then.
+        Returns ``q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss, lambda_loss`` (the losses before the
+        step), ``alpha, entropy`` (mean entropy of pi on the batch, nats), ``qc_mean`` (the cost estimate
+        compared with eta) and ``lambda`` (after the step); unconstrained, the cost and multiplier entries
+        are 0. Raises :class:`NonFiniteLossError` on a NaN or infinite loss, before anything changes.
         """
-        if self.config.fused_update:
-            return fused_update(self, batch)
-        out = self.losses(batch)
-        loss_names = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
-        self.check_finite({name: out[name].detach().item() for name in loss_names if name in out})
-        for opt in self.optimizers.values():
-            opt.zero_grad(set_to_none=True)
-        # the losses share no gradient path (targets, Q values in the policy loss, pi in the
-        # temperature loss and Q_c in the multiplier loss are detached), so one backward pass
-        # over their sum gives each parameter the gradient of its own loss
-        sum(out[name] for name in loss_names if name in out).backward()
-        if self.config.max_grad_norm is not None:
+        cfg, lagrange = self.config, self.lagrange
+        constrained = lagrange is not None
+        a = batch.actions.long().unsqueeze(-1)
+
+        # targets, from the target critics and the current policy at s' (no gradient)
+        with torch.no_grad():
+            logp_next = torch.log_softmax(self.policy(batch.next_obs), dim=-1)
+            probs_next = logp_next.exp()
+            q_next = torch.min(self.q1_target(batch.next_obs), self.q2_target(batch.next_obs))
+            v_next = (probs_next * (q_next - self.log_alpha.exp() * logp_next)).sum(-1)  # soft value V(s')
+            bootstrap = batch.discounts * (1.0 - batch.dones)  # gamma**m, 0 after termination
+            if constrained:
+                y = batch.rewards + bootstrap * v_next
+                y_c = batch.costs + bootstrap * (probs_next * self.qc_target(batch.next_obs)).sum(-1)
+            else:  # the SACD baseline learns from reward - cost
+                y = batch.rewards - batch.costs + bootstrap * v_next
+
+        # critic losses, on s
+        logits, q1_all, q2_all = self.policy(batch.obs), self.q1(batch.obs), self.q2(batch.obs)
+        qc_all = self.qc(batch.obs) if constrained else None
+        q1_loss = 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean()
+        q2_loss = 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean()
+        logp = torch.log_softmax(logits, dim=-1)
+        probs = logp.exp()
+
+        # policy loss: alpha log pi - min Q (+ lambda Q_c) per action, weighted by pi; the critics held fixed
+        alpha = self.log_alpha.exp()
+        inner = alpha.detach() * logp - torch.min(q1_all, q2_all).detach()
+        cost_loss = lambda_loss = None
+        if constrained:
+            cost_loss = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
+            qc = qc_all.detach()
+            if cfg.lambda_cost_estimate == "batch":  # the paper's Q_c(s, a) at the buffer's actions
+                qc_i = qc.gather(1, a).squeeze(1)
+            else:  # the current policy's cost (logged, not used, by the episode estimate)
+                qc_i = (probs.detach() * qc).sum(-1)
+            lambda_loss = (lagrange.episode_loss() if cfg.lambda_cost_estimate == "episode"
+                           else lagrange.loss(qc_i, batch.etas))  # each transition brings its own eta
+            inner = inner + lagrange.multiplier(batch.etas).unsqueeze(-1) * qc
+        policy_loss = (probs * inner).sum(-1).mean()
+
+        # temperature loss: alpha rises while the entropy is below its target
+        neg_entropy = (probs.detach() * logp.detach()).sum(-1)
+        alpha_loss = -(alpha * (neg_entropy + self.target_entropy)).mean()
+
+        losses = {n: v for n, v in zip(LOSS_NAMES, (q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss,
+                                                    lambda_loss)) if v is not None}
+        values = torch.stack([loss.detach() for loss in losses.values()])
+        if not bool(torch.isfinite(values).all()):  # before anything changes
+            name, value = next((n, v) for n, v in zip(losses, values.tolist()) if not math.isfinite(v))
+            raise NonFiniteLossError(name, value, self.updates)
+
+        # the losses share no gradient path (the targets, the critics in the policy loss, pi in the
+        # temperature loss and Q_c in the multiplier loss are held fixed), so one backward pass over
+        # their sum gives each parameter the gradient of its own loss; then one Adam step for all
+        optimizers = [*self.optimizers.values(), *([lagrange.optimizer] if constrained else [])]
+        for p in (p for opt in optimizers for group in opt.param_groups for p in group["params"]):
+            p.grad = None
+        sum(losses.values()).backward()
+        if cfg.max_grad_norm is not None:
             for net in (self.policy, self.q1, self.q2, self.qc):
                 if net is not None:
-                    nn.utils.clip_grad_norm_(net.parameters(), self.config.max_grad_norm)
-        for opt in self.optimizers.values():
-            opt.step()
+                    nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+        adam_step(optimizers)
         with torch.no_grad():
-            if self.config.constrained:
-                self.lam.clamp_(min=0.0)  # projection onto lambda >= 0
-            _polyak(self.q1_target, self.q1, self.config.tau)
-            _polyak(self.q2_target, self.q2, self.config.tau)
-            if self.qc is not None:
-                _polyak(self.qc_target, self.qc, self.config.tau)
+            if constrained:
+                lagrange.project()  # lambda <- max(0, lambda)
+            pairs = [(self.q1_target, self.q1), (self.q2_target, self.q2)]
+            pairs += [(self.qc_target, self.qc)] if constrained else []
+            torch._foreach_lerp_([p for target, _ in pairs for p in target.parameters()],  # Polyak: target +=
+                                 [p for _, online in pairs for p in online.parameters()], cfg.tau)  # tau (online - target)
         self.updates += 1
-        stats = {name: out[name].detach().item() if name in out else 0.0 for name in loss_names}
-        stats.update(alpha=self.alpha, entropy=out["entropy"].item(),
-                     qc_mean=out["qc_mean"].item() if "qc_mean" in out else 0.0)
-        stats["lambda"] = self.lambda_
-        return stats
+
+        # the statistics, read out of the tensors at once
+        read = torch.cat([values, torch.stack([-neg_entropy.mean(), qc_i.mean() if constrained
+                                               else torch.zeros(())])]).tolist()
+        stats = dict.fromkeys(LOSS_NAMES, 0.0) | dict(zip(losses, read[:-2]))
+        return stats | {"alpha": self.alpha, "entropy": read[-2], "qc_mean": read[-1], "lambda": self.lambda_}
+
+    def end_episode(self, cost: float, eta: float) -> None:
+        """A training episode ended with undiscounted ``cost`` under the limit ``eta`` (the multiplier's
+        episode-cost estimate remembers it)."""
+        if self.lagrange is not None:
+            self.lagrange.record_episode(cost, eta)
+
+    def stats(self, mean: Callable[[str], float]) -> dict[str, float]:
+        """The log columns of an epoch; ``mean(key)`` is the epoch's mean of an :meth:`update` statistic."""
+        return {"lambda": self.lambda_, "alpha": self.alpha, "q_loss": (mean("q1_loss") + mean("q2_loss")) / 2,
+                "cost_loss": mean("cost_loss"), "policy_loss": mean("policy_loss"),
+                "alpha_loss": mean("alpha_loss"), "entropy": mean("entropy"), "qc": mean("qc_mean"),
+                "updates": self.updates}
 
     # ---------------------------------------------------------- checkpoints
-    def _modules(self) -> dict[str, nn.Module]:
+    def networks(self) -> dict[str, nn.Module]:
+        """The networks by name: policy, critics, their targets (and the cost critic's)."""
         mods = {"policy": self.policy, "q1": self.q1, "q2": self.q2,
                 "q1_target": self.q1_target, "q2_target": self.q2_target}
         if self.qc is not None:
@@ -329,19 +342,24 @@ class SACD:
         """Everything needed to resume exactly: networks, targets, optimisers, alpha, lambda,
         update count, the action sampler's RNG and the config (``torch.save``-able with
         ``weights_only=True``)."""
+        optimizers = {k: o.state_dict() for k, o in self.optimizers.items()}
+        lagrange = self.lagrange.state_dict() if self.lagrange is not None else None
+        if lagrange is not None:
+            optimizers["lambda"] = lagrange["optimizer"]
         return {
             "format": STATE_FORMAT,
             "obs_dim": self.obs_dim,
             "n_actions": self.n_actions,
             "seed": self.seed,
             "config": asdict(self.config),
-            "networks": {k: m.state_dict() for k, m in self._modules().items()},
-            "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+            "networks": {k: m.state_dict() for k, m in self.networks().items()},
+            "optimizers": optimizers,
             "log_alpha": self.log_alpha.detach().clone(),
-            "lambda": self.lam.detach().clone(),
+            "lambda": lagrange["lambda"] if lagrange is not None else torch.zeros(()),
             "updates": self.updates,
             "act_rng": self._act_rng.get_state(),
-            "recent_episodes": torch.tensor(self.recent_episodes, dtype=torch.float64).reshape(-1, 2),
+            "recent_episodes": lagrange["episodes"] if lagrange is not None else torch.zeros((0, 2),
+                                                                                          dtype=torch.float64),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -365,17 +383,17 @@ class SACD:
                              f"this agent has {mine}")
         self.config = theirs_cfg
         self.target_entropy = theirs_cfg.target_entropy_ratio * math.log(self.n_actions)
-        for k, m in self._modules().items():
+        for k, m in self.networks().items():
             m.load_state_dict(state["networks"][k])
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
-            self.lam.copy_(state["lambda"])
         for k, o in self.optimizers.items():  # deep copy: torch would share the moment tensors
             o.load_state_dict(copy.deepcopy(state["optimizers"][k]))
+        if self.lagrange is not None:  # "recent_episodes" is absent in checkpoints written before it existed
+            self.lagrange.load_state_dict({"lambda": state["lambda"], "optimizer": state["optimizers"]["lambda"],
+                                           "episodes": state.get("recent_episodes")})
         self.updates = int(state["updates"])
         self._act_rng.set_state(state["act_rng"])
-        recent = state.get("recent_episodes")  # absent in checkpoints written before it existed
-        self.recent_episodes = [] if recent is None else [tuple(map(float, r)) for r in recent.tolist()]
 
     def policy_state(self) -> dict:
         """The policy alone (small, for ``data/``): shapes and weights; see :func:`load_policy`."""
@@ -386,6 +404,43 @@ class SACD:
             "hidden_sizes": tuple(self.config.hidden_sizes),
             "state_dict": {k: v.detach().cpu().clone() for k, v in self.policy.state_dict().items()},
         }
+
+
+def adam_step(optimizers) -> None:
+    """One Adam step of every optimiser in ``optimizers`` (``torch.optim.Adam``), as few fused calls.
+
+    The parameter groups with the same settings go into one call of torch's fused Adam kernel;
+    the state (``step``, ``exp_avg``, ``exp_avg_sq``) is each optimiser's own, created as
+    ``torch.optim.Adam`` creates it, so ``state_dict`` / ``load_state_dict`` are unchanged. (One
+    ``step()`` per optimiser, parameter by parameter, costs several times more.)
+
+    Raises
+    ------
+    ValueError
+        If a group uses amsgrad, decoupled weight decay or a tensor learning rate.
+    """
+    calls: dict[tuple, list[list[torch.Tensor]]] = {}
+    for opt in optimizers:
+        for group in opt.param_groups:
+            if group["amsgrad"] or group.get("decoupled_weight_decay", False) or torch.is_tensor(group["lr"]):
+                raise ValueError("adam_step supports plain Adam groups "
+                                 "(no amsgrad, no decoupled weight decay, a float lr)")
+            key = (group["lr"], group["betas"], group["eps"], group["weight_decay"], group["maximize"])
+            lists = calls.setdefault(key, [[], [], [], [], []])
+            for p in group["params"]:
+                if p.grad is None:
+                    continue
+                state = opt.state[p]
+                if not state:
+                    state["step"] = torch.tensor(0.0, dtype=torch.float32)
+                    state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                    state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                for lst, t in zip(lists, (p, p.grad, state["exp_avg"], state["exp_avg_sq"], state["step"])):
+                    lst.append(t)
+    for (lr, (beta1, beta2), eps, wd, maximize), (ps, grads, m1, m2, steps) in calls.items():
+        if ps:
+            functional_adam(ps, grads, m1, m2, [], steps, fused=True, amsgrad=False, beta1=beta1,
+                            beta2=beta2, lr=lr, weight_decay=wd, eps=eps, maximize=maximize)
 
 
 def load_policy(state: dict) -> CategoricalPolicy:
@@ -412,9 +467,3 @@ def _frozen_copy(net: nn.Module) -> nn.Module:
     for p in target.parameters():
         p.requires_grad_(False)
     return target
-
-
-@torch.no_grad()
-def _polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
-    for pt, p in zip(target.parameters(), online.parameters()):
-        pt.lerp_(p, tau)

@@ -109,12 +109,6 @@ class SACDConfig:
     max_grad_norm: float | None = None
     """If set, clip each network's gradient to this L2 norm before its step *(ours; off)*."""
 
-    fused_update: bool = True
-    """True (default): :meth:`SACD.update` runs the fused form of the same update
-    (:mod:`mergelab.agents.fused`: one fused Adam step over every optimiser, one target lerp,
-    one read-out of the statistics), equal to the reference to rounding and faster on a CPU.
-    False: the readable reference, :meth:`SACD.losses` and one optimiser step per network."""
-
     stored_action: str = "executed"
     """Which action of a shielded step the replay buffer stores: ``"executed"`` (default, the
     paper's Algorithm 2, line 9: the shield's replacement ``a^⊙``) or ``"proposed"`` (the policy's
@@ -151,8 +145,6 @@ class SACDConfig:
             raise ValueError(f"learning_starts={self.learning_starts!r} must be an integer >= 0")
         if self.stored_action not in STORED_ACTIONS:
             raise ValueError(f"stored_action={self.stored_action!r}; expected one of {STORED_ACTIONS}")
-        if not isinstance(self.fused_update, bool):
-            raise ValueError(f"fused_update={self.fused_update!r} must be True or False")
         if self.max_grad_norm is not None:
             _require("max_grad_norm", self.max_grad_norm, 1e-12, math.inf, "None or a number > 0")
 

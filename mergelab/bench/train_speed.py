@@ -7,10 +7,9 @@ Three rates, alternating in rounds so that machine load affects them alike
 * **env + shield** — the same through the method's shield (when it has one);
 * **training** — decisions per second of :class:`mergelab.training.offpolicy.OffPolicyTrainer` after
   learning starts: environment, shield, ``agent.act`` and the gradient updates
-  of every step (one per step by default); for SACD once with the fused update
-  and once with the reference update, in the same rounds;
-* **update** — median wall time of one ``SACD.update`` on a sampled batch, the
-  fused and the reference form alternating on the same batches.
+  of every step (one per step by default);
+* **update** — median time of one ``SACD.update`` on a sampled batch (CPU time of the
+  thread with one torch thread, and wall time).
 
 The overhead ratio is env / training: how many times slower a training step
 is than a bare environment step. The projected time of 100 k training steps is
@@ -67,44 +66,22 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
     shielded = make_env(config.density, shield=trainer.method.shield) if trainer.method.shield else None
     trainer.run(until=batch_size)  # warm-up: random actions fill the buffer, no updates timed
     agent, buffer = trainer.agent, trainer.buffer
-    sacd = hasattr(agent.config, "fused_update")
-    default_fused = sacd and agent.config.fused_update
-    forms = (True, False) if sacd else (None,)  # SACD: fused, then the reference update
-    rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": [], "training_reference": []}
+    rates: dict[str, list[float]] = {"env": [], "env+shield": [], "training": []}
     for r in range(rounds):
         rates["env"].append(decisions_per_second(bare, decisions, seed + 1000 * r))
         if shielded is not None:
             rates["env+shield"].append(decisions_per_second(shielded, decisions, seed + 1000 * r))
-        for fused in forms:
-            if sacd:
-                agent.config.fused_update = fused
-            t0 = time.perf_counter()
-            trainer.run(until=trainer.env_steps + decisions)
-            rates["training" if fused in (True, None) else "training_reference"].append(
-                decisions / (time.perf_counter() - t0))
-    if sacd:
-        agent.config.fused_update = default_fused
+        t0 = time.perf_counter()
+        trainer.run(until=trainer.env_steps + decisions)
+        rates["training"].append(decisions / (time.perf_counter() - t0))
     with deterministic_torch(threads):
-        if sacd:
-            timing = time_updates(agent, buffer, batch_size, updates)
-            bound = compute_bound(agent, batch_size, timing)
-            update_s, update_p95 = timing["fused_wall"], timing["fused_wall_p95"]
-        else:
-            times = []
-            for _ in range(updates):
-                batch = buffer.sample(batch_size)
-                t0 = time.perf_counter()
-                agent.update(batch)
-                times.append(time.perf_counter() - t0)
-            timing, bound = None, None
-            update_s, update_p95 = float(np.median(times)), float(np.percentile(times, 95))
+        timing = time_updates(agent, buffer, batch_size, updates)
+        bound = compute_bound(agent, batch_size, timing)
     med = {k: float(np.median(v)) if v else None for k, v in rates.items()}
     return {"env": med["env"], "env+shield": med["env+shield"], "training": med["training"],
-            "overhead_ratio": med["env"] / med["training"], "update_s": update_s,
-            "update_p95_s": update_p95, "hours_per_100k": 1e5 / med["training"] / 3600,
-            "training_reference": med["training_reference"],
-            "overhead_ratio_reference": med["env"] / med["training_reference"] if sacd else None,
-            "update_timing": timing, "compute_bound": bound, "default_fused": default_fused,
+            "overhead_ratio": med["env"] / med["training"], "update_s": timing["update_wall"],
+            "update_p95_s": timing["update_wall_p95"], "hours_per_100k": 1e5 / med["training"] / 3600,
+            "update_timing": timing, "compute_bound": bound,
             "algo": algo, "shield": trainer.method.shield, "hidden": tuple(hidden), "batch_size": batch_size,
             "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
             / agent.config.update_every, "rounds": rates}
@@ -122,20 +99,10 @@ def run(args) -> int:
     print(f"environment only:        {res['env']:8.1f} decisions/s")
     if res["env+shield"] is not None:
         print(f"environment + shield:    {res['env+shield']:8.1f} decisions/s")
-    bound = res["compute_bound"]
-    if bound is None:
-        print(f"training (all of it):    {res['training']:8.1f} decisions/s")
-        print(f"overhead ratio env/train:{res['overhead_ratio']:8.2f}x")
-        print(f"gradient update:         {res['update_s'] * 1e3:8.2f} ms median "
-              f"({res['update_p95_s'] * 1e3:.2f} ms p95)")
-        print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at this rate")
-        return 0
-    timing = res["update_timing"]
-    print(f"training, fused update:  {res['training']:8.1f} decisions/s   overhead ratio env/train "
+    bound, timing = res["compute_bound"], res["update_timing"]
+    print(f"training (all of it):    {res['training']:8.1f} decisions/s   overhead ratio env/train "
           f"{res['overhead_ratio']:5.2f}x")
-    print(f"training, reference:     {res['training_reference']:8.1f} decisions/s   overhead ratio env/train "
-          f"{res['overhead_ratio_reference']:5.2f}x")
-    print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at the fused rate")
+    print(f"100k training steps:     {res['hours_per_100k'] * 60:8.1f} min at this rate")
     print(f"passes of one update (batch {res['batch_size']}, layers from the observation through "
           f"{res['hidden']} to the actions):")
     for name, flop in bound["passes"]:
@@ -143,12 +110,7 @@ def run(args) -> int:
     print(f"  {'total':44s} {bound['flop'] / 1e9:7.3f} GFLOP")
     print(f"matrix products (256x256x256, {res['threads']} thread(s)): {bound['matmul_flops'] / 1e9:6.1f} GFLOP/s "
           f"-> compute bound {bound['bound_s'] * 1e3:.2f} ms")
-    for name in ("fused", "reference"):
-        cpu = f"{timing[name] * 1e3:7.2f} ms CPU, " if res["threads"] == 1 else ""
-        print(f"gradient update, {name:9s} {cpu}{timing[name + '_wall'] * 1e3:7.2f} ms wall median "
-              f"({timing[name + '_wall_p95'] * 1e3:.2f} ms p95)   {bound[name + '_ratio']:5.2f}x the bound")
-    print(f"update vs compute bound: {bound['fused_ratio']:.2f}x  (reference {bound['reference_ratio']:.2f}x);  "
-          f"overhead ratio env/train: {res['overhead_ratio']:.2f}x  (reference {res['overhead_ratio_reference']:.2f}x)")
-    if not res["default_fused"]:
-        print("  (training uses the reference update by default: SACDConfig.fused_update=False)")
+    cpu = f"{timing['update'] * 1e3:7.2f} ms CPU, " if res["threads"] == 1 else ""
+    print(f"gradient update:         {cpu}{timing['update_wall'] * 1e3:7.2f} ms wall median "
+          f"({timing['update_wall_p95'] * 1e3:.2f} ms p95)   {bound['ratio']:5.2f}x the bound")
     return 0

@@ -23,7 +23,6 @@ reported beside them.
 
 from __future__ import annotations
 
-import copy
 import itertools
 import time
 
@@ -56,45 +55,34 @@ def matmul_seconds(n: int = 256, repeats: int = 10, clock=time.thread_time) -> f
 
 
 def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -> dict:
-    """Median seconds of the reference and the fused update (thread CPU time with one torch thread,
-    else wall time; wall time also as ``*_wall``), and of a ``256^3`` product (the same clock).
+    """Median seconds of ``agent.update`` (thread CPU time with one torch thread, else wall time;
+    wall time also as ``update_wall``, with its 95th percentile) and of a ``256^3`` product (the same
+    clock).
 
-    The reference update (``agent``) and the fused one (a copy of it) take turns on the same
-    batches, which of them goes first alternating; after every ``block`` pairs a run of matrix
-    products is timed. Machine load so affects the three alike; ``agent`` ends as it started
-    but for its reference updates.
+    After every ``block`` updates a run of matrix products is timed, so that machine load affects
+    both alike. The first ``block`` updates settle allocations and caches and are not timed.
     """
-    was = agent.config.fused_update
-    fused = copy.deepcopy(agent)
-    fused.config.fused_update = True
-    agent.config.fused_update = False
-    times: dict[str, list[float]] = {k: [] for k in ("reference", "fused", "reference_wall", "fused_wall",
-                                                     "matmul")}
-    pair = (("reference", agent), ("fused", fused))
+    times: dict[str, list[float]] = {k: [] for k in ("update", "update_wall", "matmul")}
     clock = time.thread_time if torch.get_num_threads() == 1 else time.perf_counter
-    try:
-        for i in range(-block, updates):  # the first block settles allocations and caches
-            batch = buffer.sample(batch_size)
-            for name, ag in pair if i % 2 else pair[::-1]:
-                w0, c0 = time.perf_counter(), clock()
-                ag.update(batch)
-                if i >= 0:
-                    times[name].append(clock() - c0)
-                    times[name + "_wall"].append(time.perf_counter() - w0)
-            if i >= 0 and (i + 1) % block == 0:
-                times["matmul"].append(matmul_seconds(repeats=20, clock=clock))
-    finally:
-        agent.config.fused_update = was
+    for i in range(-block, updates):
+        batch = buffer.sample(batch_size)
+        w0, c0 = time.perf_counter(), clock()
+        agent.update(batch)
+        if i >= 0:
+            times["update"].append(clock() - c0)
+            times["update_wall"].append(time.perf_counter() - w0)
+        if i >= 0 and (i + 1) % block == 0:
+            times["matmul"].append(matmul_seconds(repeats=20, clock=clock))
     return {k: float(np.median(v)) for k, v in times.items() if v} | {
-        f"{k}_p95": float(np.percentile(times[k], 95)) for k in ("reference_wall", "fused_wall")}
+        "update_wall_p95": float(np.percentile(times["update_wall"], 95))}
 
 
 def compute_bound(agent, batch_size: int, timing: dict) -> dict:
-    """The passes, their FLOP, the matrix-product throughput and each update's ratio to the bound."""
+    """The passes, their FLOP, the matrix-product throughput and the update's ratio to the bound."""
     hidden = tuple(agent.config.hidden_sizes)
     passes = update_passes(agent.obs_dim, agent.n_actions, hidden, batch_size, agent.config.constrained)
     flop = sum(f for _, f in passes)
     rate = 2.0 * 256**3 / timing["matmul"]
     bound = flop / rate
     return {"passes": passes, "flop": flop, "matmul_flops": rate, "bound_s": bound,
-            "reference_ratio": timing["reference"] / bound, "fused_ratio": timing["fused"] / bound}
+            "ratio": timing["update"] / bound}

@@ -82,6 +82,9 @@ RECENT = 100
 """Episodes in the progress bar's running means."""
 EVAL_RISK = 50.0
 """Risk preference [%] at which a risk-conditioned policy is evaluated during training (a neutral user)."""
+RETIRED_AGENT_OPTIONS = ("fused_update",)
+"""Agent options that older runs may have set and that no longer exist; a resumed run drops them
+(``fused_update`` chose between two forms of the same SACD update, which now has one)."""
 
 
 class TrainingDiverged(RuntimeError):
@@ -152,7 +155,8 @@ def stored_config(state: dict, path: Path, **changes) -> TrainConfig:
         raise ValueError(f"{path}: unknown training configuration key(s) {unknown}; it was written by another "
                          "version of mergelab")
     stored.update({k: v for k, v in changes.items() if v is not None})
-    stored["agent"] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(stored.get("agent", {})).items()}
+    stored["agent"] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(stored.get("agent", {})).items()
+                       if k not in RETIRED_AGENT_OPTIONS}
     return TrainConfig(**stored)
 
 

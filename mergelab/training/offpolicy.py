@@ -93,8 +93,7 @@ class OffPolicyTrainer(Harness):
             for _ in range(cfg.gradient_steps):
                 self._add_update_stats(self.agent.update(self.buffer.sample(cfg.batch_size, self.agent.device)))
         if terminated or truncated:
-            if hasattr(self.agent, "record_episode"):
-                self.agent.record_episode(self.ep["cost"], self.ep["eta"])
+            self.agent.end_episode(self.ep["cost"], self.ep["eta"])
             self._end_episode(info)
             self._start_episode()
         else:
