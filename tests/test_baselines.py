@@ -1,7 +1,7 @@
 """Every method on one harness: train each through `mergelab train`, evaluate it through `mergelab evaluate`.
 
 Tiny budgets (120 decisions, 16-unit networks): the point is that the same
-loop, log, checkpoint, policy file and evaluation serve SACD's presets, Dueling
+loop, log, checkpoint, policy file and evaluation serve SACD's variants, Dueling
 DQN, Stable-Baselines3's PPO and the Lattice planner, not that they learn.
 """
 
@@ -205,7 +205,7 @@ def test_a_checkpoint_from_another_method_is_refused(runs, tmp_path, capsys):
 
     with pytest.raises(ValueError, match=r"dueling-dqn/checkpoint.pt lacks \['ppo'\]"):
         PPOTrainer.resume(dqn)
-    with pytest.raises(ValueError, match="trained by the 'ppo' trainer"):
+    with pytest.raises(ValueError, match="is trained by mergelab.training.sb3_ppo:PPOTrainer"):
         Trainer(TrainConfig(algo="ppo"))
     assert type(resume_trainer(ppo)).__name__ == "PPOTrainer"  # resuming dispatches on the stored method
     assert main(["evaluate", "--policy", str(dqn), "--stochastic", "--episodes", "1"]) == 2

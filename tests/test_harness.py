@@ -159,3 +159,52 @@ def test_stored_action_refuses_an_unknown_name():
 
     with pytest.raises(ValueError, match="stored_action='raw'; expected one of"):
         SACDConfig(stored_action="raw")
+
+
+def test_every_learner_has_the_learner_interface_and_only_its_own_columns(tmp_path):
+    """SACD (plain and risk-conditioned), Dueling DQN and the PPO adapter are Learners; a learner reports
+    the log columns it has, and the registry names the ones it lacks."""
+    import math
+
+    from mergelab.agents.dqn import DuelingDQN
+    from mergelab.agents.learner import Learner, OffPolicyLearner
+    from mergelab.agents.risk import RiskConditionedSACD
+    from mergelab.agents.sacd import SACD, SACDConfig
+    from mergelab.training.harness import LOG_COLUMNS
+    from mergelab.training.methods import METHODS
+
+    sacd, risk, dqn = SACD(6, 5, SACDConfig()), RiskConditionedSACD(6, 5, SACDConfig()), DuelingDQN(6, 5)
+    assert all(isinstance(x, OffPolicyLearner) for x in (sacd, risk, dqn))
+    assert not hasattr(dqn, "alpha") and not hasattr(dqn, "lambda_")  # it has neither
+    pytest.importorskip("stable_baselines3")
+    from mergelab.training.sb3_ppo import PPOTrainer
+
+    ppo = PPOTrainer(TrainConfig(algo="ppo", steps=64, epoch_steps=32, agent={"n_steps": 32, "batch_size": 16,
+                                                                              "n_epochs": 1, "hidden_sizes": (8,)}))
+    assert isinstance(ppo.learner, Learner) and not isinstance(ppo.learner, OffPolicyLearner)
+    for name, learner in (("sacd-lag-tm", sacd), ("dueling-dqn", dqn), ("ppo", ppo.learner)):
+        columns = set(learner.stats(lambda key: math.nan)) | {"eta"}
+        absent = set(METHODS[name].absent)
+        assert not columns & absent, name
+        assert columns | absent >= set(LOG_COLUMNS) - {"env_steps", "episodes", "return", "cost", "success", "crash",
+                                                      "interventions", "wall_time", "crashes_total"}, name
+    result = ppo.run()
+    assert result.log[-1]["updates"] > 0 and math.isfinite(result.log[-1]["q_loss"])
+
+
+def test_the_loops_never_ask_a_learner_what_it_is():
+    """No ``hasattr`` and no ``isinstance`` on the learner in the harness and its two loops: they use the
+    Learner interface only, and the method registry names the learner."""
+    import ast
+    from pathlib import Path
+
+    import mergelab.training as training
+
+    for name in ("harness.py", "offpolicy.py", "sb3_ppo.py", "trainer.py"):
+        tree = ast.parse((Path(training.__file__).parent / name).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("hasattr",
+                                                                                                  "isinstance"):
+                subject = ast.unparse(node.args[0])
+                assert node.func.id != "hasattr", f"{name}: {ast.unparse(node)}"
+                assert not any(w in subject for w in ("learner", "agent", "model")), f"{name}: {ast.unparse(node)}"

@@ -1,4 +1,4 @@
-"""Lagrangian SAC-Discrete: targets, losses, the multiplier, determinism, checkpoints, presets."""
+"""Lagrangian SAC-Discrete: targets, losses, the multiplier, determinism, checkpoints, its methods."""
 
 import io
 import math
@@ -12,11 +12,10 @@ from mergelab.agents import (
     NonFiniteLossError,
     NStepReplayBuffer,
     SACDConfig,
-    get_preset,
     load_policy,
-    preset_names,
 )
 from mergelab.agents.replay import Batch
+from mergelab.training.methods import METHODS, SACD as SACD_LEARNER, get_method
 
 OBS_DIM, N_ACTIONS = 4, 5
 SMALL = dict(hidden_sizes=(16, 16))
@@ -287,26 +286,32 @@ def test_act_samples_valid_actions_and_greedy_is_argmax():
     np.testing.assert_array_equal(ag.act(x, greedy=True), logits.argmax(-1))
 
 
-# --------------------------------------------------------------------- presets
-def test_presets():
-    assert preset_names() == ["sacd", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple"]
-    tm = get_preset("sacd-lag-tm")
-    assert (tm.constrained, tm.shield, tm.n_step, tm.label) == (True, "mpc", 3, "SACD-λ-TM")
-    assert get_preset("sacd").constrained is False and get_preset("sacd").shield is None
-    assert get_preset("sacd-lag-simple").shield == "simple"
-    cfg = tm.sacd_config(batch_size=64)
-    assert cfg.n_step == 3 and cfg.constrained and cfg.batch_size == 64
+# --------------------------------------------------------------------- the SACD methods
+def test_the_sacd_methods_are_one_learner_with_three_switches():
+    sacd = [m for m in METHODS.values() if m.learner == SACD_LEARNER]
+    assert [m.name for m in sacd] == ["sacd", "sacd-lag", "sacd-lag-m", "sacd-lag-tm", "sacd-lag-simple"]
+    assert all(m.learner_cls() is SACD for m in sacd)
+    tm = get_method("sacd-lag-tm")
+    assert (tm.constrained, tm.shield, dict(tm.switches), tm.label) == (True, "mpc", {"constrained": True, "n_step": 3},
+                                                                        "SACD-λ-TM")
+    assert get_method("sacd").constrained is False and get_method("sacd").shield is None
+    assert get_method("sacd-lag-simple").shield == "simple"
+    cfg = tm.agent_config(batch_size=64)
+    assert isinstance(cfg, SACDConfig) and cfg.n_step == 3 and cfg.constrained and cfg.batch_size == 64
+    assert tm.agent_config(n_step=3).n_step == 3  # restating a switch is allowed
     with pytest.raises(ValueError, match="sacd-lag-tm"):
-        get_preset("sacd-lagtm")
+        get_method("sacd-lagtm")
     with pytest.raises(ValueError, match="contradicts"):
-        tm.sacd_config(n_step=1)
+        tm.agent_config(n_step=1)
+    with pytest.raises(ValueError, match="no risk-conditioned learner"):
+        get_method("sacd").learner_cls(risk_conditioned=True)  # unconstrained: no multiplier to condition
 
 
 def test_from_gymnasium_spaces_and_matching_buffer():
     from gymnasium import spaces
 
     obs_space = spaces.Box(-1.0, 1.0, shape=(9, 5), dtype=np.float32)
-    ag = SACD.from_spaces(obs_space, spaces.Discrete(5), get_preset("sacd-lag-tm").sacd_config(**SMALL))
+    ag = SACD.from_spaces(obs_space, spaces.Discrete(5), get_method("sacd-lag-tm").agent_config(**SMALL))
     assert (ag.obs_dim, ag.n_actions) == (45, 5)
     buf = ag.make_buffer()
     assert (buf.n, buf.gamma, buf.capacity) == (3, 0.99, 100_000)

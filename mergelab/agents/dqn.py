@@ -13,9 +13,11 @@ with ``(R, C, discount, done)`` the n-step sums of :class:`~mergelab.agents.repl
 agent's own count of exploratory ``act`` calls (one per environment step), so a
 resumed run continues the schedule exactly.
 
-The agent has the interface of :class:`~mergelab.agents.sacd.SACD` (``act``,
-``update``, ``end_episode``, ``make_buffer``, ``state_dict``, ``policy_state``), so the same
-training loop, checkpoints and evaluation serve both.
+The agent is a :class:`~mergelab.agents.learner.OffPolicyLearner`, as
+:class:`~mergelab.agents.sacd.SACD` is (``act``, ``update``, ``end_episode``, ``stats``,
+``make_buffer``, ``state_dict``, ``policy_state``), so the same training loop, checkpoints and
+evaluation serve both. It reports only the log columns it has (one Q network's loss, the update
+count): it has no temperature and no multiplier.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from torch.nn import functional as F
 from mergelab.agents.networks import DEFAULT_HIDDEN, mlp, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd import NonFiniteLossError
+from mergelab.agents.sacd_config import STORED_ACTIONS
 
 STATE_FORMAT = "mergelab.dueling-dqn/v1"
 POLICY_FORMAT = "mergelab.dueling-q-policy/v1"
@@ -72,6 +75,9 @@ class DQNConfig:
     """Gradient steps per update."""
     max_grad_norm: float | None = 10.0
     """Gradient clipping (None: off)."""
+    stored_action: str = "executed"
+    """Which action of a shielded step the replay buffer stores: the shield's ``"executed"`` one
+    (default) or the ``"proposed"`` one (see :attr:`mergelab.agents.sacd_config.SACDConfig.stored_action`)."""
     device: str = "cpu"
     """Torch device."""
 
@@ -89,6 +95,8 @@ class DQNConfig:
                 raise ValueError(f"{name}={v!r} must be an integer >= 1")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes={self.hidden_sizes!r} must be positive layer widths")
+        if self.stored_action not in STORED_ACTIONS:
+            raise ValueError(f"stored_action={self.stored_action!r}; expected one of {STORED_ACTIONS}")
 
 
 class DuelingQNetwork(nn.Module):
@@ -147,10 +155,6 @@ class DuelingDQN:
         frac = min(1.0, self.explore_steps / cfg.epsilon_decay_steps)
         return cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
 
-    # compatibility with the SACD logging columns
-    alpha = 0.0
-    lambda_ = 0.0
-
     @torch.inference_mode()
     def act(self, obs: np.ndarray, greedy: bool = False) -> int:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
@@ -189,12 +193,16 @@ class DuelingDQN:
             for pt, p in zip(self.q_target.parameters(), self.q.parameters()):
                 pt.lerp_(p, self.config.tau)
         self.updates += 1
-        return {"q1_loss": loss.item(), "q2_loss": 0.0, "cost_loss": 0.0, "policy_loss": 0.0,
-                "alpha_loss": 0.0, "lambda_loss": 0.0, "alpha": 0.0, "lambda": 0.0,
-                "entropy": 0.0, "qc_mean": 0.0, "epsilon": self.epsilon, "q_mean": q.mean().item()}
+        # the loss keeps the key that checkpoints' epoch sums hold for it (SACD's first critic's)
+        return {"q1_loss": loss.item(), "epsilon": self.epsilon, "q_mean": q.mean().item()}
 
     def end_episode(self, cost: float, eta: float) -> None:
         """A training episode ended (nothing to remember: the cost is in the reward)."""
+
+    def stats(self, mean) -> dict[str, float]:
+        """The log columns of an epoch (one Q network: its loss is ``q_loss``); ``mean(key)`` is the
+        epoch's mean of an :meth:`update` statistic."""
+        return {"q_loss": mean("q1_loss"), "updates": self.updates}
 
     def state_dict(self) -> dict:
         return {"format": STATE_FORMAT, "obs_dim": self.obs_dim, "n_actions": self.n_actions,

@@ -120,11 +120,14 @@ class NonFiniteLossError(FloatingPointError):
         Its value.
     update : int
         How many updates had succeeded before this one.
+    applied : bool
+        False (SACD, Dueling DQN): the check came before the step, nothing changed. True: the
+        learner only sees its losses after its step (Stable-Baselines3's PPO).
     """
 
-    def __init__(self, name: str, value: float, update: int):
-        self.name, self.value, self.update = name, value, update
-        super().__init__(f"{name} is {value} at update {update}; the update was not applied")
+    def __init__(self, name: str, value: float, update: int, applied: bool = False):
+        self.name, self.value, self.update, self.applied = name, value, update, applied
+        super().__init__(f"{name} is {value} at update {update}; the update was {'' if applied else 'not '}applied")
 
 
 class SACD:

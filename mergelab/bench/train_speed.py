@@ -33,7 +33,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train", help="training decisions/s vs environment-only decisions/s, time per gradient update",
         description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", choices=DeferredChoices("mergelab.agents", "preset_names"), default="sacd-lag-tm",
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.bench.train_speed", "sacd_methods"), default="sacd-lag-tm",
                    metavar="METHOD", help="method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--decisions", type=int, default=150, help="decisions timed per rate per round (default 150)")
     p.add_argument("--rounds", type=int, default=2, help="alternating rounds; medians reported (default 2)")
@@ -43,6 +43,13 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
+
+
+def sacd_methods() -> list[str]:
+    """The methods whose learner is SACD (the update this benchmark sets against its compute bound)."""
+    from mergelab.training.methods import METHODS, SACD
+
+    return [m.name for m in METHODS.values() if m.learner == SACD]
 
 
 def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,
@@ -58,6 +65,8 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
     for name, v in (("decisions", decisions), ("rounds", rounds), ("updates", updates)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name}={v!r}; expected an integer >= 1")
+    if algo not in sacd_methods():
+        raise ValueError(f"algo={algo!r}; expected one of {sacd_methods()} (the SACD update is what is timed)")
     config = TrainConfig(algo=algo, steps=10**9, seed=seed, threads=threads,
                          agent={"hidden_sizes": tuple(hidden), "batch_size": batch_size,
                                "learning_starts": batch_size})

@@ -24,7 +24,7 @@ situation that fired (the paper's rules 1-3, or the horizon shield's named
 situations), and ``no_safe_action`` the decisions where the horizon shield found
 no safe action and executed the least unsafe one.
 
-Trained policies of every method (SACD presets, Dueling DQN, PPO) are read from
+Trained policies of every method (SACD variants, Dueling DQN, PPO) are read from
 the same ``policy.pt`` format; the Lattice planner (``--agent lattice``) is
 evaluated by the same loop, and its report adds ``planning_time_ms``: the wall
 time of each planning decision (mean, median, p95, max over all decisions of

@@ -1,10 +1,12 @@
 """The training harness every method shares: episodes, logs, evaluation, checkpoints, resuming.
 
-A trainer (:class:`~mergelab.training.offpolicy.OffPolicyTrainer` for the SACD presets
+A loop (:class:`~mergelab.training.offpolicy.OffPolicyTrainer` for the SACD variants
 and Dueling DQN, :class:`~mergelab.training.sb3_ppo.PPOTrainer` for PPO) subclasses
-:class:`Harness` and supplies the learning: how an action is chosen, how the
-agent learns, and what of it goes into a checkpoint. Everything else is here,
-once, for every method:
+:class:`Harness`: it makes the method's learner (the class the method registry names),
+feeds it experience and says what of the loop goes into a checkpoint. The learner is
+used only through its interface (:class:`~mergelab.agents.learner.Learner`: act, update,
+stats, state, load), never asked what it is. Everything else is here, once, for every
+method:
 
 * **Episodes.** Episode ``k`` of a run seeded ``s`` is reset with
   :func:`episode_seed` ``(s, k)``, a 32-bit hash that never lands in the report
@@ -190,10 +192,12 @@ class TrainResult:
 class Harness:
     """Training state and loop shared by every method; see the module docstring.
 
-    Subclasses implement :meth:`_learn`, :meth:`_agent_row`, :meth:`_agent_state`,
-    :meth:`_load_agent_state`, :meth:`_policy_state`, :meth:`_greedy_action` and
-    :meth:`_agent_description`, and call :meth:`_record_step` after every
-    environment step and :meth:`_after_step` once the step is complete.
+    A subclass is one loop: it makes ``self.learner`` (a
+    :class:`~mergelab.agents.learner.Learner`, the class the method registry names) and implements
+    :meth:`_learn`, :meth:`_epoch_eta`, :meth:`_agent_state` and :meth:`_load_agent_state`; it calls
+    :meth:`_record_step` after every environment step and :meth:`_after_step` once the step is
+    complete. Acting greedily, the learner's log columns, ``policy.pt`` and ``config.json`` go
+    through the learner's own interface.
 
     Parameters
     ----------
@@ -263,32 +267,39 @@ class Harness:
         n = self.epoch["updates"]
         return self.epoch["sums"].get(key, math.nan) / n if n else math.nan
 
-    # ------------------------------------------------------------ subclass hooks
+    # ------------------------------------------------------------ the learner and the loop
+    # ``self.learner`` (set by the subclass) has the interface of mergelab.agents.learner.Learner:
+    # the harness acts, logs and saves through it without asking what it is.
     def _learn(self, until: int) -> None:  # pragma: no cover - abstract
         """Act and learn until ``env_steps == until`` or :meth:`_after_step` says stop."""
         raise NotImplementedError
 
-    def _agent_row(self) -> dict:  # pragma: no cover - abstract
-        """The log columns of the agent (losses, lambda, alpha, qc, updates) for the epoch that ends."""
+    def _epoch_eta(self) -> float:  # pragma: no cover - abstract
+        """The ``eta`` column of the epoch that ends."""
         raise NotImplementedError
 
     def _agent_state(self) -> dict:  # pragma: no cover - abstract
-        """The agent's part of ``checkpoint.pt`` (tensors and plain data)."""
+        """The learner's and the loop's part of ``checkpoint.pt`` (tensors and plain data)."""
         raise NotImplementedError
 
     def _load_agent_state(self, state: dict, path: Path) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _policy_state(self) -> dict:  # pragma: no cover - abstract
+    def _agent_row(self) -> dict:
+        """The log columns of the learner (losses, lambda, alpha, qc, updates) and ``eta``, for the epoch."""
+        return {**self.learner.stats(self._epoch_mean), "eta": self._epoch_eta()}
+
+    def _policy_state(self) -> dict:
         """The policy network for ``policy.pt``: ``obs_dim``, ``n_actions``, ``hidden_sizes``, weights."""
-        raise NotImplementedError
+        return self.learner.policy_state()
 
-    def _greedy_action(self, obs: np.ndarray) -> int:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _greedy_action(self, obs: np.ndarray) -> int:
+        return int(self.learner.act(obs, greedy=True))
 
-    def _agent_description(self) -> dict:  # pragma: no cover - abstract
-        """What ``config.json`` says of the agent (its hyperparameters, implementation)."""
-        raise NotImplementedError
+    def _agent_description(self) -> dict:
+        """What ``config.json`` says of the learner: its hyperparameters and sizes."""
+        config = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.learner.config).items()}
+        return {"agent": config, "obs_dim": self.learner.obs_dim, "n_actions": self.learner.n_actions}
 
     # ------------------------------------------------------------ per step
     def _after_step(self) -> bool:

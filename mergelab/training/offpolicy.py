@@ -1,4 +1,4 @@
-"""The replay-buffer learners in the harness: the SACD presets and Dueling DQN (paper Algorithm 2).
+"""The replay-buffer learners in the harness: the SACD variants and Dueling DQN (paper Algorithm 2).
 
 One decision of Algorithm 2 (:meth:`OffPolicyTrainer.step`):
 
@@ -33,38 +33,36 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mergelab.agents import SACD, NonFiniteLossError, SACDConfig
-from mergelab.agents.dqn import DuelingDQN
+from mergelab.agents.sacd import NonFiniteLossError
 from mergelab.training.config import TrainConfig
 from mergelab.training.harness import Harness, TrainingDiverged, episode_seed
 
 
 class OffPolicyTrainer(Harness):
-    """SACD presets (plain, risk-conditioned) and Dueling DQN, one decision at a time."""
+    """The replay-buffer learners (:class:`~mergelab.agents.learner.OffPolicyLearner`: the SACD variants,
+    plain or risk-conditioned, and Dueling DQN), one decision at a time."""
 
     STATE_KEYS = Harness.STATE_KEYS + ("agent", "buffer", "episode", "obs", "rng")
 
     def __init__(self, config: TrainConfig, out=None, _resuming: bool = False):
         super().__init__(config, out)
-        if self.method.trainer != "offpolicy":
-            raise ValueError(f"algo={config.algo!r} is trained by the {self.method.trainer!r} trainer")
+        if self.method.trainer_cls is not OffPolicyTrainer:
+            raise ValueError(f"algo={config.algo!r} is trained by {self.method.trainer}, not by this loop")
         self.env = self.make_env()
         torch.manual_seed(config.seed)
         np.random.seed(config.seed)
         random.seed(config.seed)
-        self.agent = self._make_agent()
-        self.buffer = self.agent.make_buffer(seed=config.seed + 1)
+        learner = self.method.learner_cls(config.risk_conditioned)  # the registry names it
+        self.learner = learner.from_spaces(self.env.observation_space, self.env.action_space, config.agent_config(),
+                                           seed=config.seed)
+        self.buffer = self.learner.make_buffer(seed=config.seed + 1)
         self.rng = np.random.default_rng([config.seed, 7])  # warm-up actions
         self._start_episode()
 
-    def _make_agent(self):
-        cfg, spaces = self.config, (self.env.observation_space, self.env.action_space)
-        if cfg.risk_conditioned:
-            from mergelab.agents.risk import RiskConditionedSACD
-
-            return RiskConditionedSACD.from_spaces(*spaces, cfg.agent_config(), seed=cfg.seed)
-        cls = SACD if self.method.config_cls is SACDConfig else DuelingDQN  # the two learners of this trainer
-        return cls.from_spaces(*spaces, cfg.agent_config(), seed=cfg.seed)
+    @property
+    def agent(self):
+        """The learner (:class:`~mergelab.agents.sacd.SACD`, its risk-conditioned variant, or Dueling DQN)."""
+        return self.learner
 
     def _start_episode(self) -> None:
         self.obs, info = self.env.reset(seed=episode_seed(self.config.seed, self.episodes))
@@ -74,26 +72,26 @@ class OffPolicyTrainer(Harness):
     # ---------------------------------------------------------------- step
     def step(self) -> None:
         """One decision of Algorithm 2 and its updates. Raises NonFiniteLossError on a bad loss."""
-        cfg = self.agent.config
+        cfg = self.learner.config
         obs = self.obs
         if self.env_steps < cfg.learning_starts:
-            raw = int(self.rng.integers(self.agent.n_actions))
+            raw = int(self.rng.integers(self.learner.n_actions))
         else:
-            raw = int(self.agent.act(obs))
+            raw = int(self.learner.act(obs))
         next_obs, reward, terminated, truncated, info = self.env.step(raw)
         shield = info.get("shield")
         executed = int(shield["executed"]) if shield else raw
         self._record_step(raw, reward, info)
-        stored = raw if getattr(cfg, "stored_action", "executed") == "proposed" else executed
+        stored = raw if cfg.stored_action == "proposed" else executed
         self.buffer.add(obs, stored, float(reward), float(info["cost"]), next_obs, terminated, truncated,
                         eta=self.ep["eta"])
         self.env_steps += 1
         if (self.env_steps >= cfg.learning_starts and len(self.buffer) > 0
                 and self.env_steps % cfg.update_every == 0):
             for _ in range(cfg.gradient_steps):
-                self._add_update_stats(self.agent.update(self.buffer.sample(cfg.batch_size, self.agent.device)))
+                self._add_update_stats(self.learner.update(self.buffer.sample(cfg.batch_size, self.learner.device)))
         if terminated or truncated:
-            self.agent.end_episode(self.ep["cost"], self.ep["eta"])
+            self.learner.end_episode(self.ep["cost"], self.ep["eta"])
             self._end_episode(info)
             self._start_episode()
         else:
@@ -110,37 +108,19 @@ class OffPolicyTrainer(Harness):
             if not self._after_step():
                 return
 
-    def _greedy_action(self, obs: np.ndarray) -> int:
-        return int(self.agent.act(obs, greedy=True))
-
     # ---------------------------------------------------------------- log
-    def _agent_row(self) -> dict:
-        per = self._epoch_mean
+    def _epoch_eta(self) -> float:
+        """The mean limit of the stored transitions: what the multiplier meets in expectation."""
         n = len(self.buffer)
-        row = {"lambda": self.agent.lambda_, "alpha": self.agent.alpha,
-               "q_loss": (per("q1_loss") + per("q2_loss")) / 2, "cost_loss": per("cost_loss"),
-               "policy_loss": per("policy_loss"), "alpha_loss": per("alpha_loss"), "entropy": per("entropy"),
-               "qc": per("qc_mean"), "updates": self.agent.updates,
-               # the mean limit of the stored transitions: what the multiplier meets in expectation
-               "eta": float(self.buffer.etas[:n].mean()) if n else self.ep["eta"]}
-        if isinstance(self.agent, DuelingDQN):  # one Q network: its loss is q1_loss
-            row["q_loss"] = per("q1_loss")
-        return row
-
-    def _agent_description(self) -> dict:
-        return {"agent": _plain(self.agent.config), "obs_dim": self.agent.obs_dim, "n_actions": self.agent.n_actions}
+        return float(self.buffer.etas[:n].mean()) if n else self.ep["eta"]
 
     # ---------------------------------------------------------------- state
-    def _policy_state(self) -> dict:
-        state = self.agent.policy_state()
-        return {**state, "hidden_sizes": tuple(self.agent.config.hidden_sizes)}
-
     def _agent_state(self) -> dict:
         buf = {k: (str(v) if v.dtype.kind in "US" else torch.from_numpy(np.array(v, copy=True)))
                for k, v in self.buffer.state_dict().items()}
         np_state, py_state = np.random.get_state(), random.getstate()
         return {
-            "agent": self.agent.state_dict(), "policy": self.agent.policy_state(), "buffer": buf,
+            "agent": self.learner.state_dict(), "policy": self.learner.policy_state(), "buffer": buf,
             "episode": json.dumps(self.ep),
             "obs": torch.from_numpy(np.asarray(self.obs, dtype=np.float32).copy()),
             "rng": {"trainer": json.dumps(self.rng.bit_generator.state),
@@ -151,7 +131,7 @@ class OffPolicyTrainer(Harness):
 
     def _load_agent_state(self, state: dict, path: Path) -> None:
         try:
-            self.agent.load_state_dict(state["agent"])
+            self.learner.load_state_dict(state["agent"])
             self.buffer.load_state_dict({k: (np.array(v) if isinstance(v, str) else v.numpy())
                                          for k, v in state["buffer"].items()})
             ep = json.loads(state["episode"])
@@ -182,12 +162,6 @@ class OffPolicyTrainer(Harness):
             raise RuntimeError(f"replaying episode {self.episodes} reached another state than the checkpoint's: "
                                "the environment is not deterministic given its seed and actions")
         self.ep = ep
-
-
-def _plain(config) -> dict:
-    from dataclasses import asdict
-
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(config).items()}
 
 
 __all__ = ["OffPolicyTrainer"]

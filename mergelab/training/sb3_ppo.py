@@ -11,6 +11,10 @@ beside the others':
   PPO ignored), then :class:`RewardMinusCost` and :class:`SeededEpisodes`
   (episode ``k`` uses :func:`~mergelab.training.harness.episode_seed` ``(seed, k)``,
   the scenes every other method trains on);
+* **learner and loop**: :class:`SB3PPO` is the adapter that gives SB3's PPO the learner interface
+  of every method (:class:`~mergelab.agents.learner.Learner`: act, update, stats, state, load), and
+  :class:`PPOTrainer` runs SB3's own ``learn`` loop with the update through it: SB3 collects a
+  rollout of ``n_steps``, then ``SB3PPO.update`` runs one PPO phase on it;
 * **log**: an SB3 callback feeds every environment step to the harness. ``q_loss``
   holds SB3's ``train/value_loss``, ``policy_loss`` its ``train/policy_gradient_loss``
   and ``entropy`` minus its ``train/entropy_loss`` (means over the PPO phases that
@@ -36,14 +40,14 @@ rollout early; that partial rollout is not trained on).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from mergelab.agents.ppo import policy_state_from_sb3
+from mergelab.agents.ppo import PPOConfig, policy_state_from_sb3
+from mergelab.agents.sacd import NonFiniteLossError
 from mergelab.training.config import TrainConfig
 from mergelab.training.harness import Harness, TrainingDiverged, episode_seed
 from mergelab.training.logs import nanmean
@@ -86,14 +90,91 @@ class SeededEpisodes(gym.Wrapper):
         return self.env.reset(seed=s, options=options)
 
 
+class SB3PPO:
+    """Stable-Baselines3's PPO as a :class:`~mergelab.agents.learner.Learner` (the adapter the harness trains).
+
+    ``update`` is one PPO phase (``n_epochs`` passes of minibatches) on the rollout SB3 has
+    collected in its own buffer, and returns SB3's logged losses; ``state_dict`` holds tensors and
+    counters only (the policy's and the optimiser's ``state_dict``), never SB3's pickled zip.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        The environment SB3 collects its rollouts from.
+    config : PPOConfig
+    seed : int
+    """
+
+    STATS = {"value_loss": "train/value_loss", "policy_loss": "train/policy_gradient_loss",
+             "entropy": "train/entropy_loss"}
+    """The statistics of :meth:`update` and the SB3 log keys they come from (entropy: minus SB3's entropy loss)."""
+
+    def __init__(self, env: gym.Env, config: PPOConfig, seed: int = 0):
+        sb3 = _require_sb3()
+        self.config = config
+        with torch.random.fork_rng():  # SB3 seeds torch globally; the caller's torch RNG stays as it was
+            self.model = sb3.PPO("MlpPolicy", env, seed=seed, verbose=0, **config.sb3_kwargs())
+        base = env.unwrapped
+        self.obs_dim, self.n_actions = int(np.prod(base.observation_space.shape)), int(base.action_space.n)
+
+    @property
+    def updates(self) -> int:
+        """SB3's count of gradient steps (``_n_updates``)."""
+        return int(self.model._n_updates)
+
+    def act(self, obs: np.ndarray, greedy: bool = False) -> int:
+        action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=greedy)
+        return int(np.asarray(action).reshape(-1)[0])
+
+    def update(self, rollout) -> dict[str, float]:
+        """One PPO phase on ``rollout`` (SB3's own rollout buffer, just filled); SB3's losses of it.
+
+        Raises
+        ------
+        NonFiniteLossError
+            If a loss is NaN or infinite (SB3 has already stepped: ``applied=True``).
+        """
+        if rollout is not self.model.rollout_buffer:
+            raise ValueError("SB3's PPO trains on the rollout buffer it collected (model.rollout_buffer)")
+        self.model.train()
+        logged = self.model.logger.name_to_value
+        stats = {k: logged.get(key, math.nan) for k, key in self.STATS.items()}
+        stats["entropy"] = -stats["entropy"]
+        for name, value in stats.items():
+            if not math.isfinite(value):
+                raise NonFiniteLossError(name, value, self.updates, applied=True)
+        return stats
+
+    def end_episode(self, cost: float, eta: float) -> None:
+        """A training episode ended (nothing to remember: the cost is in the reward)."""
+
+    def stats(self, mean) -> dict[str, float]:
+        """``q_loss`` is SB3's value loss, ``policy_loss`` its policy-gradient loss, ``entropy`` the policy's."""
+        return {"q_loss": mean("value_loss"), "policy_loss": mean("policy_loss"), "entropy": mean("entropy"),
+                "updates": self.updates}
+
+    def state_dict(self) -> dict:
+        policy = self.model.policy
+        return {"policy": {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()},
+                "optimizer": policy.optimizer.state_dict(),
+                "num_timesteps": int(self.model.num_timesteps), "n_updates": self.updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.policy.load_state_dict(state["policy"])
+        self.model.policy.optimizer.load_state_dict(state["optimizer"])
+        self.model.num_timesteps = int(state["num_timesteps"])
+        self.model._n_updates = int(state["n_updates"])
+
+    def policy_state(self) -> dict:
+        """The actor's weights in mergelab's format (:func:`mergelab.agents.ppo.load_ppo_policy`)."""
+        return policy_state_from_sb3(self.model.policy, self.obs_dim, self.n_actions, self.config.hidden_sizes)
+
+
 def _callback(trainer: "PPOTrainer"):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class HarnessCallback(BaseCallback):
-        """Feeds every environment step and every finished PPO phase to the trainer."""
-
-        def _on_rollout_start(self) -> None:
-            trainer._collect_losses()
+        """Feeds every environment step of a rollout to the trainer."""
 
         def _on_step(self) -> bool:
             return trainer._on_env_step(self.locals)
@@ -103,50 +184,45 @@ def _callback(trainer: "PPOTrainer"):
 
 class PPOTrainer(Harness):
     """SB3 PPO in the harness (``algo="ppo"``; ``config.agent`` holds :class:`~mergelab.agents.ppo.PPOConfig`
-    overrides)."""
+    overrides): SB3 collects each rollout, the learner's :meth:`SB3PPO.update` trains on it."""
 
     STATE_KEYS = Harness.STATE_KEYS + ("ppo",)
 
     def __init__(self, config: TrainConfig, out=None, _resuming: bool = False, _first_episode: int = 0):
         super().__init__(config, out)
-        if self.method.trainer != "ppo":
-            raise ValueError(f"algo={config.algo!r}: PPOTrainer trains 'ppo' only")
-        sb3 = _require_sb3()
-        self.ppo_config = config.agent_config()
+        if self.method.trainer_cls is not PPOTrainer:
+            raise ValueError(f"algo={config.algo!r} is trained by {self.method.trainer}, not by this loop")
         self.env = SeededEpisodes(RewardMinusCost(self.make_env()), config.seed, _first_episode)
-        with torch.random.fork_rng():  # SB3 seeds torch globally; the caller's torch RNG stays as it was
-            self.model = sb3.PPO("MlpPolicy", self.env, seed=config.seed, verbose=0,
-                                 **self.ppo_config.sb3_kwargs())
-        base = self.env.unwrapped
-        self.obs_dim, self.n_actions = int(np.prod(base.observation_space.shape)), int(base.action_space.n)
-        self._seen_updates = 0
+        self.learner = self.method.learner_cls()(self.env, config.agent_config(), config.seed)
         self._new_episode(math.nan, math.nan)
+
+    @property
+    def model(self):
+        """SB3's PPO."""
+        return self.learner.model
 
     # ------------------------------------------------------------ learning
     def _learn(self, until: int) -> None:
+        """SB3's ``learn`` loop, with the update through the learner: collect a rollout, then one PPO phase."""
+        model = self.model
         try:
-            self.model.learn(total_timesteps=until - self.env_steps, callback=_callback(self),
-                             reset_num_timesteps=False, progress_bar=False)
+            total, callback = model._setup_learn(until - self.env_steps, _callback(self), reset_num_timesteps=False,
+                                                 tb_log_name="PPO")
+            callback.on_training_start(locals(), globals())
+            while model.num_timesteps < total:
+                if not model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps):
+                    break  # the harness stopped: the partial rollout is not trained on
+                model._update_current_progress_remaining(model.num_timesteps, total)
+                self._add_update_stats(self.learner.update(model.rollout_buffer))
+            callback.on_training_end()
+        except NonFiniteLossError as err:
+            raise TrainingDiverged(f"training stopped at env step {self.env_steps}: PPO {err.name} is "
+                                   f"{err.value}") from err
         except ValueError as err:  # torch's Categorical refuses NaN logits before a loss is logged
-            if all(torch.isfinite(p).all() for p in self.model.policy.parameters()):
+            if all(torch.isfinite(p).all() for p in model.policy.parameters()):
                 raise
             raise TrainingDiverged(f"training stopped at env step {self.env_steps}: PPO's weights "
                                    f"became non-finite ({err})") from err
-
-    def _collect_losses(self) -> None:
-        """After a PPO phase: add SB3's logged losses to the epoch (called at each rollout start)."""
-        if int(self.model._n_updates) == self._seen_updates:
-            return
-        self._seen_updates = int(self.model._n_updates)
-        v = self.model.logger.name_to_value
-        vals = {"value_loss": v.get("train/value_loss", math.nan),
-                "policy_loss": v.get("train/policy_gradient_loss", math.nan),
-                "entropy": -v.get("train/entropy_loss", math.nan)}
-        bad = [k for k, x in vals.items() if not math.isfinite(x)]
-        if bad:
-            raise TrainingDiverged(f"training stopped at env step {self.env_steps}: PPO {bad[0]} is "
-                                   f"{vals[bad[0]]}")
-        self._add_update_stats(vals)
 
     def _on_env_step(self, local: dict) -> bool:
         info, done = local["infos"][0], bool(local["dones"][0])
@@ -156,44 +232,27 @@ class PPOTrainer(Harness):
             rho = float(info["rho"])
             self.ep["rho"], self.ep["eta"] = rho, self.episode_eta(rho, info)
             self._end_episode(info)
+            self.learner.end_episode(self.ep["cost"], self.ep["eta"])
             self._new_episode(math.nan, math.nan)
         return self._after_step()
 
-    def _greedy_action(self, obs: np.ndarray) -> int:
-        action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
-        return int(np.asarray(action).reshape(-1)[0])
-
     # ------------------------------------------------------------ log
-    def _agent_row(self) -> dict:
-        per, nan = self._epoch_mean, math.nan
-        eps = self.epoch["episodes"]
-        return {"lambda": nan, "alpha": nan, "q_loss": per("value_loss"), "cost_loss": nan,
-                "policy_loss": per("policy_loss"), "alpha_loss": nan, "entropy": per("entropy"),
-                "eta": nanmean([e["eta"] for e in eps]), "qc": nan, "updates": int(self.model._n_updates)}
+    def _epoch_eta(self) -> float:
+        """The mean cost limit of the epoch's episodes (logged, not used)."""
+        return nanmean([e["eta"] for e in self.epoch["episodes"]])
 
     def _agent_description(self) -> dict:
-        return {"agent": asdict(self.ppo_config), "obs_dim": self.obs_dim, "n_actions": self.n_actions,
+        return {**super()._agent_description(),
                 "implementation": f"stable-baselines3 {_require_sb3().__version__} PPO('MlpPolicy')",
                 "reward": "r - c (RewardMinusCost)", "resume": "continues from the saved weights; not bit-exact"}
 
     # ------------------------------------------------------------ state
-    def _policy_state(self) -> dict:
-        """The actor's weights in mergelab's format (:func:`mergelab.agents.ppo.load_ppo_policy`)."""
-        return policy_state_from_sb3(self.model.policy, self.obs_dim, self.n_actions, self.ppo_config.hidden_sizes)
-
     def _agent_state(self) -> dict:
-        policy = self.model.policy
-        return {"ppo": {"policy": {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()},
-                        "optimizer": policy.optimizer.state_dict(),
-                        "num_timesteps": int(self.model.num_timesteps), "n_updates": int(self.model._n_updates)}}
+        return {"ppo": self.learner.state_dict()}
 
     def _load_agent_state(self, state: dict, path: Path) -> None:
-        ppo = state["ppo"]
         try:
-            self.model.policy.load_state_dict(ppo["policy"])
-            self.model.policy.optimizer.load_state_dict(ppo["optimizer"])
-            self.model.num_timesteps = int(ppo["num_timesteps"])
-            self.model._n_updates = self._seen_updates = int(ppo["n_updates"])
+            self.learner.load_state_dict(state["ppo"])
         except (KeyError, TypeError, ValueError, RuntimeError) as err:
             raise ValueError(f"{path}: the PPO state is malformed ({type(err).__name__}: {err})") from None
         if self.model.num_timesteps != self.env_steps:
@@ -202,4 +261,4 @@ class PPOTrainer(Harness):
         self.env.next_episode = self.episodes  # the interrupted episode restarts from its seed
 
 
-__all__ = ["PPOTrainer", "RewardMinusCost", "SeededEpisodes"]
+__all__ = ["PPOTrainer", "RewardMinusCost", "SB3PPO", "SeededEpisodes"]

@@ -9,8 +9,8 @@ The public entry points::
 
 Every method (:data:`~mergelab.training.methods.METHODS`) runs in the one harness of
 :mod:`mergelab.training.harness` (episodes, cost limits, logs, evaluation during
-training, checkpoints, resuming, Ctrl-C), with the learning supplied by its
-trainer: :class:`~mergelab.training.offpolicy.OffPolicyTrainer` for the SACD presets
+training, checkpoints, resuming, Ctrl-C), with the learner and the loop its registry
+entry names: :class:`~mergelab.training.offpolicy.OffPolicyTrainer` for the SACD variants
 and Dueling DQN, :class:`~mergelab.training.sb3_ppo.PPOTrainer` for PPO.
 
 **Cost limit.** ``cost_limit=ETA`` fixes eta. ``risk=R`` (default 50, a neutral
@@ -31,24 +31,20 @@ from mergelab.training.config import TrainConfig, parse_overrides
 from mergelab.training.harness import (EVAL_COLUMNS, EVAL_SEED_BASE, LOG_COLUMNS, Harness, TrainingDiverged,
                                   TrainingInterrupted, TrainResult, episode_seed)
 from mergelab.training.methods import METHODS, get_method, method_names
-from mergelab.training.offpolicy import OffPolicyTrainer
-from mergelab.training.sb3_ppo import PPOTrainer
 
-TRAINERS: dict[str, type[Harness]] = {"offpolicy": OffPolicyTrainer, "ppo": PPOTrainer}
-"""The trainer of each :attr:`Method.trainer <mergelab.training.methods.Method.trainer>` kind."""
 RUN_FILES = ("checkpoint.pt", "policy.pt", "log.csv", "eval_log.csv", "config.json")
 """What a run directory holds; a fresh run refuses a directory with any of them (unless forced)."""
 
 
 def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None) -> Harness:
-    """The trainer of ``config.algo`` (a fresh run)."""
-    return TRAINERS[config.method.trainer](config, out)
+    """The trainer of ``config.algo`` (a fresh run): the loop its method names."""
+    return config.method.trainer_cls(config, out)
 
 
 def resume_trainer(out: str | os.PathLike, **changes) -> Harness:
     """The trainer continuing the run in ``out`` (any method); see :meth:`Harness.resume`."""
     state = ckpt.load(Path(out) / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
-    return TRAINERS[get_method(state.get("method")).trainer].resume(out, **changes)
+    return get_method(state.get("method")).trainer_cls.resume(out, **changes)
 
 
 def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:

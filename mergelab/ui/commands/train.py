@@ -18,12 +18,12 @@ def _methods_epilog() -> str:
 def register(subparsers) -> None:
     # the methods (and torch beneath them) are imported only when train's own help or --algo needs them
     p = subparsers.add_parser(
-        "train", allow_abbrev=False, help="train one method of the comparison (SACD presets, Dueling DQN, PPO) in the merge scenario",
+        "train", allow_abbrev=False, help="train one method of the comparison (SACD variants, Dueling DQN, PPO) in the merge scenario",
         description="Train one method and write config.json, log.csv (one row per epoch), "
         "checkpoint.pt (everything, to resume) and policy.pt (the policy alone) to --out. "
         "eta is --cost-limit, or the fuzzy module's cost_limit(rho, --risk) of each episode's density "
         "(default --risk 50, a neutral user); the constraint-free methods (sacd, dueling-dqn, ppo) learn on "
-        "reward - cost and only log it. The SACD presets and dueling-dqn are deterministic on the CPU for a "
+        "reward - cost and only log it. The SACD variants and dueling-dqn are deterministic on the CPU for a "
         "given seed and --threads and resume exactly; ppo is Stable-Baselines3's (installed with the test "
         "extra) and its resume continues from the saved model but is not bit-exact.",
         formatter_class=deferred_epilog(_methods_epilog))
