@@ -40,8 +40,8 @@ HOMES = {
         "SEED_DIR_PREFIX")},
     "COLLECTED_FILES": "mergestudy.experiments.collect",
     "SWEEP_STATUS_FILE": "mergestudy.experiments.sweep", "CAMPAIGN_STATUS_FILE": "mergestudy.experiments.campaign",
-    # presets: the methods, and the campaigns
-    "PRESETS": "mergelab.agents.presets", "CAMPAIGN_PRESETS": "mergestudy.experiments.campaign",
+    # presets: the campaigns (the methods are the registry, mergelab.training.methods.METHODS)
+    "CAMPAIGN_PRESETS": "mergestudy.experiments.campaign",
 }
 """Where each constant of the shields, densities, seed bands and run files is defined."""
 TWO_MEANINGS = {"DIGITS": {"mergestudy.claims.verdicts", "mergestudy.studies.risk_dial"}}
