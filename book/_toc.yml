@@ -8,10 +8,10 @@ parts:
       - file: lessons/02_fuzzy_cost_limits
       - file: lessons/03_bicycle_mpc
       - file: lessons/04_measuring_policies
-      - file: lessons/04_action_shield
-      - file: lessons/05_lagrangian_sacd
-      - file: lessons/06_baselines_and_ablations
-      - file: lessons/07_human_aligned_merging
+      - file: lessons/05_action_shield
+      - file: lessons/06_lagrangian_sacd
+      - file: lessons/07_baselines_and_ablations
+      - file: lessons/08_human_aligned_merging
   - caption: Reference
     chapters:
       - file: docs/modelling

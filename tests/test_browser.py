@@ -272,7 +272,7 @@ def test_fuzzy_panel_risk_slider_changes_eta(browser, lab):
 
 
 def test_shield_explorer_step_slider_changes_the_state(browser, lab):
-    lesson = "04_action_shield.ipynb"
+    lesson = "05_action_shield.ipynb"
     nb = lab["root"] / "lessons" / lesson
     widget_cell = _cell_index(nb, "ShieldExplorer(")
     page = _new_page(browser)

@@ -125,14 +125,14 @@ def _success(rows: list) -> float:
 
 
 def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_records():
-    """The results document and lesson 06 say in words how σ = 10's and the generalisation grid's failed episodes
+    """The results document and lesson 07 say in words how σ = 10's and the generalisation grid's failed episodes
     fail; every number they quote is recomputed here from the committed per-episode records."""
     from mergestudy.studies.sigma_and_generalisation import failure_breakdown
 
     root = DATA.parent
     results = _words((root / "docs" / "results.md").read_text())
     lesson = _words(" ".join("".join(c["source"]) for c in json.loads(
-        (root / "lessons" / "06_baselines_and_ablations.ipynb").read_text())["cells"] if c["cell_type"] == "markdown"))
+        (root / "lessons" / "07_baselines_and_ablations.ipynb").read_text())["cells"] if c["cell_type"] == "markdown"))
 
     s10 = _rows("sensitivity/sigma10", ("high", "medium", "low"))
     b = failure_breakdown(s10)

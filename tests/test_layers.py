@@ -23,7 +23,8 @@ LAYERS = {
     "mergestudy": (("paper", "stats"), ("tables",), ("experiments",), ("claims", "studies"),
                    ("reports", "figures"), ("commands",)),
 }
-METHOD_ONLY_LESSONS = ("01", "02", "03", "04")
+METHOD_ONLY_LESSONS = ("01", "02", "03", "04", "05")
+"""The lessons up to the action shield build the method and read no campaign: they import only mergelab."""
 
 
 def module_name(path: Path) -> str:
@@ -143,7 +144,7 @@ def test_no_import_cycle():
 
 @pytest.mark.parametrize("number", METHOD_ONLY_LESSONS)
 def test_early_lessons_import_only_the_method(number):
-    notebooks = sorted((REPO / "lessons").glob(f"{number}_*.ipynb"))  # two lessons may share a number
+    notebooks = sorted((REPO / "lessons").glob(f"{number}_*.ipynb"))
     assert notebooks, f"no lesson {number}"
     for notebook in notebooks:
         code = "\n".join("".join(c["source"]) for c in json.loads(notebook.read_text())["cells"]

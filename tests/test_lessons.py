@@ -29,7 +29,7 @@ from checking import SHORTCUT  # noqa: E402
 NOTEBOOKS = lessons()
 IDS = [p.stem for p in NOTEBOOKS]
 CITATION = "arXiv:2503.02624"
-HINTED = {"01", "02", "03", "04_measuring_policies"}
+HINTED = {"01", "02", "03", "04"}
 """Lessons whose every wrong answer names the hint it must get (the others need only a ✗): a number
 names every lesson of that number, a file stem one lesson."""
 MIN_FUNCTION_LINES = 5

@@ -77,7 +77,7 @@ ORDERS: tuple[Order, ...] = (
 GOALS = (("row", "§VIII-A, Table IV", "SACD-λ-TM at medium density: 99.5 % success, collision rate 0.005, average "
           "cost 0.02, 11.46 s", "results", _TM, "medium",
           tuple((m, "=", paper.paper_value(_TM, m, "medium")) for m in paper.METRICS)),
-         ("horizon-row", "lesson 04 (the horizon shield)", "SACD-λ-TM behind mergelab's horizon shield should keep "
+         ("horizon-row", "lesson 05 (the horizon shield)", "SACD-λ-TM behind mergelab's horizon shield should keep "
           "the paper's medium-density row: success ≥ 99 %, collision rate ≤ 0.005", "shield", "horizon", "medium",
           (("success_rate", ">=", 99.0), ("collision_rate", "<=", 0.005))))
 """``(id, source, words, part, method, density, ((metric, op, value), ...))``; ``"="``: the paper's ``value``

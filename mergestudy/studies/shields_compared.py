@@ -9,7 +9,7 @@ command line):
   the horizon shield; the collision rate with its Wilson interval and the
   interventions per situation;
 * :func:`theorem1_table`: :func:`mergelab.sim.theorem1.check_theorem1` for each
-  shield, with lesson 04's settings by default (random policy, medium density,
+  shield, with lesson 05's settings by default (random policy, medium density,
   100 states, 8 rollouts, gamma = 0.99, seed 0), and the fraction per situation.
 
 Run as ``python -m mergestudy.studies.shields_compared collisions|theorem1 [--json PATH]``.

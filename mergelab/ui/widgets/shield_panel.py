@@ -1,4 +1,4 @@
-"""Pictures and an ipywidgets control for the action shield (lesson 04).
+"""Pictures and an ipywidgets control for the action shield (lesson 05).
 
 * :func:`stage` places the ego and a few main-lane vehicles by hand (the
   constructed states of the lesson's three situations and of the tests);
