@@ -81,6 +81,17 @@ class OffPolicyTrainer(Harness):
         else:
             raw = int(self.agent.act(obs))
         next_obs, reward, terminated, truncated, info = self.env.step(raw)
+        self._learn_from(obs, raw, reward, next_obs, terminated, truncated, info)
+        if terminated or truncated:
+            self._start_episode()
+        else:
+            self.obs = next_obs
+
+    def _learn_from(self, obs, raw: int, reward: float, next_obs, terminated: bool, truncated: bool,
+                    info: dict) -> None:
+        """Steps 3-4 of one decision: store its transition, run the updates that are due, and close the
+        episode it ended (``info`` needs ``cost``, ``shield``, and at an episode end ``success`` and ``crashed``)."""
+        cfg = self.agent.config
         shield = info.get("shield")
         executed = int(shield["executed"]) if shield else raw
         self._record_step(raw, reward, info)
@@ -96,9 +107,6 @@ class OffPolicyTrainer(Harness):
             if hasattr(self.agent, "record_episode"):
                 self.agent.record_episode(self.ep["cost"], self.ep["eta"])
             self._end_episode(info)
-            self._start_episode()
-        else:
-            self.obs = next_obs
 
     def _learn(self, until: int) -> None:
         while True:
