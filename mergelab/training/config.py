@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from mergelab.agents.presets import PRESETS
 from mergelab.core.eta import CostLimitRule
 from mergelab.training.methods import METHODS, Method, get_method
 from mergelab.sim.density import parse_density
@@ -23,6 +24,8 @@ RISK_RANGE = (0.0, 100.0)
 """Risk preferences [%] a risk-conditioned policy is trained over (drawn uniformly per episode)."""
 SHIELD_CHOICES = ("auto", "none", *SHIELDS)
 """``TrainConfig.shield``: the method's own (``auto``), none, or a shield by name."""
+COLLECT_MODES = ("sync", "async")
+"""``TrainConfig.collect``: the paper's loop (``sync``) or an actor process beside the learner (``async``)."""
 
 
 def positive_int(name: str, value, maximum: int | None = None) -> int:
@@ -73,6 +76,14 @@ class TrainConfig:
         Greedy evaluation every this many environment steps (0: never), into ``eval_log.csv``.
     eval_episodes : int
         Episodes per evaluation during training.
+    collect : str
+        ``"sync"`` (default, the paper's loop: act, step, store, update, one after the other) or
+        ``"async"`` (SACD methods: an actor process collects each block of ``block_steps`` steps with
+        the weights the learner had one block earlier, while the learner updates on the blocks before;
+        :mod:`mergelab.training.async_offpolicy`). Same updates per step; not the paper's loop.
+    block_steps : int
+        Environment steps per block of the ``async`` collection *(ours: 100; see
+        docs/modelling.md#two-core-collection)*.
     """
 
     algo: str = "sacd-lag-tm"
@@ -90,11 +101,14 @@ class TrainConfig:
     risk_conditioned: bool = False
     eval_every: int = 0
     eval_episodes: int = 20
+    collect: str = "sync"
+    block_steps: int = 100
 
     def __post_init__(self) -> None:
         method = get_method(self.algo)  # raises ValueError listing the names
         self.density = parse_density(self.density)
         self._check_counts()
+        self._check_collect(method)
         self._check_cost_limit(method)
         self._check_shield(method)
         self._check_agent(method)
@@ -114,6 +128,14 @@ class TrainConfig:
         if not isinstance(self.risk_conditioned, (bool, np.bool_)):
             raise ValueError(f"risk_conditioned={self.risk_conditioned!r}; expected True or False")
         self.risk_conditioned = bool(self.risk_conditioned)
+
+    def _check_collect(self, method: Method) -> None:
+        if self.collect not in COLLECT_MODES:
+            raise ValueError(f"collect={self.collect!r}; expected one of {list(COLLECT_MODES)}")
+        if self.collect == "async" and method.name not in PRESETS:
+            raise ValueError(f"collect='async' needs a SACD method ({', '.join(PRESETS)}); {self.algo!r} "
+                             "collects synchronously only")
+        self.block_steps = positive_int("block_steps", self.block_steps, MAX_STEPS)
 
     def _check_cost_limit(self, method: Method) -> None:
         if self.risk_conditioned:
@@ -184,6 +206,14 @@ class TrainConfig:
                     "density": "each episode's rho", "function": "mergelab.core.fuzzy.cost_limit(rho, risk)",
                     "input": "eta / 0.1 appended to the observation (mergelab.sim.eta_observation.EtaObservation)"}
         return self.cost_limit_rule().describe()
+
+    def collection(self) -> str:
+        """How the run collects its data, for ``config.json``."""
+        if self.collect == "sync":
+            return "sync: act, step, store and update one after the other in one process (the paper's loop)"
+        return (f"async: an actor process collects block k (steps [{self.block_steps}k, {self.block_steps}(k+1))) "
+                "with the policy the learner had when it began block k-1, while the learner stores and updates "
+                "on block k-1; the same updates per step as sync, the data lagging one block")
 
     def conditioning(self) -> dict | None:
         """Arguments of the eta observation wrapper (None: the policy does not see eta)."""

@@ -431,6 +431,7 @@ class Harness:
                "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32), drawn again "
                                 "outside the report seeds' bands",
                "eval_seeds": f"{EVAL_SEED_BASE} + i" if self.config.eval_every else None,
+               "collection": self.config.collection(),
                "eval_wall_time": self.eval_wall_time, "log_columns": list(LOG_COLUMNS),
                **provenance(self.config.threads), "segments": history}
         self._config_doc = doc

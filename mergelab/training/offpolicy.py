@@ -43,11 +43,16 @@ class OffPolicyTrainer(Harness):
     """SACD presets (plain, risk-conditioned) and Dueling DQN, one decision at a time."""
 
     STATE_KEYS = Harness.STATE_KEYS + ("agent", "buffer", "episode", "obs", "rng")
+    COLLECT = "sync"
+    """The ``TrainConfig.collect`` this class runs (the asynchronous one is its subclass)."""
 
     def __init__(self, config: TrainConfig, out=None, _resuming: bool = False):
         super().__init__(config, out)
         if self.method.trainer != "offpolicy":
             raise ValueError(f"algo={config.algo!r} is trained by the {self.method.trainer!r} trainer")
+        if config.collect != self.COLLECT:
+            raise ValueError(f"collect={config.collect!r} is run by another trainer than {type(self).__name__}; "
+                             "build it with mergelab.training.trainer.make_trainer (or resume_trainer)")
         self.env = self.make_env()
         torch.manual_seed(config.seed)
         np.random.seed(config.seed)

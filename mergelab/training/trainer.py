@@ -23,6 +23,7 @@ for every user (:mod:`mergelab.agents.risk`).
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from mergelab.training.config import TrainConfig, parse_overrides
 from mergelab.training.harness import (EVAL_COLUMNS, EVAL_SEED_BASE, LOG_COLUMNS, Harness, TrainingDiverged,
                                   TrainingInterrupted, TrainResult, episode_seed)
 from mergelab.training.methods import METHODS, get_method, method_names
+from mergelab.training.async_offpolicy import AsyncOffPolicyTrainer
 from mergelab.training.offpolicy import OffPolicyTrainer
 from mergelab.training.sb3_ppo import PPOTrainer
 
@@ -40,15 +42,26 @@ RUN_FILES = ("checkpoint.pt", "policy.pt", "log.csv", "eval_log.csv", "config.js
 """What a run directory holds; a fresh run refuses a directory with any of them (unless forced)."""
 
 
+def trainer_class(method: str, collect: str = "sync") -> type[Harness]:
+    """The trainer of a method and a collection mode (``collect="async"``: the two-core collection)."""
+    if collect == "async":
+        return AsyncOffPolicyTrainer
+    return TRAINERS[get_method(method).trainer]
+
+
 def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None) -> Harness:
     """The trainer of ``config.algo`` (a fresh run)."""
-    return TRAINERS[config.method.trainer](config, out)
+    return trainer_class(config.algo, config.collect)(config, out)
 
 
 def resume_trainer(out: str | os.PathLike, **changes) -> Harness:
     """The trainer continuing the run in ``out`` (any method); see :meth:`Harness.resume`."""
     state = ckpt.load(Path(out) / "checkpoint.pt", ckpt.CHECKPOINT_KIND)
-    return TRAINERS[get_method(state.get("method")).trainer].resume(out, **changes)
+    try:
+        collect = json.loads(state["train_config"]).get("collect", "sync")
+    except (KeyError, TypeError, ValueError, AttributeError):
+        collect = "sync"  # Harness.resume names what is wrong with the configuration
+    return trainer_class(state.get("method"), collect).resume(out, **changes)
 
 
 def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:
@@ -94,4 +107,4 @@ def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = False
 
 __all__ = ["EVAL_COLUMNS", "EVAL_SEED_BASE", "LOG_COLUMNS", "METHODS", "TrainConfig", "TrainResult",
            "TrainingDiverged", "TrainingInterrupted", "check_fresh_out", "episode_seed", "get_method",
-           "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train"]
+           "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train", "trainer_class"]

@@ -52,6 +52,12 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true",
                    help="start afresh in an --out that already holds a run's files, overwriting them")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--collect", choices=DeferredChoices("mergelab.training.config", "COLLECT_MODES"), metavar="MODE",
+                   help="sync (default: the paper's loop) or async (SACD methods: an actor process collects each "
+                   "block of steps with the weights of one block earlier while the learner updates; the same "
+                   "updates per step, reproducible, not the paper's loop)")
+    p.add_argument("--block-steps", type=int, metavar="N", help="environment steps per block of --collect async "
+                   "(default 100)")
     p.add_argument("--risk-conditioned", action="store_true",
                    help="one policy for every user: eta (from a risk drawn per episode in [0, 100] %%) is part "
                    "of the policy's and critics' input, with a multiplier per eta bin (constrained SACD methods)")
@@ -66,13 +72,14 @@ def config_from_args(args: argparse.Namespace):
     given = {"algo": args.algo, "density": args.density, "steps": args.steps, "seed": args.seed,
              "cost_limit": args.cost_limit, "risk": args.risk, "epoch_steps": args.epoch_steps,
              "checkpoint_every": args.checkpoint_every, "threads": args.threads, "shield": args.shield,
-             "eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
+             "eval_every": args.eval_every, "eval_episodes": args.eval_episodes, "collect": args.collect,
+             "block_steps": args.block_steps}
     return TrainConfig(**{k: v for k, v in given.items() if v is not None}, agent=agent, env=env,
                        risk_conditioned=args.risk_conditioned)
 
 
 RESUME_KEEPS = ("algo", "density", "seed", "cost_limit", "risk", "epoch_steps", "threads", "shield",
-                "eval_every", "eval_episodes")
+                "eval_every", "eval_episodes", "collect", "block_steps")
 """Options a resumed run takes from its checkpoint (giving them is an error)."""
 
 
