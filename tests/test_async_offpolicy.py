@@ -209,9 +209,13 @@ def test_the_sync_trainer_refuses_an_async_configuration():
     (["--block-steps", "-5"], "block_steps=-5; expected an integer >= 1"),
     (["--algo", "dueling-dqn", "--collect", "async"], "collect='async' needs a SACD method"),
     (["--algo", "ppo", "--collect", "async"], "collect='async' needs a SACD method"),
-    (["--block-steps", str(10**30)], "block_steps=" + str(10**30)),
+    (["--pass-every", "0"], "pass_every=0; expected an integer >= 1"),
+    (["--pass-episodes", "0"], "pass_episodes=0; expected an integer >= 1"),
+    (["--pass-confirm-episodes", "-1"], "pass_confirm_episodes=-1; expected an integer >= 1"),
+    (["--pass-verdict-lag", "0"], "pass_verdict_lag=0; expected an integer >= 1"),
+    (["--pass-every", str(10**30)], "pass_every=" + str(10**30)),
 ])
-def test_bad_collection_options_are_one_line_errors_before_any_work(argv, text, tmp_path, capsys,
+def test_bad_collection_and_pass_options_are_one_line_errors_before_any_work(argv, text, tmp_path, capsys,
                                                                              monkeypatch):
     from mergelab.training import trainer as T
 
@@ -230,3 +234,5 @@ def test_bad_collection_options_are_one_line_errors_before_any_work(argv, text, 
 def test_resume_refuses_a_new_collection_mode(runs, capsys):
     assert main(["train", "--resume", str(runs["root"] / "a"), "--collect", "sync"]) == 2
     assert "do not give ['collect']" in capsys.readouterr().err
+    assert main(["train", "--resume", str(runs["root"] / "a"), "--until-pass"]) == 2
+    assert "do not give ['until-pass']" in capsys.readouterr().err

@@ -84,6 +84,19 @@ class TrainConfig:
     block_steps : int
         Environment steps per block of the ``async`` collection *(ours: 100; see
         docs/modelling.md#two-core-collection)*.
+    until_pass : bool
+        Stop at the first confirmed pass of the pass mark (:mod:`mergelab.training.passmark`), with
+        ``steps`` as the cap.
+    pass_every : int
+        Environment steps between checks of the pass mark.
+    pass_episodes : int
+        Fresh scenes of one check (the pass mark's 100).
+    pass_confirm_episodes : int
+        Further fresh scenes that confirm a check that passed (the pass mark's 400).
+    pass_verdict_lag : int
+        ``async`` only: environment steps after a check at which the learner reads its verdict (waiting
+        for it if it is not in yet); the evaluations run in their own processes meanwhile. A ``sync``
+        run evaluates at once, in the loop.
     """
 
     algo: str = "sacd-lag-tm"
@@ -103,6 +116,11 @@ class TrainConfig:
     eval_episodes: int = 20
     collect: str = "sync"
     block_steps: int = 100
+    until_pass: bool = False
+    pass_every: int = 2_500
+    pass_episodes: int = 100
+    pass_confirm_episodes: int = 400
+    pass_verdict_lag: int = 1_000
 
     def __post_init__(self) -> None:
         method = get_method(self.algo)  # raises ValueError listing the names
@@ -135,7 +153,11 @@ class TrainConfig:
         if self.collect == "async" and method.name not in PRESETS:
             raise ValueError(f"collect='async' needs a SACD method ({', '.join(PRESETS)}); {self.algo!r} "
                              "collects synchronously only")
-        self.block_steps = positive_int("block_steps", self.block_steps, MAX_STEPS)
+        for name in ("block_steps", "pass_every", "pass_episodes", "pass_confirm_episodes", "pass_verdict_lag"):
+            setattr(self, name, positive_int(name, getattr(self, name), MAX_STEPS))
+        if not isinstance(self.until_pass, (bool, np.bool_)):
+            raise ValueError(f"until_pass={self.until_pass!r}; expected True or False")
+        self.until_pass = bool(self.until_pass)
 
     def _check_cost_limit(self, method: Method) -> None:
         if self.risk_conditioned:

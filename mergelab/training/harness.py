@@ -30,7 +30,9 @@ once, for every method:
 * **Stopping.** Ctrl-C (SIGINT) ends the run after the current step: a checkpoint
   is written and :class:`TrainingInterrupted` names the command that resumes it.
   A second Ctrl-C stops at once. Stale temporary files of an earlier crash are
-  removed when a run starts.
+  removed when a run starts. With ``until_pass`` the run stops at its first
+  confirmed pass of the pass mark (:mod:`mergelab.training.passmark`: ``pass.json``,
+  ``pass_policy.pt``); the time its checks take counts as evaluation time.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ import torch
 from mergelab.training import checkpoint as ckpt
 from mergelab.training.config import TrainConfig
 from mergelab.training.logs import append_csv, nanmean, provenance, write_csv
+from mergelab.training.passmark import PassMarkStop, describe_seeds, pass_policy_file
 from mergelab.sim.factory import make_env
 
 LOG_COLUMNS = (
@@ -172,6 +175,8 @@ class TrainResult:
     log: list[dict]
     wall_time: float
     eval_log: list[dict] | None = None
+    pass_mark: dict | None = None
+    """``until_pass``: what ``pass.json`` holds (the checks, and the steps and wall time to the pass)."""
 
     @property
     def checkpoint(self) -> Path | None:
@@ -214,6 +219,8 @@ class Harness:
         self._stop_requested = False
         self._bar = None
         self._reset_epoch()
+        conditioning = {"risk": EVAL_RISK} if config.risk_conditioned else None
+        self.stopper = PassMarkStop(config, self.out, conditioning) if config.until_pass else None
 
     def make_env(self):
         """The training environment: the method's shield, and the eta observation of a risk-conditioned run."""
@@ -294,6 +301,8 @@ class Harness:
             self._append_row(self._log_row())
         if cfg.eval_every and self.env_steps % cfg.eval_every == 0:
             self._evaluate()
+        if self.stopper is not None:
+            self._pass_mark("step")
         if self.out is not None and self.env_steps % cfg.checkpoint_every == 0:
             self.save()
             self._saved_at = self.env_steps
@@ -303,7 +312,28 @@ class Harness:
                 r, self._shown = list(self.recent), self.recent[-1]
                 self._bar.set_postfix(success=f"{nanmean([e['success'] for e in r]):.2f}",
                                       cost=f"{nanmean([e['cost'] for e in r]):.3f}", refresh=False)
-        return self.env_steps < self._until and not self._stop_requested
+        return self.env_steps < self._until and not self._stop_requested and not self._passed()
+
+    def _passed(self) -> bool:
+        return self.stopper is not None and self.stopper.passed
+
+    def _pass_mark(self, when: str) -> None:
+        """The pass mark's work at this point of the run (``"step"``, ``"start"`` or ``"cap"``), its time
+        counted as evaluation time; ``pass_policy.pt`` is written when a pass is confirmed."""
+        stop, t0 = self.stopper, time.perf_counter()
+        was = stop.passed
+        now = (self.env_steps, self.wall_time + self.eval_wall_time, lambda: self._stop_requested)
+        if when == "step":
+            stop.after_step(self.env_steps, self.episodes, self._policy_state, *now[1:])
+        elif when == "start":
+            stop.read(*now)
+        else:
+            stop.finish(*now)
+        wall = time.perf_counter() - t0
+        self._eval_time_this_run += wall
+        self.eval_wall_time += wall
+        if stop.passed and not was and self.out is not None:
+            ckpt.save(pass_policy_file(self.policy_file(), stop), self.out / "pass_policy.pt")
 
     def _log_row(self) -> dict:
         eps = self.epoch["episodes"]
@@ -375,8 +405,14 @@ class Harness:
         self._t0, self._w0, self._eval_time_this_run = time.perf_counter(), self.wall_time, 0.0
         try:
             with deterministic_torch(self.config.threads), self._sigint_stops_after_step():
-                if self.env_steps < until:
+                if self.stopper is not None:
+                    self.stopper.start(until)
+                    self._pass_mark("start")  # a verdict an interrupted wait left pending
+                if self.env_steps < until and not self._passed():
                     self._learn(until)
+                if self.stopper is not None and not self._stop_requested and not self._passed():
+                    self._pass_mark("cap")
+                    self._saved_at = None  # the last checkpoint holds the verdicts read at the cap
             if self.out is not None and self._saved_at != self.env_steps:
                 self.save()
             if self.out is not None:
@@ -384,10 +420,12 @@ class Harness:
         finally:
             self._bar.close()
             self._bar = None
+            if self.stopper is not None:
+                self.stopper.close()
         if self._stop_requested:
             raise TrainingInterrupted(self.out, self.env_steps)
         return TrainResult(self.out, self.env_steps, self.episodes, list(self.log), self.wall_time,
-                           list(self.eval_log))
+                           list(self.eval_log), self.stopper.summary() if self.stopper is not None else None)
 
     @contextmanager
     def _sigint_stops_after_step(self):
@@ -432,6 +470,8 @@ class Harness:
                                 "outside the report seeds' bands",
                "eval_seeds": f"{EVAL_SEED_BASE} + i" if self.config.eval_every else None,
                "collection": self.config.collection(),
+               "pass_seeds": describe_seeds(self.config.pass_every, self.config.pass_episodes,
+                                            self.config.pass_confirm_episodes) if self.config.until_pass else None,
                "eval_wall_time": self.eval_wall_time, "log_columns": list(LOG_COLUMNS),
                **provenance(self.config.threads), "segments": history}
         self._config_doc = doc
@@ -457,6 +497,7 @@ class Harness:
                              "eval_wall_time": self.eval_wall_time, "crashes_total": self.crashes_total},
                 "log": json.dumps(self.log), "eval_log": json.dumps(self.eval_log),
                 "epoch": json.dumps(self.epoch), "recent": json.dumps(list(self.recent)),
+                **({"pass_mark": self.stopper.state()} if self.stopper is not None else {}),
                 **self._agent_state()}
 
     def save(self) -> None:
@@ -503,4 +544,7 @@ class Harness:
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{path}: counters or logs are incomplete or malformed ({type(err).__name__}: "
                              f"{err})") from None
+        if self.stopper is not None:
+            require_keys(state, ("pass_mark",), path)
+            self.stopper.load(state["pass_mark"], path)
         self._load_agent_state(state, path)

@@ -38,7 +38,7 @@ from mergelab.training.sb3_ppo import PPOTrainer
 
 TRAINERS: dict[str, type[Harness]] = {"offpolicy": OffPolicyTrainer, "ppo": PPOTrainer}
 """The trainer of each :attr:`Method.trainer <mergelab.training.methods.Method.trainer>` kind."""
-RUN_FILES = ("checkpoint.pt", "policy.pt", "log.csv", "eval_log.csv", "config.json")
+RUN_FILES = ("checkpoint.pt", "policy.pt", "log.csv", "eval_log.csv", "config.json", "pass.json", "pass_policy.pt")
 """What a run directory holds; a fresh run refuses a directory with any of them (unless forced)."""
 
 

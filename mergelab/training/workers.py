@@ -1,7 +1,7 @@
 """Helper processes of one training run: how they start, talk, fail and end.
 
 The asynchronous collection (:mod:`mergelab.training.async_offpolicy`) runs its actor in a
-:class:`Worker`. A worker is a
+:class:`Worker`, and the pass mark (:mod:`mergelab.training.passmark`) its evaluations. A worker is a
 child process that answers the messages it is sent on a pipe:
 
 * **Start.** With multiprocessing's ``forkserver`` context where the platform has one (a server process
@@ -31,7 +31,7 @@ from typing import Callable
 import numpy as np
 
 PRELOAD = ("torch", "torch._dynamo", "highway_env", "mergelab.sim.env", "mergelab.sim.mpc",
-           "mergelab.sim.horizon_shield", "mergelab.training.actor")
+           "mergelab.sim.horizon_shield", "mergelab.training.actor", "mergelab.training.passmark")
 """Modules the forkserver imports once, so that each worker starts in a fraction of a second instead of
 seconds (``torch._dynamo`` is what ``torch.use_deterministic_algorithms`` imports on its first call)."""
 STOP = ("stop",)

@@ -58,6 +58,16 @@ def register(subparsers) -> None:
                    "updates per step, reproducible, not the paper's loop)")
     p.add_argument("--block-steps", type=int, metavar="N", help="environment steps per block of --collect async "
                    "(default 100)")
+    p.add_argument("--until-pass", action="store_true",
+                   help="stop at the first confirmed pass of the pass mark (greedy, medium scenes: success >= 95 %%, "
+                   "collisions <= 1 %%, mean cost <= eta on --pass-episodes fresh scenes, then on "
+                   "--pass-confirm-episodes more), --steps being the cap; writes pass.json and pass_policy.pt")
+    p.add_argument("--pass-every", type=int, metavar="N", help="environment steps between checks (default 2500)")
+    p.add_argument("--pass-episodes", type=int, metavar="K", help="scenes of one check (default 100)")
+    p.add_argument("--pass-confirm-episodes", type=int, metavar="K",
+                   help="further scenes that confirm a check that passed (default 400)")
+    p.add_argument("--pass-verdict-lag", type=int, metavar="N",
+                   help="--collect async: steps after a check at which its verdict is read (default 1000)")
     p.add_argument("--risk-conditioned", action="store_true",
                    help="one policy for every user: eta (from a risk drawn per episode in [0, 100] %%) is part "
                    "of the policy's and critics' input, with a multiplier per eta bin (constrained SACD methods)")
@@ -73,13 +83,15 @@ def config_from_args(args: argparse.Namespace):
              "cost_limit": args.cost_limit, "risk": args.risk, "epoch_steps": args.epoch_steps,
              "checkpoint_every": args.checkpoint_every, "threads": args.threads, "shield": args.shield,
              "eval_every": args.eval_every, "eval_episodes": args.eval_episodes, "collect": args.collect,
-             "block_steps": args.block_steps}
+             "block_steps": args.block_steps, "pass_every": args.pass_every, "pass_episodes": args.pass_episodes,
+             "pass_confirm_episodes": args.pass_confirm_episodes, "pass_verdict_lag": args.pass_verdict_lag}
     return TrainConfig(**{k: v for k, v in given.items() if v is not None}, agent=agent, env=env,
-                       risk_conditioned=args.risk_conditioned)
+                       risk_conditioned=args.risk_conditioned, until_pass=args.until_pass)
 
 
 RESUME_KEEPS = ("algo", "density", "seed", "cost_limit", "risk", "epoch_steps", "threads", "shield",
-                "eval_every", "eval_episodes", "collect", "block_steps")
+                "eval_every", "eval_episodes", "collect", "block_steps", "pass_every", "pass_episodes",
+                "pass_confirm_episodes", "pass_verdict_lag")
 """Options a resumed run takes from its checkpoint (giving them is an error)."""
 
 
@@ -89,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume:
         given = sorted(k for k in RESUME_KEEPS if getattr(args, k) is not None)
         given += (["config"] if args.config else []) + (["risk-conditioned"] if args.risk_conditioned else [])
+        given += ["until-pass"] if args.until_pass else []
         given += ["force"] if args.force else []
         if given:
             raise ValueError(f"--resume continues the stored run; do not give {given} (only --steps, "
@@ -112,6 +125,12 @@ def run(args: argparse.Namespace) -> int:
     except T.TrainingInterrupted as err:
         print(f"mergelab train: {err}", file=sys.stderr)
         return 130
+    passed = result.pass_mark
+    if passed is not None:
+        print(f"{trainer.method.label}: passed the pass mark at {passed['env_steps_to_pass']} env steps, "
+              f"{passed['wall_time_to_pass']:.1f} s; wrote {out}/pass.json, pass_policy.pt" if passed["passed"] else
+              f"{trainer.method.label}: no confirmed pass by the cap of {result.env_steps} env steps "
+              f"({len(passed['checks'])} checks); wrote {out}/pass.json")
     last = result.log[-1] if result.log else {}
     print(f"{trainer.method.label}: {result.env_steps} env steps, {result.episodes} episodes, "
           f"{result.wall_time:.1f} s; wrote {out}/log.csv, checkpoint.pt, policy.pt"
