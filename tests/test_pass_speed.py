@@ -1,0 +1,63 @@
+"""``mergelab bench pass``: runs with tiny options, writes its report, refuses bad options before any work."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from mergelab.bench import pass_speed
+from mergelab.ui.cli import main
+
+TINY = ["--seeds", "1", "--cap", "600", "--every", "300", "--eval-episodes", "5", "--confirm-episodes", "5",
+        "--config", "hidden_sizes=16,16", "batch_size=32", "learning_starts=200", "update_every=4",
+        "buffer_size=5000"]
+
+
+def test_the_bench_runs_with_tiny_options_and_writes_its_report(tmp_path, capsys):
+    out = tmp_path / "sub" / "bench.json"
+    assert main(["bench", "pass", *TINY, "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ratio median(async) / median(sync)" in text and "seed(s) missed the cap" in text
+    report = json.loads(out.read_text())
+    assert {"command", "commit", "date", "wall_time_s", "cores", "runs", "sync", "async", "ratio_run_wall_time",
+            "settings"} <= set(report)
+    assert report["command"].startswith("mergelab bench pass") and report["cores"] >= 1
+    assert [(r["seed"], r["collect"]) for r in report["runs"]] == [(0, "sync"), (0, "async")]
+    for r in report["runs"]:
+        assert r["env_steps"] == 600 if not r["passed"] else r["env_steps_to_pass"] <= 600
+        assert r["run_wall_time"] > 0 and r["checks"] == 2
+    for mode in ("sync", "async"):
+        assert report[mode]["seeds"] == 1 and 0 <= report[mode]["missed_cap"] <= 1
+
+
+def test_seeds_alternate_which_mode_runs_first():
+    plan = pass_speed.configs(seeds=3, cap=100, every=50, eval_episodes=1, confirm_episodes=1,
+                              agent={"hidden_sizes": (8,)})
+    assert [(s, m) for s, m, _ in plan] == [(0, "sync"), (0, "async"), (1, "async"), (1, "sync"), (2, "sync"),
+                                            (2, "async")]
+    assert all(c.until_pass and c.steps == 100 and c.collect == m for _, m, c in plan)
+
+
+def test_a_missed_cap_counts_as_slower_than_every_pass():
+    assert pass_speed.median_or_missed([10.0, None, 30.0]) == 30.0
+    assert pass_speed.median_or_missed([10.0, None, None]) is None
+    summary = pass_speed.summarise([
+        {"collect": "sync", "passed": True, "env_steps_to_pass": 100, "wall_time_to_pass": 9.0, "run_wall_time": 10.0},
+        {"collect": "async", "passed": True, "env_steps_to_pass": 200, "wall_time_to_pass": 5.0, "run_wall_time": 6.0}])
+    assert summary["ratio_run_wall_time"] == pytest.approx(0.6) and summary["sync"]["missed_cap"] == 0
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["--seeds", "0"], "--seeds 0"), (["--cap", "0"], "--cap 0"), (["--every", "-1"], "--every -1"),
+    (["--eval-episodes", "0"], "--eval-episodes 0"), (["--confirm-episodes", "0"], "--confirm-episodes 0"),
+    (["--block-steps", "0"], "--block-steps 0"), (["--verdict-lag", "0"], "--verdict-lag 0"),
+    (["--threads", "0"], "--threads 0"), (["--config", "batch_size=0"], "batch_size=0"),
+    (["--json", "{dir}"], "--json"),
+])
+def test_bad_options_are_one_line_errors_before_any_run(argv, text, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(pass_speed, "run_once", lambda config: pytest.fail("a run started"))
+    argv = [a.replace("{dir}", str(tmp_path)) for a in argv]
+    assert main(["bench", "pass", *argv]) == 2
+    err = capsys.readouterr().err
+    assert text in err and len(err.strip().splitlines()) == 1
