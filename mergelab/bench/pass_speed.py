@@ -102,7 +102,8 @@ def summarise(runs: list[dict]) -> dict:
         out[mode] = {"median_env_steps_to_pass": median_or_missed([r["env_steps_to_pass"] for r in rs]),
                      "median_wall_time_to_pass": median_or_missed(
                          [r["wall_time_to_pass"] if r["passed"] else None for r in rs]),
-                     "median_run_wall_time": median_or_missed([r["run_wall_time"] if r["passed"] else None for r in rs]),
+                     "median_run_wall_time": median_or_missed(
+                         [r["run_wall_time"] if r["passed"] else None for r in rs]),
                      "missed_cap": sum(not r["passed"] for r in rs), "seeds": len(rs)}
     s, a = out["sync"]["median_run_wall_time"], out["async"]["median_run_wall_time"]
     out["ratio_run_wall_time"] = a / s if s and a else None

@@ -108,7 +108,8 @@ class AsyncOffPolicyTrainer(OffPolicyTrainer):
         return {**super()._agent_state(), "collector": {
             "blocks": self._blocks,
             "rest": json.dumps({**{k: list(rest[k]) for k in BLOCK_LISTS if k != "reset"}, "reset": resets}),
-            "rest_obs": torch.from_numpy(np.array(rest["obs"])), "rest_next_obs": torch.from_numpy(np.array(rest["next_obs"])),
+            "rest_obs": torch.from_numpy(np.array(rest["obs"])),
+            "rest_next_obs": torch.from_numpy(np.array(rest["next_obs"])),
             "actor": json.dumps(actor),
             "actor_obs": torch.zeros(0) if obs is None else torch.from_numpy(np.array(obs, dtype=np.float32)),
             "actor_sampler": torch.as_tensor(np.asarray(self._actor_state["sampler"])),
