@@ -37,7 +37,7 @@ def test_training_seeds_lie_below_every_evaluation_during_training_and_outside_t
     assert S.EVAL_SEED_BASE >= S.SEED_BOUND
     assert all(hi <= S.SEED_BOUND for _, hi in S.REPORT_SEEDS)
     reserved = {name for name, band in S.SEED_BANDS.items() if band in S.REPORT_SEEDS}
-    assert reserved == set(S.SEED_BANDS) - {"evaluation during training"}
+    assert reserved == set(S.SEED_BANDS) - {"evaluation during training", "pass mark"}
     for seed, episode in itertools.product((0, 1, 7, 2**32 - 1), range(50)):
         s = episode_seed(seed, episode)
         assert 0 <= s < S.SEED_BOUND and not any(lo <= s < hi for lo, hi in S.REPORT_SEEDS)

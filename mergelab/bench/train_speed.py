@@ -47,9 +47,9 @@ def register(subparsers) -> None:
 
 def sacd_methods() -> list[str]:
     """The methods whose learner is SACD (the update this benchmark sets against its compute bound)."""
-    from mergelab.training.methods import METHODS, SACD
+    from mergelab.training.methods import sacd_methods as names
 
-    return [m.name for m in METHODS.values() if m.learner == SACD]
+    return names()
 
 
 def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,

@@ -168,3 +168,18 @@ def read_json(path: str | os.PathLike) -> dict | None:
         return json.loads(Path(path).read_text())
     except (OSError, ValueError):
         return None
+
+
+def remove_stale_temp_files(out: Path) -> list[Path]:
+    """Delete the temporary files an interrupted atomic write left in ``out``; return them."""
+    stale = [p for p in out.glob(".*.tmp") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
+
+
+def require_keys(state: dict, keys: tuple[str, ...], path: Path) -> None:
+    """Refuse a checkpoint that lacks any of ``keys`` (naming them)."""
+    missing = [k for k in keys if k not in state]
+    if missing:
+        raise ValueError(f"{path} lacks {missing}: not a complete checkpoint of this version of mergelab")

@@ -7,14 +7,16 @@ expected) before any file is written or any environment is built.
 from __future__ import annotations
 
 import ast
+import json
 import math
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 
 from mergelab.core.checks import check_integer
 from mergelab.core.eta import CostLimitRule
-from mergelab.training.methods import METHODS, Method, get_method
+from mergelab.training.methods import METHODS, SACD, Method, get_method, sacd_methods
 from mergelab.sim.density import parse_density
 from mergelab.sim.shield_names import SHIELDS
 from mergelab.training.seeds import SEED_BOUND
@@ -25,6 +27,8 @@ RISK_RANGE = (0.0, 100.0)
 """Risk preferences [%] a risk-conditioned policy is trained over (drawn uniformly per episode)."""
 SHIELD_CHOICES = ("auto", "none", *SHIELDS)
 """``TrainConfig.shield``: the method's own (``auto``), none, or a shield by name."""
+COLLECT_MODES = ("sync", "async")
+"""``TrainConfig.collect``: the paper's loop (``sync``) or an actor process beside the learner (``async``)."""
 
 
 @dataclass
@@ -66,6 +70,27 @@ class TrainConfig:
         Greedy evaluation every this many environment steps (0: never), into ``eval_log.csv``.
     eval_episodes : int
         Episodes per evaluation during training.
+    collect : str
+        ``"sync"`` (default, the paper's loop: act, step, store, update, one after the other) or
+        ``"async"`` (SACD methods: an actor process collects each block of ``block_steps`` steps with
+        the weights the learner had one block earlier, while the learner updates on the blocks before;
+        :mod:`mergelab.training.async_offpolicy`). Same updates per step; not the paper's loop.
+    block_steps : int
+        Environment steps per block of the ``async`` collection *(ours: 100; see
+        docs/modelling.md#two-core-collection)*.
+    until_pass : bool
+        Stop at the first confirmed pass of the pass mark (:mod:`mergelab.training.passmark`), with
+        ``steps`` as the cap.
+    pass_every : int
+        Environment steps between checks of the pass mark.
+    pass_episodes : int
+        Fresh scenes of one check (the pass mark's 100).
+    pass_confirm_episodes : int
+        Further fresh scenes that confirm a check that passed (the pass mark's 400).
+    pass_verdict_lag : int
+        ``async`` only: environment steps after a check at which the learner reads its verdict (waiting
+        for it if it is not in yet); the evaluations run in their own processes meanwhile. A ``sync``
+        run evaluates at once, in the loop.
     """
 
     algo: str = "sacd-lag-tm"
@@ -83,11 +108,19 @@ class TrainConfig:
     risk_conditioned: bool = False
     eval_every: int = 0
     eval_episodes: int = 20
+    collect: str = "sync"
+    block_steps: int = 100
+    until_pass: bool = False
+    pass_every: int = 2_500
+    pass_episodes: int = 100
+    pass_confirm_episodes: int = 400
+    pass_verdict_lag: int = 1_000
 
     def __post_init__(self) -> None:
         method = get_method(self.algo)  # raises ValueError listing the names
         self.density = parse_density(self.density)
         self._check_counts()
+        self._check_collect(method)
         self._check_cost_limit(method)
         self._check_shield(method)
         self._check_agent(method)
@@ -103,6 +136,19 @@ class TrainConfig:
         if not isinstance(self.risk_conditioned, (bool, np.bool_)):
             raise ValueError(f"risk_conditioned={self.risk_conditioned!r}; expected True or False")
         self.risk_conditioned = bool(self.risk_conditioned)
+
+    def _check_collect(self, method: Method) -> None:
+        if self.collect not in COLLECT_MODES:
+            raise ValueError(f"collect={self.collect!r}; expected one of {list(COLLECT_MODES)}")
+        if self.collect == "async" and method.learner != SACD:
+            raise ValueError(f"collect='async' needs a SACD method ({', '.join(sacd_methods())}); {self.algo!r} "
+                             "collects synchronously only")
+        for name in ("block_steps", "pass_every", "pass_episodes", "pass_confirm_episodes", "pass_verdict_lag"):
+            setattr(self, name, check_integer(name, getattr(self, name), 1, MAX_STEPS,
+                                              expected=f"an integer >= 1 and <= {MAX_STEPS}"))
+        if not isinstance(self.until_pass, (bool, np.bool_)):
+            raise ValueError(f"until_pass={self.until_pass!r}; expected True or False")
+        self.until_pass = bool(self.until_pass)
 
     def _check_cost_limit(self, method: Method) -> None:
         if self.risk_conditioned:
@@ -174,6 +220,14 @@ class TrainConfig:
                     "input": "eta / 0.1 appended to the observation (mergelab.sim.eta_observation.EtaObservation)"}
         return self.cost_limit_rule().describe()
 
+    def collection(self) -> str:
+        """How the run collects its data, for ``config.json``."""
+        if self.collect == "sync":
+            return "sync: act, step, store and update one after the other in one process (the paper's loop)"
+        return (f"async: an actor process collects block k (steps [{self.block_steps}k, {self.block_steps}(k+1))) "
+                "with the policy the learner had when it began block k-1, while the learner stores and updates "
+                "on block k-1; the same updates per step as sync, the data lagging one block")
+
     def conditioning(self) -> dict | None:
         """Arguments of the eta observation wrapper (None: the policy does not see eta)."""
         return {"risk_range": RISK_RANGE} if self.risk_conditioned else None
@@ -204,3 +258,32 @@ def parse_overrides(items: list[str] | None) -> tuple[dict, dict]:
             raise ValueError(f"--config {item!r}; expected a finite number")
         (env if key.startswith("env.") else agent)[key[4:] if key.startswith("env.") else key] = value
     return agent, env
+
+
+RETIRED_AGENT_OPTIONS = ("fused_update",)
+"""Agent options that older runs may have set and that no longer exist; a resumed run drops them
+(``fused_update`` chose between two forms of the same SACD update, which now has one)."""
+
+
+def stored_config(state: dict, path: Path, **changes) -> TrainConfig:
+    """The :class:`TrainConfig` of a checkpoint, with ``changes`` (``steps``, ``checkpoint_every``) applied.
+
+    Raises
+    ------
+    ValueError
+        If the stored configuration is missing, not JSON, or has keys this version does not know.
+    """
+    try:
+        stored = json.loads(state["train_config"])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"{path} holds no readable training configuration (train_config)") from None
+    if not isinstance(stored, dict):
+        raise ValueError(f"{path}: train_config is {type(stored).__name__}; expected a JSON object")
+    unknown = sorted(set(stored) - {f.name for f in fields(TrainConfig)})
+    if unknown:
+        raise ValueError(f"{path}: unknown training configuration key(s) {unknown}; it was written by another "
+                         "version of mergelab")
+    stored.update({k: v for k, v in changes.items() if v is not None})
+    stored["agent"] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(stored.get("agent", {})).items()
+                       if k not in RETIRED_AGENT_OPTIONS}
+    return TrainConfig(**stored)

@@ -32,7 +32,9 @@ method:
 * **Stopping.** Ctrl-C (SIGINT) ends the run after the current step: a checkpoint
   is written and :class:`TrainingInterrupted` names the command that resumes it.
   A second Ctrl-C stops at once. Stale temporary files of an earlier crash are
-  removed when a run starts.
+  removed when a run starts. With ``until_pass`` the run stops at its first
+  confirmed pass of the pass mark (:mod:`mergelab.training.passmark`: ``pass.json``,
+  ``pass_policy.pt``); the time its checks take counts as evaluation time.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ import threading
 import time
 from collections import deque
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -55,8 +57,10 @@ import numpy as np
 import torch
 
 from mergelab.training import checkpoint as ckpt
-from mergelab.training.config import TrainConfig
+from mergelab.training.config import TrainConfig, stored_config
 from mergelab.training.logs import append_csv, nanmean, provenance, write_csv
+from mergelab.training.passmark import PassMarkStop, describe_seeds, pass_policy_file
+from mergelab.training.run_files import PASS_POLICY_FILE
 from mergelab.training.seeds import EVAL_SEED_BASE, REPORT_SEEDS
 from mergelab.sim.factory import make_env
 
@@ -78,9 +82,6 @@ RECENT = 100
 """Episodes in the progress bar's running means."""
 EVAL_RISK = 50.0
 """Risk preference [%] at which a risk-conditioned policy is evaluated during training (a neutral user)."""
-RETIRED_AGENT_OPTIONS = ("fused_update",)
-"""Agent options that older runs may have set and that no longer exist; a resumed run drops them
-(``fused_update`` chose between two forms of the same SACD update, which now has one)."""
 
 
 class TrainingDiverged(RuntimeError):
@@ -124,45 +125,6 @@ def deterministic_torch(threads: int):
         torch.set_num_threads(old_threads)
 
 
-def remove_stale_temp_files(out: Path) -> list[Path]:
-    """Delete the temporary files an interrupted atomic write left in ``out``; return them."""
-    stale = [p for p in out.glob(".*.tmp") if p.is_file()]
-    for p in stale:
-        p.unlink(missing_ok=True)
-    return stale
-
-
-def stored_config(state: dict, path: Path, **changes) -> TrainConfig:
-    """The :class:`TrainConfig` of a checkpoint, with ``changes`` (``steps``, ``checkpoint_every``) applied.
-
-    Raises
-    ------
-    ValueError
-        If the stored configuration is missing, not JSON, or has keys this version does not know.
-    """
-    try:
-        stored = json.loads(state["train_config"])
-    except (KeyError, TypeError, ValueError):
-        raise ValueError(f"{path} holds no readable training configuration (train_config)") from None
-    if not isinstance(stored, dict):
-        raise ValueError(f"{path}: train_config is {type(stored).__name__}; expected a JSON object")
-    unknown = sorted(set(stored) - {f.name for f in fields(TrainConfig)})
-    if unknown:
-        raise ValueError(f"{path}: unknown training configuration key(s) {unknown}; it was written by another "
-                         "version of mergelab")
-    stored.update({k: v for k, v in changes.items() if v is not None})
-    stored["agent"] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(stored.get("agent", {})).items()
-                       if k not in RETIRED_AGENT_OPTIONS}
-    return TrainConfig(**stored)
-
-
-def require_keys(state: dict, keys: tuple[str, ...], path: Path) -> None:
-    """Refuse a checkpoint that lacks any of ``keys`` (naming them)."""
-    missing = [k for k in keys if k not in state]
-    if missing:
-        raise ValueError(f"{path} lacks {missing}: not a complete checkpoint of this version of mergelab")
-
-
 @dataclass
 class TrainResult:
     """What a run returns: where the files are and the log (one dict per CSV row)."""
@@ -173,6 +135,8 @@ class TrainResult:
     log: list[dict]
     wall_time: float
     eval_log: list[dict] | None = None
+    pass_mark: dict | None = None
+    """``until_pass``: what ``pass.json`` holds (the checks, and the steps and wall time to the pass)."""
 
     @property
     def checkpoint(self) -> Path | None:
@@ -217,6 +181,8 @@ class Harness:
         self._stop_requested = False
         self._bar = None
         self._reset_epoch()
+        conditioning = {"risk": EVAL_RISK} if config.risk_conditioned else None
+        self.stopper = PassMarkStop(config, self.out, conditioning) if config.until_pass else None
 
     def make_env(self):
         """The training environment: the method's shield, and the eta observation of a risk-conditioned run."""
@@ -304,6 +270,8 @@ class Harness:
             self._append_row(self._log_row())
         if cfg.eval_every and self.env_steps % cfg.eval_every == 0:
             self._evaluate()
+        if self.stopper is not None:
+            self._pass_mark("step")
         if self.out is not None and self.env_steps % cfg.checkpoint_every == 0:
             self.save()
             self._saved_at = self.env_steps
@@ -313,7 +281,28 @@ class Harness:
                 r, self._shown = list(self.recent), self.recent[-1]
                 self._bar.set_postfix(success=f"{nanmean([e['success'] for e in r]):.2f}",
                                       cost=f"{nanmean([e['cost'] for e in r]):.3f}", refresh=False)
-        return self.env_steps < self._until and not self._stop_requested
+        return self.env_steps < self._until and not self._stop_requested and not self._passed()
+
+    def _passed(self) -> bool:
+        return self.stopper is not None and self.stopper.passed
+
+    def _pass_mark(self, when: str) -> None:
+        """The pass mark's work at this point of the run (``"step"``, ``"start"`` or ``"cap"``), its time
+        counted as evaluation time; ``pass_policy.pt`` is written when a pass is confirmed."""
+        stop, t0 = self.stopper, time.perf_counter()
+        was = stop.passed
+        now = (self.env_steps, self.wall_time + self.eval_wall_time, lambda: self._stop_requested)
+        if when == "step":
+            stop.after_step(self.env_steps, self.episodes, self._policy_state, *now[1:])
+        elif when == "start":
+            stop.read(*now)
+        else:
+            stop.finish(*now)
+        wall = time.perf_counter() - t0
+        self._eval_time_this_run += wall
+        self.eval_wall_time += wall
+        if stop.passed and not was and self.out is not None:
+            ckpt.save(pass_policy_file(self.policy_file(), stop), self.out / PASS_POLICY_FILE)
 
     def _log_row(self) -> dict:
         eps = self.epoch["episodes"]
@@ -374,7 +363,7 @@ class Harness:
         self._until = until
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
-            remove_stale_temp_files(self.out)
+            ckpt.remove_stale_temp_files(self.out)
             write_csv(self.out / "log.csv", LOG_COLUMNS, self.log)
             if self.config.eval_every:
                 write_csv(self.out / "eval_log.csv", EVAL_COLUMNS, self.eval_log)
@@ -385,8 +374,14 @@ class Harness:
         self._t0, self._w0, self._eval_time_this_run = time.perf_counter(), self.wall_time, 0.0
         try:
             with deterministic_torch(self.config.threads), self._sigint_stops_after_step():
-                if self.env_steps < until:
+                if self.stopper is not None:
+                    self.stopper.start(until)
+                    self._pass_mark("start")  # a verdict an interrupted wait left pending
+                if self.env_steps < until and not self._passed():
                     self._learn(until)
+                if self.stopper is not None and not self._stop_requested and not self._passed():
+                    self._pass_mark("cap")
+                    self._saved_at = None  # the last checkpoint holds the verdicts read at the cap
             if self.out is not None and self._saved_at != self.env_steps:
                 self.save()
             if self.out is not None:
@@ -394,10 +389,12 @@ class Harness:
         finally:
             self._bar.close()
             self._bar = None
+            if self.stopper is not None:
+                self.stopper.close()
         if self._stop_requested:
             raise TrainingInterrupted(self.out, self.env_steps)
         return TrainResult(self.out, self.env_steps, self.episodes, list(self.log), self.wall_time,
-                           list(self.eval_log))
+                           list(self.eval_log), self.stopper.summary() if self.stopper is not None else None)
 
     @contextmanager
     def _sigint_stops_after_step(self):
@@ -441,6 +438,9 @@ class Harness:
                "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32), drawn again "
                                 "outside the report seeds' bands",
                "eval_seeds": f"{EVAL_SEED_BASE} + i" if self.config.eval_every else None,
+               "collection": self.config.collection(),
+               "pass_seeds": describe_seeds(self.config.pass_every, self.config.pass_episodes,
+                                            self.config.pass_confirm_episodes) if self.config.until_pass else None,
                "eval_wall_time": self.eval_wall_time, "log_columns": list(LOG_COLUMNS),
                **provenance(self.config.threads), "segments": history}
         self._config_doc = doc
@@ -466,6 +466,7 @@ class Harness:
                              "eval_wall_time": self.eval_wall_time, "crashes_total": self.crashes_total},
                 "log": json.dumps(self.log), "eval_log": json.dumps(self.eval_log),
                 "epoch": json.dumps(self.epoch), "recent": json.dumps(list(self.recent)),
+                **({"pass_mark": self.stopper.state()} if self.stopper is not None else {}),
                 **self._agent_state()}
 
     def save(self) -> None:
@@ -491,7 +492,7 @@ class Harness:
             raise ValueError(f"cannot change {bad} when resuming; only {sorted(allowed)}")
         path = Path(out) / "checkpoint.pt"
         state = ckpt.load(path, ckpt.CHECKPOINT_KIND)
-        require_keys(state, cls.STATE_KEYS, path)
+        ckpt.require_keys(state, cls.STATE_KEYS, path)
         config = stored_config(state, path, **changes)
         if config.algo != state.get("method"):
             raise ValueError(f"{path} holds method {state.get('method')!r} but its configuration says "
@@ -512,4 +513,7 @@ class Harness:
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{path}: counters or logs are incomplete or malformed ({type(err).__name__}: "
                              f"{err})") from None
+        if self.stopper is not None:
+            ckpt.require_keys(state, ("pass_mark",), path)
+            self.stopper.load(state["pass_mark"], path)
         self._load_agent_state(state, path)

@@ -253,4 +253,9 @@ def make_agent_policy(name: str, seed: int = 0) -> Callable:
     return AGENTS[name].make(int(seed))
 
 
-__all__ = ["AGENTS", "Agent", "METHODS", "Method", "get_method", "imported", "make_agent_policy", "method_names"]
+
+def sacd_methods() -> list[str]:
+    """The methods whose learner is SACD (the two-core collection and the update benchmark take only these)."""
+    return [m.name for m in METHODS.values() if m.learner == SACD]
+
+__all__ = ["sacd_methods", "AGENTS", "Agent", "METHODS", "Method", "get_method", "imported", "make_agent_policy", "method_names"]

@@ -43,11 +43,16 @@ class OffPolicyTrainer(Harness):
     plain or risk-conditioned, and Dueling DQN), one decision at a time."""
 
     STATE_KEYS = Harness.STATE_KEYS + ("agent", "buffer", "episode", "obs", "rng")
+    COLLECT = "sync"
+    """The ``TrainConfig.collect`` this class runs (the asynchronous one is its subclass)."""
 
     def __init__(self, config: TrainConfig, out=None, _resuming: bool = False):
         super().__init__(config, out)
-        if self.method.trainer_cls is not OffPolicyTrainer:
+        if not issubclass(self.method.trainer_cls, OffPolicyTrainer):
             raise ValueError(f"algo={config.algo!r} is trained by {self.method.trainer}, not by this loop")
+        if config.collect != self.COLLECT:
+            raise ValueError(f"collect={config.collect!r} is run by another trainer than {type(self).__name__}; "
+                             "build it with mergelab.training.trainer.make_trainer (or resume_trainer)")
         self.env = self.make_env()
         torch.manual_seed(config.seed)
         np.random.seed(config.seed)
@@ -79,6 +84,17 @@ class OffPolicyTrainer(Harness):
         else:
             raw = int(self.learner.act(obs))
         next_obs, reward, terminated, truncated, info = self.env.step(raw)
+        self._learn_from(obs, raw, reward, next_obs, terminated, truncated, info)
+        if terminated or truncated:
+            self._start_episode()
+        else:
+            self.obs = next_obs
+
+    def _learn_from(self, obs, raw: int, reward: float, next_obs, terminated: bool, truncated: bool,
+                    info: dict) -> None:
+        """Steps 3-4 of one decision: store its transition, run the updates that are due, and close the
+        episode it ended (``info`` needs ``cost``, ``shield``, and at an episode end ``success`` and ``crashed``)."""
+        cfg = self.agent.config
         shield = info.get("shield")
         executed = int(shield["executed"]) if shield else raw
         self._record_step(raw, reward, info)
@@ -93,9 +109,6 @@ class OffPolicyTrainer(Harness):
         if terminated or truncated:
             self.learner.end_episode(self.ep["cost"], self.ep["eta"])
             self._end_episode(info)
-            self._start_episode()
-        else:
-            self.obs = next_obs
 
     def _learn(self, until: int) -> None:
         while True:

@@ -9,6 +9,8 @@ file                     constant                             what it holds
 ``eval_log.csv``         :data:`EVAL_LOG_FILE`                one row per evaluation during training
 ``checkpoint.pt``        :data:`CHECKPOINT_FILE`              everything a resumed run needs
 ``policy.pt``            :data:`POLICY_FILE`                  the policy alone (what is evaluated and committed)
+``pass.json``            :data:`PASS_FILE`                    the pass mark's checks (a run trained until it passes)
+``pass_policy.pt``       :data:`PASS_POLICY_FILE`             the policy that passed
 ``eval_<name>.json``     :func:`eval_file_name`               a final evaluation (``mergelab evaluate --json``)
 =======================  ===================================  ===================================================
 
@@ -27,7 +29,11 @@ CHECKPOINT_FILE = "checkpoint.pt"
 """Everything a run is resumed from (weights, optimisers, buffer, counters; tensors and plain data only)."""
 POLICY_FILE = "policy.pt"
 """The trained policy alone: what ``mergelab evaluate --policy`` reads and ``data/`` commits."""
-RUN_FILES = (CHECKPOINT_FILE, POLICY_FILE, LOG_FILE, EVAL_LOG_FILE, CONFIG_FILE)
+PASS_FILE = "pass.json"
+"""The pass mark's checks and verdicts of a run trained ``until_pass`` (:mod:`mergelab.training.passmark`)."""
+PASS_POLICY_FILE = "pass_policy.pt"
+"""The policy that passed the pass mark (a ``policy.pt`` file, for ``mergelab evaluate``)."""
+RUN_FILES = (CHECKPOINT_FILE, POLICY_FILE, LOG_FILE, EVAL_LOG_FILE, CONFIG_FILE, PASS_FILE, PASS_POLICY_FILE)
 """What a run directory holds; a fresh run refuses a directory with any of them (unless forced)."""
 SEED_DIR_PREFIX = "seed"
 """A run of training seed ``k`` lies in ``<group>/seed<k>/``."""
@@ -43,5 +49,6 @@ def seed_dir_name(seed: int) -> str:
     return f"{SEED_DIR_PREFIX}{seed}"
 
 
-__all__ = ["CHECKPOINT_FILE", "CONFIG_FILE", "EVAL_LOG_FILE", "LOG_FILE", "POLICY_FILE", "RUN_FILES",
+__all__ = ["CHECKPOINT_FILE", "CONFIG_FILE", "EVAL_LOG_FILE", "LOG_FILE", "PASS_FILE", "PASS_POLICY_FILE", "POLICY_FILE",
+           "RUN_FILES",
            "SEED_DIR_PREFIX", "eval_file_name", "seed_dir_name"]

@@ -18,6 +18,7 @@ constant                        seeds                    used by
 training episodes               32-bit hashes            :func:`~mergelab.training.harness.episode_seed`: below
                                                          :data:`SEED_BOUND`, outside :data:`REPORT_SEEDS`
 :data:`EVAL_SEED_BASE`          2**32 + i                evaluation during training (``eval_every``)
+:data:`PASS_SEED_BASE`          2**33 + i                the pass mark's checks (``until_pass``), each its own
 ==============================  =======================  ========================================================
 
 The bands are disjoint (``tests/test_seeds.py`` proves it with the largest counts the committed
@@ -43,6 +44,9 @@ SEED_BOUND = 2**32
 """Every run seed (``TrainConfig.seed``) and every training episode's seed is below this."""
 EVAL_SEED_BASE = SEED_BOUND
 """First seed of evaluation during training: above every training seed and every report seed."""
+PASS_SEED_BASE = 2 * SEED_BOUND
+"""First seed of the pass mark's scenes (:mod:`mergelab.training.passmark`: check ``j`` of a run trained
+``until_pass`` takes its own fresh scenes from here), above the evaluation during training."""
 
 SEED_BANDS = {
     "examples": (EXAMPLE_SEED_BASE, EXAMPLE_SEED_BASE + 10_000),
@@ -50,12 +54,13 @@ SEED_BANDS = {
     "confirmatory": (CONFIRMATORY_SEED_BASE, CONFIRMATORY_SEED_BASE + 5_000),
     "gaps": (GAP_SEED_BASE, GAP_SEED_BASE + 10_000),
     "frontier": (FRONTIER_SEED_BASE, FRONTIER_SEED_BASE + 10_000),
-    "evaluation during training": (EVAL_SEED_BASE, 2 * SEED_BOUND),
+    "evaluation during training": (EVAL_SEED_BASE, PASS_SEED_BASE),
+    "pass mark": (PASS_SEED_BASE, PASS_SEED_BASE + SEED_BOUND),
 }
 """Band name -> half-open ``[first, stop)`` of its seeds (the table above)."""
 REPORT_SEEDS = tuple(band for name, band in SEED_BANDS.items() if band[1] <= SEED_BOUND)
 """Half-open bands ``[lo, hi)`` of the seeds reports use, which no training episode takes (every band
 of :data:`SEED_BANDS` below :data:`SEED_BOUND`)."""
 
-__all__ = ["CONFIRMATORY_SEED_BASE", "EVAL_SEED_BASE", "EXAMPLE_SEED_BASE", "FINAL_EVAL_SEED_BASE",
+__all__ = ["CONFIRMATORY_SEED_BASE", "EVAL_SEED_BASE", "EXAMPLE_SEED_BASE", "FINAL_EVAL_SEED_BASE", "PASS_SEED_BASE",
            "FRONTIER_SEED_BASE", "GAP_SEED_BASE", "REPORT_SEEDS", "SEED_BANDS", "SEED_BOUND"]

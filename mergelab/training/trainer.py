@@ -23,6 +23,7 @@ for every user (:mod:`mergelab.agents.risk`).
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -35,15 +36,28 @@ from mergelab.training.seeds import EVAL_SEED_BASE
 from mergelab.training.run_files import CHECKPOINT_FILE, RUN_FILES
 
 
+def trainer_class(method: str, collect: str = "sync") -> type[Harness]:
+    """The trainer of a method and a collection mode (``collect="async"``: the two-core collection)."""
+    if collect == "async":
+        from mergelab.training.async_offpolicy import AsyncOffPolicyTrainer
+
+        return AsyncOffPolicyTrainer
+    return get_method(method).trainer_cls
+
+
 def make_trainer(config: TrainConfig, out: str | os.PathLike | None = None) -> Harness:
-    """The trainer of ``config.algo`` (a fresh run): the loop its method names."""
-    return config.method.trainer_cls(config, out)
+    """The trainer of ``config.algo`` (a fresh run): the loop its method names, or the two-core loop."""
+    return trainer_class(config.algo, config.collect)(config, out)
 
 
 def resume_trainer(out: str | os.PathLike, **changes) -> Harness:
     """The trainer continuing the run in ``out`` (any method); see :meth:`Harness.resume`."""
     state = ckpt.load(Path(out) / CHECKPOINT_FILE, ckpt.CHECKPOINT_KIND)
-    return get_method(state.get("method")).trainer_cls.resume(out, **changes)
+    try:
+        collect = json.loads(state["train_config"]).get("collect", "sync")
+    except (KeyError, TypeError, ValueError, AttributeError):
+        collect = "sync"  # Harness.resume names what is wrong with the configuration
+    return trainer_class(state.get("method"), collect).resume(out, **changes)
 
 
 def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:
@@ -89,4 +103,4 @@ def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = False
 
 __all__ = ["EVAL_COLUMNS", "EVAL_SEED_BASE", "LOG_COLUMNS", "METHODS", "TrainConfig", "TrainResult",
            "TrainingDiverged", "TrainingInterrupted", "check_fresh_out", "episode_seed", "get_method",
-           "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train"]
+           "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train", "trainer_class"]
