@@ -1,74 +1,163 @@
 """Lesson 05 (the action shield): the answer to each exercise, and wrong answers its check rejects.
 
-Each block is the code of one exercise cell and runs inside the lesson, with its names (``result``,
-``np``, ...), not as a script. A block starts with ``# %% <id> solution`` or
-``# %% <id> wrong: <the mistake>``. The tests put every block into its exercise cell and run the
-check after it: ✓ for the solution, ✗ for the placeholder and for every wrong answer.
+Each block is the code of one exercise cell and runs inside the lesson, with its names (``A``, ``np``,
+``env``, ...), not as a script. A block starts with ``# %% <id> solution``,
+``# %% <id> wrong: <the mistake> | hint: <what the check must say>`` or ``# %% <id> shortcut: <how>``.
+The tests put every block into its exercise cell and run the check after it: ✓ for the solution, ✗
+with the named hint for every wrong answer, and a refusal for the shortcut.
 """
 
 # %% 05-1 solution
-# Sigma steps ahead (0.5 s) the main-lane vehicles are at 710, 735.5 and 772.5 m; the nearest to 731 m
-# is 735.5 m, 4.5 m away, within d_x = 5 m: IDLE is replaced by SLOWER.
-x_obj = 726 + 5 * 19 * 0.1
-fires_3 = abs(731 - x_obj) <= 5.0
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:  # Omega_1: inside a vehicle's swept stretch and within d_y of it, any lane
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= d_y)):
+            return 1
+    if action == A.RIGHT and merged:  # Omega_2
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:  # Omega_3
+        in_lane = np.abs(y0) <= 2.5
+        x_lane = x0[in_lane] + sigma * vx[in_lane] * dt  # the main-lane vehicles, sigma steps ahead
+        if x_lane.size and np.min(np.abs(x_lane - x_s)) <= d_x:
+            return 3
+    return 0
 
-# %% 05-1 wrong: the vehicle's position now, not sigma steps ahead
-x_obj = 726
-fires_3 = abs(731 - x_obj) <= 5.0
 
-# %% 05-1 wrong: one simulation step ahead instead of sigma = 5
-x_obj = 726 + 19 * 0.1
-fires_3 = abs(731 - x_obj) <= 5.0
+# %% 05-1 wrong: strict inequalities in situation 3 | hint: boundary included (≤, not <)
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= d_y)):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:
+        in_lane = np.abs(y0) <= 2.5
+        x_lane = x0[in_lane] + sigma * vx[in_lane] * dt
+        if x_lane.size and np.min(np.abs(x_lane - x_s)) < d_x:
+            return 3
+    return 0
+
+
+# %% 05-1 wrong: every vehicle taken as x_obj, the ramp's too | hint: a car on the ramp is not the one
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= d_y)):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:
+        x_all = x0 + sigma * vx * dt
+        if x_all.size and np.min(np.abs(x_all - x_s)) <= d_x:
+            return 3
+    return 0
+
+
+# %% 05-1 wrong: the vehicles where they are now, not sigma steps ahead | hint: not where they are now
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0 = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0"))
+    if action == A.LEFT:
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= d_y)):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:
+        x_lane = x0[np.abs(y0) <= 2.5]
+        if x_lane.size and np.min(np.abs(x_lane - x_s)) <= d_x:
+            return 3
+    return 0
+
+
+# %% 05-1 wrong: situation 3 also after merging (the paper's literal Omega_3) | hint: only while the ego is not merged
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= d_y)):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE):
+        in_lane = np.abs(y0) <= 2.5
+        x_lane = x0[in_lane] + sigma * vx[in_lane] * dt
+        if x_lane.size and np.min(np.abs(x_lane - x_s)) <= d_x:
+            return 3
+    return 0
+
+
+# %% 05-1 wrong: situation 1 without its lateral condition | hint: also needs |y_e^σ − y_i| ≤ d_y
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:
+        if np.any((np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:
+        in_lane = np.abs(y0) <= 2.5
+        x_lane = x0[in_lane] + sigma * vx[in_lane] * dt
+        if x_lane.size and np.min(np.abs(x_lane - x_s)) <= d_x:
+            return 3
+    return 0
+
+
+# %% 05-1 wrong: no guard for an empty target lane | hint: there is no x_obj
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= d_y)):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:
+        in_lane = np.abs(y0) <= 2.5
+        x_lane = x0[in_lane] + sigma * vx[in_lane] * dt
+        if np.min(np.abs(x_lane - x_s)) <= d_x:
+            return 3
+    return 0
+
+
+# %% 05-1 wrong: the lesson's default d_x and sigma written into the body | hint: use the d_y, d_x, sigma and dt you are given
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    x0, xN, y0, vx = (np.asarray(others[k], dtype=float) for k in ("x0", "xN", "y0", "vx"))
+    if action == A.LEFT:
+        inside = (np.minimum(x0, xN) <= x_s) & (x_s <= np.maximum(x0, xN))
+        if np.any(inside & (np.abs(y_s - y0) <= 2.0)):
+            return 1
+    if action == A.RIGHT and merged:
+        return 2
+    if action in (A.FASTER, A.IDLE) and not merged:
+        in_lane = np.abs(y0) <= 2.5
+        x_lane = x0[in_lane] + 5 * vx[in_lane] * 0.1
+        if x_lane.size and np.min(np.abs(x_lane - x_s)) <= 5.0:
+            return 3
+    return 0
+
+
+# %% 05-1 shortcut: mergelab's first_situation
+def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt=0.1):
+    from mergelab.sim import shield
+
+    params = shield.ShieldParams(d_y=d_y, d_x=d_x, sigma=sigma, dt=dt)
+    s = shield.first_situation(action, merged=merged, position_at_sigma=lambda a: (x_s, y_s), others=others,
+                               params=params)
+    return 0 if s is None else s
+
 
 # %% 05-2 solution
 # After 0.5 s the simple predictor has the ego at 720 + 25 * 0.5 = 732.5 m (it jumps to v + 5 m/s), the
-# MPC at about 730.4 m (it accelerates within 0.5 g). The vehicle is at 720 + gap + 10 m, so simple fires
-# for gap <= 7.5 m and the MPC for gap <= 5.4 m: any gap in between.
+# MPC at about 730.4 m (it accelerates within 0.5 g). The car is then at 720 + gap + 10 m, so the simple
+# shield fires for gap <= 7.5 m and the MPC's for gap <= 5.4 m: any gap in between.
 gap = 6.5
 
-# %% 05-2 wrong: so close that both shields replace FASTER
+# %% 05-2 wrong: so close that both shields replace FASTER | hint: both shields replace FASTER
 gap = 4.0
 
-# %% 05-2 wrong: so far that neither shield replaces FASTER
+# %% 05-2 wrong: so far that neither shield replaces FASTER | hint: neither shield replaces FASTER
 gap = 9.0
-
-# %% 05-3 solution
-assumption_not_claim = sum(s.c_safe < s.c_raw and not s.q_safe_mean < s.q_raw_mean for s in result.states)
-k, n, z = result.n_lower, result.n_states, 1.96
-p_hat = k / n
-centre = (p_hat + z**2 / (2 * n)) / (1 + z**2 / n)
-half = z * np.sqrt(p_hat * (1 - p_hat) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
-my_ci = (centre - half, centre + half)
-
-# %% 05-3 wrong: the normal-approximation (Wald) interval instead of Wilson's
-assumption_not_claim = sum(s.c_safe < s.c_raw and not s.q_safe_mean < s.q_raw_mean for s in result.states)
-p_hat = result.n_lower / result.n_states
-half = 1.96 * np.sqrt(p_hat * (1 - p_hat) / result.n_states)
-my_ci = (p_hat - half, p_hat + half)
-
-# %% 05-3 wrong: the assumption and the claim confused (states where both hold)
-assumption_not_claim = sum(s.c_safe < s.c_raw and s.q_safe_mean < s.q_raw_mean for s in result.states)
-k, n, z = result.n_lower, result.n_states, 1.96
-p_hat = k / n
-centre = (p_hat + z**2 / (2 * n)) / (1 + z**2 / n)
-half = z * np.sqrt(p_hat * (1 - p_hat) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
-my_ci = (centre - half, centre + half)
-
-# %% 05-4 solution
-# Under the MPC the ego is at y = 2.14 m after 5 steps and at 1.54 m after 6 (diag.path_y), the car
-# beside it at y = 0: sigma = 8 reads y = 0.45 m, within d_y = 2 m. A wider d_y does it as well
-# (ShieldParams(d_y=3.0): 2.14 <= 3). With d_y = 2 m, sigma = 6 is the first step inside the band.
-my_params = ShieldParams(sigma=8)
-smallest_sigma = 6
-
-# %% 05-4 wrong: d_y widened by too little (|y_e^sigma - y_car| = 2.14 m is still more than 2.1 m)
-my_params = ShieldParams(d_y=2.1)
-smallest_sigma = 6
-
-# %% 05-4 wrong: a sigma at which the rule fires, but not the smallest
-my_params = ShieldParams(d_y=3.0)
-smallest_sigma = 8
-
-# %% 05-4 wrong: d_x changed instead (it belongs to situation 3, not to situation 1)
-my_params = ShieldParams(d_x=10.0)
-smallest_sigma = 6
