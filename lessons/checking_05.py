@@ -10,7 +10,7 @@ import numpy as np
 
 from checking import Case, Mistake, answered, check, check_function, named_answers
 
-__all__ = ["check_situation", "check_disagree"]
+__all__ = ["check_situation", "check_replacement", "check_disagree"]
 
 LANE_HALF_WIDTH = 2.5
 """A vehicle with |y| <= this is in the target (main) lane, whose centre is y = 0 (the shield's default)."""
@@ -144,15 +144,107 @@ def check_situation(label: str, fn) -> None:
                    note=f"your rules agree with mergelab.sim.shield on all {len(cases)} scenes (edge cases included)")
 
 
-# --- 05-2: where the predictors disagree -------------------------------------------------------------
+# --- 05-2: the replacement ------------------------------------------------------------------------
+
+def _replacement_variant(action, situation_of, *, recheck=True, right_to=None, one_to=None, three_to=None,
+                         actions_chain=False):
+    """``(executed, chain)`` of the replacement rule, with switches for the known mistakes."""
+    from mergelab.core import actions as A
+
+    table = {1: one_to if one_to is not None else A.SLOWER, 2: right_to if right_to is not None else A.IDLE,
+             3: three_to if three_to is not None else A.SLOWER}
+    a, chain = action, []
+    while (s := situation_of(a)) and len(chain) < 5:
+        a = table[s]
+        chain.append(a if actions_chain else s)
+        if not recheck:
+            break
+    return a, tuple(chain)
+
+
+@named_answers
+def check_replacement(label: str, fn) -> None:
+    """Exercise 05-2: ``fn(action, situation_of) -> (executed, chain)``, Algorithm 3's replacement with
+    mergelab's re-check, against mergelab.sim.shield.shield_action on staged scenes (the paper's literal
+    Omega_3 among them, where a replacement is replaced)."""
+    from mergelab.core import actions as A
+    from mergelab.sim import shield
+
+    first = shield.first_situation  # held here, so that refusing the library leaves the scenes' rules working
+    params_paper = shield.ShieldParams(situation3_unmerged_only=False)
+    scenes = [
+        ("on the ramp, level with a main-lane car", False, 716.0, 4.0, [(706.0, 20.0, 0.0)], None),
+        ("on the ramp, a car's stretch at the ego's predicted spot", False, 710.0, 1.5, [(700.0, 20.0, 0.0)], None),
+        ("merged, a car 2 m ahead at sigma", True, 108.0, 0.0, [(100.0, 20.0, 0.0)], None),
+        ("merged, a car 2 m ahead at sigma, the paper's literal Omega_3", True, 108.0, 0.0, [(100.0, 20.0, 0.0)],
+         params_paper),
+        ("merged, the road clear", True, 300.0, 0.0, [(100.0, 20.0, 0.0)], None),
+        ("on the ramp, the road clear", False, 300.0, 4.0, [], None),
+    ]
+    cases = []
+    for name, merged, x_s, y_s, cars, params in scenes:
+        others = _others(cars)
+        p = params or shield.ShieldParams()
+
+        def situation_of(a, merged=merged, x_s=x_s, y_s=y_s, others=others, p=p):
+            s = first(int(a), merged=merged, position_at_sigma=lambda _: (x_s, y_s), others=others, params=p)
+            return 0 if s is None else s
+
+        want_of = {"merged": merged, "x_s": x_s, "y_s": y_s, "others": others, "p": p}
+        for a in range(A.N_ACTIONS):
+            cases.append(Case(f"{A.ACTION_NAMES[a]}, {name}", (a, situation_of), extra=want_of))
+
+    def judge(got, case):
+        x = case.extra
+        want = shield.shield_action(case.args[0], merged=x["merged"], position_at_sigma=lambda _: (x["x_s"], x["y_s"]),
+                                    others=x["others"], params=x["p"])
+        try:
+            executed, chain = got
+            if int(executed) == want[0] and tuple(int(c) for c in chain) == want[1]:
+                return None
+        except Exception:  # noqa: BLE001 - a result of the wrong form is a failing case
+            return "return a pair (executed action, tuple of the situations that fired)"
+        return "not the action the shield executes, or not the chain of situations that fired"
+
+    def matches(**switch):
+        def spot(got, case):
+            if isinstance(got, BaseException):
+                return False
+            want = shield.shield_action(case.args[0], merged=case.extra["merged"],
+                                        position_at_sigma=lambda _: (case.extra["x_s"], case.extra["y_s"]),
+                                        others=case.extra["others"], params=case.extra["p"])
+            wrong = _replacement_variant(*case.args, **switch)
+            try:
+                mine = (int(got[0]), tuple(int(c) for c in got[1]))
+            except Exception:  # noqa: BLE001
+                return False
+            return mine == wrong and wrong != want
+        return spot
+
+    mistakes = [
+        Mistake("check the replacement again with the same rules, until none fires: with the paper's literal Ω₃ "
+                "situation 2's IDLE can itself be unsafe (situation 3)", spot=matches(recheck=False)),
+        Mistake("situation 2 replaces RIGHT by IDLE (A^⊘), not by SLOWER", spot=matches(right_to=A.SLOWER)),
+        Mistake("situations 1 and 3 replace by SLOWER (A^↓)", spot=matches(one_to=A.IDLE)),
+        Mistake("situations 1 and 3 replace by SLOWER (A^↓)", spot=matches(three_to=A.IDLE)),
+        Mistake("the chain lists the situations that fired (1, 2, 3), not the actions put in place",
+                spot=matches(actions_chain=True)),
+    ]
+    check_function(label, fn, cases, judge=judge, mistakes=mistakes,
+                   replaces=[(shield, "shield_action"), (shield, "REPLACEMENT")],
+                   hint="replace while a situation fires: 1 and 3 by SLOWER, 2 by IDLE, and list each situation",
+                   note=f"your replacement agrees with mergelab's shield_action on all {len(cases)} decisions")
+
+
+# --- 05-3: where the predictors disagree -------------------------------------------------------------
 
 EGO_X, EGO_SPEED = 720.0, 20.0
-"""The staged state of exercise 05-2: the ego on the acceleration lane, a main-lane car at its speed ahead."""
+"""The staged state of exercise 05-3: the ego on the acceleration lane, a main-lane car at its speed ahead."""
 
 
 @named_answers
 def check_disagree(label: str, env, gap) -> None:
-    """Exercise 05-2: a ``gap`` at which the simple shield replaces FASTER (situation 3) and the MPC's does not."""
+    """Exercise 05-3: a ``gap`` at which the simple shield replaces FASTER (situation 3) and the MPC's does not."""
     from mergelab.core import actions as A
     from mergelab.sim.shield import ActionShield
     from mergelab.ui.widgets.shield_panel import stage

@@ -151,13 +151,61 @@ def my_situation(action, merged, x_s, y_s, others, d_y=2.0, d_x=5.0, sigma=5, dt
 
 
 # %% 05-2 solution
+def my_shield_action(action, situation_of):
+    a, chain = action, []
+    while (s := situation_of(a)) != 0:  # check the replacement again, until no situation fires
+        chain.append(s)
+        a = {1: A.SLOWER, 2: A.IDLE, 3: A.SLOWER}[s]
+    return a, tuple(chain)
+
+
+# %% 05-2 wrong: Algorithm 3 as printed, the raw action tested only | hint: check the replacement again
+def my_shield_action(action, situation_of):
+    a, chain = action, []
+    s = situation_of(a)
+    if s != 0:
+        chain.append(s)
+        a = {1: A.SLOWER, 2: A.IDLE, 3: A.SLOWER}[s]
+    return a, tuple(chain)
+
+
+# %% 05-2 wrong: RIGHT replaced by SLOWER | hint: situation 2 replaces RIGHT by IDLE
+def my_shield_action(action, situation_of):
+    a, chain = action, []
+    while (s := situation_of(a)) != 0:
+        chain.append(s)
+        a = A.SLOWER
+    return a, tuple(chain)
+
+
+# %% 05-2 wrong: the actions put in place listed instead of the situations | hint: the chain lists the situations
+def my_shield_action(action, situation_of):
+    a, chain = action, []
+    while (s := situation_of(a)) != 0:
+        a = {1: A.SLOWER, 2: A.IDLE, 3: A.SLOWER}[s]
+        chain.append(a)
+    return a, tuple(chain)
+
+
+# %% 05-2 shortcut: mergelab's replacement table
+def my_shield_action(action, situation_of):
+    from mergelab.sim import shield
+
+    a, chain = action, []
+    while (s := situation_of(a)) != 0:
+        chain.append(s)
+        a = shield.REPLACEMENT[s]
+    return a, tuple(chain)
+
+
+# %% 05-3 solution
 # After 0.5 s the simple predictor has the ego at 720 + 25 * 0.5 = 732.5 m (it jumps to v + 5 m/s), the
 # MPC at about 730.4 m (it accelerates within 0.5 g). The car is then at 720 + gap + 10 m, so the simple
 # shield fires for gap <= 7.5 m and the MPC's for gap <= 5.4 m: any gap in between.
 gap = 6.5
 
-# %% 05-2 wrong: so close that both shields replace FASTER | hint: both shields replace FASTER
+# %% 05-3 wrong: so close that both shields replace FASTER | hint: both shields replace FASTER
 gap = 4.0
 
-# %% 05-2 wrong: so far that neither shield replaces FASTER | hint: neither shield replaces FASTER
+# %% 05-3 wrong: so far that neither shield replaces FASTER | hint: neither shield replaces FASTER
 gap = 9.0
