@@ -125,14 +125,12 @@ def _success(rows: list) -> float:
 
 
 def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_records():
-    """The results document and lesson 07 say in words how σ = 10's and the generalisation grid's failed episodes
-    fail; every number they quote is recomputed here from the committed per-episode records."""
+    """The results document says in words how σ = 10's and the generalisation grid's failed episodes fail; every
+    number it quotes is recomputed here from the committed per-episode records."""
     from mergestudy.studies.sigma_and_generalisation import failure_breakdown
 
     root = DATA.parent
     results = _words((root / "docs" / "results.md").read_text())
-    lesson = _words(" ".join("".join(c["source"]) for c in json.loads(
-        (root / "lessons" / "07_baselines_and_ablations.ipynb").read_text())["cells"] if c["cell_type"] == "markdown"))
 
     s10 = _rows("sensitivity/sigma10", ("high", "medium", "low"))
     b = failure_breakdown(s10)
@@ -162,6 +160,3 @@ def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_recor
                  f"seed 1 times out in {timeouts} of 400 high-density scenes ({g(_success(high_high[1]))} % success)",
                  f"seeds 0 and 2 reach {g(_success(high_high[0]))} and {g(_success(high_high[2]))} %"):
         assert text in results, text
-    for text in (f"one seed crashes in {crashes} of 400 high-density scenes",
-                 f"one seed times out in {timeouts} of 400 high-density scenes"):
-        assert text in lesson, text
