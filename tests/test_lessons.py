@@ -29,7 +29,7 @@ from checking import SHORTCUT  # noqa: E402
 NOTEBOOKS = lessons()
 IDS = [p.stem for p in NOTEBOOKS]
 CITATION = "arXiv:2503.02624"
-HINTED = {"01", "02", "03", "04"}
+HINTED = {"01", "02", "03", "04", "08"}
 """Lessons whose every wrong answer names the hint it must get (the others need only a ✗): a number
 names every lesson of that number, a file stem one lesson."""
 MIN_FUNCTION_LINES = 5
@@ -138,7 +138,7 @@ def _ruff(*args: str) -> subprocess.CompletedProcess:
 def test_lesson_code_passes_pyflakes_checks():
     pytest.importorskip("ruff", reason="ruff is in the test extra")
     notebooks = [str(p.relative_to(ROOT)) for p in NOTEBOOKS]
-    res = _ruff("--select", "F", *notebooks, "lessons/checking.py", "lessons/_exercises.py", "lessons/conftest.py")
+    res = _ruff("--select", "F", *notebooks, "lessons/checking.py", "lessons/checking_08.py", "lessons/_exercises.py", "lessons/conftest.py")
     assert res.returncode == 0, res.stdout + res.stderr
     # solution blocks run inside their lesson: its names are defined there (F821), and the blocks of
     # one exercise redefine the same names (F811)
