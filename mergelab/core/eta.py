@@ -82,7 +82,7 @@ def risk_lookahead(risk: float) -> int:
     decision steps of 0.1 s, ``10 - risk / 10`` rounded half up and clipped to 1..10 (9 steps at 10 %, the
     paper's 5 at 50 %, 1 step at 90 %). Give it to the environment as ``shield_sigma``
     (:class:`mergelab.sim.shield.ShieldWrapper`); the cost ``c_r`` keeps the environment's ``sigma``.
-    Lesson 08 (section 5.1) shows what training behind it does.
+    docs/results.md (the risk dial beyond the paper) reads what training behind it did.
 
     Raises
     ------

@@ -11,7 +11,7 @@
 ``mergelab plot --all`` (:func:`mergestudy.figures.campaign_figures.plot_campaign`) draws the first two as
 ``dial_pareto.png``, ``dial_tight_pareto.png`` (the dial trained with the tight-merge cost) and
 ``eta_cost.png``, through :data:`DIAL_FIGURES`; :func:`dial_figures` draws the same files into any folder. The third
-reads ``data/results/table.json`` and is drawn by lesson 08.
+reads ``data/results/table.json``; no command draws it to a file.
 """
 
 from __future__ import annotations
