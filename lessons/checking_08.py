@@ -131,6 +131,7 @@ def check_dial_difference(label: str, fn) -> None:
     training seed, against ``mergestudy.stats.paired_test``."""
     from mergelab.core import intervals
     from mergestudy import stats
+    from mergestudy.studies import dial_confirmatory
 
     if _outside_shortcut(label, fn, "scipy", ("ttest_rel", "ttest_1samp", "ttest_ind"),
                          "compute the per-seed differences, their t interval and the p yourself "
@@ -202,7 +203,8 @@ def check_dial_difference(label: str, fn) -> None:
     ]
     check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-9, rtol=1e-7,
                    replaces=[(intervals, "paired_interval"), (intervals, "seed_interval"),
-                             (intervals, "welch_interval"), (stats, "paired_test"), (stats, "welch_test")],
+                             (intervals, "welch_interval"), (stats, "paired_test"), (stats, "welch_test"),
+                             (dial_confirmatory, "summarise"), (dial_confirmatory, "analyse")],
                    hint="one mean per seed and level, d_s = high − low per seed, mean ± t_{0.975, n−1} s_d/√n, and "
                         "the one-sided p of t = mean / (s_d/√n) in the claim's direction",
                    note=f"your difference, interval and p agree with mergestudy's paired t test on all {len(cases)} "
