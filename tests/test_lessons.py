@@ -45,6 +45,34 @@ def test_there_are_eight_lessons():
     assert len(NOTEBOOKS) == 8, [p.name for p in NOTEBOOKS]
 
 
+MAX_WORDS = 3150
+"""A lesson's markdown stays at about 3 000 words or fewer (a reading of about half an hour)."""
+
+
+def _markdown(nb) -> list[str]:
+    return ["".join(c.source) if isinstance(c.source, str) else "".join(c.source)
+            for c in nb.cells if c.cell_type == "markdown"]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
+def test_lesson_states_its_times_and_stays_short(path):
+    """The top of a lesson says how long it takes to read and to run; its markdown is a lesson's length."""
+    text = _markdown(nbformat.read(path, as_version=4))
+    top = " ".join(text[:2]).lower()
+    assert "reading" in top and re.search(r"(comput|running|run all)", top), f"{path.name}: no reading and running time at the top"
+    assert re.search(r"\d+\s*(s\b|seconds?|minutes?|min\b)", top), f"{path.name}: the times at the top name no duration"
+    words = sum(len(t.split()) for t in text)
+    assert words <= MAX_WORDS, f"{path.name}: {words} words of markdown (at most about 3 000)"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
+def test_no_lesson_reads_the_claims(path):
+    """The campaign's verdicts are the results document's: no lesson's code reads the claims files or module."""
+    nb = nbformat.read(path, as_version=4)
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    assert not re.search(r"claims\.(md|json)|mergestudy\.claims|from mergestudy import claims", code), path.name
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
 def test_notebook_is_committed_clean(path):
     nb = nbformat.read(path, as_version=4)
