@@ -5,7 +5,8 @@ gymnasium spaces, never the simulator; the planners read the road through the en
 * :mod:`~mergelab.agents.networks`: MLP, Q network, categorical policy;
 * :mod:`~mergelab.agents.learner`: what the training harness asks of every learner;
 * :mod:`~mergelab.agents.sacd`: (Lagrangian) SAC-Discrete, its hyperparameters in
-  :mod:`~mergelab.agents.sacd_config`, its multiplier in :mod:`~mergelab.agents.lagrange`;
+  :mod:`~mergelab.agents.sacd_config`, its multiplier in :mod:`~mergelab.agents.lagrange`, what a
+  losses function of its update must be in :mod:`~mergelab.agents.loss_functions`;
   :mod:`~mergelab.agents.risk`: its risk-conditioned variant;
 * :mod:`~mergelab.agents.dqn`, :mod:`~mergelab.agents.ppo`: the baselines' networks;
 * :mod:`~mergelab.agents.lattice`, :mod:`~mergelab.agents.policies`: planners and hand-written drivers.
@@ -21,7 +22,7 @@ _WHERE = {
     "CategoricalPolicy": "networks", "QNetwork": "networks", "mlp": "networks",
     "Lagrange": "lagrange", "Learner": "learner",
     "Batch": "replay", "NStepReplayBuffer": "replay",
-    "SACD": "sacd", "NonFiniteLossError": "sacd", "SACDConfig": "sacd_config", "load_policy": "sacd",
+    "SACD": "sacd", "NonFiniteLossError": "sacd", "sacd_losses": "sacd", "SACDConfig": "sacd_config", "load_policy": "sacd",
 }
 
 __all__ = sorted(_WHERE)

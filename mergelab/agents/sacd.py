@@ -95,6 +95,14 @@ from torch import nn
 from torch.optim.adam import adam as functional_adam
 
 from mergelab.agents.lagrange import Bins, Lagrange
+from mergelab.agents.loss_functions import (  # noqa: F401 (re-exported)
+    LOSS_NAMES,
+    check_loss_dict,
+    check_losses,
+    check_losses_fn,
+    loss_names,
+    losses_name,
+)
 from mergelab.agents.networks import CategoricalPolicy, QNetwork, space_dims
 from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd_config import (  # noqa: F401 (re-exported)
@@ -105,8 +113,6 @@ from mergelab.agents.sacd_config import (  # noqa: F401 (re-exported)
 
 STATE_FORMAT = "mergelab.sacd/1"
 POLICY_FORMAT = "mergelab.policy/1"
-LOSS_NAMES = ("q1_loss", "q2_loss", "cost_loss", "policy_loss", "alpha_loss", "lambda_loss")
-"""The losses of one update, in the order they are checked and reported."""
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -146,10 +152,15 @@ class SACD:
         RNG is left untouched).
     multiplier_bins : Bins, optional
         One Lagrange multiplier per bin of eta instead of one (the risk-conditioned agent's table).
+    losses : callable, optional
+        ``losses(agent, batch) -> dict`` of scalar loss tensors with the keys of :func:`loss_names`, used by
+        :meth:`update` in place of :func:`sacd_losses` (None: the library's); also the attribute ``losses``,
+        which may be set later.
     """
 
     def __init__(self, obs_dim: int, n_actions: int, config: SACDConfig | None = None, seed: int = 0,
-                 multiplier_bins: Bins | None = None):
+                 multiplier_bins: Bins | None = None, losses: Callable | None = None):
+        self.losses = check_losses_fn(losses)
         for name, v, lo in (("obs_dim", obs_dim, 1), ("n_actions", n_actions, 2)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 raise ValueError(f"{name}={v!r} must be an integer >= {lo}")
@@ -235,58 +246,20 @@ class SACD:
         """One learning step of Algorithm 2 (lines 10-16) on ``batch``: every loss from the same parameters,
         one gradient step on each, ``lambda <- max(0, lambda)``, the Polyak update of the target critics.
 
-        Returns ``q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss, lambda_loss`` (the losses before the
-        step), ``alpha, entropy`` (mean entropy of pi on the batch, nats), ``qc_mean`` (the cost estimate
-        compared with eta) and ``lambda`` (after the step); unconstrained, the cost and multiplier entries
-        are 0. Raises :class:`NonFiniteLossError` on a NaN or infinite loss, before anything changes.
+        The losses are :func:`sacd_losses`'s, or those of the agent's own ``losses`` function (see
+        :class:`SACD`). Returns ``q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss, lambda_loss`` (the
+        losses before the step), ``alpha, entropy`` (mean entropy of pi on the batch, nats), ``qc_mean`` (the
+        cost estimate compared with eta) and ``lambda`` (after the step); unconstrained, the cost and
+        multiplier entries are 0. Raises :class:`NonFiniteLossError` on a NaN or infinite loss, before
+        anything changes, and ``ValueError`` if a custom ``losses`` function returns other keys.
         """
         cfg, lagrange = self.config, self.lagrange
         constrained = lagrange is not None
-        a = batch.actions.long().unsqueeze(-1)
-
-        # targets, from the target critics and the current policy at s' (no gradient)
-        with torch.no_grad():
-            logp_next = torch.log_softmax(self.policy(batch.next_obs), dim=-1)
-            probs_next = logp_next.exp()
-            q_next = torch.min(self.q1_target(batch.next_obs), self.q2_target(batch.next_obs))
-            v_next = (probs_next * (q_next - self.log_alpha.exp() * logp_next)).sum(-1)  # soft value V(s')
-            bootstrap = batch.discounts * (1.0 - batch.dones)  # gamma**m, 0 after termination
-            if constrained:
-                y = batch.rewards + bootstrap * v_next
-                y_c = batch.costs + bootstrap * (probs_next * self.qc_target(batch.next_obs)).sum(-1)
-            else:  # the SACD baseline learns from reward - cost
-                y = batch.rewards - batch.costs + bootstrap * v_next
-
-        # critic losses, on s
-        logits, q1_all, q2_all = self.policy(batch.obs), self.q1(batch.obs), self.q2(batch.obs)
-        qc_all = self.qc(batch.obs) if constrained else None
-        q1_loss = 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean()
-        q2_loss = 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean()
-        logp = torch.log_softmax(logits, dim=-1)
-        probs = logp.exp()
-
-        # policy loss: alpha log pi - min Q (+ lambda Q_c) per action, weighted by pi; the critics held fixed
-        alpha = self.log_alpha.exp()
-        inner = alpha.detach() * logp - torch.min(q1_all, q2_all).detach()
-        cost_loss = lambda_loss = None
-        if constrained:
-            cost_loss = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
-            qc = qc_all.detach()
-            if cfg.lambda_cost_estimate == "batch":  # the paper's Q_c(s, a) at the buffer's actions
-                qc_i = qc.gather(1, a).squeeze(1)
-            else:  # the current policy's cost (logged, not used, by the episode estimate)
-                qc_i = (probs.detach() * qc).sum(-1)
-            lambda_loss = (lagrange.episode_loss() if cfg.lambda_cost_estimate == "episode"
-                           else lagrange.loss(qc_i, batch.etas))  # each transition brings its own eta
-            inner = inner + lagrange.multiplier(batch.etas).unsqueeze(-1) * qc
-        policy_loss = (probs * inner).sum(-1).mean()
-
-        # temperature loss: alpha rises while the entropy is below its target
-        neg_entropy = (probs.detach() * logp.detach()).sum(-1)
-        alpha_loss = -(alpha * (neg_entropy + self.target_entropy)).mean()
-
-        losses = {n: v for n, v in zip(LOSS_NAMES, (q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss,
-                                                    lambda_loss)) if v is not None}
+        if self.losses is None:
+            losses, neg_entropy, qc_i = _losses(self, batch)
+        else:
+            losses = check_loss_dict(self.losses(self, batch), self.losses, loss_names(constrained))
+            neg_entropy, qc_i = _diagnostics(self, batch)
         values = torch.stack([loss.detach() for loss in losses.values()])
         if not bool(torch.isfinite(values).all()):  # before anything changes
             name, value = next((n, v) for n, v in zip(losses, values.tolist()) if not math.isfinite(v))
@@ -407,6 +380,76 @@ class SACD:
             "hidden_sizes": tuple(self.config.hidden_sizes),
             "state_dict": {k: v.detach().cpu().clone() for k, v in self.policy.state_dict().items()},
         }
+
+
+def sacd_losses(agent: SACD, batch: Batch) -> dict[str, torch.Tensor]:
+    """The losses of one :meth:`SACD.update` of ``agent`` on ``batch`` (the module docstring's equations), as
+    scalar tensors that still carry their gradients: ``q1_loss, q2_loss, policy_loss, alpha_loss``, and
+    ``cost_loss, lambda_loss`` when the agent is constrained (the keys of :func:`loss_names`).
+
+    This is the function ``SACD.update`` uses unless the agent was given its own (``SACD(..., losses=fn)``,
+    ``fn(agent, batch)`` returning the same keys); it computes nothing else and changes nothing.
+    """
+    return _losses(agent, batch)[0]
+
+
+def _losses(agent: SACD, batch: Batch):
+    """The losses, the policy's negative entropy per state and the cost estimate per state (for the statistics)."""
+    cfg, lagrange = agent.config, agent.lagrange
+    constrained = lagrange is not None
+    a = batch.actions.long().unsqueeze(-1)
+
+    # targets, from the target critics and the current policy at s' (no gradient)
+    with torch.no_grad():
+        logp_next = torch.log_softmax(agent.policy(batch.next_obs), dim=-1)
+        probs_next = logp_next.exp()
+        q_next = torch.min(agent.q1_target(batch.next_obs), agent.q2_target(batch.next_obs))
+        v_next = (probs_next * (q_next - agent.log_alpha.exp() * logp_next)).sum(-1)  # soft value V(s')
+        bootstrap = batch.discounts * (1.0 - batch.dones)  # gamma**m, 0 after termination
+        if constrained:
+            y = batch.rewards + bootstrap * v_next
+            y_c = batch.costs + bootstrap * (probs_next * agent.qc_target(batch.next_obs)).sum(-1)
+        else:  # the SACD baseline learns from reward - cost
+            y = batch.rewards - batch.costs + bootstrap * v_next
+
+    # critic losses, on s
+    logits, q1_all, q2_all = agent.policy(batch.obs), agent.q1(batch.obs), agent.q2(batch.obs)
+    qc_all = agent.qc(batch.obs) if constrained else None
+    q1_loss = 0.5 * (q1_all.gather(1, a).squeeze(1) - y).pow(2).mean()
+    q2_loss = 0.5 * (q2_all.gather(1, a).squeeze(1) - y).pow(2).mean()
+    logp = torch.log_softmax(logits, dim=-1)
+    probs = logp.exp()
+
+    # policy loss: alpha log pi - min Q (+ lambda Q_c) per action, weighted by pi; the critics held fixed
+    alpha = agent.log_alpha.exp()
+    inner = alpha.detach() * logp - torch.min(q1_all, q2_all).detach()
+    cost_loss = lambda_loss = qc_i = None
+    if constrained:
+        cost_loss = 0.5 * (qc_all.gather(1, a).squeeze(1) - y_c).pow(2).mean()
+        qc = qc_all.detach()
+        if cfg.lambda_cost_estimate == "batch":  # the paper's Q_c(s, a) at the buffer's actions
+            qc_i = qc.gather(1, a).squeeze(1)
+        else:  # the current policy's cost (logged, not used, by the episode estimate)
+            qc_i = (probs.detach() * qc).sum(-1)
+        lambda_loss = (lagrange.episode_loss() if cfg.lambda_cost_estimate == "episode"
+                       else lagrange.loss(qc_i, batch.etas))  # each transition brings its own eta
+        inner = inner + lagrange.multiplier(batch.etas).unsqueeze(-1) * qc
+    policy_loss = (probs * inner).sum(-1).mean()
+
+    # temperature loss: alpha rises while the entropy is below its target
+    neg_entropy = (probs.detach() * logp.detach()).sum(-1)
+    alpha_loss = -(alpha * (neg_entropy + agent.target_entropy)).mean()
+
+    losses = {n: v for n, v in zip(LOSS_NAMES, (q1_loss, q2_loss, cost_loss, policy_loss, alpha_loss,
+                                                lambda_loss)) if v is not None}
+    return losses, neg_entropy, qc_i
+
+
+@torch.no_grad()
+def _diagnostics(agent: SACD, batch: Batch):
+    """The statistics the library's losses give beside them, for a custom losses function."""
+    _, neg_entropy, qc_i = _losses(agent, batch)
+    return neg_entropy, qc_i
 
 
 def adam_step(optimizers) -> None:

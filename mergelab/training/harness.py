@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mergelab.agents.sacd import losses_name
 from mergelab.training import checkpoint as ckpt
 from mergelab.training.config import TrainConfig, stored_config
 from mergelab.training.logs import append_csv, nanmean, provenance, write_csv
@@ -261,6 +262,10 @@ class Harness:
         config = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.learner.config).items()}
         return {"agent": config, "obs_dim": self.learner.obs_dim, "n_actions": self.learner.n_actions}
 
+    def losses_name(self) -> str:
+        """The loss function that trains the learner: ``"mergelab"`` or a custom one's qualified name."""
+        return losses_name(getattr(self.learner, "losses", None))
+
     # ------------------------------------------------------------ per step
     def _after_step(self) -> bool:
         """Bookkeeping once a step is complete (``env_steps`` counted); False to stop learning."""
@@ -432,13 +437,13 @@ class Harness:
                 history = []
         if self.env_steps < self._until:  # a run resumed with nothing left to train adds no segment
             history.append({"from_step": self.env_steps, "to_step": self._until, "command": ckpt.invocation(),
-                            **provenance(self.config.threads)})
+                            "losses": self.losses_name(), **provenance(self.config.threads)})
         doc = {"method": self.method.name, "label": self.method.label, "shield": self.shield,
                "train": asdict(self.config), **self._agent_description(), "eta_rule": self.config.eta_rule(),
                "episode_seeds": "numpy SeedSequence([seed, episode]).generate_state(1, uint32), drawn again "
                                 "outside the report seeds' bands",
                "eval_seeds": f"{EVAL_SEED_BASE} + i" if self.config.eval_every else None,
-               "collection": self.config.collection(),
+               "collection": self.config.collection(), "losses": self.losses_name(),
                "pass_seeds": describe_seeds(self.config.pass_every, self.config.pass_episodes,
                                             self.config.pass_confirm_episodes) if self.config.until_pass else None,
                "eval_wall_time": self.eval_wall_time, "log_columns": list(LOG_COLUMNS),

@@ -236,6 +236,8 @@ class PassMarkStop:
         self.result: dict | None = None
         self.stopped_at: int | None = None
         self.cap = config.steps
+        self.on_check: Callable[[dict], None] | None = None
+        """Called with ``pass.json``'s content each time it is written (at every verdict), e.g. to redraw a plot."""
 
     @property
     def passed(self) -> bool:
@@ -370,6 +372,8 @@ class PassMarkStop:
     def write(self) -> None:
         if self.out is not None:
             ckpt.atomic_write_json(self.out / PASS_FILE, self.summary())
+        if self.on_check is not None:
+            self.on_check(self.summary())
 
     def state(self) -> dict:
         """The checkpoint's part: the finished checks, the result, and the pending checks with their policies."""

@@ -7,6 +7,13 @@ The public entry points::
     result = train(TrainConfig(algo="sacd-lag-tm", steps=60_000, risk=50), out="runs/tm")
     result = resume("runs/tm", steps=100_000)
 
+**Your own losses.** ``train(config, out, losses=fn)`` trains a SACD method with ``fn(agent, batch)`` in
+place of :func:`~mergelab.agents.sacd.sacd_losses` (the same keys, scalar loss tensors); ``config.json``
+records which function trained the run (``"losses"``: ``"mergelab"`` or ``fn``'s qualified name, per
+segment too). Only the learner calls it, in this process, so it works with either collection: the
+actor of ``collect="async"`` only acts. ``on_check=fn`` (an ``until_pass`` run) is called with
+``pass.json``'s content at every verdict of the pass mark, e.g. to redraw a plot in a notebook.
+
 Every method (:data:`~mergelab.training.methods.METHODS`) runs in the one harness of
 :mod:`mergelab.training.harness` (episodes, cost limits, logs, evaluation during
 training, checkpoints, resuming, Ctrl-C), with the learner and the loop its registry
@@ -27,6 +34,9 @@ import json
 import os
 from pathlib import Path
 
+from typing import Callable
+
+from mergelab.agents.sacd import check_losses, check_losses_fn
 from mergelab.training import checkpoint as ckpt
 from mergelab.training.config import TrainConfig, parse_overrides
 from mergelab.training.harness import (EVAL_COLUMNS, LOG_COLUMNS, Harness, TrainingDiverged, TrainingInterrupted,
@@ -77,30 +87,60 @@ def check_fresh_out(out: str | os.PathLike, force: bool = False) -> None:
         raise ValueError(f"{out} already holds {', '.join(present)}; {hint}, or pass --force to overwrite")
 
 
-def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool = False,
-          force: bool = False) -> TrainResult:
-    """Train from scratch into ``out`` (None: write nothing), with a progress bar unless ``quiet``.
+def hook(trainer: Harness, losses: Callable | None = None,
+         on_check: Callable[[dict], None] | None = None) -> Harness:
+    """``trainer`` with a losses function for its learner and a callback for the pass mark's verdicts.
 
     Raises
     ------
     ValueError
-        If ``out`` already holds a run's files and ``force`` is False.
+        If ``losses`` is not a losses function for this learner (see :func:`~mergelab.agents.sacd.check_losses`),
+        or ``on_check`` is given to a run without ``until_pass`` or is not callable.
+    """
+    if on_check is not None:
+        if not callable(on_check):
+            raise ValueError(f"on_check={on_check!r}; expected a function of pass.json's content, or None")
+        if trainer.stopper is None:
+            raise ValueError("on_check is called at the pass mark's verdicts; this run has until_pass=False")
+        trainer.stopper.on_check = on_check
+    if losses is not None:
+        trainer.learner.losses = check_losses(losses, trainer.learner)
+    return trainer
+
+
+def train(config: TrainConfig, out: str | os.PathLike | None = None, quiet: bool = False,
+          force: bool = False, losses: Callable | None = None,
+          on_check: Callable[[dict], None] | None = None) -> TrainResult:
+    """Train from scratch into ``out`` (None: write nothing), with a progress bar unless ``quiet``;
+    ``losses`` and ``on_check`` as in :func:`hook` (and the module docstring).
+
+    Raises
+    ------
+    ValueError
+        If ``out`` already holds a run's files and ``force`` is False, or ``losses`` or ``on_check`` is
+        not what :func:`hook` takes (before anything is written).
     TrainingDiverged
         On a non-finite loss.
     TrainingInterrupted
         On Ctrl-C (a checkpoint is written first).
     """
+    check_losses_fn(losses)
     if out is not None:
         check_fresh_out(out, force)
-    return make_trainer(config, out).run(quiet=quiet)
+    return hook(make_trainer(config, out), losses, on_check).run(quiet=quiet)
 
 
 def resume(out: str | os.PathLike, steps: int | None = None, quiet: bool = False,
-           checkpoint_every: int | None = None) -> TrainResult:
-    """Continue the run in ``out`` from its last checkpoint up to ``steps`` (default: its configured steps)."""
-    return resume_trainer(out, steps=steps, checkpoint_every=checkpoint_every).run(quiet=quiet)
+           checkpoint_every: int | None = None, losses: Callable | None = None,
+           on_check: Callable[[dict], None] | None = None) -> TrainResult:
+    """Continue the run in ``out`` from its last checkpoint up to ``steps`` (default: its configured steps);
+    ``losses`` and ``on_check`` as in :func:`train` (a run resumed without ``losses`` goes on with the library's,
+    and its new segment in ``config.json`` says so)."""
+    check_losses_fn(losses)
+    trainer = resume_trainer(out, steps=steps, checkpoint_every=checkpoint_every)
+    return hook(trainer, losses, on_check).run(quiet=quiet)
 
 
 __all__ = ["EVAL_COLUMNS", "EVAL_SEED_BASE", "LOG_COLUMNS", "METHODS", "TrainConfig", "TrainResult",
            "TrainingDiverged", "TrainingInterrupted", "check_fresh_out", "episode_seed", "get_method",
-           "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train", "trainer_class"]
+           "hook", "make_trainer", "method_names", "parse_overrides", "resume", "resume_trainer", "train", "trainer_class"]
