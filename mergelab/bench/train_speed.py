@@ -33,7 +33,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train", help="training decisions/s vs environment-only decisions/s, time per gradient update",
         description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", choices=DeferredChoices("mergelab.bench.train_speed", "sacd_methods"), default="sacd-lag-tm",
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.training.methods", "sacd_methods"), default="sacd-lag-tm",
                    metavar="METHOD", help="method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--decisions", type=int, default=150, help="decisions timed per rate per round (default 150)")
     p.add_argument("--rounds", type=int, default=2, help="alternating rounds; medians reported (default 2)")
@@ -45,13 +45,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def sacd_methods() -> list[str]:
-    """The methods whose learner is SACD (the update this benchmark sets against its compute bound)."""
-    from mergelab.training.methods import sacd_methods as names
-
-    return names()
-
-
 def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,
             batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
     """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
@@ -60,6 +53,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
     from mergelab.training.config import TrainConfig
     from mergelab.core.checks import check_integer
     from mergelab.training.harness import deterministic_torch
+    from mergelab.training.methods import sacd_methods
     from mergelab.training.offpolicy import OffPolicyTrainer as Trainer
     from mergelab.sim.factory import make_env
 
