@@ -35,6 +35,17 @@ HYPOTHESES = (
     ("H1", "time_to_merge", "less", "time to merge (s) at risk 90 % minus risk 10 %, claimed below 0"),
     ("H2", "cost", "greater", "episode cost as trained at risk 90 % minus risk 10 %, claimed above 0"),
 )
+OUTCOMES = {
+    (True, True): "on this road, with a price on time, the per-level dial trades cost for time in the direction "
+                  "the paper claims; the size of the time effect is read against 0.1 s",
+    (False, True): "the dial moves cost, not time: the exploratory reading stands, and the paired within-seed "
+                   "agreement of the pilot was not enough to show a time effect on new seeds",
+    (True, False): "the price on time moves the aggressive user sooner without a cost difference that five seeds "
+                   "can show",
+    (False, False): "five new seeds show neither side of the dial under these settings",
+}
+"""What each outcome means, ``(H1 confirmed, H2 confirmed) -> reading``, as the preregistration wrote it
+before the runs."""
 
 
 @dataclass(frozen=True)
@@ -163,15 +174,46 @@ def report(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write(root: str | Path) -> tuple[Path, Path]:
-    """Analyse ``root`` and write ``result.md`` and ``result.json`` beside its runs (atomically)."""
+def outcome(result: dict) -> str:
+    """The preregistered meaning of the result's pair of outcomes (:data:`OUTCOMES`)."""
+    confirmed = {t["hypothesis"]: bool(t["confirmed"]) for t in result["tests"]}
+    return OUTCOMES[(confirmed["H1"], confirmed["H2"])]
+
+
+def summary(result: dict) -> str:
+    """The result in a few lines, for a document that links to the whole report: each hypothesis's outcome,
+    its mean seed difference with the t interval, its p before and after Holm, and the preregistered
+    meaning of the outcome."""
+    n = len(result["seeds"])
+    lines = [f"Preregistered before the runs, analysed once: per-level SACD-λ-TM at risk 90 % minus risk 10 %, "
+             f"paired by training seed ({n} new seeds, 1000 fresh medium scenes each), one-sided paired t tests, "
+             f"Holm over the two at α = {result['alpha']}.", ""]
+    units = {"time_to_merge": " s", "cost": ""}
+    for t in result["tests"]:
+        m = t["metric"]
+        word = "confirmed" if t["confirmed"] else "not confirmed"
+        lines.append(f"- **{t['hypothesis']}** ({t['claim']}): **{word}**; mean difference "
+                     f"{_fmt(t['mean'], m)}{units[m]} [{_fmt(t['interval'][0], m)}, {_fmt(t['interval'][1], m)}], "
+                     f"p = {_p(t['p'])}, after Holm {_p(t['p_holm'])}.")
+    lines += ["", f"Reading, as preregistered: {outcome(result)}."]
+    return "\n".join(lines) + "\n"
+
+
+RESULT_BLOCKS = ("confirmatory/result.md", "confirmatory/summary.md")
+"""The blocks a ``--readme`` file may hold: the whole report, and its summary."""
+
+
+def write(root: str | Path) -> dict[str, Path]:
+    """Analyse ``root`` and write ``result.md``, ``summary.md`` and ``result.json`` beside its runs
+    (atomically); returns ``{"md", "summary", "json"} -> path``."""
     root = Path(root)
     result = analyse(root)
-    md, js = root / "result.md", root / "result.json"
-    atomic_write_json(js, result)
-    atomic_write_text(md, report(result))
-    return md, js
+    paths = {"md": root / "result.md", "summary": root / "summary.md", "json": root / "result.json"}
+    atomic_write_json(paths["json"], result)
+    atomic_write_text(paths["md"], report(result))
+    atomic_write_text(paths["summary"], summary(result))
+    return paths
 
 
-__all__ = ["PREREGISTERED_ALPHA", "DESCRIPTIVE", "EVAL_FILE", "HYPOTHESES", "LEVELS", "RunSummary", "SMALLEST_EFFECT", "analyse",
-           "level_summary", "reading", "report", "summarise", "write"]
+__all__ = ["PREREGISTERED_ALPHA", "DESCRIPTIVE", "EVAL_FILE", "HYPOTHESES", "LEVELS", "OUTCOMES", "RESULT_BLOCKS", "RunSummary", "SMALLEST_EFFECT", "analyse",
+           "level_summary", "outcome", "reading", "report", "summarise", "summary", "write"]
