@@ -46,6 +46,26 @@ def test_the_picture_rings_the_chosen_level_and_marks_the_episode():
     assert W.pareto_png(TABLE, "conditioned", 80, {"cost": 0.0, "time_to_merge": None})[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_one_more_policy_is_marked_where_it_lies_and_named_in_the_legend():
+    import matplotlib.pyplot as plt
+
+    from mergestudy.figures.dial_figures import mark_policy, plot_dial_pareto
+
+    fig = plot_dial_pareto(TABLE)
+    assert mark_policy(fig, {"cost": 0.08, "time_to_merge": 6.4}, "yours (risk 30 %, 600 steps)") is fig
+    ax = fig.axes[0]
+    stars = [line for line in ax.lines if line.get_marker() == "*"]
+    assert len(stars) == 1 and (stars[0].get_xdata()[0], stars[0].get_ydata()[0]) == (0.08, 6.4)
+    assert "yours (risk 30 %, 600 steps)" in [t.get_text() for t in ax.get_legend().get_texts()]
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    assert x0 < 0.08 < x1 and y0 < 6.4 < y1  # the axes were widened to hold a point beyond the levels
+    for bad in ({"cost": 0.01, "time_to_merge": None}, {"cost": float("nan"), "time_to_merge": 5.0}, {"cost": 0.01}):
+        with pytest.raises(ValueError, match="cost|time_to_merge"):
+            mark_policy(fig, bad, "bad")
+    plt.close(fig)
+
+
 def test_a_policy_trained_with_the_tight_merge_cost_is_driven_with_it(monkeypatch):
     from pathlib import Path
 

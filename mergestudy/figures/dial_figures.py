@@ -3,6 +3,7 @@
 * :func:`plot_dial_pareto` — average cost against time to merge, one point per risk level and policy kind,
   with interval bars in both directions: a working dial moves the policy along a trade-off, from the
   conservative corner (low cost, late merge) to the aggressive one (higher cost, early merge);
+  :func:`mark_policy` adds one more policy's point to it (a learner's own run, lesson 08);
 * :func:`plot_eta` — achieved evaluation cost against the cost limit eta, on log-log axes, with the line
   where the cost equals the limit, for both multipliers;
 * :func:`plot_limits_beside_methods` — every method's cost and time to merge beside the users' limits:
@@ -89,6 +90,46 @@ def plot_dial_pareto(table: dict, confidence: float | None = None):
                  f"mean over seeds, {round(confidence * 100)} % Student t interval over seeds; "
                  "label: risk %", fontsize=9)
     fig.tight_layout()
+    return fig
+
+
+def mark_policy(fig, point: dict, label: str):
+    """One more policy on a :func:`plot_dial_pareto` figure, for instance a learner's own run beside the
+    committed levels: a large star at ``(point["cost"], point["time_to_merge"])``, named ``label`` in the
+    legend.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        From :func:`plot_dial_pareto` (its first axes is drawn on).
+    point : dict
+        ``{"cost", "time_to_merge"}``, counted as the dial counts them: the mean episode cost as the policy
+        was trained to keep it (:func:`mergestudy.studies.dial_records.as_trained`) and the mean time to merge
+        of its successful episodes.
+    label : str
+        The legend's words for it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``, the axes rescaled to hold the star.
+
+    Raises
+    ------
+    ValueError
+        If ``point`` lacks a finite ``cost`` or ``time_to_merge`` (a policy that never merged has no time to
+        merge to draw).
+    """
+    for key in ("cost", "time_to_merge"):
+        v = point.get(key) if isinstance(point, dict) else None
+        if not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise ValueError(f"point[{key!r}]={v!r}; expected a finite number")
+    ax = fig.axes[0]
+    ax.plot(point["cost"], point["time_to_merge"], "*", ms=18, color="gold", mec="black", mew=1.0,
+            label=label, zorder=5)
+    ax.relim()
+    ax.autoscale_view()
+    ax.legend(fontsize=8)
     return fig
 
 
@@ -255,5 +296,5 @@ def dial_figures(root: str | os.PathLike, out_dir: str | os.PathLike | None = No
     return drawn
 
 
-__all__ = ["DIAL_FIGURES", "dial_figure", "dial_figures", "eta_figure", "plot_dial_pareto", "plot_eta",
+__all__ = ["DIAL_FIGURES", "dial_figure", "dial_figures", "eta_figure", "mark_policy", "plot_dial_pareto", "plot_eta",
            "plot_limits_beside_methods"]
