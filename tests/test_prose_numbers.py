@@ -1,0 +1,590 @@
+"""Every result-like number typed in the prose of the covered documents is recomputed from ``data/``, a
+stated constant checked against its home in code or the paper, or a listed non-result with its reason.
+
+The rule for what a result-like number is, and how a quote covers one, is
+:mod:`mergestudy.reports.prose_numbers`'s docstring. The table :data:`QUOTES` holds one entry per piece of
+quoted text. To add a number to a document: add a :class:`~mergestudy.reports.prose_numbers.Quote` whose
+``text`` is the phrase as typed (it must occur in the prose; white space is squashed), with ``kind="data"``
+and ``value`` a function that reads ``data/`` and returns the phrase's numbers in order, and ``fmt`` how
+each is printed (``".3f"``, ``".1f"``, ...). For example, a sentence of the dial-time section of
+docs/results.md quoting the confirmatory cost difference would be covered by::
+
+    Quote(RESULTS_MD, "difference −0.004 [−0.009, 0.001]",
+          value=lambda: _diff("dial-time/confirmatory/dial.json", "conditioned", "cost"), fmt=".3f")
+
+where ``_diff`` returns ``(mean, lo, hi)``. ``PENDING`` lists the numbers that cannot yet be recomputed
+because the output they quote is not committed under ``data/``; the test requires them still to be typed as
+listed, so that the list shrinks when the data lands, and never grows silently.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import statistics
+from functools import lru_cache
+from pathlib import Path
+
+import pytest
+
+import mergelab
+from mergestudy.reports import prose_numbers as P
+from mergestudy.reports.prose_numbers import Quote
+
+ROOT = Path(mergelab.__file__).resolve().parents[1]
+DATA = ROOT / "data"
+RESULTS_MD = "docs/results.md"
+
+COVERED = (RESULTS_MD,)
+"""The documents the test holds to the rule (paths from the repository's root)."""
+
+
+# ---------------------------------------------------------------- readers of data/
+@lru_cache(maxsize=None)
+def _json(path: str) -> dict:
+    return json.loads((DATA / path).read_text(encoding="utf-8"))
+
+
+def _row(method: str) -> dict:
+    return next(r for r in _json("results/table.json")["methods"] if r["method"] == method)
+
+
+def _cell(method: str, metric: str, density: str, keys=("mean", "lo", "hi")):
+    c = _row(method)["cells"][metric][density]
+    return [c[k] for k in keys] if not isinstance(keys, str) else c[keys]
+
+
+def _claim(cid: str) -> dict:
+    return next(c for c in _json("results/claims.json")["claims"] if c["id"] == cid)
+
+
+def _sigma(sigma: float) -> dict:
+    return next(r for r in _json("sensitivity/sigma.json")["rows"] if r["sigma"] == sigma)
+
+
+def _gen(train: str) -> dict:
+    return next(r for r in _json("generalisation/generalisation.json")["rows"] if r["train"] == train)
+
+
+def _eta(variant: str, eta: float) -> dict:
+    v = next(v for v in _json("sensitivity/eta.json")["variants"] if v["variant"] == variant)
+    return next(r for r in v["rows"] if r["eta"] == eta)
+
+
+def _eta_goal(variant: str) -> dict:
+    return next(g for g in _json("sensitivity/eta.json")["goals"] if g["variant"] == variant)
+
+
+ETAS = (0.001, 0.01, 0.05, 0.1)
+
+
+def _level(path: str, kind: str, risk: int) -> dict:
+    return next(lv for lv in _json(path)["kinds"][kind]["levels"] if lv["risk"] == risk)
+
+
+def _diff(path: str, kind: str, name: str, keys=("mean", "lo", "hi")):
+    d = _json(path)["kinds"][kind]["differences"][name]
+    return [d[k] for k in keys] if not isinstance(keys, str) else d[keys]
+
+
+def _eval(path: str) -> dict:
+    """The metrics of one committed evaluation."""
+    return _json(path)["metrics"]
+
+
+@lru_cache(maxsize=None)
+def _pilot_dial(root: str, group: str) -> dict:
+    """The dial table of a pilot's runs, from their cached evaluations (nothing is evaluated)."""
+    from mergestudy.studies.risk_dial import dial_table
+    return dial_table(DATA / root, group=group)
+
+
+def _last_lambda(run: str) -> float:
+    import csv
+    with open(DATA / run / "log.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    return float(rows[-1]["lambda"])
+
+
+def _const(module: str, name: str):
+    """A constant's value from its home in code."""
+    import importlib
+    return getattr(importlib.import_module(module), name)
+
+
+def _cautious_limit() -> float:
+    """The cautious user's (risk 10 %) mean cost limit over the dial's medium-density evaluation scenes, from
+    each episode's recorded density rho (mergelab.core.fuzzy.cost_limit)."""
+    from mergelab.core.fuzzy import cost_limit
+    rhos = [e["rho"] for f in sorted(glob.glob(str(DATA / "dial" / "risk10" / "seed*" / "eval_medium.json")))
+            for e in json.loads(Path(f).read_text())["per_episode"]]
+    return statistics.fmean(float(cost_limit(r, 10.0)) for r in rhos)
+
+
+def _pct(x: float) -> str:
+    """A rate as typed where a whole number stays whole (``100``, ``97``) and a part keeps its digits."""
+    return f"{x:g}"
+
+
+def _p(p: float) -> str:
+    """A p-value as the reports print it: two significant digits, or ``0.0001`` for a bound below it."""
+    return "0.0001" if p < 1e-4 else f"{p:.2g}" if p >= 0.01 else f"{p:.2g}"
+
+
+# ---------------------------------------------------------------- docs/results.md
+def _sigma_spread():
+    """SD over seeds of the final training return at σ = 10 and 5, their variance ratio and its F interval."""
+    from scipy import stats
+    a = _sigma(10.0)["return"]["per_seed"]
+    b = _sigma(5.0)["return"]["per_seed"]
+    ratio = statistics.variance(a) / statistics.variance(b)
+    lo = ratio / stats.f.ppf(0.975, len(a) - 1, len(b) - 1)
+    hi = ratio / stats.f.ppf(0.025, len(a) - 1, len(b) - 1)
+    return [statistics.stdev(a), statistics.stdev(b), ratio, lo, hi, _claim("sigma-spread-sigma10")["p"]]
+
+
+def _gen_points_below():
+    """How far trained-at-high's mean success lies below trained-at-medium's, smallest and largest."""
+    med = _row("sacd-lag-tm")["cells"]["success_rate"]
+    gaps = [med[d]["mean"] - _gen("high")["cells"][d]["mean"] for d in ("low", "medium", "high")]
+    return [min(gaps), max(gaps)]
+
+
+def _gen_grid_p():
+    ps = [c["p"] for c in _json("results/claims.json")["claims"]
+          if c["id"].startswith("gen-") and c["p"] is not None]
+    return [min(ps), max(ps)]
+
+
+def _sigma10_below():
+    """How far σ = 10's mean success lies below σ = 5's, smallest and largest: the difference of the means as
+    sigma.md prints them (one decimal), so that a reader can check it on the table."""
+    s5, s10 = _sigma(5.0)["success"], _sigma(10.0)["success"]
+    gaps = [round(s5[d]["mean"], 1) - round(s10[d]["mean"], 1) for d in ("low", "medium", "high")]
+    return [min(gaps), max(gaps)]
+
+
+def _sigma10_others():
+    vals = [v for k, s in _sigma(10.0)["per_seed_success"].items() if k not in ("0", "2") for v in s.values()]
+    return [min(vals), max(vals)]
+
+
+DT, TT = "dial-tight/dial.json", "dial-time/dial-tight/dial.json"
+"""The dial trained with ``c_h``, and with ``c_h`` and a price on time."""
+NO_SHIELD = ("dueling-dqn", "sacd", "ppo", "sacd-lag")
+"""The table's learned methods without a shield."""
+
+
+def _levels(path: str, kind: str, metric: str, key="mean"):
+    return [_level(path, kind, r)[metric][key] for r in (10, 50, 90)]
+
+
+def _frontier(path: str = "dial-tight/frontier.json"):
+    return _json(path)["rows"]
+
+
+def _frontier_span(path: str = "dial-tight/frontier.json") -> float:
+    t = [r["time_to_merge_s"] for r in _frontier(path)]
+    return max(t) - min(t)
+
+
+def _sooner_without_shield():
+    """How much sooner the methods without a shield merge than SACD-λ-TM, smallest and largest over densities."""
+    gaps = [_cell("sacd-lag-tm", "average_time_to_merge", d, "mean") - _cell(m, "average_time_to_merge", d, "mean")
+            for m in NO_SHIELD for d in ("high", "medium", "low")]
+    return [min(gaps), max(gaps)]
+
+
+def _replacements_range(group: str = "dial"):
+    """The fewest and most shield replacements per episode of any dial evaluation at medium density."""
+    vals = [_json(str(Path(f).relative_to(DATA)))["metrics"]["interventions_per_episode"]
+            for f in glob.glob(str(DATA / group / "*" / "seed*" / "eval*medium.json"))]
+    return [min(vals), max(vals)]
+
+
+def _frontier_seeds():
+    """Seeds per level at which the per-level dial's test detects the gap driver's whole frontier with 80 %."""
+    from mergestudy.stats import seeds_for_power
+    pw = _diff(DT, "per-level", "time_to_merge", "power")
+    return seeds_for_power(round(_frontier_span(), 2), pw["sd"])
+
+
+def _spread(path: str, kind: str, risk: int, metric: str = "time_to_merge"):
+    v = _level(path, kind, risk)[metric]["per_seed"]
+    return [max(v) - min(v), risk, min(v), max(v)]
+
+
+def _cost_anatomy_range():
+    """The share of each table method's summed cost that its failed episodes carry (pooled over its seeds),
+    smallest and largest, and the smallest share of successful episodes that cost exactly 0, in %."""
+    from mergestudy.studies.dial_scenes import cost_anatomy
+    shares, zero = [], []
+    for r in _json("results/table.json")["methods"]:
+        files = sorted(glob.glob(str(DATA / "results" / r["method"] / "seed*" / "eval_medium.json")))
+        files = files or [str(DATA / "results" / r["method"] / "eval_medium.json")]  # a single run
+        rows = [e for f in files for e in json.loads(Path(f).read_text())["per_episode"][:r["episodes"][0]]]
+        a = cost_anatomy(rows)
+        if a["from_failed"] is not None:
+            shares.append(100 * a["from_failed"])
+        zero.append(100 * (1 - a["success_cost_positive"]))
+    return [min(zero), min(shares), max(shares)]
+
+
+def _eta_power(variant: str):
+    """The power, in %, of the one-sided test of η = 0.001 against 0.1 for a cost difference of 0.005, and the
+    seeds per limit for 80 % (mergestudy.stats.power_statement, as eta.md states it)."""
+    from mergestudy.stats import power_statement
+    pw = power_statement(_eta(variant, 0.001)["cost"]["per_seed"], _eta(variant, 0.1)["cost"]["per_seed"], 0.005)
+    return [100 * pw["power"], pw["seeds_for_80"]]
+
+
+def _eta_p(variant: str) -> float:
+    from mergestudy.stats import welch_test
+    return welch_test(_eta(variant, 0.1)["cost"]["per_seed"], _eta(variant, 0.001)["cost"]["per_seed"]).p
+
+
+def _pilot_eval(eta: str, file: str = "eval_medium.json") -> dict:
+    return _eval(f"binding-pilot/eta{eta}/{file}")
+
+
+def _all_near(values, digits: int):
+    """The values' common rounding to ``digits`` decimals, or the list of them where they differ."""
+    r = {round(v, digits) for v in values}
+    return r.pop() if len(r) == 1 else sorted(r)
+
+
+QUOTES: list[Quote] = [
+    # -- introduction and the results table
+    Quote(RESULTS_MD, "[95 % interval]", "non-result", reason="the confidence of every interval, a setting"),
+    Quote(RESULTS_MD, "95 %", "non-result", reason="the confidence of every interval (a setting of the reports)"),
+    Quote(RESULTS_MD, "success at medium density is 54.2 [0.0, 100.0]",
+          value=lambda: _cell("sacd-lag-m", "success_rate", "medium"), fmt=".1f"),
+    Quote(RESULTS_MD, "(p ≤ 0.05)", "constant", value=lambda: _const("mergestudy.stats", "ALPHA"),
+          fmt="g", reason="the level of every test, mergestudy.stats.ALPHA"),
+    # -- σ
+    Quote(RESULTS_MD, "is 1.52 at σ = 10 against 0.08 at σ = 5 (variance ratio 353, F interval [37, 3395], one-sided "
+          "F test p < 0.0001)", value=lambda: [_sigma_spread()[0], 10, _sigma_spread()[1], 5, *_sigma_spread()[2:]],
+          fmt=[".2f", "d", ".2f", "d", ".0f", ".0f", ".0f", _p]),
+    Quote(RESULTS_MD, "(0.016 against 0.041, p = 0.0011)",
+          value=lambda: [_sigma(5.0)["cost"]["mean"], _sigma(1.0)["cost"]["mean"], _claim("sigma-best-cost-sigma1")["p"]],
+          fmt=[".3f", ".3f", ".2g"]),
+    Quote(RESULTS_MD, "(0.008 against 0.011)",
+          value=lambda: [_sigma(1.0)["eval_cost"]["mean"], _sigma(5.0)["eval_cost"]["mean"]], fmt=".3f"),
+    Quote(RESULTS_MD, "(94.9 against 93.0 %, p = 0.041)",
+          value=lambda: [_sigma(10.0)["speed"]["mean"], _sigma(5.0)["speed"]["mean"], _claim("sigma-faster-sigma10")["p"]],
+          fmt=[".1f", ".1f", ".2g"]),
+    Quote(RESULTS_MD, "(82.0 and 83.8 %)",
+          value=lambda: sorted(_sigma(1.0)["speed"]["per_seed"])[:2], fmt=".1f"),
+    Quote(RESULTS_MD, "are 1.9 to 2.8 points below", value=_sigma10_below, fmt=".1f"),
+    Quote(RESULTS_MD, "(σ = 10's intervals reach 100 %)",
+          value=lambda: [10, max(_sigma(10.0)["success"][d]["hi"] for d in ("low", "medium", "high"))], fmt=["d", _pct]),
+    Quote(RESULTS_MD, "Seed 0 succeeds in 88.5 % of high-density scenes and seed 2 in 84.0 % of low-density scenes",
+          value=lambda: [0, _sigma(10.0)["per_seed_success"]["0"]["high"], 2, _sigma(10.0)["per_seed_success"]["2"]["low"]],
+          fmt=["d", ".1f", "d", ".1f"]),
+    Quote(RESULTS_MD, "reach 99.0 to 100 % everywhere", value=_sigma10_others, fmt=[".1f", _pct]),
+    Quote(RESULTS_MD, "do not reach the goal in 30 s", "constant",
+          value=lambda: _const("mergestudy.studies.sigma_and_generalisation", "episode_duration")(), fmt=".0f", reason="the episode's length, the environment's default"),
+    Quote(RESULTS_MD, "with 42.1 shield replacements",
+          value=lambda: _sigma(10.0)["failures"]["kinds"]["timeout"]["replacements"], fmt=".1f"),
+    Quote(RESULTS_MD, "an episode cost of 0.5 or more", "constant",
+          value=lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"), fmt="g",
+          reason="§VII-D's failure threshold on an episode's cost"),
+    Quote(RESULTS_MD, "with 1.9 replacements each, fewer than a successful episode's 4.2. Only 17 of σ = 10's 188",
+          value=lambda: [_sigma(10.0)["failures"]["kinds"]["cost"]["replacements"],
+                         _sigma(10.0)["failures"]["success_replacements"],
+                         _sigma(10.0)["failures"]["kinds"]["crash"]["count"], 10, _sigma(10.0)["failures"]["failures"]],
+          fmt=[".1f", ".1f", "d", "d", "d"]),
+    # -- generalisation
+    Quote(RESULTS_MD, "does best at low (99.4 %, the paper's 99.5 % inside our interval)",
+          value=lambda: [_gen("low")["cells"]["low"]["mean"],
+                         _const("mergestudy.claims.study_claims", "GEN_LOW_PAPER")],
+          fmt=".1f"),
+    Quote(RESULTS_MD, "trained at high is 2.5 to 7.2 points below", value=_gen_points_below, fmt=".1f"),
+    Quote(RESULTS_MD, "0.14 to 0.78)", value=_gen_grid_p, fmt=".2f"),
+    Quote(RESULTS_MD, "seed 2 crashes in 107 of 400 high-density scenes (69.75 % success); the other two seeds reach "
+          "94.25 and 97 %",
+          value=lambda: [2, _gen("low")["failures"]["high"]["kinds"]["crash"]["by_seed"]["2"],
+                         _gen("low")["failures"]["high"]["episodes"] // len(_gen("low")["seeds"]),
+                         _gen("low")["per_seed"]["2"]["high"], _gen("low")["per_seed"]["0"]["high"],
+                         _gen("low")["per_seed"]["1"]["high"]], fmt=["d", "d", "d", ".2f", ".2f", _pct]),
+    Quote(RESULTS_MD, "seed 1 times out in 87 of 400 high-density scenes (76.75 % success)",
+          value=lambda: [1, _gen("high")["failures"]["high"]["kinds"]["timeout"]["by_seed"]["1"],
+                         _gen("high")["failures"]["high"]["episodes"] // len(_gen("high")["seeds"]),
+                         _gen("high")["per_seed"]["1"]["high"]], fmt=["d", "d", "d", ".2f"]),
+    Quote(RESULTS_MD, "seeds 0 and 2 reach 99.75 and 100 %",
+          value=lambda: [0, 2, _gen("high")["per_seed"]["0"]["high"], _gen("high")["per_seed"]["2"]["high"]],
+          fmt=["d", "d", ".2f", _pct]),
+    # -- why the dial moves so little behind the shield
+    Quote(RESULTS_MD, "(0.011 [0.000, 0.026] at medium density",
+          value=lambda: _cell("sacd-lag-tm", "average_cost", "medium"), fmt=".3f"),
+    Quote(RESULTS_MD, "the cautious user's mean limit there is 0.028", value=_cautious_limit, fmt=".3f"),
+    Quote(RESULTS_MD, "(0.3 to 10.4 replacements per episode)", value=_replacements_range, fmt=".1f"),
+    Quote(RESULTS_MD, "merge 0.2–0.4 s sooner", value=_sooner_without_shield, fmt=".1f"),
+    Quote(RESULTS_MD, "0.011 [0.007, 0.016] at risk 10 % against 0.020 [0.013, 0.027] at 90 %, but not the "
+          "time to merge (5.50 against 5.49 s)",
+          value=lambda: [*(_pilot_dial("dial-noshield-pilot", "dial")["kinds"]["per-level"]["levels"][0]["cost"][k]
+                           for k in ("mean", "lo", "hi")), 10,
+                         *(_pilot_dial("dial-noshield-pilot", "dial")["kinds"]["per-level"]["levels"][2]["cost"][k]
+                           for k in ("mean", "lo", "hi")), 90,
+                         _pilot_dial("dial-noshield-pilot", "dial")["kinds"]["per-level"]["levels"][0]["time_to_merge"]["mean"],
+                         _pilot_dial("dial-noshield-pilot", "dial")["kinds"]["per-level"]["levels"][2]["time_to_merge"]["mean"]],
+          fmt=[".3f"] * 3 + ["d"] + [".3f"] * 3 + ["d", ".2f", ".2f"]),
+    Quote(RESULTS_MD, "more than 95 % of successful episodes cost exactly 0, so the average cost mostly counts "
+          "failures (the failed episodes carry 73–100 %",
+          value=lambda: [95 if _cost_anatomy_range()[0] > 95 else _cost_anatomy_range()[0], 0,
+                         *_cost_anatomy_range()[1:]], fmt=["g", "d", ".0f", ".0f"]),
+    # -- a cost that grades the merge
+    Quote(RESULTS_MD, "at most 0.1, once, when the merge completes, falling to 0 at 1 s of time headway", "constant",
+          value=lambda: [_const("mergelab.core.costs", "TIGHT_MERGE_ON")["tight_merge"], 0,
+                         _const("mergelab.core.costs", "TIGHT_MERGE_ON")["merge_headway"]], fmt="g",
+          reason="the tight-merge term's weight and headway, mergelab.core.costs.TIGHT_MERGE_ON"),
+    Quote(RESULTS_MD, "aligned to 1, 4 and 10 m it costs 0.010, 0.017 and 0.041 and merges in 5.42, 5.33 and 5.26 s, "
+          "while the paper's cost reads 0.000, 0.000 and 0.003 (300 medium scenes each",
+          value=lambda: [*(r["align_tolerance_m"] for r in _frontier()), *(r["cost_with_c_h"] for r in _frontier()),
+                         *(r["time_to_merge_s"] for r in _frontier()), *(r["paper_cost"] for r in _frontier()),
+                         _frontier()[0]["episodes"]], fmt=["g"] * 3 + [".3f"] * 3 + [".2f"] * 3 + [".3f"] * 3 + ["d"]),
+    Quote(RESULTS_MD, "risk 10 % against 90 % costs 0.032 against 0.037 (difference −0.005 [−0.010, 0.000]) and merges "
+          "in 5.73 against 5.62 s (difference −0.10 [−0.18, −0.03] s",
+          value=lambda: [10, 90, *(_pilot_dial("dial-tight-pilot", "dial-tight")["kinds"]["per-level"]["levels"][i]
+                                   ["cost"]["mean"] for i in (0, 2)),
+                         *(_pilot_dial("dial-tight-pilot", "dial-tight")["kinds"]["per-level"]["differences"]["cost"][k]
+                           for k in ("mean", "lo", "hi")),
+                         *(_pilot_dial("dial-tight-pilot", "dial-tight")["kinds"]["per-level"]["levels"][i]
+                           ["time_to_merge"]["mean"] for i in (0, 2)),
+                         *(_pilot_dial("dial-tight-pilot", "dial-tight")["kinds"]["per-level"]["differences"]
+                           ["time_to_merge"][k] for k in ("mean", "lo", "hi"))],
+          fmt=["d", "d"] + [".3f"] * 5 + [".2f"] * 5),
+    Quote(RESULTS_MD, "Per-level policies cost 0.029, 0.029 and 0.036 at risk 10, 50 and 90 % (10 against 90: −0.006 "
+          "[−0.012, −0.001], Welch's one-sided p = 0.013) and merge in 5.75, 5.78 and 5.75 s (difference 0.00 [−0.25, "
+          "0.26] s); the risk-conditioned policy costs 0.030, 0.033 and 0.037 (−0.007 [−0.019, 0.005], paired by seed, "
+          "p = 0.065) and merges in 5.78, 5.76 and 5.75 s (−0.02 [−0.26, 0.21] s); success is 99.0 %",
+          value=lambda: [*_levels(DT, "per-level", "cost"), 10, 50, 90, 10, 90, *_diff(DT, "per-level", "cost"),
+                         _diff(DT, "per-level", "cost", "p"), *_levels(DT, "per-level", "time_to_merge"),
+                         *_diff(DT, "per-level", "time_to_merge"), *_levels(DT, "conditioned", "cost"),
+                         *_diff(DT, "conditioned", "cost"), _diff(DT, "conditioned", "cost", "p"),
+                         *_levels(DT, "conditioned", "time_to_merge"), *_diff(DT, "conditioned", "time_to_merge"),
+                         min(_levels(DT, "per-level", "success") + _levels(DT, "conditioned", "success"))],
+          fmt=[".3f"] * 3 + ["d"] * 5 + [".3f"] * 4 + [".2f"] * 6 + [".3f"] * 7 + [".2f"] * 6 + [".1f"]),
+    Quote(RESULTS_MD, "(by 0.002, 0.012 and 0.007)",
+          value=lambda: [-x for x in _diff(DT, "conditioned", "cost", "per_seed")], fmt=".3f"),
+    Quote(RESULTS_MD, "up to 0.34 s apart (risk 50 %: 5.64 to 5.98 s)",
+          value=lambda: _spread(DT, "per-level", 50), fmt=[".2f", "d", ".2f", ".2f"]),
+    Quote(RESULTS_MD, "Take 0.1 s as the smallest difference",
+          value=lambda: _diff(DT, "per-level", "time_to_merge", "power")["effect"], fmt="g"),
+    Quote(RESULTS_MD, "a power of 24 % to detect it for the per-level policies and 34 % for the conditioned policy "
+          "(paired), and about 16 seeds per level, or 8 paired seeds, would give 80 %",
+          value=lambda: [100 * _diff(DT, "per-level", "time_to_merge", "power")["power"],
+                         100 * _diff(DT, "conditioned", "time_to_merge", "power")["power"],
+                         _diff(DT, "per-level", "time_to_merge", "power")["seeds_for_80"],
+                         _diff(DT, "conditioned", "time_to_merge", "power")["seeds_for_80"], 80], fmt=".0f"),
+    Quote(RESULTS_MD, "whole 0.16 s frontier would be detected with 80 % power by 7 seeds per level",
+          value=lambda: [_frontier_span(), 80, _frontier_seeds()], fmt=[".2f", "d", "d"]),
+    Quote(RESULTS_MD, "the means the three seeds give, 0.00 and −0.02 s",
+          value=lambda: [_diff(DT, "per-level", "time_to_merge", "mean"), _diff(DT, "conditioned", "time_to_merge", "mean")],
+          fmt=".2f"),
+    # -- a price on time (the exploratory dial-time runs), and gaps that differ within a scene
+    Quote(RESULTS_MD, "merge in 5.69, 5.61 and 5.63 s at risk 10, 50 and 90 % (10 against 90: −0.06 [−0.22, 0.11] s, "
+          "p = 0.20; for a true 0.1 s the test on three seeds per level has a power of 40 %, and about 8 seeds per "
+          "level would give 80 %), the risk-conditioned one in 5.64, 5.64 and 5.65 s (+0.01 [−0.09, 0.10] s, paired)",
+          value=lambda: [*_levels(TT, "per-level", "time_to_merge"), 10, 50, 90, 10, 90,
+                         *_diff(TT, "per-level", "time_to_merge"), _diff(TT, "per-level", "time_to_merge", "p"),
+                         _diff(TT, "per-level", "time_to_merge", "power")["effect"],
+                         100 * _diff(TT, "per-level", "time_to_merge", "power")["power"],
+                         _diff(TT, "per-level", "time_to_merge", "power")["seeds_for_80"], 80,
+                         *_levels(TT, "conditioned", "time_to_merge"), *_diff(TT, "conditioned", "time_to_merge")],
+          fmt=[".2f"] * 3 + ["d"] * 5 + [".2f"] * 4 + ["g", ".0f", "d", "d"] + [".2f"] * 6),
+    Quote(RESULTS_MD, "the 10-against-90 cost differences, −0.006 [−0.018, 0.007] and −0.015 [−0.072, 0.041], do not "
+          "clear 0, and the conditioned policy's success at risk 90 % falls to 97.0 % (one seed of three at 91.2 %: "
+          "its interval over seeds reaches down to 84.5 %)",
+          value=lambda: [10, *_diff(TT, "per-level", "cost"), *_diff(TT, "conditioned", "cost"), 0, 90,
+                         _level(TT, "conditioned", 90)["success"]["mean"],
+                         min(_level(TT, "conditioned", 90)["success"]["per_seed"]),
+                         _level(TT, "conditioned", 90)["success"]["lo"]],
+          fmt=["d"] + [".3f"] * 6 + ["d", "d", ".1f", ".1f", ".1f"]),
+    Quote(RESULTS_MD, "the gap driver's frontier spans 5.48 to 5.37 s, 0.10 s against 0.16 s in the paper's traffic",
+          value=lambda: [_frontier("dial-tight/frontier-gaps0.6.json")[0]["time_to_merge_s"],
+                         _frontier("dial-tight/frontier-gaps0.6.json")[-1]["time_to_merge_s"],
+                         _frontier_span("dial-tight/frontier-gaps0.6.json"), _frontier_span()], fmt=".2f"),
+    Quote(RESULTS_MD, "the 70 m merge zone", "constant",
+          value=lambda: _const("mergelab.sim.env", "Geometry")().merge_length, fmt="g",
+          reason="the scenario's merge-zone length, the environment's default"),
+    # -- the risk dial beyond the paper: pilots
+    Quote(RESULTS_MD, "it ends near 0.9 for η = 0.1 and near 4.1, still rising, for η = 0.01",
+          value=lambda: [_last_lambda("binding-pilot/eta0.1"), 0.1, _last_lambda("binding-pilot/eta0.01"), 0.01],
+          fmt=[".1f", "g", ".1f", "g"]),
+    Quote(RESULTS_MD, "(cost 0.030 and 0.024, time to merge 5.72 and 5.79 s, success 96.5 and 98.25 %); the tight one "
+          "leans on the shield far more (9.4 replacements per episode against 1.1)",
+          value=lambda: [_pilot_eval("0.1")["average_cost"], _pilot_eval("0.01")["average_cost"],
+                         _pilot_eval("0.1")["average_time_to_merge"], _pilot_eval("0.01")["average_time_to_merge"],
+                         _pilot_eval("0.1")["success_rate"], _pilot_eval("0.01")["success_rate"],
+                         _pilot_eval("0.01")["interventions_per_episode"], _pilot_eval("0.1")["interventions_per_episode"]],
+          fmt=[".3f", ".3f", ".2f", ".2f", _pct, _pct, ".1f", ".1f"]),
+    Quote(RESULTS_MD, "costs about twice as much, 0.057 and 0.056",
+          value=lambda: [_pilot_eval("0.1", "stochastic_medium.json")["average_cost"],
+                         _pilot_eval("0.01", "stochastic_medium.json")["average_cost"]], fmt=".3f"),
+    Quote(RESULTS_MD, "(9 steps at 10 %, 1 step at 90 %)", "non-result",
+          reason="the look-ahead pilot's settings: the shield's horizon it gave each risk preference"),
+    # -- the cost limit against η
+    Quote(RESULTS_MD, "0.007, 0.008, 0.011 and 0.013 from η = 0.001 to 0.1",
+          value=lambda: [*(_eta("sensitivity", e)["cost"]["mean"] for e in ETAS), ETAS[0], ETAS[-1]],
+          fmt=[".3f"] * 4 + ["g", "g"]),
+    Quote(RESULTS_MD, "η = 0.001", "non-result", reason="a cost limit of the η study, its design"),
+    Quote(RESULTS_MD, "η = 0.1", "non-result", reason="a cost limit of the η study, its design"),
+    Quote(RESULTS_MD, "η = 0.01", "non-result", reason="a cost limit of the η study, its design"),
+    Quote(RESULTS_MD, "η ≥ 0.01", "non-result", reason="a cost limit of the η study, its design"),
+    Quote(RESULTS_MD, "(Welch's one-sided p = 0.14 on three seeds a side); for a true difference of 0.005 in cost",
+          value=lambda: [_eta_p("sensitivity"), _diff(DT, "per-level", "cost", "power")["effect"]], fmt=[".2f", "g"]),
+    Quote(RESULTS_MD, "taking a rule break's 0.5), that test has a power of 23 % at the spread between seeds measured "
+          "here, and about 17 seeds per limit would give 80 %",
+          value=lambda: [_const("mergelab.core.costs", "CostParams")().unexpected, *_eta_power("sensitivity"), 80],
+          fmt=["g", ".0f", "d", "d"]),
+    Quote(RESULTS_MD, "The final λ shows why: 5.7, 5.6 and 5.0 for the three tighter limits and 2.5 at η = 0.1",
+          value=lambda: [*(_eta("sensitivity", e)["final_lambda"]["mean"] for e in ETAS), 0.1], fmt=[".1f"] * 4 + ["g"]),
+    Quote(RESULTS_MD, "by a factor of 6.9 [0.0, 20.4]; for the others it is 0.76, 0.21 and 0.13 of η",
+          value=lambda: [*(_eta("sensitivity", 0.001)["ratio"][k] for k in ("mean", "lo", "hi")),
+                         *(_eta("sensitivity", e)["ratio"]["mean"] for e in ETAS[1:])], fmt=[".1f"] * 3 + [".2f"] * 3),
+    Quote(RESULTS_MD, "costs about 0.01 whatever the limit",
+          value=lambda: _all_near([_eta("sensitivity", e)["cost"]["mean"] for e in ETAS], 2), fmt="g"),
+    Quote(RESULTS_MD, "4.8, 3.7, 2.5 and 1.3 from η = 0.001 to 0.1",
+          value=lambda: [*(_eta("binding", e)["final_lambda"]["mean"] for e in ETAS), ETAS[0], ETAS[-1]],
+          fmt=[".1f"] * 4 + ["g", "g"]),
+    Quote(RESULTS_MD, "0.006, 0.012, 0.014 and 0.033 (the loosest limit's success is 95.0 %)",
+          value=lambda: [*(_eta("binding", e)["cost"]["mean"] for e in ETAS), _eta("binding", 0.1)["success"]["mean"]],
+          fmt=[".3f"] * 4 + [".1f"]),
+    Quote(RESULTS_MD, "(p = 0.12; the power for 0.005 is 8 % at three seeds, the loosest limit's seeds spreading from "
+          "0.006 to 0.061)",
+          value=lambda: [_eta_p("binding"), 0.005, _eta_power("binding")[0], min(_eta("binding", 0.1)["cost"]["per_seed"]),
+                         max(_eta("binding", 0.1)["cost"]["per_seed"])], fmt=[".2f", "g", ".0f", ".3f", ".3f"]),
+    Quote(RESULTS_MD, "The achieved cost is 5.75 [0.00, 15.92] times the tightest limit, which no policy behind the "
+          "shield reaches, and 1.16 [0.00, 4.10] times η = 0.01. For the two looser limits it is 0.28 and 0.33 of η",
+          value=lambda: [*(_eta("binding", 0.001)["ratio"][k] for k in ("mean", "lo", "hi")),
+                         *(_eta("binding", 0.01)["ratio"][k] for k in ("mean", "lo", "hi")), 0.01,
+                         *(_eta("binding", e)["ratio"]["mean"] for e in ETAS[2:])], fmt=[".2f"] * 6 + ["g", ".2f", ".2f"]),
+    # -- the action shield
+    Quote(RESULTS_MD, "80.75 % success at medium density",
+          value=lambda: _eval("shield/horizon-right-to-safest/seed0/eval_medium.json")["success_rate"], fmt=".2f"),
+    Quote(RESULTS_MD, "the decision period of 0.5 s", "constant",
+          value=lambda: 1 / _const("mergelab.sim.env", "OnRampMergeEnv").default_config()["policy_frequency"], fmt="g",
+          reason="one over the environment's policy_frequency"),
+]
+
+PENDING: list[Quote] = [
+    Quote(RESULTS_MD, q, "non-result", reason=why) for q, why in (
+        ("5 s in, the gaps near the merge zone are 32–45 m (1.9–2.6 s of headway",
+         "mergestudy.studies.dial_scenes.gap_spread simulates 100 scenes; its output is not committed under data/"),
+        ("| none | 0.740 | [0.675, 0.796] | 0 % | 0 |",
+         "shields_compared collisions (200 random-policy episodes); its output is not committed under data/"),
+        ("| 0.535 | [0.466, 0.603] | 3.5 % | 2.86 |", "shields_compared collisions; not committed under data/"),
+        ("| 0.610 | [0.541, 0.675] | 4.0 % | 2.33 |", "shields_compared collisions; not committed under data/"),
+        ("| horizon | 0.015 | [0.005, 0.043] | 84 % | 9.15 |", "shields_compared collisions; not committed under data/"),
+        ("the collision rate is 0.015 unshielded, 0.010 behind the paper's shield (0.61 interventions",
+         "shields_compared collisions with the gap driver; not committed under data/"),
+        ("0.000 behind the horizon shield (0.24,", "shields_compared collisions with the gap driver; not committed"),
+        ("but 20 % success", "shields_compared collisions under an earlier horizon rule; not committed under data/"),
+        ("(146 s for the paper's shield, 556 s for the horizon shield)",
+         "wall times of shields_compared theorem1; not committed under data/"),
+        ("| 68/100 = 0.68 | [0.58, 0.76] | 0.46 | 1: 6/11, 2: 37/37, 3: 25/52 |",
+         "shields_compared theorem1 (100 states, 8 rollouts); not committed under data/"),
+        ("| horizon | 76/100 = 0.76 | [0.67, 0.83] | 0.61 | unexpected: 53/57, obstacle: 14/31, front: 5/6, merge: 4/6 |",
+         "shields_compared theorem1; not committed under data/"),
+        ("holds at 3/43 = 0.07 [0.02, 0.19]", "shields_compared theorem1 with the gap driver; not committed under data/"),
+    )]
+"""Numbers typed in a covered document whose source is not (yet) committed under ``data/``; each says why."""
+
+
+def _within_seed_sooner():
+    """Per training seed of the dial-time runs, how much sooner the risk-90 % policy merges than the risk-10 %
+    one: the smallest and the largest."""
+    d = sorted(a - b for a, b in zip(_level(TT, "per-level", 10)["time_to_merge"]["per_seed"],
+                                     _level(TT, "per-level", 90)["time_to_merge"]["per_seed"]))
+    return [d[0], d[-1]]
+
+
+DIFFERS: list[Quote] = [
+    # the exploratory dial-time paragraph, which its owner edits: the seeds' differences are 0.051, 0.051 and
+    # 0.065 s, so the range reads 0.05–0.06
+    Quote(RESULTS_MD, "the sooner, by 0.05–0.07 s", value=_within_seed_sooner, fmt=".2f"),
+]
+"""Quotes known to differ from ``data/`` in text this branch does not edit (left to its owner). The test
+requires each still to differ, so that a fix moves it into :data:`QUOTES`."""
+
+
+def _docs(paths) -> dict:
+    out = {}
+    for path in paths:
+        if path.endswith(".ipynb"):
+            out[path] = P.notebook_markdown(ROOT / path)
+        else:
+            out[path] = ((ROOT / path).read_text(encoding="utf-8"), None)
+    return out
+
+
+def test_every_result_like_number_of_the_covered_documents_is_recomputed_a_constant_or_a_listed_non_result():
+    problems = P.check(_docs(COVERED), [*QUOTES, *PENDING, *DIFFERS])
+    known = {q.text for q in DIFFERS}
+    problems = [p for p in problems if not any(repr(k) in p and "gives" in p for k in known)]
+    assert not problems, "\n" + "\n".join(problems)
+
+
+def test_each_known_difference_still_differs_from_the_data():
+    for q in DIFFERS:
+        problems = P.check(_docs([q.doc]), [q])
+        assert any("gives" in p for p in problems), f"{q.text!r} now agrees with data/: move it into QUOTES"
+
+
+def test_every_listed_non_result_and_pending_number_says_why():
+    for q in [*QUOTES, *PENDING]:
+        assert q.kind in ("data", "constant", "non-result")
+        if q.kind != "data":
+            assert q.reason, q
+        else:
+            assert q.value is not None, q
+    for q in PENDING:
+        assert q.kind == "non-result", q
+
+
+# ---------------------------------------------------------------- the scanner itself
+def test_the_scanner_finds_results_and_lets_names_code_and_blocks_pass():
+    text = ("Lesson 06, seed 3 and §5.4 in 2026, version 2.13.0, 400 episodes. It merges in 5.7 s, succeeds "
+            "in 99 % and crashes in 3 of 400; `0.57` in code, $x = 0.3$ in maths.\n"
+            "<!-- generated by x: data/results/table.md -->\n| 12.5 |\n<!-- end of data/results/table.md -->\n"
+            "```\ny = 0.25\n```\nan arXiv id [here](https://arxiv.org/abs/2503.02624), 70 m, −0.01 and 1/3.\n")
+    found = [n.text for n in P.numbers(text)]
+    assert found == ["5.7", "99", "3", "400", "70", "−0.01", "1", "3"]
+
+
+def test_the_check_catches_an_uncovered_number_a_wrong_number_and_a_missing_quote(tmp_path):
+    doc = "x.md"
+    text = "The cost is 0.25 and the merge takes 5.7 s.\nSuccess 99 %.\n"
+    docs = {doc: (text, None)}
+    ok = [Quote(doc, "cost is 0.25", value=lambda: 0.25, fmt=".2f"),
+          Quote(doc, "takes 5.7 s", "constant", value=lambda: 5.7, fmt=".1f", reason="a test"),
+          Quote(doc, "Success 99 %", "non-result", reason="a test")]
+    assert P.check(docs, ok) == []
+    uncovered = P.check(docs, ok[:2])
+    assert len(uncovered) == 1 and "x.md, line 2" in uncovered[0] and "'99'" in uncovered[0]
+    wrong = P.check(docs, [Quote(doc, "cost is 0.25", value=lambda: 0.251, fmt=".3f"), *ok[1:]])
+    assert len(wrong) == 1 and "x.md, line 1" in wrong[0] and "0.251" in wrong[0]
+    missing = P.check(docs, [*ok, Quote(doc, "cost is 0.30", value=lambda: 0.3, fmt=".2f")])
+    assert len(missing) == 1 and "not found" in missing[0]
+    no_reason = P.check(docs, [*ok[:2], Quote(doc, "Success 99 %", "non-result")])
+    assert len(no_reason) == 1 and "no reason" in no_reason[0]
+
+
+def test_a_notebooks_markdown_cells_are_its_prose_and_name_their_cell(tmp_path):
+    nb = {"cells": [{"cell_type": "markdown", "source": ["# Lesson\n", "It takes 5.7 s."]},
+                    {"cell_type": "code", "source": ["x = 0.25\n"], "outputs": [], "metadata": {},
+                     "execution_count": None},
+                    {"cell_type": "markdown", "source": "Success 99 %."}],
+          "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+    path = tmp_path / "n.ipynb"
+    path.write_text(json.dumps(nb))
+    text, names = P.notebook_markdown(path)
+    found = P.numbers(text, names)
+    assert [(n.text, n.line) for n in found] == [("5.7", "cell 0, line 2"), ("99", "cell 2, line 1")]
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob(str(ROOT / "lessons" / "0*.ipynb"))))
+def test_every_lesson_reads_as_a_notebook(path):
+    text, _ = P.notebook_markdown(path)
+    assert text.strip()
