@@ -35,7 +35,11 @@ ROOT = Path(mergelab.__file__).resolve().parents[1]
 DATA = ROOT / "data"
 RESULTS_MD = "docs/results.md"
 
-COVERED = (RESULTS_MD,)
+L01, L02, L03, L04, L05, L06, L07 = (
+    "lessons/01_merge_as_cmdp.ipynb", "lessons/02_fuzzy_cost_limits.ipynb", "lessons/03_bicycle_mpc.ipynb",
+    "lessons/04_measuring_policies.ipynb", "lessons/05_action_shield.ipynb", "lessons/06_lagrangian_sacd.ipynb",
+    "lessons/07_baselines_and_ablations.ipynb")
+COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07)
 """The documents the test holds to the rule (paths from the repository's root)."""
 
 
@@ -253,6 +257,66 @@ def _all_near(values, digits: int):
     return r.pop() if len(r) == 1 else sorted(r)
 
 
+def _geometry(name: str) -> float:
+    return getattr(_const("mergelab.sim.env", "Geometry")(), name)
+
+
+def _env(name: str):
+    return _const("mergelab.sim.env", "OnRampMergeEnv").default_config()[name]
+
+
+def _toy(name: str) -> float:
+    return getattr(_const("mergelab.core.cmdp.examples", "MergeToyConfig")(), name)
+
+
+def _toy_lp_forcing() -> float:
+    """The share of the time the toy CMDP's optimal (LP) policy merges in ``zone_no_gap``, in %."""
+    from mergelab.core.cmdp.examples import merge_toy_cmdp
+    from mergelab.core.cmdp.solvers import solve_lp
+    c = merge_toy_cmdp()
+    pi = solve_lp(c).policy
+    return 100 * pi[c.state_names.index("zone_no_gap"), c.action_names.index("merge")]
+
+
+def _fuzzy_sets(variable: str):
+    v = _const("mergelab.core.fuzzy", variable)
+    return [v.low, v.high, *(p for fs in v.sets for p in fs.params)]
+
+
+def _strengths(density=0.57, risk=45):
+    f = _const("mergelab.core.fuzzy", "firing_strengths")(density, risk)
+    return [float(f[k]) for k in ("small", "medium", "large")]
+
+
+@lru_cache(maxsize=None)
+def _wiggles():
+    """The paper's fuzzy surface (mergelab.core.fuzzy.surface, 101 x 101): the risk bounds of the bands where η
+    rises with density, and the largest climb back along density and fall back along risk."""
+    import numpy as np
+    from mergelab.core import fuzzy
+    rho, r, eta = fuzzy.surface()
+    up = fuzzy.monotonicity_violations(rho, r, eta)["density_up"]
+    band = lambda lo, hi: up[(up[:, 0] > lo) & (up[:, 0] < hi), 1]  # noqa: E731
+    rebound = float((eta - np.minimum.accumulate(eta, axis=0)).max())
+    drop = float((np.maximum.accumulate(eta, axis=1) - eta).max())
+    return band(0.6, 0.7).min(), band(0.8, 0.9).max(), rebound, drop, fuzzy.ETA.high - fuzzy.ETA.low
+
+
+def _large_dip() -> float:
+    """The strength of the "large" output of an aggressive user at density 0.6: max(mu_low, mu_medium)."""
+    m = _const("mergelab.core.fuzzy", "memberships")(0.6, 90.0)["density"]
+    return max(float(m["low"]), float(m["medium"]))
+
+
+def _paper(method: str, metric: str, density: str) -> float:
+    return _const("mergestudy.paper.tables", "paper_row")(method).values[metric][density]
+
+
+def _tens(x: float) -> str:
+    """A value rounded to the nearest ten, as "about 60 %" types it."""
+    return f"{round(x, -1):.0f}"
+
+
 QUOTES: list[Quote] = [
     # -- introduction and the results table
     Quote(RESULTS_MD, "[95 % interval]", "non-result", reason="the confidence of every interval, a setting"),
@@ -466,6 +530,160 @@ QUOTES: list[Quote] = [
     Quote(RESULTS_MD, "the decision period of 0.5 s", "constant",
           value=lambda: 1 / _const("mergelab.sim.env", "OnRampMergeEnv").default_config()["policy_frequency"], fmt="g",
           reason="one over the environment's policy_frequency"),
+    # ---------------------------------------------------------------- lessons 01–07 (Markdown cells)
+    *(Quote(doc, text, "non-result", reason="an estimate of the lesson's reading or running time, for the reader") for doc, text in (
+        (L01, "Computing: about 50 s"), (L01, "about 15 s);"), (L02, "Computing: about 10 s"),
+        (L03, "Computing: about 15 s"), (L04, "Computing: about 15 s"), (L04, "about 12 s with the fast mode"),
+        (L05, "about 10 s)"), (L05, "(about 20 s)"), (L06, "(about 30 s)"), (L06, "(about 20 s fast)"),
+        (L06, "in about 30 s"), (L07, "Computing: about 1.5 minutes"), (L07, "about 40 s with"))),
+    Quote(L01, "80 m before the merge zone", "constant", value=lambda: _geometry("ramp_length"), fmt="g",
+          reason="the scenario's geometry, mergelab.sim.env.Geometry"),
+    Quote(L01, "a 70 m acceleration lane", "constant", value=lambda: _geometry("merge_length"), fmt="g",
+          reason="Geometry.merge_length"),
+    Quote(L01, "| merge zone | 70 m,", "constant", value=lambda: _geometry("merge_length"), fmt="g",
+          reason="Geometry.merge_length"),
+    Quote(L01, "30 m past the", "constant", value=lambda: _geometry("goal_past_merge"), fmt="g",
+          reason="Geometry.goal_past_merge"),
+    Quote(L01, "within 30 s.", "constant", value=lambda: _env("duration"), fmt="g", reason="the environment's duration"),
+    Quote(L01, "30 s (truncated)", "constant", value=lambda: _env("duration"), fmt="g",
+          reason="the environment's duration"),
+    Quote(L01, "width 5 m", "constant", value=lambda: _geometry("lane_width"), fmt="g", reason="Geometry.lane_width"),
+    Quote(L01, "vehicles within 100 m", "constant", value=lambda: _env("observation")["perception_distance"], fmt="g",
+          reason="the observation's perception distance"),
+    Quote(L01, "(divided by 100 m, 15 m, 30 m/s)", "constant",
+          value=lambda: [_const("inspect", "signature")(_const("mergelab.sim.env", "MergeObservation").__init__)
+                         .parameters[k].default for k in ("x_scale", "y_scale", "v_scale")],
+          fmt="g", reason="the observation's scales, MergeObservation's x_scale, y_scale and v_scale"),
+    Quote(L01, "other vehicles within 100 m;", "constant", value=lambda: _env("observation")["perception_distance"],
+          fmt="g", reason="the perception distance over which v_ave is taken"),
+    Quote(L01, "(0.5 s) ahead", "constant",
+          value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt, fmt="g",
+          reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L01, "a car exactly 5 m away at 1.5 m/s", "constant",
+          value=lambda: [_const("mergelab.core.costs", "CostParams")().occupied_dx,
+                         _const("mergelab.core.costs", "CostParams")().occupied_dvx], fmt="g",
+          reason="the edge case of the occupied-lane test, CostParams.occupied_dx and occupied_dvx"),
+    Quote(L01, "(5 % crash)", "constant", value=lambda: 100 * _toy("p_crash_gap"), fmt="g",
+          reason="the toy CMDP's setting, MergeToyConfig"),
+    Quote(L01, "(40 % crash,", "constant", value=lambda: 100 * _toy("p_crash_no_gap"), fmt="g",
+          reason="the toy CMDP's setting, MergeToyConfig"),
+    Quote(L01, "(cost 0.2 \"failing to merge\")", "constant", value=lambda: _toy("c_fail"), fmt="g",
+          reason="the toy CMDP's setting, MergeToyConfig"),
+    Quote(L01, "about 40 % of the time it forces the merge", "constant", value=_toy_lp_forcing, fmt=".0f",
+          reason="the toy CMDP's exact LP solution (mergelab.core.cmdp.solvers.solve_lp)"),
+    Quote(L01, "95 % radius", "non-result", reason="the confidence of the radius, a setting"),
+    Quote(L01, "and 2 s later", "non-result", reason="the gap-merging driver's look-ahead, a design parameter"),
+    Quote(L02, "(worked example 0.57, 45 % → 0.0595)", "constant",
+          value=lambda: [0.57, 45, float(_const("mergelab.core.fuzzy", "cost_limit")(0.57, 45))],
+          fmt=["g", "g", ".4f"], reason="the paper's worked example, computed by mergelab.core.fuzzy.cost_limit"),
+    Quote(L02, "| [0.5, 1] | low trap(0.5, 0.5, 0.5, 0.7); medium trap(0.5, 0.7, 0.8, 1); high trap(0.8, 1, 1, 1) |",
+          "constant", value=lambda: _fuzzy_sets("DENSITY"), fmt="g", reason="Table II's sets, mergelab.core.fuzzy.DENSITY"),
+    Quote(L02, "| [0, 0.1] | small tri(0, 0, 0.06); medium tri(0.01, 0.05, 0.09); large tri(0.04, 0.1, 0.1) |",
+          "constant", value=lambda: _fuzzy_sets("ETA"), fmt="g", reason="Table II's sets, mergelab.core.fuzzy.ETA"),
+    Quote(L02, "(strengths 0.25, 0.35, 0.65", "constant", value=_strengths, fmt="g",
+          reason="the worked example's firing strengths, mergelab.core.fuzzy.firing_strengths"),
+    Quote(L02, "strengths 0.25 / 0.35 / 0.65", "constant", value=_strengths, fmt="g",
+          reason="the worked example's firing strengths, mergelab.core.fuzzy.firing_strengths"),
+    Quote(L02, "- density 0.57:", "non-result", reason="the worked example's input"),
+    Quote(L02, "(0.05 % of the", "non-result", reason="the tolerance of the lesson's check"),
+    Quote(L02, "(for risk above about 60 %)", "constant", value=lambda: _wiggles()[0], fmt=_tens,
+          reason="the fuzzy surface's wiggle band, mergelab.core.fuzzy.monotonicity_violations"),
+    Quote(L02, "(risk below about 40 %)", "constant", value=lambda: _wiggles()[1], fmt=_tens,
+          reason="the fuzzy surface's wiggle band, mergelab.core.fuzzy.monotonicity_violations"),
+    Quote(L02, "which dips to 0.5 at", "constant", value=_large_dip, fmt="g",
+          reason="the density memberships at 0.6, mergelab.core.fuzzy.memberships"),
+    Quote(L02, "by up to about 0.005 along density and falls back by about 0.003 along risk (3–5 % of the",
+          "constant", value=lambda: [_wiggles()[2], _wiggles()[3], 100 * _wiggles()[3] / _wiggles()[4],
+                                     100 * _wiggles()[2] / _wiggles()[4]], fmt=[".3f", ".3f", ".0f", ".0f"],
+          reason="the fuzzy surface's wiggles, mergelab.core.fuzzy.surface"),
+    Quote(L02, "A neutral user (risk 50 %) at density 0.95", "non-result", reason="the exercise's input"),
+    Quote(L02, "at density 0.95?", "non-result", reason="the exercise's input"),
+    Quote(L02, "(90 %), where", "non-result", reason="the exercise's input"),
+    Quote(L02, "to 0.01.", "non-result", reason="the tolerance of the exercise's check"),
+    Quote(L02, "(about 15 µs a call)", "non-result", reason="a timing of the function, for the reader"),
+    Quote(L03, "(half its 5 m car)", "non-result", reason="highway-env's vehicle length, a property of the simulator"),
+    Quote(L03, "(0.5 s ahead)", "constant", value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt,
+          fmt="g", reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L03, "the paper allows 50 ms", "non-result", reason="the paper's stated budget per decision"),
+    Quote(L03, "within 0.25 m of the new", "non-result", reason="the exercise's settling threshold"),
+    Quote(L03, "by less than 0.25 m", "non-result", reason="the exercise's overshoot threshold"),
+    Quote(L04, "\"confidence interval of 95 %\"", "non-result", reason="the paper's words on its figures"),
+    Quote(L04, "\"success rate 99.5 %\"", "constant", value=lambda: _paper("sacd-lag-tm", "success_rate", "medium"),
+          fmt="g", reason="the paper's Table IV, mergestudy.paper.tables"),
+    Quote(L04, "high density as 0.003 and \"the average number of collisions\" as 1.2, of 400 episodes", "constant",
+          value=lambda: [_paper("sacd-lag-tm", "collision_rate", "high"),
+                         400 * _paper("sacd-lag-tm", "collision_rate", "high"), 400], fmt=["g", ".1f", "d"],
+          reason="the paper's Table IV and its 400 episodes"),
+    Quote(L04, "cannot crash 1.2 times", "constant", value=lambda: 400 * _paper("sacd-lag-tm", "collision_rate", "high"),
+          fmt=".1f", reason="the paper's collision rate times its 400 episodes"),
+    Quote(L04, "from 0.5 to 0.99 among them", "non-result", reason="the range of rates the check tries"),
+    Quote(L04, "allowing 15 % of the interval's width", "non-result", reason="the tolerance of the lesson's check"),
+    Quote(L04, "A 95 % interval promises to contain the truth in 95 % of experiments", "non-result",
+          reason="the definition of a 95 % interval"),
+    Quote(L04, "rates near 100 % are", "non-result", reason="the bound of a rate"),
+    Quote(L04, "a user at risk 90 % merge sooner than a user at risk 10 %", "non-result",
+          reason="the dial's risk levels, a design"),
+    Quote(L04, "(spread 0.3 s in time to merge)", "non-result", reason="a setting of the lesson's simulation"),
+    Quote(L04, "faster by 0.05 s", "non-result", reason="a setting of the lesson's simulation"),
+    Quote(L04, "keeps that chance at 5 %", "constant", value=lambda: 100 * _const("mergestudy.stats", "ALPHA"),
+          fmt="g", reason="the level of the tests, mergestudy.stats.ALPHA"),
+    Quote(L05, "0.5 s from now", "constant", value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt,
+          fmt="g", reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L05, "will be in 0.5 s lie", "constant", value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt,
+          fmt="g", reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L05, "(within 5 m)", "constant", value=lambda: _const("mergelab.core.costs", "CostParams")().d_x, fmt="g",
+          reason="the shield's margin d_x, CostParams.d_x"),
+    Quote(L05, "when a vehicle is within 5 m", "constant", value=lambda: _const("mergelab.core.costs", "CostParams")().d_x,
+          fmt="g", reason="the shield's margin d_x, CostParams.d_x"),
+    Quote(L05, "(a full lane in 1.5 s)", "non-result", reason="the simple predictor's lateral rate, a design of it"),
+    Quote(L05, "at 20 m/s and chooses FASTER", "non-result", reason="the exercise's staged state"),
+    Quote(L05, "drives at 20 m/s", "non-result", reason="the exercise's staged state"),
+    Quote(L05, "(After 0.5 s,", "constant", value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt,
+          fmt="g", reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L05, "Wilson 95 % interval", "non-result", reason="the confidence of the interval, a setting"),
+    Quote(L05, "lane at 20 m/s, a main-lane", "non-result", reason="the staged state of section 7"),
+    Quote(L05, "(5 m × 2 m rectangles", "non-result", reason="highway-env's car size, a property of the simulator"),
+    Quote(L05, "at 0.5 s the ego", "constant", value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt,
+          fmt="g", reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L05, "Two parallel cars 2 m wide touch when their centres are 2 m apart", "constant",
+          value=lambda: [_const("mergelab.core.costs", "CostParams")().d_y] * 2, fmt="g",
+          reason="a car's width, the paper's d_y (CostParams.d_y)"),
+    Quote(L05, "the 0.5 s decision", "constant", value=lambda: 1 / _env("policy_frequency"), fmt="g",
+          reason="one over the environment's policy_frequency"),
+    Quote(L05, "reads the ego 0.5 s ahead", "constant",
+          value=lambda: 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt, fmt="g",
+          reason="σ = 5 prediction steps of the MPC's dt"),
+    Quote(L06, "shaping cost (0.1, 0.2, 0.5)", "constant",
+          value=lambda: [_const("mergelab.core.costs", "CostParams")().lane_occupied,
+                         _const("mergelab.core.costs", "CostParams")().fail_to_merge,
+                         _const("mergelab.core.costs", "CostParams")().unexpected], fmt="g",
+          reason="the paper's cost terms, mergelab.core.costs.CostParams"),
+    Quote(L06, "(the 30 s limit)", "constant", value=lambda: _env("duration"), fmt="g",
+          reason="the environment's duration"),
+    Quote(L06, "(50 % is a neutral user)", "non-result", reason="the neutral risk preference, a definition"),
+    Quote(L06, "succeeds in at least 95 % of 100 fresh scenes, collides in at most 1 %", "non-result",
+          reason="the pass mark's thresholds, a design"),
+    Quote(L06, "(a neutral user, risk 50 %,", "non-result", reason="the committed runs' risk preference, their design"),
+    Quote(L06, "(success ≥ 95 %, collision ≤ 0.01, cost ≤ 0.05)", "non-result",
+          reason="the pass mark's thresholds, a design"),
+    Quote(L07, "A collision rate of 0.003 over 400 episodes is 1.2 collisions", "constant",
+          value=lambda: [_paper("sacd-lag-tm", "collision_rate", "high"), 400,
+                         400 * _paper("sacd-lag-tm", "collision_rate", "high")], fmt=["g", "d", ".1f"],
+          reason="the paper's Table IV and its 400 episodes"),
+    Quote(L07, "0.5 M steps", "non-result", reason="the paper's training budget"),
+    Quote(L07, "passes a false claim with chance 5 %", "constant", value=lambda: 100 * _const("mergestudy.stats", "ALPHA"),
+          fmt="g", reason="the level of the tests, mergestudy.stats.ALPHA"),
+    Quote(L02, "the centroid moves back, by up to about 0.005.", "constant", value=lambda: _wiggles()[2], fmt=".3f",
+          reason="the fuzzy surface's largest climb back, mergelab.core.fuzzy.surface"),
+    Quote(L07, "A p above 0.05", "constant", value=lambda: _const("mergestudy.stats", "ALPHA"), fmt="g",
+          reason="the level of the tests, mergestudy.stats.ALPHA"),
+    Quote(L07, "a cost of 0.5 or", "constant", value=lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"),
+          fmt="g", reason="§VII-D's failure threshold, SUCCESS_MAX_COST"),
+    Quote(L07, "a timeout at 30 s", "constant", value=lambda: _env("duration"), fmt="g",
+          reason="the environment's duration"),
+    Quote(L07, "whose cost reaches 0.5", "constant", value=lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"),
+          fmt="g", reason="§VII-D's failure threshold, SUCCESS_MAX_COST"),
+    Quote(L07, "95 % interval over seeds", "non-result", reason="the confidence of every interval, a setting"),
 ]
 
 PENDING: list[Quote] = [
