@@ -39,7 +39,8 @@ L01, L02, L03, L04, L05, L06, L07 = (
     "lessons/01_merge_as_cmdp.ipynb", "lessons/02_fuzzy_cost_limits.ipynb", "lessons/03_bicycle_mpc.ipynb",
     "lessons/04_measuring_policies.ipynb", "lessons/05_action_shield.ipynb", "lessons/06_lagrangian_sacd.ipynb",
     "lessons/07_baselines_and_ablations.ipynb")
-COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07)
+L08 = "lessons/08_human_aligned_merging.ipynb"
+COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07, L08)
 """The documents the test holds to the rule (paths from the repository's root)."""
 
 
@@ -683,6 +684,41 @@ QUOTES: list[Quote] = [
           reason="the environment's duration"),
     Quote(L07, "whose cost reaches 0.5", "constant", value=lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"),
           fmt="g", reason="§VII-D's failure threshold, SUCCESS_MAX_COST"),
+    # -- lesson 08 (edited elsewhere: its quotes only read it)
+    Quote(L08, "(about 15 s), and no other takes more than about 10 s", "non-result",
+          reason="an estimate of the lesson's running time, for the reader"),
+    Quote(L08, "a risk preference, 0–100 %", "constant", value=lambda: [_const("mergelab.core.fuzzy", "RISK").low,
+                                                   _const("mergelab.core.fuzzy", "RISK").high],
+          fmt="g", reason="the risk universe, mergelab.core.fuzzy.RISK"),
+    Quote(L08, "a user at 45 %,", "non-result", reason="the worked example's risk preference, an input"),
+    Quote(L08, "risk 10 % and risk 90 %", "constant",
+          value=lambda: list(_const("mergestudy.studies.dial_confirmatory", "LEVELS")), fmt="d",
+          reason="the dial's two levels, mergestudy.studies.dial_confirmatory.LEVELS"),
+    Quote(L08, "risk 90 % minus risk 10 %", "non-result", reason="the dial's two levels, a design"),
+    Quote(L08, "the normal 1.96", "constant", value=lambda: _const("scipy.stats", "norm").ppf(0.975), fmt=".2f",
+          reason="the normal distribution's 97.5 % quantile"),
+    Quote(L08, "at risk 10 % and 90 %", "non-result", reason="the dial's two levels, a design"),
+    Quote(L08, "its 95 %", "non-result", reason="the confidence of the interval, a setting"),
+    Quote(L08, "does the 90 % user's policy merge sooner than the 10 % user's", "non-result",
+          reason="the dial's two levels, a design"),
+    Quote(L08, "difference bigger than 0.1 s", "constant",
+          value=lambda: _const("mergestudy.studies.dial_confirmatory", "SMALLEST_EFFECT")["time_to_merge"], fmt="g",
+          reason="the preregistered smallest effect, dial_confirmatory.SMALLEST_EFFECT"),
+    Quote(L08, "the paired interval with 0.1 s", "constant",
+          value=lambda: _const("mergestudy.studies.dial_confirmatory", "SMALLEST_EFFECT")["time_to_merge"], fmt="g",
+          reason="the preregistered smallest effect, dial_confirmatory.SMALLEST_EFFECT"),
+    Quote(L08, "per-level policies for risk 90 % merge sooner than those for risk 10 %", "non-result",
+          reason="the preregistered hypothesis' levels"),
+    Quote(L08, "0.025, then the larger with 0.05), the interval over the seed differences, and 0.1 s and 0.005",
+          "constant", value=lambda: [_const("mergestudy.studies.dial_confirmatory", "PREREGISTERED_ALPHA") / 2,
+                                     _const("mergestudy.studies.dial_confirmatory", "PREREGISTERED_ALPHA"),
+                                     *_const("mergestudy.studies.dial_confirmatory", "SMALLEST_EFFECT").values()],
+          fmt="g", reason="Holm's levels for two hypotheses and the smallest effects, dial_confirmatory"),
+    Quote(L08, "at most 0.1, falling to 0", "constant",
+          value=lambda: [_const("mergelab.core.costs", "TIGHT_MERGE_ON")["tight_merge"], 0], fmt="g",
+          reason="the tight-merge term's weight, mergelab.core.costs.TIGHT_MERGE_ON"),
+    Quote(L08, "a 70 m merge zone", "constant", value=lambda: _geometry("merge_length"), fmt="g",
+          reason="Geometry.merge_length"),
     Quote(L07, "95 % interval over seeds", "non-result", reason="the confidence of every interval, a setting"),
 ]
 
