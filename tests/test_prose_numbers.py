@@ -40,7 +40,8 @@ L01, L02, L03, L04, L05, L06, L07 = (
     "lessons/04_measuring_policies.ipynb", "lessons/05_action_shield.ipynb", "lessons/06_lagrangian_sacd.ipynb",
     "lessons/07_baselines_and_ablations.ipynb")
 L08 = "lessons/08_human_aligned_merging.ipynb"
-COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07, L08)
+DATA_MD = "data/README.md"
+COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07, L08, DATA_MD)
 """The documents the test holds to the rule (paths from the repository's root)."""
 
 
@@ -316,6 +317,73 @@ def _paper(method: str, metric: str, density: str) -> float:
 def _tens(x: float) -> str:
     """A value rounded to the nearest ten, as "about 60 %" types it."""
     return f"{round(x, -1):.0f}"
+
+
+def _cfg_wall(run: str, key: str = "wall_time") -> float:
+    """A committed run's training (``wall_time``) or evaluation-during-training (``eval_wall_time``) seconds."""
+    return _json(f"{run}/config.json")[key]
+
+
+def _log_last(run: str, column: str) -> float:
+    import csv
+    with open(DATA / run / "log.csv", newline="") as f:
+        return float(list(csv.DictReader(f))[-1][column])
+
+
+def _eval_walls(pattern: str):
+    """The smallest and largest ``wall_time_s`` of the evaluation files matching ``pattern`` under data/."""
+    w = [json.loads(Path(f).read_text())["wall_time_s"] for f in glob.glob(str(DATA / pattern))]
+    return [min(w), max(w)]
+
+
+def _cfg_walls(pattern: str, key: str = "wall_time"):
+    w = [json.loads(Path(f).read_text())[key] for f in glob.glob(str(DATA / pattern / "config.json"))]
+    return [min(w), max(w)]
+
+
+def _campaign_core_hours():
+    """The committed campaign runs' core-hours (mergestudy.experiments.campaign_plan.core_seconds over every run
+    with a done.json, the look-ahead pilot excluded: it is not at a path of the preset), the core-seconds of the two
+    dial runs that trained four to two cores, and half of theirs, in hours (what the total overstates)."""
+    from mergestudy.experiments.campaign_plan import core_seconds
+    runs = sorted({Path(f).parent for f in glob.glob(str(DATA / "**" / "done.json"), recursive=True)}
+                  - {DATA / "dial-lookahead-pilot" / "shield-only-risk90"})
+    total = sum(sum(core_seconds(r)) for r in runs)
+    two = [sum(core_seconds(DATA / r)) for r in ("dial/risk10/seed1", "dial/risk50/seed0")]
+    return [total / 3600, min(two), max(two), sum(two) / 2 / 3600, len(runs)]
+
+
+def _hundreds(x: float) -> str:
+    return f"{round(x, -2):.0f}"
+
+
+def _steps_to_row_compute():
+    """The steps-to-row set: runs, mean training + evaluation-during-training core-hours per run, the number of
+    400-episode final evaluations, their mean wall time (the high and low files; medium's was replaced by 2000
+    episodes) and the total core-hours."""
+    runs = [f"results/sacd-lag-tm/seed{k}" for k in range(5)]
+    train = [_cfg_wall(r) + _cfg_wall(r, "eval_wall_time") for r in runs]
+    w = [json.loads(Path(f).read_text())["wall_time_s"]
+         for f in glob.glob(str(DATA / "results" / "sacd-lag-tm" / "seed*" / "eval_[hl]*.json"))]
+    n = 3 * len(runs)
+    return [len(runs), statistics.fmean(train) / 3600, n, statistics.fmean(w),
+            (sum(train) + n * statistics.fmean(w)) / 3600]
+
+
+def _row_steps():
+    """Per seed of SACD-λ-TM, the first evaluation during training at the paper's medium row (success ≥ 95 %,
+    collision ≤ 0.01, cost ≤ 0.05) and the training wall time at that step: log.csv's first row at or past it."""
+    import csv
+    out = []
+    for k in range(5):
+        run = DATA / "results" / "sacd-lag-tm" / f"seed{k}"
+        with open(run / "eval_log.csv", newline="") as f:
+            row = next(r for r in csv.DictReader(f) if float(r["success_rate"]) >= 95
+                       and float(r["collision_rate"]) <= 0.01 and float(r["average_cost"]) <= 0.05)
+        with open(run / "log.csv", newline="") as f:
+            log = next(r for r in csv.DictReader(f) if float(r["env_steps"]) >= float(row["env_steps"]))
+        out += [k, int(float(row["env_steps"])), float(log["wall_time"])]
+    return out
 
 
 QUOTES: list[Quote] = [
@@ -719,6 +787,93 @@ QUOTES: list[Quote] = [
           reason="the tight-merge term's weight, mergelab.core.costs.TIGHT_MERGE_ON"),
     Quote(L08, "a 70 m merge zone", "constant", value=lambda: _geometry("merge_length"), fmt="g",
           reason="Geometry.merge_length"),
+
+    # ---------------------------------------------------------------- data/README.md
+    *(Quote(DATA_MD, text, "non-result", reason="a setting of the runs (risk levels, limits, steps), their design") for text in (
+        "neutral user (risk 50 %)", "for risk 10 % behind", "for risk 90 % behind", "for risk 10 % and 90 %",
+        "at risk 50, 10 and 90 %", "evaluated at risk 10 / 50 / 90 %", "fixed cost limit 0.1, 0.05, 0.01, 0.001",
+        "SACD-λ-TM for risk 10, 50, 90 %", "at risk 50 % in", "at 10 and 90 % in", "(η = 0.1)")),
+    Quote(DATA_MD, "stopped at 18 000 and 19 000 of 40 000 steps",
+          value=lambda: [_log_last("binding-pilot/lr0.01-eta0.1", "env_steps"),
+                         _log_last("binding-pilot/lr0.01-eta0.01", "env_steps"), 40000], fmt=".0f"),
+    Quote(DATA_MD, "stopped at 28 000 and 35 000 of 50 000 steps",
+          value=lambda: [_log_last("dial-lookahead-pilot/shield-only-risk10", "env_steps"),
+                         _log_last("dial-lookahead-pilot/both-risk10", "env_steps"), 50000], fmt=".0f"),
+    Quote(DATA_MD, "aligned to 1, 4 and 10 m, 300 medium scenes",
+          value=lambda: [*(r["align_tolerance_m"] for r in _frontier()), _frontier()[0]["episodes"]], fmt="g"),
+    Quote(DATA_MD, "scaled by U[0.4, 1.6]", "non-result", reason="the jitter's range, 1 ± gap_jitter, its design"),
+    Quote(DATA_MD, "| 2 s |", "non-result", reason="a wall time noted when the GIF was rendered; no file records it"),
+    Quote(DATA_MD, "847 s training + 374 s evaluation during training",
+          value=lambda: [_cfg_wall("shield/horizon-right-to-safest/seed0"),
+                         _cfg_wall("shield/horizon-right-to-safest/seed0", "eval_wall_time")], fmt=".0f"),
+    Quote(DATA_MD, "780 s training + 138 s evaluation during training",
+          value=lambda: [_cfg_wall("results/sacd-lag/seed0"), _cfg_wall("results/sacd-lag/seed0", "eval_wall_time")],
+          fmt=".0f"),
+    Quote(DATA_MD, "3815 s training + 328 s evaluation during training",
+          value=lambda: [_cfg_wall("binding-pilot/eta0.1"), _cfg_wall("binding-pilot/eta0.1", "eval_wall_time")],
+          fmt=".0f"),
+    Quote(DATA_MD, "at 18 000 / 19 000 steps",
+          value=lambda: [_log_last("binding-pilot/lr0.01-eta0.1", "env_steps"),
+                         _log_last("binding-pilot/lr0.01-eta0.01", "env_steps")], fmt=".0f"),
+    Quote(DATA_MD, "risk 10: 1361 s to 28 000 steps; risk 90: 2340 s training",
+          value=lambda: [10, _cfg_wall("dial-lookahead-pilot/shield-only-risk10"),
+                         _log_last("dial-lookahead-pilot/shield-only-risk10", "env_steps"), 90,
+                         _cfg_wall("dial-lookahead-pilot/shield-only-risk90")], fmt=".0f"),
+    Quote(DATA_MD, "212–321 s each", value=lambda: _eval_walls("dial-lookahead-pilot/shield-only-risk90/eval_*.json"),
+          fmt=".0f"),
+    Quote(DATA_MD, "1727 s to 35 000 steps",
+          value=lambda: [_log_last("dial-lookahead-pilot/both-risk10", "wall_time"),
+                         _log_last("dial-lookahead-pilot/both-risk10", "env_steps")], fmt=".0f"),
+    Quote(DATA_MD, "1500 s and 1520 s training + 163 s and 159 s evaluation during training",
+          value=lambda: [*(_cfg_wall(f"dial-tight-pilot/dial-tight/risk{r}/seed0") for r in (10, 90)),
+                         *(_cfg_wall(f"dial-tight-pilot/dial-tight/risk{r}/seed0", "eval_wall_time") for r in (10, 90))],
+          fmt=".0f"),
+    Quote(DATA_MD, "132 s each", value=lambda: _all_near(_eval_walls("dial-tight-pilot/dial-tight/*/seed0/eval_medium.json"),
+                                                         0), fmt=".0f"),
+    Quote(DATA_MD, "593–1134 s training each (the slowest beside the test suite) + 36–77 s evaluation during training",
+          value=lambda: [*_cfg_walls("dial-time/dial-tight/*/seed*"),
+                         *_cfg_walls("dial-time/dial-tight/*/seed*", "eval_wall_time")], fmt=".0f"),
+    Quote(DATA_MD, "33–71 s each", value=lambda: _eval_walls("dial-time/dial-tight/*/seed*/eval*medium.json"), fmt=".0f"),
+    Quote(DATA_MD, "4303 s and 4574 s training + 750 s and 771 s evaluation during training",
+          value=lambda: [*(_cfg_wall(f"dial-noshield-pilot/dial/risk{r}/seed0") for r in (10, 90)),
+                         *(_cfg_wall(f"dial-noshield-pilot/dial/risk{r}/seed0", "eval_wall_time") for r in (10, 90))],
+          fmt=".0f"),
+    Quote(DATA_MD, "323–427 s", value=lambda: _eval_walls("dial-noshield-pilot/dial/*/seed0/eval_medium.json"), fmt=".0f"),
+    Quote(DATA_MD, "157–160 s each", value=lambda: _eval_walls("binding-pilot/eta*/eval_medium.json"), fmt=".0f"),
+    Quote(DATA_MD, "72–156 s each", value=lambda: _eval_walls("dial/conditioned/seed0/eval_r*.json"), fmt=".0f"),
+    Quote(DATA_MD, "87–99 s each", value=lambda: _eval_walls("binding-pilot/eta*/stochastic_medium.json"), fmt=".0f"),
+    Quote(DATA_MD, "| 1907.7 s |", value=lambda: _log_last("risk/conservative", "wall_time"), fmt=".1f"),
+    Quote(DATA_MD, "| 1925.5 s |", value=lambda: _log_last("risk/aggressive", "wall_time"), fmt=".1f"),
+    Quote(DATA_MD, "| 2192.3 s |", value=lambda: _log_last("risk/risk-conditioned", "wall_time"), fmt=".1f"),
+    *(Quote(DATA_MD, f"{t:.0f} s training + {e:.0f} s evaluation during training, seed{k + 1}" if k < 4 else
+            f"{t:.0f} s training + {e:.0f} s evaluation during training |",
+            value=lambda k=k: [_cfg_wall(f"results/sacd-lag-tm/seed{k}"),
+                               _cfg_wall(f"results/sacd-lag-tm/seed{k}", "eval_wall_time")],
+            fmt=".0f")
+      for k, (t, e) in enumerate(((1065, 182), (1056, 197), (928, 158), (922, 165), (623, 112)))),
+    Quote(DATA_MD, "21–63 s each at 400 (high, low); 396–545 s each at 2000 (medium)",
+          value=lambda: [*_eval_walls("results/sacd-lag-tm/seed*/eval_[hl]*.json"), 400,
+                         *_eval_walls("results/sacd-lag-tm/seed*/eval_medium.json"), 2000], fmt=".0f"),
+    Quote(DATA_MD, "66–79 s each", value=lambda: _eval_walls("risk/risk-conditioned/eval_r*.json"), fmt=".0f"),
+    Quote(DATA_MD, "0.1 s of time to merge or 0.005 of cost", "constant",
+          value=lambda: [_diff(DT, "per-level", "time_to_merge", "power")["effect"],
+                         _diff(DT, "per-level", "cost", "power")["effect"]], fmt="g",
+          reason="the smallest effects of interest the dial report uses, as dial.json records them"),
+    Quote(DATA_MD, "the seeds that would give 80 %", "non-result", reason="the power the report asks for, a setting"),
+    Quote(DATA_MD, "success ≥ 95 %, collision ≤ 0.01 and cost ≤ 0.05", "constant",
+          value=lambda: [_paper("sacd-lag-tm", "success_rate", "medium") - 4.5, 0.01, 0.05], fmt="g",
+          reason="the pass mark: the paper's medium row rounded down, a design"),
+    Quote(DATA_MD, "seed 0: 15000 steps, 521 s, seed 1: 22500 steps, 680 s, seed 2: 20000 steps, 446 s, seed 3: 12500 "
+          "steps, 277 s, seed 4: 15000 steps, 181 s", value=_row_steps, fmt="d" if False else ".0f"),
+    Quote(DATA_MD, "OSQP at rho 0.3", "non-result", reason="the solver's setting"),
+    Quote(DATA_MD, "in each file (92–683 s)", value=lambda: _eval_walls("results/[lg]a*/eval_*.json"), fmt=".0f"),
+    *(Quote(DATA_MD, text, "non-result", reason="a wall time noted when the command ran; no file records it")
+      for text in ("| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
+    Quote(DATA_MD, "account for 45.6 core-hours", value=lambda: _campaign_core_hours()[0], fmt=".1f"),
+    Quote(DATA_MD, "their 5900–6100 s of wall time each", value=lambda: _campaign_core_hours()[1:3], fmt=_hundreds),
+    Quote(DATA_MD, "by about 1.7 core-hours", value=lambda: _campaign_core_hours()[3], fmt=".1f"),
+    Quote(DATA_MD, "5 runs × about 0.3 core-hours of training and evaluation during training, plus 15 evaluations of "
+          "about 50 s: about 1.7 core-hours", value=_steps_to_row_compute, fmt=["d", ".1f", "d", _tens, ".1f"]),
     Quote(L07, "95 % interval over seeds", "non-result", reason="the confidence of every interval, a setting"),
 ]
 

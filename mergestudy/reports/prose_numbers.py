@@ -6,7 +6,7 @@ What counts as prose
 A document without (1) its generated blocks (a line ``<!-- generated ... -->`` to the next line
 ``<!-- end of ... -->``, as :mod:`mergestudy.reports.markdown_blocks` writes them), (2) its fenced code
 blocks (a line starting with three backticks to the next such line), (3) its display and inline maths
-(``$$ ... $$``, ``$ ... $``), (4) its inline code spans (single backticks, at most 200 characters, a line break allowed), (5) the targets of
+(``$$ ... $$``, ``$ ... $``), (4) its inline code spans (single backticks, at most 1000 characters, line breaks allowed), (5) the targets of
 its links (``](...)``), (6) its HTML comments and (7) web addresses and arXiv ids (``arXiv:2503.02624``). A notebook's prose is its Markdown cells only, joined with
 a blank line, each cell's lines numbered from the cell's first line (``cell 3, line 2``). What is removed
 is replaced by spaces or newlines, so that every line keeps its number and every number its column.
@@ -75,7 +75,7 @@ def prose(text: str) -> str:
     """``text`` with everything that is not prose blanked out (see the module's docstring); same length,
     same line breaks."""
     steps = [r"^<!-- generated [^\n]*-->\n.*?^<!-- end of [^\n]*-->$", r"<!--.*?-->", r"^\s*```.*?^\s*```",
-             r"\$\$.*?\$\$", r"(?<![\\\w])\$[^$\n]+\$", r"`[^`]{1,200}`", r"\]\([^)\s]*\)", r"<[^>\n]+>",
+             r"\$\$.*?\$\$", r"(?<![\\\w])\$[^$\n]+\$", r"`[^`]{1,1000}`", r"\]\([^)\s]*\)", r"<[^>\n]+>",
              r"https?://\S+", r"arXiv:\s?\S+"]
     for pattern in steps:
         text = re.sub(pattern, _blank, text, flags=re.S | re.M)
