@@ -389,7 +389,8 @@ def _row_steps():
 QUOTES: list[Quote] = [
     # -- introduction and the results table
     Quote(RESULTS_MD, "[95 % interval]", "non-result", reason="the confidence of every interval, a setting"),
-    Quote(RESULTS_MD, "95 %", "non-result", reason="the confidence of every interval (a setting of the reports)"),
+    Quote(RESULTS_MD, "95 % interval", "non-result", reason="the confidence of every interval, a setting"),
+    Quote(RESULTS_MD, "95 % Wilson interval", "non-result", reason="the confidence of the interval, a setting"),
     Quote(RESULTS_MD, "success at medium density is 54.2 [0.0, 100.0]",
           value=lambda: _cell("sacd-lag-m", "success_rate", "medium"), fmt=".1f"),
     Quote(RESULTS_MD, "(p ≤ 0.05)", "constant", value=lambda: _const("mergestudy.stats", "ALPHA"),
