@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import glob
 import json
+import math
+import re
 import statistics
 from functools import lru_cache
 from pathlib import Path
@@ -41,7 +43,8 @@ L01, L02, L03, L04, L05, L06, L07 = (
     "lessons/07_baselines_and_ablations.ipynb")
 L08 = "lessons/08_human_aligned_merging.ipynb"
 DATA_MD = "data/README.md"
-COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07, L08, DATA_MD)
+MODELLING_MD = "docs/modelling.md"
+COVERED = (RESULTS_MD, L01, L02, L03, L04, L05, L06, L07, L08, DATA_MD, MODELLING_MD)
 """The documents the test holds to the rule (paths from the repository's root)."""
 
 
@@ -384,6 +387,62 @@ def _row_steps():
             log = next(r for r in csv.DictReader(f) if float(r["env_steps"]) >= float(row["env_steps"]))
         out += [k, int(float(row["env_steps"])), float(log["wall_time"])]
     return out
+
+
+def _cost(name: str) -> float:
+    return getattr(_const("mergelab.core.costs", "CostParams")(), name)
+
+
+def _reward(name: str) -> float:
+    return getattr(_const("mergelab.core.costs", "RewardParams")(), name)
+
+
+def _sigma_s() -> float:
+    return 5 * _const("mergelab.sim.mpc_config", "MPCConfig")().dt
+
+
+def _net_pull() -> float:
+    """What one decision's delay costs in the paper's reward, (r_s + r_g)(1 - γ), less the speed reward it earns."""
+    gamma = _const("mergelab.agents.sacd_config", "SACDConfig")().gamma
+    return (_reward("merge_reward") + _reward("goal_reward")) * (1 - gamma) - _reward("speed_bonus")
+
+
+def _gap_jitter_range():
+    """The range mergelab.sim.env_config accepts for gap_jitter: 0 is accepted and 0.9 is, 0.91 is not."""
+    from mergelab.sim import env_config
+    src = Path(env_config.__file__).read_text()
+    lo, hi = re.search(r'_number\("gap_jitter", cfg\["gap_jitter"\], ([\d.]+), ([\d.]+)\)', src).groups()
+    return [float(lo), float(hi)]
+
+
+def _medium_limits():
+    """The fuzzy cost limits over SACD-λ-TM's medium evaluation scenes (their recorded rho), for risk 10 to 90 %:
+    the smallest and the largest, and the neutral user's mean."""
+    from mergelab.core.fuzzy import cost_limit
+    rhos = [e["rho"] for f in sorted(glob.glob(str(DATA / "results" / "sacd-lag-tm" / "seed*" / "eval_medium.json")))
+            for e in json.loads(Path(f).read_text())["per_episode"][:400]]
+    lims = {r: [float(cost_limit(x, r)) for x in rhos] for r in (10, 50, 90)}
+    return [min(lims[10]), max(lims[90]), statistics.fmean(lims[50])]
+
+
+def _final_lambdas():
+    return [_last_lambda(f"results/sacd-lag-tm/seed{k}") for k in range(5)]
+
+
+def _paper_times():
+    """The paper's average-time column over its Tables IV and VI (the learned methods), smallest and largest."""
+    from mergestudy.paper.tables import PAPER_TABLES
+    t = [v for label in ("table:rl", "table:ablations") for r in PAPER_TABLES[label].rows
+         for v in r.values["average_time"].values() if v is not None]
+    return [min(t), max(t)]
+
+
+def _price_sooner():
+    """How much sooner the price on time makes each level merge than the dial with c_h alone, smallest and largest:
+    differences of the means as the two dial.md reports print them (two decimals)."""
+    d = [round(a, 2) - round(b, 2) for kind in ("per-level", "conditioned")
+         for a, b in zip(_levels(DT, kind, "time_to_merge"), _levels(TT, kind, "time_to_merge"))]
+    return [min(d), max(d)]
 
 
 QUOTES: list[Quote] = [
@@ -875,11 +934,169 @@ QUOTES: list[Quote] = [
     Quote(DATA_MD, "by about 1.7 core-hours", value=lambda: _campaign_core_hours()[3], fmt=".1f"),
     Quote(DATA_MD, "5 runs × about 0.3 core-hours of training and evaluation during training, plus 15 evaluations of "
           "about 50 s: about 1.7 core-hours", value=_steps_to_row_compute, fmt=["d", ".1f", "d", _tens, ".1f"]),
+
+    # ---------------------------------------------------------------- docs/modelling.md
+    *(Quote(MODELLING_MD, text, "constant", value=f, fmt="g", reason=why) for text, f, why in (
+        ("lane width 5 m", lambda: _geometry("lane_width"), "Geometry.lane_width"),
+        ("the 70 m of acceleration lane", lambda: _geometry("merge_length"), "Geometry.merge_length"),
+        ("80 m along the road", lambda: _geometry("ramp_length"), "Geometry.ramp_length"),
+        ("30 m past the end of the merge zone", lambda: _geometry("goal_past_merge"), "Geometry.goal_past_merge"),
+        ("the 100 m the ego perceives", lambda: _env("observation")["perception_distance"], "the perception distance"),
+        ("within 100 m, ahead", lambda: _env("observation")["perception_distance"], "the perception distance"),
+        ("vehicles within 100 m (the ego's", lambda: _env("observation")["perception_distance"],
+         "the perception distance"),
+        ("collision (1.0) outweighs", lambda: f"{_cost('collision'):.1f}", "c_a, CostParams.collision"),
+        ("\"accumulated cost less than 0.5\"", lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"),
+         "§VII-D's threshold, SUCCESS_MAX_COST"),
+        ("every shaping cost (0.1, 0.2, 0.5)", lambda: [_cost("lane_occupied"), _cost("fail_to_merge"), _cost("unexpected")],
+         "the paper's cost terms, CostParams"),
+        ("a merge 1 s or more from both neighbours is free, one into a bumper gap costs up to 0.1",
+         lambda: [_const("mergelab.core.costs", "TIGHT_MERGE_ON")[k] for k in ("merge_headway", "tight_merge")],
+         "c_h's settings, TIGHT_MERGE_ON"),
+        ("(episode cost below 0.5)", lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"), "SUCCESS_MAX_COST"),
+        ("is at most 0.1, only an episode whose paper cost already lies within 0.1 of 0.5",
+         lambda: [_const("mergelab.core.costs", "TIGHT_MERGE_ON")["tight_merge"]] * 2
+         + [_const("mergelab.core.costs", "SUCCESS_MAX_COST")], "c_h's weight and SUCCESS_MAX_COST"),
+        ("decision rises from about 0.05 to about 0.3",
+         lambda: [round(_net_pull(), 2), round(_net_pull() - _json("dial-time/dial-tight/risk10/seed0/config.json")
+                                                ["train"]["env"]["reward"]["waiting"], 2)],
+         "(r_s + r_g)(1 - γ) - r_v (RewardParams, SACDConfig.gamma), and with the dial-time runs' price on time"),
+        ("in [0, 0.9];", _gap_jitter_range, "the accepted range of gap_jitter, mergelab.sim.env_config's check"),
+        ("on [0, 0.1] (trapezoid", lambda: [_const("mergelab.core.fuzzy", "ETA").low, _const("mergelab.core.fuzzy", "ETA").high],
+         "the η universe, mergelab.core.fuzzy.ETA"),
+        ("drops to zero at 0.7, medium is a trapezoid with its plateau on [0.7, 0.8], high rises from 0.8",
+         lambda: [_fuzzy_sets("DENSITY")[5], *_fuzzy_sets("DENSITY")[7:9], _fuzzy_sets("DENSITY")[10]],
+         "the density sets, mergelab.core.fuzzy.DENSITY"),
+        ("| [0.5, 1.0] | low trap(0.5, 0.5, 0.5, 0.7); medium trap(0.5, 0.7, 0.8, 1.0); high trap(0.8, 1.0, 1.0, 1.0) |",
+         lambda: [f"{v:.1f}" for v in _fuzzy_sets("DENSITY")], "mergelab.core.fuzzy.DENSITY"),
+        ("| [0, 0.1] | small tri(0, 0, 0.06); medium tri(0.01, 0.05, 0.09); large tri(0.04, 0.1, 0.1) |",
+         lambda: _fuzzy_sets("ETA"), "mergelab.core.fuzzy.ETA"),
+        ("brake at 0.5 g", lambda: round(_const("mergelab.sim.mpc_config", "MPCConfig")().a_max / 9.81, 3),
+         "the MPC's a_max over g"),
+        ("0.5 s ahead, §VII-B", _sigma_s, "σ = 5 steps of the MPC's dt"),
+        ("0.5 s later", _sigma_s, "σ = 5 steps of the MPC's dt"),
+        ("within 5 m on the main lane", lambda: _cost("d_x"), "CostParams.d_x"),
+        ("falls below 2 m", lambda: _cost("d_y"), "CostParams.d_y"),
+        ("the 30 s truncation", lambda: _env("duration"), "the environment's duration"),
+        ("(0.80 nats)", lambda: f"{_const('mergelab.agents.sacd_config', 'SACDConfig')().target_entropy_ratio * math.log(5):.2f}",
+         "0.5 log |A|, SACDConfig.target_entropy_ratio"),
+        ("with 1.0, the entropy bonus (up to log 5 = 1.6 per step)", lambda: ["1.0", 5, round(math.log(5), 1)],
+         "log |A| for the five actions"),
+        ("(+0.1 / -0.5)", lambda: [_reward("speed_bonus"), _reward("speed_penalty")], "r_v, RewardParams"),
+        ("episode cost < 0.5", lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"), "SUCCESS_MAX_COST"),
+        ("150 m after the start, and the goal lies only 30 m",
+         lambda: [_geometry("ramp_length") + _geometry("merge_length"), _geometry("goal_past_merge")], "Geometry"),
+        ("give is 1/20 = 0.05", lambda: [1, math.comb(6, 3), 1 / math.comb(6, 3)],
+         "a permutation test's smallest p on three seeds a side"),
+        ("is at most 0.05, *fails*", lambda: _const("mergestudy.stats", "ALPHA"), "mergestudy.stats.ALPHA"),
+        ("among them at 5 %", lambda: 100 * _const("mergestudy.stats", "ALPHA"), "mergestudy.stats.ALPHA"),
+        ("(0.1 s of time to merge, 0.005 of episode cost, 1 percentage",
+         lambda: [_const("mergestudy.stats", "SMALLEST_EFFECTS")[k] for k in ("time_to_merge", "cost", "success")],
+         "the smallest effects of interest, mergestudy.stats.SMALLEST_EFFECTS"),
+    )),
+    *(Quote(MODELLING_MD, text, "non-result", reason=why) for text, why in (
+        ("low rho in [0.5, 0.7), *medium rho in [0.5, 1]* and high rho in (0.8, 1]", "the paper's §VII-A ranges"),
+        ("draws rho ~ U[0.5, 0.7), rho ~ U[0.5, 1.0], rho ~ U(0.8, 1.0]; a fixed float rho in [0.5, 1]",
+         "the density presets, mergelab.sim.density.DENSITY_PRESETS, a design"),
+        ("risk 10, 50 and 90 %", "the dial's levels, a design"),
+        ("for risk 90 % against", "the example's input"), ("for risk 50 %)", "the example's input"),
+        ("(rho = 0.55:", "the example's input"), ("rho = 0.57 and risk 45 %", "the worked example's input"),
+        ("(highway-env's 5 m car)", "highway-env's vehicle length"),
+        ("settle a 5 m lane change in about 2 s", "the MPC weights' design target"),
+        ("9, 5 and 1 steps at risk 10, 50 and 90 %", "the look-ahead pilot's settings"),
+        ("success >= 95 %, collisions <= 1 %", "the pass mark, a design"),
+        ("Student t 95 % interval", "the confidence of the interval, a setting"),
+        ("short of 95 %", "the nominal coverage"), ("(most near 100 %", "the bound of a rate"),
+        ("would give 80 % power", "the power the report asks for, a setting"),
+        ("Student-t 95 % interval", "the confidence of the interval, a setting"),
+        ("\"confidence interval of 95 % over five runs\"", "the paper's words"),
+        ("the paper's 0.5 M steps and 5 seeds", "the paper's training budget"),
+    )),
+    Quote(MODELLING_MD, "at 30 s (60 decisions", "constant",
+          value=lambda: [_env("duration"), _env("duration") * _env("policy_frequency")], fmt="g",
+          reason="the environment's duration and policy_frequency"),
+    Quote(MODELLING_MD, "(scale 200 m), lateral position (scale 15 m), velocity (scale 30 m/s)", "constant",
+          value=lambda: [_const("inspect", "signature")(_const("mergelab.sim.env", "MergeObservation").__init__)
+                         .parameters[k].default for k in ("ego_x_scale", "y_scale", "v_scale")], fmt="g",
+          reason="MergeObservation's scales"),
+    Quote(MODELLING_MD, "(scales 100 m, 15 m, 30 m/s)", "constant",
+          value=lambda: [_const("inspect", "signature")(_const("mergelab.sim.env", "MergeObservation").__init__)
+                         .parameters[k].default for k in ("x_scale", "y_scale", "v_scale")], fmt="g",
+          reason="MergeObservation's scales"),
+    Quote(MODELLING_MD, "alignment 1 / 4 / 10 m gives the paper's cost 0.000 / 0.000 / 0.003 while the mean time "
+          "headway of the merge falls from 0.98 to 0.88 to 0.63 s and the time to merge from 5.42 to 5.33 to 5.26 s",
+          value=lambda: [*(r["align_tolerance_m"] for r in _frontier()), *(r["paper_cost"] for r in _frontier()),
+                         *(r["headway_mean_s"] for r in _frontier()), *(r["time_to_merge_s"] for r in _frontier())],
+          fmt=["g"] * 3 + [".3f"] * 3 + [".2f"] * 6),
+    Quote(MODELLING_MD, "episodes cost 0.010 / 0.017 / 0.041", value=lambda: [r["cost_with_c_h"] for r in _frontier()],
+          fmt=".3f"),
+    Quote(MODELLING_MD, "at medium density more than 95 % of successful episodes cost exactly 0",
+          value=lambda: [95 if _cost_anatomy_range()[0] > 95 else _cost_anatomy_range()[0], 0], fmt="g", every=True),
+    Quote(MODELLING_MD, "the fuzzy limits (0.02–0.08 at medium density): a careful merge costs about 0.01, a loose one "
+          "about 0.04", value=lambda: [*_medium_limits()[:2], _frontier()[0]["cost_with_c_h"],
+                                        _frontier()[-1]["cost_with_c_h"]], fmt=".2f"),
+    Quote(MODELLING_MD, "The price moves every user sooner, by 0.06–0.17 s", value=_price_sooner, fmt=".2f"),
+    Quote(MODELLING_MD, "(per-level 5.69 / 5.61 / 5.63 s, conditioned 5.64 / 5.64 / 5.65 s), and not users apart: the "
+          "10-against-90 difference is −0.06 [−0.22, 0.11] s per level and +0.01 [−0.09, 0.10] s",
+          value=lambda: [*_levels(TT, "per-level", "time_to_merge"), *_levels(TT, "conditioned", "time_to_merge"), 10,
+                         *_diff(TT, "per-level", "time_to_merge"), *_diff(TT, "conditioned", "time_to_merge")],
+          fmt=[".2f"] * 6 + ["d"] + [".2f"] * 6),
+    Quote(MODELLING_MD, "success at risk 90 % falls to 97.0 %",
+          value=lambda: [90, _level(TT, "conditioned", 90)["success"]["mean"]], fmt=["d", ".1f"]),
+    Quote(MODELLING_MD, "aligned to 1, 4 and 10 m it merges in 5.48, 5.40 and 5.37 s",
+          value=lambda: [*(r["align_tolerance_m"] for r in _frontier("dial-tight/frontier-gaps0.6.json")),
+                         *(r["time_to_merge_s"] for r in _frontier("dial-tight/frontier-gaps0.6.json"))],
+          fmt=["g"] * 3 + [".2f"] * 3),
+    Quote(MODELLING_MD, "against 5.42, 5.33 and 5.26 s in the paper's traffic (a frontier of 0.10 s against 0.16 s), "
+          "with about the same costs under (0.015 / 0.017 / 0.044 against 0.010 / 0.017 / 0.041)",
+          value=lambda: [*(r["time_to_merge_s"] for r in _frontier()), _frontier_span("dial-tight/frontier-gaps0.6.json"),
+                         _frontier_span(), *(r["cost_with_c_h"] for r in _frontier("dial-tight/frontier-gaps0.6.json")),
+                         *(r["cost_with_c_h"] for r in _frontier())], fmt=[".2f"] * 5 + [".3f"] * 6),
+    Quote(MODELLING_MD, "at traffic speed the 70 m merge zone", "constant", value=lambda: _geometry("merge_length"),
+          fmt="g", reason="Geometry.merge_length"),
+    Quote(MODELLING_MD, "(rho = 0.55: eta = 0.037 for risk 90 % against 0.068 for risk 50 %)", "constant",
+          value=lambda: [0.55, float(_const("mergelab.core.fuzzy", "DEFAULT").with_rule("aggressive", "low", "small")
+                                     .cost_limit(0.55, 90)), 90, float(_const("mergelab.core.fuzzy", "cost_limit")(0.55, 50)),
+                         50], fmt=["g", ".3f", "d", ".3f", "d"],
+          reason="the prose rule's limit against the table's, mergelab.core.fuzzy"),
+    Quote(MODELLING_MD, "small 0.25, medium", "constant", value=lambda: _strengths()[0], fmt="g",
+          reason="the worked example's strengths, mergelab.core.fuzzy.firing_strengths"),
+    Quote(MODELLING_MD, "large 0.65", "constant", value=lambda: _strengths()[2], fmt="g",
+          reason="the worked example's strengths, mergelab.core.fuzzy.firing_strengths"),
+    Quote(MODELLING_MD, "the centroid of the union is 0.05949, the paper's eta = 0.0595", "constant",
+          value=lambda: [float(_const("mergelab.core.fuzzy", "cost_limit")(0.57, 45))] * 2, fmt=[".5f", ".4f"],
+          reason="mergelab.core.fuzzy.cost_limit against the paper's worked example"),
+    Quote(MODELLING_MD, "(a third succeeds in 68 % of medium episodes",
+          value=lambda: sorted(_cell("sacd-lag-m", "success_rate", "medium", "per_seed"))[2], fmt="g"),
+    Quote(MODELLING_MD, "80.75 % success at medium density",
+          value=lambda: _eval("shield/horizon-right-to-safest/seed0/eval_medium.json")["success_rate"], fmt=".2f"),
+    Quote(MODELLING_MD, "above a neutral user's ≈ 0.05", value=lambda: _medium_limits()[2], fmt=".2f"),
+    Quote(MODELLING_MD, "(from 1 to 1.5–5.7 over SACD-λ-TM's five seeds)",
+          value=lambda: [1, min(_final_lambdas()), max(_final_lambdas())], fmt=["d", ".1f", ".1f"]),
+    Quote(MODELLING_MD, "(10.8–12.4 s, Tables IV–VI)", value=_paper_times, fmt=".1f"),
+    Quote(MODELLING_MD, "needs 10.7–12.0 s from the start",
+          value=lambda: [min(_cell("sacd-lag-tm", "average_time", d, "mean") for d in ("high", "medium", "low")),
+                         max(_cell("sacd-lag-tm", "average_time", d, "mean") for d in ("high", "medium", "low"))],
+          fmt=".1f"),
+    Quote(MODELLING_MD, "five seeds reach 0 to 99.25 % success",
+          value=lambda: [min(_cell("sacd-lag-m", "success_rate", "medium", "per_seed")),
+                         max(_cell("sacd-lag-m", "success_rate", "medium", "per_seed"))], fmt="g"),
     Quote(L07, "95 % interval over seeds", "non-result", reason="the confidence of every interval, a setting"),
 ]
 
 PENDING: list[Quote] = [
-    Quote(RESULTS_MD, q, "non-result", reason=why) for q, why in (
+    *(Quote(MODELLING_MD, q, "non-result", reason=why) for q, why in (
+        ("already cost ≈ 0.00–0.04", "the training episodes' costs late in a run, read off the logs by eye; no code "
+                                     "states the range"),
+        ("crossed in about 3 s", "an estimate from the traffic's speed; no code states it"),
+        ("still at y ≈ 2.1–2.2 m", "mergelab.sim.situation1's diagnosis of staged states; not committed under data/"),
+        ("about 13 ms of CPU and the decision with its simulation (the shield's MPC prediction, five MPC executions, "
+         "the traffic) about 4 ms", "bench timings quoted from data/speed/README.md's prose, no data file"),
+        ("below 0.1 % of the learner's time for the block (about 1.3 s)",
+         "a timing of the asynchronous collector; not committed under data/"),
+        ("5 s in, they are 32–45 m", "mergestudy.studies.dial_scenes.gap_spread; not committed under data/"),
+    )),
+    *(Quote(RESULTS_MD, q, "non-result", reason=why) for q, why in (
         ("5 s in, the gaps near the merge zone are 32–45 m (1.9–2.6 s of headway",
          "mergestudy.studies.dial_scenes.gap_spread simulates 100 scenes; its output is not committed under data/"),
         ("| none | 0.740 | [0.675, 0.796] | 0 % | 0 |",
@@ -898,8 +1115,10 @@ PENDING: list[Quote] = [
         ("| horizon | 76/100 = 0.76 | [0.67, 0.83] | 0.61 | unexpected: 53/57, obstacle: 14/31, front: 5/6, merge: 4/6 |",
          "shields_compared theorem1; not committed under data/"),
         ("holds at 3/43 = 0.07 [0.02, 0.19]", "shields_compared theorem1 with the gap driver; not committed under data/"),
-    )]
-"""Numbers typed in a covered document whose source is not (yet) committed under ``data/``; each says why."""
+    )),
+]
+"""Numbers typed in a covered document that the test cannot yet recompute: the output they quote is not
+committed under ``data/``, or no code states them; each says why."""
 
 
 def _within_seed_sooner():

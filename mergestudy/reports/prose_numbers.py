@@ -121,7 +121,8 @@ class Quote:
     ``doc`` is the document's path from the repository's root; ``text`` must occur in its prose (exactly,
     after runs of white space are made one space); ``kind`` is ``"data"``, ``"constant"`` or
     ``"non-result"``; ``value`` returns the quote's numbers in order (a number or a sequence); ``fmt``
-    formats each (a format spec or a callable, one for all or a sequence, one per number)."""
+    formats each (a format spec or a callable, one for all or a sequence, one per number; a value that is
+    already a string is compared as it is)."""
     doc: str
     text: str
     kind: str = "data"
@@ -157,7 +158,9 @@ def _formatted(quote: Quote) -> list[str]:
     fmts = quote.fmt if isinstance(quote.fmt, (list, tuple)) else [quote.fmt] * len(values)
     out = []
     for v, f in zip(values, fmts):
-        if callable(f):
+        if isinstance(v, str):  # a value the reader has already formatted
+            out.append(v)
+        elif callable(f):
             out.append(f(v))
         elif f is None:
             out.append(str(v))
