@@ -137,7 +137,7 @@ def _pct(x: float) -> str:
 
 def _p(p: float) -> str:
     """A p-value as the reports print it: two significant digits, or ``0.0001`` for a bound below it."""
-    return "0.0001" if p < 1e-4 else f"{p:.2g}" if p >= 0.01 else f"{p:.2g}"
+    return "0.0001" if p < 1e-4 else f"{p:.2g}"
 
 
 # ---------------------------------------------------------------- docs/results.md
@@ -862,7 +862,6 @@ QUOTES: list[Quote] = [
     Quote(DATA_MD, "aligned to 1, 4 and 10 m, 300 medium scenes",
           value=lambda: [*(r["align_tolerance_m"] for r in _frontier()), _frontier()[0]["episodes"]], fmt="g"),
     Quote(DATA_MD, "scaled by U[0.4, 1.6]", "non-result", reason="the jitter's range, 1 ± gap_jitter, its design"),
-    Quote(DATA_MD, "| 2 s |", "non-result", reason="a wall time noted when the GIF was rendered; no file records it"),
     Quote(DATA_MD, "847 s training + 374 s evaluation during training",
           value=lambda: [_cfg_wall("shield/horizon-right-to-safest/seed0"),
                          _cfg_wall("shield/horizon-right-to-safest/seed0", "eval_wall_time")], fmt=".0f"),
@@ -927,8 +926,6 @@ QUOTES: list[Quote] = [
           "steps, 277 s, seed 4: 15000 steps, 181 s", value=_row_steps, fmt="d" if False else ".0f"),
     Quote(DATA_MD, "OSQP at rho 0.3", "non-result", reason="the solver's setting"),
     Quote(DATA_MD, "in each file (92–683 s)", value=lambda: _eval_walls("results/[lg]a*/eval_*.json"), fmt=".0f"),
-    *(Quote(DATA_MD, text, "non-result", reason="a wall time noted when the command ran; no file records it")
-      for text in ("| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
     Quote(DATA_MD, "account for 45.6 core-hours", value=lambda: _campaign_core_hours()[0], fmt=".1f"),
     Quote(DATA_MD, "their 5900–6100 s of wall time each", value=lambda: _campaign_core_hours()[1:3], fmt=_hundreds),
     Quote(DATA_MD, "by about 1.7 core-hours", value=lambda: _campaign_core_hours()[3], fmt=".1f"),
@@ -1085,6 +1082,8 @@ QUOTES: list[Quote] = [
 ]
 
 PENDING: list[Quote] = [
+    *(Quote(DATA_MD, text, "non-result", reason="a wall time noted when the command ran; no file records it")
+      for text in ("| 2 s |", "| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
     *(Quote(MODELLING_MD, q, "non-result", reason=why) for q, why in (
         ("already cost ≈ 0.00–0.04", "the training episodes' costs late in a run, read off the logs by eye; no code "
                                      "states the range"),
