@@ -163,3 +163,46 @@ def test_the_command_fills_the_blocks_of_each_readme_file_and_keeps_every_other_
     (runs / "result.md").unlink()
     assert cli.main(["confirm", str(runs), "--readme", str(other)]) == 2
     assert "--readme" in capsys.readouterr().err and not (runs / "result.md").exists()
+
+
+# ---------------------------------------------------------------- the committed result and the documents that quote it
+def test_the_committed_result_is_the_analysis_of_the_committed_runs_and_the_documents_quote_it():
+    from pathlib import Path
+
+    from mergestudy.reports.markdown_blocks import report_body
+
+    root = Path(__file__).resolve().parents[1]
+    runs = root / "data" / "dial-time" / "confirmatory"
+    result = DC.analyse(runs)
+    assert result["seeds"] == [5, 6, 7, 8, 9] and not result["seeds_missing_a_level"]
+    assert (runs / "result.md").read_text() == DC.report(result)
+    assert (runs / "summary.md").read_text() == DC.summary(result)
+    for doc, name, body in [("README.md", "confirmatory/summary.md", DC.summary(result)),
+                            ("docs/results.md", "confirmatory/summary.md", DC.summary(result)),
+                            ("docs/results.md", "confirmatory/result.md", report_body(DC.report(result)))]:
+        text = (root / doc).read_text()
+        start = text.index(f": {name} -->\n") + len(f": {name} -->\n")
+        assert text[start:text.index(f"<!-- end of {name} -->")].strip() == body.strip(), (doc, name)
+
+
+def test_the_results_documents_reading_of_the_confirmatory_test_holds_on_the_committed_runs():
+    """What docs/results.md's 'Reading the confirmatory test' says in words: neither hypothesis confirmed; the
+    per-seed time differences point both ways; seed 9's risk-90 % run has the lowest success and the highest
+    cost as trained of the ten runs and carries most of the mean cost difference; the other four seeds' cost
+    differences are smaller and of both signs."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    assert "**Reading the confirmatory test.** Neither side" in (root / "docs" / "results.md").read_text()
+    result = DC.analyse(root / "data" / "dial-time" / "confirmatory")
+    h1, h2 = result["tests"]
+    assert not h1["confirmed"] and not h2["confirmed"]
+    assert min(h1["differences"]) < 0 < max(h1["differences"])
+    runs = result["runs"]
+    worst = min(runs, key=lambda r: r["success_rate"])
+    assert (worst["risk"], worst["seed"]) == (90, 9) == next(
+        (r["risk"], r["seed"]) for r in [max(runs, key=lambda r: r["cost"])])
+    cost = dict(zip(result["seeds"], h2["differences"]))
+    assert cost[9] > 0.5 * sum(cost.values())
+    others = [cost[s] for s in result["seeds"] if s != 9]
+    assert min(others) < 0 < max(others) and max(map(abs, others)) < cost[9]

@@ -812,9 +812,15 @@ QUOTES: list[Quote] = [
           reason="the environment's duration"),
     Quote(L07, "whose cost reaches 0.5", "constant", value=lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"),
           fmt="g", reason="§VII-D's failure threshold, SUCCESS_MAX_COST"),
+    Quote(RESULTS_MD, "the sooner, by 0.051–0.065 s", value=lambda: _within_seed_sooner(), fmt=".3f"),
+    Quote(RESULTS_MD, "SACD-λ-TM at risk 10 % and 90 %, new training seeds 5–9", "constant",
+          value=lambda: [*_const("mergestudy.studies.dial_confirmatory", "LEVELS"), 5, 9], fmt="d",
+          reason="the preregistered levels (dial_confirmatory.LEVELS) and seeds 5–9 (the preregistration)"),
     # -- lesson 08 (edited elsewhere: its quotes only read it)
-    Quote(L08, "(about 15 s), and no other takes more than about 10 s", "non-result",
+    Quote(L08, "about 1 minute for \"Run all\" with", "non-result",
           reason="an estimate of the lesson's running time, for the reader"),
+    Quote(L08, "(about 10 to 20 minutes on two cores, an\nestimate) and its evaluation (about 2 minutes)", "non-result",
+          reason="an estimate of the slow cells' running time, for the reader"),
     Quote(L08, "a risk preference, 0–100 %", "constant", value=lambda: [_const("mergelab.core.fuzzy", "RISK").low,
                                                    _const("mergelab.core.fuzzy", "RISK").high],
           fmt="g", reason="the risk universe, mergelab.core.fuzzy.RISK"),
@@ -1129,9 +1135,6 @@ def _within_seed_sooner():
 
 
 DIFFERS: list[Quote] = [
-    # the exploratory dial-time paragraph, which its owner edits: the seeds' differences are 0.051, 0.051 and
-    # 0.065 s, so the range reads 0.05–0.06
-    Quote(RESULTS_MD, "the sooner, by 0.05–0.07 s", value=_within_seed_sooner, fmt=".2f"),
 ]
 """Quotes known to differ from ``data/`` in text this branch does not edit (left to its owner). The test
 requires each still to differ, so that a fix moves it into :data:`QUOTES`."""
