@@ -26,6 +26,7 @@ from mergelab.training.evaluation import evaluate
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.sim.shield_names import SHIELDS
 from mergelab.sim.theorem1 import check_theorem1, wilson_interval
+from mergelab.training.methods import AGENTS
 
 COLLISION_SHIELDS = ("none", *SHIELDS)
 """No shield and every shield, compared by collisions."""
@@ -55,12 +56,20 @@ def collision_table(shields=COLLISION_SHIELDS, agent: str = "random", density="m
 
 
 def theorem1_table(shields=THEOREM1_SHIELDS, density="medium", n_states: int = 100, n_rollouts: int = 8,
-                   gamma: float = 0.99, seed: int = 0) -> list[dict]:
-    """One row per shield: the Theorem 1 fraction, its Wilson interval and the fraction per situation."""
+                   gamma: float = 0.99, seed: int = 0, agent: str = "random",
+                   max_episodes: int | None = None) -> list[dict]:
+    """One row per shield: the Theorem 1 fraction, its Wilson interval and the fraction per situation, for
+    ``agent`` (one of :data:`mergelab.training.methods.AGENTS`; each episode and rollout gets the agent's
+    policy for its seed) and at most ``max_episodes`` episodes to find the states (default 20 per state)."""
     import gymnasium as gym
 
     import mergelab  # noqa: F401  (registers the environment)
-    from mergelab.agents.policies import random_policy
+    from mergelab.training.methods import make_agent_policy
+
+    make_agent_policy(agent)  # an unknown name is refused here, before any episode
+
+    def policy(episode_seed: int):
+        return make_agent_policy(agent, episode_seed)
 
     def make_env():
         return gym.make("mergelab/OnRampMerge-v0", config={"density": density})
@@ -68,14 +77,15 @@ def theorem1_table(shields=THEOREM1_SHIELDS, density="medium", n_states: int = 1
     rows = []
     for shield in shields:
         t0 = time.perf_counter()
-        res = check_theorem1(make_env, random_policy, n_states=n_states, n_rollouts=n_rollouts, gamma=gamma,
-                             seed=seed, shield=shield)
+        res = check_theorem1(make_env, policy, n_states=n_states, n_rollouts=n_rollouts, gamma=gamma,
+                             seed=seed, shield=shield, max_episodes=max_episodes)
         by: dict[str, list[int]] = {}
         for r in res.rows():
             holds_total = by.setdefault(str(r["situation"]), [0, 0])
             holds_total[0] += int(r["holds"])
             holds_total[1] += 1
-        rows.append({"shield": shield, "density": density, "n_states": res.n_states, "n_rollouts": n_rollouts,
+        rows.append({"shield": shield, "agent": agent, "density": density, "n_states": res.n_states,
+                     "n_rollouts": n_rollouts, "max_episodes": max_episodes,
                      "gamma": gamma, "seed": seed, "fraction": res.fraction, "ci": res.ci, "n_lower": res.n_lower,
                      "n_equal": res.n_equal, "n_higher": res.n_higher,
                      "immediate_fraction": res.immediate_fraction,
@@ -114,18 +124,35 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=200, help="collisions: episodes per shield (default 200)")
     p.add_argument("--states", type=int, default=100, help="theorem1: states (default 100)")
     p.add_argument("--rollouts", type=int, default=8, help="theorem1: rollouts per state and action (default 8)")
-    p.add_argument("--json", help="also write the rows to this JSON file (atomically)")
+    p.add_argument("--agent", default="random", choices=sorted(AGENTS),
+                   help="the policy measured (default random)")
+    p.add_argument("--max-episodes", type=int, help="theorem1: most episodes to find the states (default 20 per state)")
+    p.add_argument("--json", help="also write the rows, with the command, commit, date, wall time and cores, to this "
+                   "JSON file (atomically)")
     args = p.parse_args(argv)
+    shields = tuple(args.shields.split(",")) if args.shields else (
+        COLLISION_SHIELDS if args.what == "collisions" else THEOREM1_SHIELDS)
+    for name in shields:
+        if name not in COLLISION_SHIELDS:
+            p.error(f"--shields: {name!r} is not a shield; expected some of {', '.join(COLLISION_SHIELDS)}")
+    for flag, value in (("--episodes", args.episodes), ("--states", args.states), ("--rollouts", args.rollouts),
+                        ("--max-episodes", args.max_episodes)):
+        if value is not None and value < 1:
+            p.error(f"{flag}: expected a whole number >= 1, got {value}")
+    t0 = time.perf_counter()
     if args.what == "collisions":
-        shields = tuple(args.shields.split(",")) if args.shields else COLLISION_SHIELDS
-        rows = collision_table(shields, episodes=args.episodes)
+        rows = collision_table(shields, agent=args.agent, episodes=args.episodes)
         print(format_collisions(rows))
     else:
-        shields = tuple(args.shields.split(",")) if args.shields else THEOREM1_SHIELDS
-        rows = theorem1_table(shields, n_states=args.states, n_rollouts=args.rollouts)
+        rows = theorem1_table(shields, n_states=args.states, n_rollouts=args.rollouts, agent=args.agent,
+                              max_episodes=args.max_episodes)
         print(format_theorem1(rows))
     if args.json:
-        atomic_write_json(args.json, rows)
+        from mergelab.training.logs import provenance
+
+        command = "python -m mergestudy.studies.shields_compared " + " ".join(sys.argv[1:] if argv is None else argv)
+        atomic_write_json(args.json, {"command": command, **provenance(1), "wall_time_s": time.perf_counter() - t0,
+                                      "rows": rows})
     return 0
 
 
