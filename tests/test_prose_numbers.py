@@ -19,6 +19,7 @@ listed, so that the list shrinks when the data lands, and never grows silently.
 
 from __future__ import annotations
 
+import functools
 import glob
 import json
 import math
@@ -1074,6 +1075,25 @@ QUOTES: list[Quote] = [
     Quote(MODELLING_MD, "80.75 % success at medium density",
           value=lambda: _eval("shield/horizon-right-to-safest/seed0/eval_medium.json")["success_rate"], fmt=".2f"),
     Quote(MODELLING_MD, "above a neutral user's ≈ 0.05", value=lambda: _medium_limits()[2], fmt=".2f"),
+    Quote(MODELLING_MD, "is last above it at 28 000–50 000 steps of the five SACD-λ-TM seeds' 50 000)",
+          value=lambda: [*_qc_last_above_eta(), 50_000], fmt=lambda v: f"{v:,.0f}".replace(",", " ")),
+    Quote(MODELLING_MD, "cost a median of 0.005–0.033 per epoch over each run's second half",
+          value=lambda: _late_training_cost(), fmt=".3f"),
+    Quote(MODELLING_MD, "the predicted ego is still at y ≈ 2.1 m at 20 m/s (2.5 m at 17 m/s)", "constant",
+          value=lambda: [_situation1_y(20.0), 20, _situation1_y(17.0), 17], fmt=[".1f", "d", ".1f", "d"],
+          reason="mergelab.sim.situation1.diagnose_situation_1 on a staged LEFT beside a main-lane car"),
+    Quote(MODELLING_MD, "it comes within only above about 21 m/s", "constant", value=lambda: _situation1_speed(),
+          fmt=".0f", reason="the speed at which that predicted y reaches d_y, by bisection"),
+    Quote(MODELLING_MD, "5 s in, they are 32–45 m", "constant", value=lambda: _gaps_at_5s()[:3], fmt=".0f",
+          reason="mergestudy.studies.dial_scenes.gap_spread on its 100 scenes (seeds 300000 + i), simulated here"),
+    Quote(RESULTS_MD, "5 s in, the gaps near the merge zone are 32–45 m (1.9–2.6 s of headway", "constant",
+          value=lambda: _gaps_at_5s(), fmt=[".0f", ".0f", ".0f", ".1f", ".1f"],
+          reason="mergestudy.studies.dial_scenes.gap_spread on its 100 scenes (seeds 300000 + i), simulated here"),
+    Quote(MODELLING_MD, "the 70 m merge zone is crossed in about 3 s", "constant",
+          value=lambda: [_geometry("merge_length"), _geometry("merge_length") / statistics.mean(_env("initial_speed"))],
+          fmt=".0f", reason="Geometry.merge_length over the mean of the traffic's initial_speed range"),
+    *(Quote(DATA_MD, text, "non-result", reason="a command's wall time, noted when it ran: provenance, not a result")
+      for text in ("| 2 s |", "| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
     Quote(MODELLING_MD, "(from 1 to 1.5–5.7 over SACD-λ-TM's five seeds)",
           value=lambda: [1, min(_final_lambdas()), max(_final_lambdas())], fmt=["d", ".1f", ".1f"]),
     Quote(MODELLING_MD, "(10.8–12.4 s, Tables IV–VI)", value=_paper_times, fmt=".1f"),
@@ -1088,22 +1108,13 @@ QUOTES: list[Quote] = [
 ]
 
 PENDING: list[Quote] = [
-    *(Quote(DATA_MD, text, "non-result", reason="a wall time noted when the command ran; no file records it")
-      for text in ("| 2 s |", "| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
     *(Quote(MODELLING_MD, q, "non-result", reason=why) for q, why in (
-        ("already cost ≈ 0.00–0.04", "the training episodes' costs late in a run, read off the logs by eye; no code "
-                                     "states the range"),
-        ("crossed in about 3 s", "an estimate from the traffic's speed; no code states it"),
-        ("still at y ≈ 2.1–2.2 m", "mergelab.sim.situation1's diagnosis of staged states; not committed under data/"),
         ("about 13 ms of CPU and the decision with its simulation (the shield's MPC prediction, five MPC executions, "
          "the traffic) about 4 ms", "bench timings quoted from data/speed/README.md's prose, no data file"),
         ("below 0.1 % of the learner's time for the block (about 1.3 s)",
          "a timing of the asynchronous collector; not committed under data/"),
-        ("5 s in, they are 32–45 m", "mergestudy.studies.dial_scenes.gap_spread; not committed under data/"),
     )),
     *(Quote(RESULTS_MD, q, "non-result", reason=why) for q, why in (
-        ("5 s in, the gaps near the merge zone are 32–45 m (1.9–2.6 s of headway",
-         "mergestudy.studies.dial_scenes.gap_spread simulates 100 scenes; its output is not committed under data/"),
         ("| none | 0.740 | [0.675, 0.796] | 0 % | 0 |",
          "shields_compared collisions (200 random-policy episodes); its output is not committed under data/"),
         ("| 0.535 | [0.466, 0.603] | 3.5 % | 2.86 |", "shields_compared collisions; not committed under data/"),
@@ -1124,6 +1135,72 @@ PENDING: list[Quote] = [
 ]
 """Numbers typed in a covered document that the test cannot yet recompute: the output they quote is not
 committed under ``data/``, or no code states them; each says why."""
+
+
+def _sacd_lag_tm_logs():
+    import csv
+
+    for run in sorted((DATA / "results" / "sacd-lag-tm").glob("seed*")):
+        with open(run / "log.csv") as f:
+            yield [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def _qc_last_above_eta():
+    """The first and the last, over SACD-λ-TM's five seeds, of the last logged step at which the cost critic's
+    estimate is above the buffer's mean eta."""
+    last = [max(r["env_steps"] for r in rows if r["qc"] > r["eta"]) for rows in _sacd_lag_tm_logs()]
+    return [min(last), max(last)]
+
+
+def _late_training_cost():
+    """The smallest and the largest, over SACD-λ-TM's five seeds, of the median training-episode cost per
+    logged epoch over the second half of the run."""
+    import numpy as np
+
+    med = []
+    for rows in _sacd_lag_tm_logs():
+        end = max(r["env_steps"] for r in rows)
+        med.append(float(np.median([r["cost"] for r in rows if r["env_steps"] > end / 2])))
+    return [min(med), max(med)]
+
+
+@functools.lru_cache(maxsize=1)
+def _gaps_at_5s():
+    """gap_spread's row 5 s in: its time, the medians of each scene's shortest and longest gap [m] and
+    headway [s]."""
+    from mergestudy.studies.dial_scenes import gap_spread
+
+    (row,) = [r for r in gap_spread(scenes=100, at_steps=(10,)) if r["time_s"] == 5.0]
+    return [row["time_s"], row["gap_min_m"], row["gap_max_m"], row["headway_min_s"], row["headway_max_s"]]
+
+
+@functools.lru_cache(maxsize=1)
+def _staging_env():
+    import gymnasium as gym
+
+    import mergelab  # noqa: F401  (registers the environment)
+
+    return gym.make("mergelab/OnRampMerge-v0", config={"density": "medium"})
+
+
+def _situation1_y(speed: float) -> float:
+    """The ego's predicted y after sigma steps of LEFT, from the acceleration lane at ``speed`` beside a
+    main-lane car at the same speed (the staged state of lesson 05's section 7)."""
+    from mergelab.sim.situation1 import diagnose_situation_1
+    from mergelab.ui.widgets.shield_panel import stage
+
+    scene = stage(_staging_env(), ego_x=720.0, ego_lane="merge", ego_speed=speed, others=[(720.0, speed), (660.0, speed)])
+    return float(diagnose_situation_1(scene).ego_y)
+
+
+def _situation1_speed() -> float:
+    """The ego speed between 17 and 30 m/s at which :func:`_situation1_y` falls to d_y (bisection)."""
+    d_y = _cost("d_y")
+    lo, hi = 17.0, 30.0
+    for _ in range(20):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _situation1_y(mid) > d_y else (lo, mid)
+    return lo
 
 
 def _within_seed_sooner():
