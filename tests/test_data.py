@@ -160,3 +160,19 @@ def test_the_prose_numbers_of_the_sigma_and_generalisation_studies_are_the_recor
                  f"seed 1 times out in {timeouts} of 400 high-density scenes ({g(_success(high_high[1]))} % success)",
                  f"seeds 0 and 2 reach {g(_success(high_high[0]))} and {g(_success(high_high[2]))} %"):
         assert text in results, text
+
+
+def test_the_dial_tight_seed_0_runs_reproduce_the_pilot_record_for_record_and_the_results_say_so():
+    """docs/results.md says that dial-tight's risk-10 % and risk-90 % runs of seed 0 repeat the pilot that chose
+    the design (same settings and seed) and so are not independent of it; the records prove it, and that the
+    pilot has no risk-50 % run. The other seeds differ from the pilot."""
+    def episodes(path):
+        return json.loads((DATA / path).read_text())["per_episode"]
+
+    for risk in (10, 90):
+        pilot = episodes(f"dial-tight-pilot/dial-tight/risk{risk}/seed0/eval_medium.json")
+        assert len(pilot) == 1000 and pilot == episodes(f"dial-tight/risk{risk}/seed0/eval_medium.json")
+        assert pilot != episodes(f"dial-tight/risk{risk}/seed1/eval_medium.json")
+    assert not (DATA / "dial-tight-pilot" / "dial-tight" / "risk50").exists()
+    text = (DATA.parent / "docs" / "results.md").read_text()
+    assert "reproduce it record for record" in text and "the pilot had no risk-50 % run" in text

@@ -813,6 +813,7 @@ QUOTES: list[Quote] = [
           reason="the environment's duration"),
     Quote(L07, "whose cost reaches 0.5", "constant", value=lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"),
           fmt="g", reason="§VII-D's failure threshold, SUCCESS_MAX_COST"),
+    Quote(RESULTS_MD, "names risk 50 % among them too", "non-result", reason="a dial level, a design"),
     Quote(RESULTS_MD, "the sooner, by 0.051–0.065 s", value=lambda: _within_seed_sooner(), fmt=".3f"),
     Quote(RESULTS_MD, "SACD-λ-TM at risk 10 % and 90 %, new training seeds 5–9", "constant",
           value=lambda: [*_const("mergestudy.studies.dial_confirmatory", "LEVELS"), 5, 9], fmt="d",
