@@ -1124,7 +1124,6 @@ PENDING: list[Quote] = [
         ("the collision rate is 0.015 unshielded, 0.010 behind the paper's shield (0.61 interventions",
          "shields_compared collisions with the gap driver; not committed under data/"),
         ("0.000 behind the horizon shield (0.24,", "shields_compared collisions with the gap driver; not committed"),
-        ("but 20 % success", "shields_compared collisions under an earlier horizon rule; not committed under data/"),
         ("(146 s for the paper's shield, 556 s for the horizon shield)",
          "wall times of shields_compared theorem1; not committed under data/"),
         ("| 68/100 = 0.68 | [0.58, 0.76] | 0.46 | 1: 6/11, 2: 37/37, 3: 25/52 |",
