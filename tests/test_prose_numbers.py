@@ -1095,6 +1095,10 @@ QUOTES: list[Quote] = [
           fmt=".0f", reason="Geometry.merge_length over the mean of the traffic's initial_speed range"),
     *(Quote(DATA_MD, text, "non-result", reason="a command's wall time, noted when it ran: provenance, not a result")
       for text in ("| 2 s |", "| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
+    Quote(MODELLING_MD, "the update takes about 13 ms of CPU", value=lambda: _bench_train()[0], fmt=".0f"),
+    Quote(MODELLING_MD, "about 6 ms", value=lambda: _bench_train()[1], fmt=".0f"),
+    Quote(MODELLING_MD, "(100 updates of about 13 ms, about 1.3 s)",
+          value=lambda: [100, _bench_train()[0], 100 * _bench_train()[0] / 1000], fmt=[".0f", ".0f", ".1f"]),
     Quote(MODELLING_MD, "(from 1 to 1.5–5.7 over SACD-λ-TM's five seeds)",
           value=lambda: [1, min(_final_lambdas()), max(_final_lambdas())], fmt=["d", ".1f", ".1f"]),
     Quote(MODELLING_MD, "(10.8–12.4 s, Tables IV–VI)", value=_paper_times, fmt=".1f"),
@@ -1110,10 +1114,6 @@ QUOTES: list[Quote] = [
 
 PENDING: list[Quote] = [
     *(Quote(MODELLING_MD, q, "non-result", reason=why) for q, why in (
-        ("about 13 ms of CPU and the decision with its simulation (the shield's MPC prediction, five MPC executions, "
-         "the traffic) about 4 ms", "bench timings quoted from data/speed/README.md's prose, no data file"),
-        ("below 0.1 % of the learner's time for the block (about 1.3 s)",
-         "a timing of the asynchronous collector; not committed under data/"),
     )),
     *(Quote(RESULTS_MD, q, "non-result", reason=why) for q, why in (
         ("| none | 0.740 | [0.675, 0.796] | 0 % | 0 |",
@@ -1162,6 +1162,15 @@ def _late_training_cost():
         end = max(r["env_steps"] for r in rows)
         med.append(float(np.median([r["cost"] for r in rows if r["env_steps"] > end / 2])))
     return [min(med), max(med)]
+
+
+def _bench_train():
+    """From the machine's ``mergelab bench train`` output in data/speed/README.md: the fused update's CPU time
+    per update [ms], and the rest of a training step [ms] (one over the training rate, less the update)."""
+    text = (DATA / "speed" / "README.md").read_text()
+    update = float(re.search(r"gradient update, fused\s+([\d.]+) ms CPU", text).group(1))
+    rate = float(re.search(r"training, fused update:\s+([\d.]+) decisions/s", text).group(1))
+    return [update, 1000 / rate - update]
 
 
 @functools.lru_cache(maxsize=1)
