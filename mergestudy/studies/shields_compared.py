@@ -12,7 +12,9 @@ command line):
   shield, with lesson 05's settings by default (random policy, medium density,
   100 states, 8 rollouts, gamma = 0.99, seed 0), and the fraction per situation.
 
-Run as ``python -m mergestudy.studies.shields_compared collisions|theorem1 [--json PATH]``.
+Run as ``python -m mergestudy.studies.shields_compared collisions|theorem1 [--agent A] [--json PATH.json
+[--readme FILE]]``: with ``--json`` the rows and their provenance go to ``PATH.json`` and the table
+(:func:`collisions_markdown`, :func:`theorem1_markdown`) to ``PATH.md``, which ``--readme`` quotes.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from mergelab.training.checkpoint import atomic_write_json
 from mergelab.training.evaluation import evaluate
@@ -116,6 +119,48 @@ def format_theorem1(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+SHIELD_LABELS = {"none": "none", "mpc": "paper, `mpc` predictor", "simple": "paper, `simple` predictor",
+                 "horizon": "horizon"}
+"""How a table names each shield."""
+
+
+def collisions_markdown(doc: dict) -> str:
+    """A collisions report (``{"command", "date", ..., "rows"}``) as a Markdown table with the command beside it."""
+    rows = doc["rows"]
+    r0 = rows[0]
+    lines = [f"{r0['episodes']} {r0['density']}-density episodes of the `{r0['agent']}` agent on the evaluation "
+             f"seeds ({r0['seed_base']} + i), made by `{doc['command']}` at {doc['commit'][:7]} on {doc['date'][:10]} "
+             f"({doc['wall_time_s']:.0f} s, {doc['cores']} cores):", "",
+             "| shield | collision rate | 95 % Wilson interval | success % | interventions / episode | by situation "
+             "| no safe action |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lo, hi = r["collision_ci"]
+        by = ", ".join(f"{k}: {v:g}" for k, v in r["interventions_by_situation"].items())
+        lines.append(f"| {SHIELD_LABELS.get(r['shield'], r['shield'])} | {r['collision_rate']:.3f} | [{lo:.3f}, {hi:.3f}] "
+                     f"| {r['success_rate']:.1f} | {r['interventions_per_episode']:.2f} | {by} | {r['no_safe_action']} |")
+    return "\n".join(lines) + "\n"
+
+
+def theorem1_markdown(doc: dict) -> str:
+    """A Theorem 1 report as a Markdown table with the command beside it."""
+    rows = doc["rows"]
+    r0 = rows[0]
+    episodes = "20 per state" if r0.get("max_episodes") is None else str(r0["max_episodes"])
+    lines = [f"The `{r0['agent']}` agent, {r0['density']} density, γ = {r0['gamma']}, seed {r0['seed']}, up to "
+             f"{r0['n_states']} states from at most {episodes} episodes, {r0['n_rollouts']} rollouts per state "
+             f"and action, made by `{doc['command']}` at {doc['commit'][:7]} on {doc['date'][:10]} "
+             f"({doc['cores']} cores):", "",
+             "| shield | states where $\\hat Q_c(s, a^{\\odot}) < \\hat Q_c(s, a)$ | 95 % Wilson interval | ties "
+             "| immediate cost lower | per situation | wall s |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lo, hi = r["ci"]
+        per = ", ".join(f"{k}: {v['holds']}/{v['states']}" for k, v in r["by_situation"].items())
+        lines.append(f"| {SHIELD_LABELS.get(r['shield'], r['shield'])} | {r['n_lower']}/{r['n_states']} = "
+                     f"{r['fraction']:.2f} | [{lo:.2f}, {hi:.2f}] | {r['n_equal']} | {r['immediate_fraction']:.2f} "
+                     f"| {per} | {r['wall_time_s']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mergestudy.studies.shields_compared", description=__doc__.split("\n\n")[0])
     p.add_argument("what", choices=("collisions", "theorem1"))
@@ -128,8 +173,29 @@ def main(argv: list[str] | None = None) -> int:
                    help="the policy measured (default random)")
     p.add_argument("--max-episodes", type=int, help="theorem1: most episodes to find the states (default 20 per state)")
     p.add_argument("--json", help="also write the rows, with the command, commit, date, wall time and cores, to this "
-                   "JSON file (atomically)")
+                   "JSON file, and its table beside it (the same name, .md), atomically")
+    p.add_argument("--readme", action="append", metavar="FILE",
+                   help="with --json: a Markdown file whose generated block of that table is replaced (every other "
+                   "byte kept); give it once per file")
     args = p.parse_args(argv)
+    if args.readme and not args.json:
+        p.error("--readme: needs --json, whose table it quotes")
+    if args.json is not None:
+        from mergelab.ui import arguments as C
+
+        if not args.json.endswith(".json"):
+            p.error(f"--json {args.json!r}: expected a path ending in .json")
+        try:
+            C.output_file("--json", args.json)
+        except ValueError as err:
+            p.error(str(err))
+    if args.readme:
+        from mergestudy.reports.markdown_blocks import check_files
+
+        try:
+            check_files(args.readme, (_block_name(args.json),))
+        except ValueError as err:
+            p.error(str(err))
     shields = tuple(args.shields.split(",")) if args.shields else (
         COLLISION_SHIELDS if args.what == "collisions" else THEOREM1_SHIELDS)
     for name in shields:
@@ -150,10 +216,27 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from mergelab.training.logs import provenance
 
+        from mergelab.training.checkpoint import atomic_write_text
+
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         command = "python -m mergestudy.studies.shields_compared " + " ".join(sys.argv[1:] if argv is None else argv)
-        atomic_write_json(args.json, {"command": command, **provenance(1), "wall_time_s": time.perf_counter() - t0,
-                                      "rows": rows})
+        doc = {"command": command, **provenance(1), "wall_time_s": time.perf_counter() - t0, "rows": rows}
+        md = (collisions_markdown if args.what == "collisions" else theorem1_markdown)(doc)
+        atomic_write_json(args.json, doc)
+        atomic_write_text(args.json[:-len(".json")] + ".md", md)
+        if args.readme:
+            from mergestudy.reports.markdown_blocks import update_files
+
+            for path, changed in update_files({f: {_block_name(args.json): md} for f in args.readme}).items():
+                print(f"{'updated' if changed else 'unchanged'}: {path}")
     return 0
+
+
+def _block_name(json_path: str) -> str:
+    """The name of the generated block that quotes the table written beside ``json_path``: its parent folder
+    and its file name (``compared/collisions-random.md``)."""
+    p = Path(json_path)
+    return f"{p.parent.name}/{p.stem}.md"
 
 
 if __name__ == "__main__":
