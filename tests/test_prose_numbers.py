@@ -821,8 +821,11 @@ QUOTES: list[Quote] = [
     # -- lesson 08 (edited elsewhere: its quotes only read it)
     Quote(L08, "about 1 minute for \"Run all\" with", "non-result",
           reason="an estimate of the lesson's running time, for the reader"),
-    Quote(L08, "(about 10 to 20 minutes on two cores, an\nestimate) and its evaluation (about 2 minutes)", "non-result",
-          reason="an estimate of the slow cells' running time, for the reader"),
+    Quote(L08, "(at most about 11 minutes on two cores)", value=lambda: _bench_pass_minutes("longest async"), fmt="d"),
+    Quote(L08, "its evaluation (about 2 minutes)", "non-result",
+          reason="an estimate of the 1000-scene evaluation's running time, for the reader"),
+    Quote(L06, "(a median of about 6 minutes to the pass mark on two cores", value=lambda: _bench_pass_minutes("async"),
+          fmt="d"),
     Quote(L08, "a risk preference, 0–100 %", "constant", value=lambda: [_const("mergelab.core.fuzzy", "RISK").low,
                                                    _const("mergelab.core.fuzzy", "RISK").high],
           fmt="g", reason="the risk universe, mergelab.core.fuzzy.RISK"),
@@ -1162,6 +1165,15 @@ def _late_training_cost():
         end = max(r["env_steps"] for r in rows)
         med.append(float(np.median([r["cost"] for r in rows if r["env_steps"] > end / 2])))
     return [min(med), max(med)]
+
+
+def _bench_pass_minutes(which: str) -> int:
+    """From the committed ``mergelab bench pass`` report: the median run wall time of ``"async"`` or
+    ``"sync"``, or the ``"longest async"`` run's (a run to its cap), in whole minutes."""
+    bench = _json("speed/bench_pass.json")
+    if which == "longest async":
+        return round(max(r["run_wall_time"] for r in bench["runs"] if r["collect"] == "async") / 60)
+    return round(bench[which]["median_run_wall_time"] / 60)
 
 
 def _bench_train():

@@ -321,3 +321,20 @@ def test_cli_dial_refuses_a_file_without_its_blocks_before_any_work(tmp_path, ca
     _refused(["dial", str(DATA), "--out", str(tmp_path / "r2"), "--readme", str(one), "--readme", str(plain)], capsys,
              "--readme", str(plain), "holds none of the blocks", "dial/dial.md")
     assert not (tmp_path / "r2").exists() and one.read_bytes() == before
+
+
+def test_the_readme_says_how_long_training_your_own_takes_as_the_committed_benchmark_measured():
+    """The README's minutes and seeds for training your own are the committed ``mergelab bench pass``
+    medians (run wall time, minutes rounded), its seed count and its missed caps."""
+    bench = json.loads((DATA / "speed" / "bench_pass.json").read_text())
+    text = " ".join(README.read_text(encoding="utf-8").split())
+    m = re.search(r"took a median of about (\d+) minutes over (\d+) seeds with the two-core collection the lessons "
+                  r"use \((\d+) of the (\d+) seeds did not pass within (\d+) 000 steps\) and about (\d+) minutes "
+                  r"with the paper's one-core loop", text)
+    assert m, "the README's sentence on training your own is missing or reworded"
+    minutes_async, seeds, missed, seeds_again, cap_k, minutes_sync = map(int, m.groups())
+    assert minutes_async == round(bench["async"]["median_run_wall_time"] / 60)
+    assert minutes_sync == round(bench["sync"]["median_run_wall_time"] / 60)
+    assert seeds == seeds_again == bench["settings"]["seeds"] == bench["async"]["seeds"]
+    assert missed == bench["async"]["missed_cap"] and 1000 * cap_k == bench["settings"]["cap"]
+    assert bench["cores"] == 2 and "2 cores" in text
