@@ -7,14 +7,13 @@ quoted text. To add a number to a document: add a :class:`~mergestudy.reports.pr
 ``text`` is the phrase as typed (it must occur in the prose; white space is squashed), with ``kind="data"``
 and ``value`` a function that reads ``data/`` and returns the phrase's numbers in order, and ``fmt`` how
 each is printed (``".3f"``, ``".1f"``, ...). For example, a sentence of the dial-time section of
-docs/results.md quoting the confirmatory cost difference would be covered by::
+a sentence of docs/results.md quoting the exploratory dial's within-seed range is covered by::
 
-    Quote(RESULTS_MD, "difference −0.004 [−0.009, 0.001]",
-          value=lambda: _diff("dial-time/confirmatory/dial.json", "conditioned", "cost"), fmt=".3f")
+    Quote(RESULTS_MD, "the sooner, by 0.051–0.065 s", value=lambda: _within_seed_sooner(), fmt=".3f")
 
-where ``_diff`` returns ``(mean, lo, hi)``. ``PENDING`` lists the numbers that cannot yet be recomputed
-because the output they quote is not committed under ``data/``; the test requires them still to be typed as
-listed, so that the list shrinks when the data lands, and never grows silently.
+where ``_within_seed_sooner`` reads the dial report's per-seed times and returns ``[smallest, largest]``.
+A number that no file under ``data/`` or no code states has no place in the prose: commit the output it
+comes from, or write the prose without it.
 """
 
 from __future__ import annotations
@@ -450,7 +449,6 @@ QUOTES: list[Quote] = [
     # -- introduction and the results table
     Quote(RESULTS_MD, "[95 % interval]", "non-result", reason="the confidence of every interval, a setting"),
     Quote(RESULTS_MD, "95 % interval", "non-result", reason="the confidence of every interval, a setting"),
-    Quote(RESULTS_MD, "95 % Wilson interval", "non-result", reason="the confidence of the interval, a setting"),
     Quote(RESULTS_MD, "success at medium density is 54.2 [0.0, 100.0]",
           value=lambda: _cell("sacd-lag-m", "success_rate", "medium"), fmt=".1f"),
     Quote(RESULTS_MD, "(p ≤ 0.05)", "constant", value=lambda: _const("mergestudy.stats", "ALPHA"),
@@ -1115,31 +1113,6 @@ QUOTES: list[Quote] = [
     Quote(L07, "95 % interval over seeds", "non-result", reason="the confidence of every interval, a setting"),
 ]
 
-PENDING: list[Quote] = [
-    *(Quote(MODELLING_MD, q, "non-result", reason=why) for q, why in (
-    )),
-    *(Quote(RESULTS_MD, q, "non-result", reason=why) for q, why in (
-        ("| none | 0.740 | [0.675, 0.796] | 0 % | 0 |",
-         "shields_compared collisions (200 random-policy episodes); its output is not committed under data/"),
-        ("| 0.535 | [0.466, 0.603] | 3.5 % | 2.86 |", "shields_compared collisions; not committed under data/"),
-        ("| 0.610 | [0.541, 0.675] | 4.0 % | 2.33 |", "shields_compared collisions; not committed under data/"),
-        ("| horizon | 0.015 | [0.005, 0.043] | 84 % | 9.15 |", "shields_compared collisions; not committed under data/"),
-        ("the collision rate is 0.015 unshielded, 0.010 behind the paper's shield (0.61 interventions",
-         "shields_compared collisions with the gap driver; not committed under data/"),
-        ("0.000 behind the horizon shield (0.24,", "shields_compared collisions with the gap driver; not committed"),
-        ("(146 s for the paper's shield, 556 s for the horizon shield)",
-         "wall times of shields_compared theorem1; not committed under data/"),
-        ("| 68/100 = 0.68 | [0.58, 0.76] | 0.46 | 1: 6/11, 2: 37/37, 3: 25/52 |",
-         "shields_compared theorem1 (100 states, 8 rollouts); not committed under data/"),
-        ("| horizon | 76/100 = 0.76 | [0.67, 0.83] | 0.61 | unexpected: 53/57, obstacle: 14/31, front: 5/6, merge: 4/6 |",
-         "shields_compared theorem1; not committed under data/"),
-        ("holds at 3/43 = 0.07 [0.02, 0.19]", "shields_compared theorem1 with the gap driver; not committed under data/"),
-    )),
-]
-"""Numbers typed in a covered document that the test cannot yet recompute: the output they quote is not
-committed under ``data/``, or no code states them; each says why."""
-
-
 def _sacd_lag_tm_logs():
     import csv
 
@@ -1232,10 +1205,6 @@ def _within_seed_sooner():
     return [d[0], d[-1]]
 
 
-DIFFERS: list[Quote] = [
-]
-"""Quotes known to differ from ``data/`` in text this branch does not edit (left to its owner). The test
-requires each still to differ, so that a fix moves it into :data:`QUOTES`."""
 
 
 def _docs(paths) -> dict:
@@ -1249,27 +1218,17 @@ def _docs(paths) -> dict:
 
 
 def test_every_result_like_number_of_the_covered_documents_is_recomputed_a_constant_or_a_listed_non_result():
-    problems = P.check(_docs(COVERED), [*QUOTES, *PENDING, *DIFFERS])
-    known = {q.text for q in DIFFERS}
-    problems = [p for p in problems if not any(repr(k) in p and "gives" in p for k in known)]
+    problems = P.check(_docs(COVERED), QUOTES)
     assert not problems, "\n" + "\n".join(problems)
 
 
-def test_each_known_difference_still_differs_from_the_data():
-    for q in DIFFERS:
-        problems = P.check(_docs([q.doc]), [q])
-        assert any("gives" in p for p in problems), f"{q.text!r} now agrees with data/: move it into QUOTES"
-
-
-def test_every_listed_non_result_and_pending_number_says_why():
-    for q in [*QUOTES, *PENDING]:
+def test_every_listed_non_result_and_constant_says_why():
+    for q in QUOTES:
         assert q.kind in ("data", "constant", "non-result")
         if q.kind != "data":
             assert q.reason, q
         else:
             assert q.value is not None, q
-    for q in PENDING:
-        assert q.kind == "non-result", q
 
 
 # ---------------------------------------------------------------- the scanner itself

@@ -88,4 +88,56 @@ def test_theorem1_table_names_ties_and_wall_time():
                      "wall_time_s": 12.3}]}
     text = R.theorem1_markdown(doc)
     assert "| paper, `mpc` predictor | 3/43 = 0.07 | [0.02, 0.19] | 34 | 0.10 | 3: 3/43 | 12 |" in text
-    assert "at most 400 episodes" in text and "`gap` agent" in text
+    assert "(at most 400 episodes)" in text and "`gap` agent" in text
+
+
+# ---------------------------------------------------------------- the committed measurements and the results' reading
+def _committed():
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    docs = {p.stem: json.loads(p.read_text()) for p in sorted((root / "data" / "shield" / "compared").glob("*.json"))}
+    return root, docs
+
+
+def test_the_committed_tables_are_made_from_their_rows_and_the_results_quote_them():
+    root, docs = _committed()
+    assert set(docs) == {"collisions-random", "collisions-gap", "theorem1-random", "theorem1-gap"}
+    text = (root / "docs" / "results.md").read_text()
+    for stem, doc in docs.items():
+        table = (R.collisions_markdown if stem.startswith("collisions") else R.theorem1_markdown)(doc)
+        assert (root / "data" / "shield" / "compared" / f"{stem}.md").read_text() == table
+        name = f"compared/{stem}.md"
+        start = text.index(f": {name} -->\n") + len(f": {name} -->\n")
+        assert text[start:text.index(f"<!-- end of {name} -->")].strip() == table.strip(), stem
+        assert doc["command"].startswith("python -m mergestudy.studies.shields_compared")
+        assert {"commit", "date", "cores", "wall_time_s"} <= set(doc)
+
+
+def test_the_results_reading_of_the_shield_measurements_holds_on_the_rows():
+    """What docs/results.md says in words about the tables it quotes."""
+    _, docs = _committed()
+    rnd = {r["shield"]: r for r in docs["collisions-random"]["rows"]}
+    # the paper's shield leaves most of the random policy's collisions; the horizon shield removes nearly all
+    for s in ("mpc", "simple"):
+        assert rnd[s]["collision_rate"] > 0.5 * rnd["none"]["collision_rate"]
+    assert rnd["horizon"]["collision_rate"] < 0.05 * rnd["none"]["collision_rate"]
+    assert rnd["horizon"]["no_safe_action"] > 0
+    gap = {r["shield"]: r for r in docs["collisions-gap"]["rows"]}
+    assert set(gap["mpc"]["interventions_by_situation"]) == {"3"}
+    assert set(gap["horizon"]["interventions_by_situation"]) == {"obstacle"}
+    assert gap["none"]["collision_rate"] < 0.05  # it rarely needs a shield
+    t1 = {r["shield"]: r for r in docs["theorem1-random"]["rows"]}
+    (lo_m, hi_m), (lo_h, hi_h) = t1["mpc"]["ci"], t1["horizon"]["ci"]
+    assert lo_h <= hi_m and lo_m <= hi_h  # the intervals overlap
+    assert t1["horizon"]["fraction"] > t1["mpc"]["fraction"]
+    unexpected = t1["horizon"]["by_situation"]["unexpected"]
+    assert unexpected["holds"] / unexpected["states"] > 0.9  # wins nearly always
+    assert unexpected["states"] > t1["mpc"]["by_situation"]["2"]["states"]  # its larger share of unexpected RIGHTs
+    for shield, situations in (("mpc", ("1", "3")), ("horizon", ("obstacle", "merge"))):
+        for k in situations:
+            v = t1[shield]["by_situation"][k]
+            assert 0.3 <= v["holds"] / v["states"] <= 0.7, (shield, k)  # about half
+    (g,) = docs["theorem1-gap"]["rows"]
+    assert set(g["by_situation"]) == {"3"} and g["n_lower"] < 0.25 * g["n_states"] and g["n_equal"] > g["n_states"] / 2

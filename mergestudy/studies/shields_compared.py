@@ -145,10 +145,11 @@ def theorem1_markdown(doc: dict) -> str:
     """A Theorem 1 report as a Markdown table with the command beside it."""
     rows = doc["rows"]
     r0 = rows[0]
-    episodes = "20 per state" if r0.get("max_episodes") is None else str(r0["max_episodes"])
-    lines = [f"The `{r0['agent']}` agent, {r0['density']} density, γ = {r0['gamma']}, seed {r0['seed']}, up to "
-             f"{r0['n_states']} states from at most {episodes} episodes, {r0['n_rollouts']} rollouts per state "
-             f"and action, made by `{doc['command']}` at {doc['commit'][:7]} on {doc['date'][:10]} "
+    episodes = ("at most 20 episodes per state asked for" if r0.get("max_episodes") is None
+                else f"at most {r0['max_episodes']} episodes")
+    lines = [f"The `{r0['agent']}` agent, {r0['density']} density, γ = {r0['gamma']}, first episode seed {r0['seed']}, "
+             f"one state per episode in which the shield intervened ({episodes}), {r0['n_rollouts']} rollouts per "
+             f"state and action, made by `{doc['command']}` at {doc['commit'][:7]} on {doc['date'][:10]} "
              f"({doc['cores']} cores):", "",
              "| shield | states where $\\hat Q_c(s, a^{\\odot}) < \\hat Q_c(s, a)$ | 95 % Wilson interval | ties "
              "| immediate cost lower | per situation | wall s |", "|---|---|---|---|---|---|---|"]
