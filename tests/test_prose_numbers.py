@@ -1096,6 +1096,10 @@ QUOTES: list[Quote] = [
           fmt=".0f", reason="Geometry.merge_length over the mean of the traffic's initial_speed range"),
     *(Quote(DATA_MD, text, "non-result", reason="a command's wall time, noted when it ran: provenance, not a result")
       for text in ("| 2 s |", "| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
+    Quote(MODELLING_MD, "median run took 22 500 steps to the pass against 20 000 with the loop, and 1 of the 5 seeds did not "
+          "pass within 50 000 steps; a step took 0.71 times the loop's wall time, and the median run 0.89 times",
+          value=lambda: _bench_pass_reading(), fmt=[lambda v: f"{v:,.0f}".replace(",", " ")] * 2 + ["d", "d"]
+          + [lambda v: f"{v:,.0f}".replace(",", " ")] + [".2f", ".2f"]),
     Quote(MODELLING_MD, "the update takes about 13 ms of CPU", value=lambda: _bench_train()[0], fmt=".0f"),
     Quote(MODELLING_MD, "about 6 ms", value=lambda: _bench_train()[1], fmt=".0f"),
     Quote(MODELLING_MD, "(100 updates of about 13 ms, about 1.3 s)",
@@ -1147,6 +1151,20 @@ def _bench_pass_minutes(which: str) -> int:
     if which == "longest async":
         return round(max(r["run_wall_time"] for r in bench["runs"] if r["collect"] == "async") / 60)
     return round(bench[which]["median_run_wall_time"] / 60)
+
+
+def _bench_pass_reading():
+    """From the committed ``mergelab bench pass`` report: the median steps to the pass (async, sync), the
+    async runs that missed the cap and the seeds, the cap, the wall time per environment step of async over
+    sync on the seeds that passed in both modes, and the ratio of the median run wall times."""
+    bench = _json("speed/bench_pass.json")
+    both = {r["seed"] for r in bench["runs"]} - {r["seed"] for r in bench["runs"] if not r["passed"]}
+    per_step = {m: sum(r["run_wall_time"] for r in bench["runs"] if r["collect"] == m and r["seed"] in both)
+                / sum(r["env_steps"] for r in bench["runs"] if r["collect"] == m and r["seed"] in both)
+                for m in ("sync", "async")}
+    return [bench["async"]["median_env_steps_to_pass"], bench["sync"]["median_env_steps_to_pass"],
+            bench["async"]["missed_cap"], bench["async"]["seeds"], bench["settings"]["cap"],
+            per_step["async"] / per_step["sync"], bench["ratio_run_wall_time"]]
 
 
 def _bench_train():
