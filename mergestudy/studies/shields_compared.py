@@ -12,24 +12,21 @@ command line):
   shield, with lesson 05's settings by default (random policy, medium density,
   100 states, 8 rollouts, gamma = 0.99, seed 0), and the fraction per situation.
 
-Run as ``python -m mergestudy.studies.shields_compared collisions|theorem1 [--agent A] [--json PATH.json
-[--readme FILE]]``: with ``--json`` the rows and their provenance go to ``PATH.json`` and the table
-(:func:`collisions_markdown`, :func:`theorem1_markdown`) to ``PATH.md``, which ``--readme`` quotes.
+Run as ``mergelab shields collisions|theorem1 [--agent A] [--json PATH.json [--readme FILE]]``
+(:mod:`mergestudy.commands.shields`): with ``--json`` the rows and their provenance go to ``PATH.json`` and
+the table (:func:`collisions_markdown`, :func:`theorem1_markdown`) to ``PATH.md``, which ``--readme`` quotes.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 import time
 from pathlib import Path
 
 from mergelab.training.checkpoint import atomic_write_json
 from mergelab.training.evaluation import evaluate
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
-from mergelab.sim.shield_names import SHIELDS
+from mergelab.sim.shield_names import PREDICTORS, SHIELDS
 from mergelab.sim.theorem1 import check_theorem1, wilson_interval
-from mergelab.training.methods import AGENTS
 
 COLLISION_SHIELDS = ("none", *SHIELDS)
 """No shield and every shield, compared by collisions."""
@@ -119,9 +116,9 @@ def format_theorem1(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-SHIELD_LABELS = {"none": "none", "mpc": "paper, `mpc` predictor", "simple": "paper, `simple` predictor",
-                 "horizon": "horizon"}
-"""How a table names each shield."""
+def shield_label(shield: str) -> str:
+    """How a table names a shield: the paper's shield by its predictor, the others by their names."""
+    return f"paper, `{shield}` predictor" if shield in PREDICTORS else shield
 
 
 def collisions_markdown(doc: dict) -> str:
@@ -136,7 +133,7 @@ def collisions_markdown(doc: dict) -> str:
     for r in rows:
         lo, hi = r["collision_ci"]
         by = ", ".join(f"{k}: {v:g}" for k, v in r["interventions_by_situation"].items())
-        lines.append(f"| {SHIELD_LABELS.get(r['shield'], r['shield'])} | {r['collision_rate']:.3f} | [{lo:.3f}, {hi:.3f}] "
+        lines.append(f"| {shield_label(r['shield'])} | {r['collision_rate']:.3f} | [{lo:.3f}, {hi:.3f}] "
                      f"| {r['success_rate']:.1f} | {r['interventions_per_episode']:.2f} | {by} | {r['no_safe_action']} |")
     return "\n".join(lines) + "\n"
 
@@ -156,89 +153,33 @@ def theorem1_markdown(doc: dict) -> str:
     for r in rows:
         lo, hi = r["ci"]
         per = ", ".join(f"{k}: {v['holds']}/{v['states']}" for k, v in r["by_situation"].items())
-        lines.append(f"| {SHIELD_LABELS.get(r['shield'], r['shield'])} | {r['n_lower']}/{r['n_states']} = "
+        lines.append(f"| {shield_label(r['shield'])} | {r['n_lower']}/{r['n_states']} = "
                      f"{r['fraction']:.2f} | [{lo:.2f}, {hi:.2f}] | {r['n_equal']} | {r['immediate_fraction']:.2f} "
                      f"| {per} | {r['wall_time_s']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mergestudy.studies.shields_compared", description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=("collisions", "theorem1"))
-    p.add_argument("--shields", help="comma-separated shields (default: all for collisions, "
-                   f"{','.join(THEOREM1_SHIELDS)} for theorem1)")
-    p.add_argument("--episodes", type=int, default=200, help="collisions: episodes per shield (default 200)")
-    p.add_argument("--states", type=int, default=100, help="theorem1: states (default 100)")
-    p.add_argument("--rollouts", type=int, default=8, help="theorem1: rollouts per state and action (default 8)")
-    p.add_argument("--agent", default="random", choices=sorted(AGENTS),
-                   help="the policy measured (default random)")
-    p.add_argument("--max-episodes", type=int, help="theorem1: most episodes to find the states (default 20 per state)")
-    p.add_argument("--json", help="also write the rows, with the command, commit, date, wall time and cores, to this "
-                   "JSON file, and its table beside it (the same name, .md), atomically")
-    p.add_argument("--readme", action="append", metavar="FILE",
-                   help="with --json: a Markdown file whose generated block of that table is replaced (every other "
-                   "byte kept); give it once per file")
-    args = p.parse_args(argv)
-    if args.readme and not args.json:
-        p.error("--readme: needs --json, whose table it quotes")
-    if args.json is not None:
-        from mergelab.ui import arguments as C
+def write(what: str, rows: list[dict], json_path: str | Path, command: str, wall_time_s: float) -> dict:
+    """Write ``rows`` with their provenance to ``json_path`` and their table beside it (the same name, ``.md``),
+    atomically; returns the document written."""
+    from mergelab.training.checkpoint import atomic_write_text
+    from mergelab.training.logs import provenance
 
-        if not args.json.endswith(".json"):
-            p.error(f"--json {args.json!r}: expected a path ending in .json")
-        try:
-            C.output_file("--json", args.json)
-        except ValueError as err:
-            p.error(str(err))
-    if args.readme:
-        from mergestudy.reports.markdown_blocks import check_files
-
-        try:
-            check_files(args.readme, (_block_name(args.json),))
-        except ValueError as err:
-            p.error(str(err))
-    shields = tuple(args.shields.split(",")) if args.shields else (
-        COLLISION_SHIELDS if args.what == "collisions" else THEOREM1_SHIELDS)
-    for name in shields:
-        if name not in COLLISION_SHIELDS:
-            p.error(f"--shields: {name!r} is not a shield; expected some of {', '.join(COLLISION_SHIELDS)}")
-    for flag, value in (("--episodes", args.episodes), ("--states", args.states), ("--rollouts", args.rollouts),
-                        ("--max-episodes", args.max_episodes)):
-        if value is not None and value < 1:
-            p.error(f"{flag}: expected a whole number >= 1, got {value}")
-    t0 = time.perf_counter()
-    if args.what == "collisions":
-        rows = collision_table(shields, agent=args.agent, episodes=args.episodes)
-        print(format_collisions(rows))
-    else:
-        rows = theorem1_table(shields, n_states=args.states, n_rollouts=args.rollouts, agent=args.agent,
-                              max_episodes=args.max_episodes)
-        print(format_theorem1(rows))
-    if args.json:
-        from mergelab.training.logs import provenance
-
-        from mergelab.training.checkpoint import atomic_write_text
-
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        command = "python -m mergestudy.studies.shields_compared " + " ".join(sys.argv[1:] if argv is None else argv)
-        doc = {"command": command, **provenance(1), "wall_time_s": time.perf_counter() - t0, "rows": rows}
-        md = (collisions_markdown if args.what == "collisions" else theorem1_markdown)(doc)
-        atomic_write_json(args.json, doc)
-        atomic_write_text(args.json[:-len(".json")] + ".md", md)
-        if args.readme:
-            from mergestudy.reports.markdown_blocks import update_files
-
-            for path, changed in update_files({f: {_block_name(args.json): md} for f in args.readme}).items():
-                print(f"{'updated' if changed else 'unchanged'}: {path}")
-    return 0
+    json_path = Path(json_path)
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"command": command, **provenance(1), "wall_time_s": wall_time_s, "rows": rows}
+    atomic_write_json(json_path, doc)
+    atomic_write_text(json_path.with_suffix(".md"), markdown(what, doc))
+    return doc
 
 
-def _block_name(json_path: str) -> str:
+def markdown(what: str, doc: dict) -> str:
+    """The table of a ``collisions`` or ``theorem1`` document."""
+    return (collisions_markdown if what == "collisions" else theorem1_markdown)(doc)
+
+
+def block_name(json_path: str | Path) -> str:
     """The name of the generated block that quotes the table written beside ``json_path``: its parent folder
     and its file name (``compared/collisions-random.md``)."""
     p = Path(json_path)
     return f"{p.parent.name}/{p.stem}.md"
-
-
-if __name__ == "__main__":
-    sys.exit(main())
