@@ -169,7 +169,7 @@ def test_the_command_fills_the_blocks_of_each_readme_file_and_keeps_every_other_
 def test_the_committed_result_is_the_analysis_of_the_committed_runs_and_the_documents_quote_it():
     from pathlib import Path
 
-    from mergestudy.reports.markdown_blocks import report_body
+    from mergestudy.reports.markdown_blocks import block, report_body
 
     root = Path(__file__).resolve().parents[1]
     runs = root / "data" / "dial-time" / "confirmatory"
@@ -180,9 +180,7 @@ def test_the_committed_result_is_the_analysis_of_the_committed_runs_and_the_docu
     for doc, name, body in [("README.md", "confirmatory/summary.md", DC.summary(result)),
                             ("docs/results.md", "confirmatory/summary.md", DC.summary(result)),
                             ("docs/results.md", "confirmatory/result.md", report_body(DC.report(result)))]:
-        text = (root / doc).read_text()
-        start = text.index(f": {name} -->\n") + len(f": {name} -->\n")
-        assert text[start:text.index(f"<!-- end of {name} -->")].strip() == body.strip(), (doc, name)
+        assert block((root / doc).read_text(), name).strip() == body.strip(), (doc, name)
 
 
 def test_the_results_documents_reading_of_the_confirmatory_test_holds_on_the_committed_runs():

@@ -1118,17 +1118,16 @@ QUOTES: list[Quote] = [
 ]
 
 def _sacd_lag_tm_logs():
-    import csv
+    """The five SACD-λ-TM runs' log.csv, as column arrays (mergelab's reader)."""
+    from mergelab.training.logs import read_log
 
-    for run in sorted((DATA / "results" / "sacd-lag-tm").glob("seed*")):
-        with open(run / "log.csv") as f:
-            yield [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    return [read_log(run / "log.csv") for run in sorted((DATA / "results" / "sacd-lag-tm").glob("seed*"))]
 
 
 def _qc_last_above_eta():
     """The first and the last, over SACD-λ-TM's five seeds, of the last logged step at which the cost critic's
     estimate is above the buffer's mean eta."""
-    last = [max(r["env_steps"] for r in rows if r["qc"] > r["eta"]) for rows in _sacd_lag_tm_logs()]
+    last = [float(log["env_steps"][log["qc"] > log["eta"]].max()) for log in _sacd_lag_tm_logs()]
     return [min(last), max(last)]
 
 
@@ -1137,10 +1136,7 @@ def _late_training_cost():
     logged epoch over the second half of the run."""
     import numpy as np
 
-    med = []
-    for rows in _sacd_lag_tm_logs():
-        end = max(r["env_steps"] for r in rows)
-        med.append(float(np.median([r["cost"] for r in rows if r["env_steps"] > end / 2])))
+    med = [float(np.median(log["cost"][log["env_steps"] > log["env_steps"].max() / 2])) for log in _sacd_lag_tm_logs()]
     return [min(med), max(med)]
 
 

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from mergelab.ui import cli
+from mergestudy.reports.markdown_blocks import block
 from mergestudy.studies import shields_compared as R
 
 
@@ -106,9 +107,7 @@ def test_the_committed_tables_are_made_from_their_rows_and_the_results_quote_the
     for stem, doc in docs.items():
         table = R.markdown("collisions" if stem.startswith("collisions") else "theorem1", doc)
         assert (root / "data" / "shield" / "compared" / f"{stem}.md").read_text() == table
-        name = f"compared/{stem}.md"
-        start = text.index(f": {name} -->\n") + len(f": {name} -->\n")
-        assert text[start:text.index(f"<!-- end of {name} -->")].strip() == table.strip(), stem
+        assert block(text, f"compared/{stem}.md").strip() == table.strip(), stem
         assert doc["command"].startswith("mergelab shields")
         assert {"commit", "date", "cores", "wall_time_s"} <= set(doc)
 

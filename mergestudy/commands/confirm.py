@@ -43,12 +43,8 @@ def run(args: argparse.Namespace) -> int:
     paths = write(args.root)
     print(paths["md"].read_text(), end="")
     if args.readme is not None:
-        from mergestudy.reports.markdown_blocks import check_files, report_body, update_files
+        from mergestudy.reports.markdown_blocks import fill_files, report_body
 
-        made = {RESULT_BLOCKS[0]: report_body(paths["md"].read_text(encoding="utf-8")),
-                RESULT_BLOCKS[1]: paths["summary"].read_text(encoding="utf-8")}
-        plan = {path: {name: made[name] for name in names}
-                for path, names in check_files(args.readme, RESULT_BLOCKS).items()}
-        for path, changed in update_files(plan).items():
-            print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path])} blocks)")
+        fill_files(args.readme, RESULT_BLOCKS, {RESULT_BLOCKS[0]: report_body(paths["md"].read_text(encoding="utf-8")),
+                                                RESULT_BLOCKS[1]: paths["summary"].read_text(encoding="utf-8")})
     return 0

@@ -130,14 +130,11 @@ def run(args: argparse.Namespace) -> int:
         print(p["md"].read_text())
     print("wrote " + ", ".join(str(p) for w in written for p in w.values()))
     if args.readme is not None:
-        from mergestudy.reports.markdown_blocks import check_files, report_body, update_files
+        from mergestudy.reports.markdown_blocks import fill_files, report_body
 
         made = {DIAL_BLOCKS[0]: report_body(dial["md"].read_text(encoding="utf-8")),
                 DIAL_BLOCKS[1]: report_body(eta["md"].read_text(encoding="utf-8"))}
         if tight is not None:  # without dial-tight runs, a dial-tight block is left as it is
             made[TIGHT_BLOCK] = report_body(tight["md"].read_text(encoding="utf-8"))
-        plan = {path: {name: made[name] for name in names if name in made}
-                for path, names in check_files(args.readme, DIAL_BLOCKS).items()}
-        for path, changed in update_files(plan).items():
-            print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")
+        fill_files(args.readme, DIAL_BLOCKS, made)
     return 0

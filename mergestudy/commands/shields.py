@@ -12,7 +12,7 @@ from mergelab.ui import arguments as C
 
 def register(subparsers) -> None:
     from mergelab.sim.shield_names import SHIELDS
-    from mergelab.training.methods import AGENTS
+    from mergelab.ui.deferred import DeferredChoices
 
     p = subparsers.add_parser(
         "shields", help="collisions behind each shield, or Theorem 1 by Monte Carlo, with Wilson intervals",
@@ -21,7 +21,8 @@ def register(subparsers) -> None:
     p.add_argument("what", choices=("collisions", "theorem1"))
     p.add_argument("--shields", help=f"comma-separated, of none,{','.join(SHIELDS)} (default: all for collisions, "
                    "mpc,horizon for theorem1)")
-    p.add_argument("--agent", default="random", choices=sorted(AGENTS), help="the policy measured (default random)")
+    p.add_argument("--agent", default="random", choices=DeferredChoices("mergelab.training.methods", "AGENTS"),
+                   metavar="AGENT", help="the policy measured: %(choices)s (default random)")
     p.add_argument("--episodes", type=int, default=200, help="collisions: episodes per shield (default 200)")
     p.add_argument("--states", type=int, default=100, help="theorem1: states (default 100)")
     p.add_argument("--rollouts", type=int, default=8, help="theorem1: rollouts per state and action (default 8)")
@@ -79,9 +80,8 @@ def run(args: argparse.Namespace) -> int:
 
         doc = S.write(args.what, rows, args.json, ckpt.invocation(), time.perf_counter() - t0)
         if args.readme:
-            from mergestudy.reports.markdown_blocks import update_files
+            from mergestudy.reports.markdown_blocks import fill_files
 
-            table = S.markdown(args.what, doc)
-            for path, changed in update_files({f: {S.block_name(args.json): table} for f in args.readme}).items():
-                print(f"{'updated' if changed else 'unchanged'}: {path}")
+            name = S.block_name(args.json)
+            fill_files(args.readme, (name,), {name: S.markdown(args.what, doc)})
     return 0

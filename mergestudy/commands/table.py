@@ -159,15 +159,12 @@ def run(args: argparse.Namespace) -> int:
         headline = write_headline(args.dir, table, K.family_summary(found))
         print(f"wrote {headline}")
         if args.readme is not None:
-            from mergestudy.reports.markdown_blocks import check_files, claims_list, report_body, update_files
+            from mergestudy.reports.markdown_blocks import claims_list, fill_files, report_body
 
             made = {"headline.md": headline.read_text(encoding="utf-8"), "table.md": R.table_markdown(table),
                     "claims.md": claims_list(md.read_text(encoding="utf-8"))}
             for key, name in (("sigma_md", STUDY_BLOCKS[0]), ("generalisation_md", STUDY_BLOCKS[1])):
                 if key in studies:  # a block of a study whose runs are not in yet is left as it is
                     made[name] = report_body(studies[key].read_text(encoding="utf-8"))
-            held = check_files(args.readme, TABLE_BLOCKS)
-            plan = {path: {name: made[name] for name in names if name in made} for path, names in held.items()}
-            for path, changed in update_files(plan).items():
-                print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")
+            fill_files(args.readme, TABLE_BLOCKS, made)
     return 0

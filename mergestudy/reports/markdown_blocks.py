@@ -52,6 +52,19 @@ def _read(path: str | os.PathLike, option: str) -> str:
         raise ValueError(f"{option} {str(path)!r}: {err}") from None
 
 
+def block(text: str, name: str) -> str:
+    """What lies between the markers of the block generated from ``name`` in ``text``.
+
+    Raises
+    ------
+    ValueError
+        If ``text`` has no such block (as :func:`replace_block`).
+    """
+    replace_block(text, name, "")  # both markers, in order, or the reason why not
+    start, end = _marker("generated", name).search(text), _marker("end of", name).search(text)
+    return text[start.end():end.start()]
+
+
 def blocks_held(text: str, names: tuple[str, ...]) -> tuple[str, ...]:
     """The names of ``names`` whose block ``text`` holds (in the order of ``names``).
 
@@ -122,6 +135,16 @@ def update_files(plan: dict) -> dict[Path, bool]:
     return {path: new != old for path, (old, new) in new_texts.items()}
 
 
+def fill_files(paths, names: tuple[str, ...], made: dict[str, str], option: str = "--readme") -> None:
+    """Replace, in each Markdown file of ``paths``, every block of ``names`` it holds for which ``made`` has a
+    body (``name -> body``; a block without one is left as it is), and print what changed, a line per file.
+    Every file is checked (:func:`check_files`) before any is written."""
+    plan = {path: {name: made[name] for name in held if name in made}
+            for path, held in check_files(paths, names, option).items()}
+    for path, changed in update_files(plan).items():
+        print(f"{'updated' if changed else 'unchanged'}: {path} (its {', '.join(plan[path]) or 'no'} blocks)")
+
+
 def claims_list(claims_md: str) -> str:
     """The part of a ``claims.md`` that the results document quotes: its list, without the heading and the details."""
     short = claims_md.split("\n#### Every check, with its numbers\n", 1)[0]
@@ -135,5 +158,5 @@ def report_body(report_md: str) -> str:
     return re.sub(r"^(#{2,5}) ", lambda m: "#" + m.group(1) + " ", body, flags=re.MULTILINE)
 
 
-__all__ = ["blocks_held", "check_files", "claims_list", "replace_block", "report_body", "update_file",
+__all__ = ["block", "blocks_held", "check_files", "claims_list", "fill_files", "replace_block", "report_body", "update_file",
            "update_files"]
