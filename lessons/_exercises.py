@@ -265,6 +265,10 @@ def _error(cell) -> str | None:
     return None
 
 
+KERNEL_STARTUP_S = 300
+"""Seconds a candidates' kernel may take to start (nbclient's default is 60)."""
+
+
 def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
     """Run, in one kernel, only the lesson code the checks need, and every candidate answer through its check.
 
@@ -302,7 +306,8 @@ def run_candidates(notebook: Path, timeout: int = 600) -> list[dict]:
                 cells.append(nbformat.v4.new_code_cell(nb.cells[ex.check].source))
                 plan.append((ex.id, kind, why, hint, len(cells) - 2))
     run = nbformat.v4.new_notebook(cells=cells, metadata=nb.metadata)
-    NotebookClient(run, timeout=timeout, allow_errors=True, kernel_name="python3",
+    # the kernel may take longer than nbclient's default minute to start while the other test worker is busy
+    NotebookClient(run, timeout=timeout, startup_timeout=KERNEL_STARTUP_S, allow_errors=True, kernel_name="python3",
                    resources={"metadata": {"path": str(notebook.parent)}}).execute()
     return [{"id": ex_id, "kind": kind, "why": why, "hint": hint, "exercise_error": _error(run.cells[k]),
              "check_error": None if kind == "setup" else _error(run.cells[k + 1]),
