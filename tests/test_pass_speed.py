@@ -26,7 +26,8 @@ def test_the_bench_runs_with_tiny_options_and_writes_its_report(tmp_path, capsys
     assert [(r["seed"], r["collect"]) for r in report["runs"]] == [(0, "sync"), (0, "async")]
     for r in report["runs"]:
         assert r["env_steps"] == 600 if not r["passed"] else r["env_steps_to_pass"] <= 600
-        assert r["run_wall_time"] > 0 and r["checks"] == 2
+        assert r["run_wall_time"] > 0 and r["checks"] == 2 and 1 <= r["evaluated_scenes"] <= 20
+        assert r["evaluation_wall_time"] > 0
     for mode in ("sync", "async"):
         assert report[mode]["seeds"] == 1 and 0 <= report[mode]["missed_cap"] <= 1
 
@@ -37,6 +38,17 @@ def test_seeds_alternate_which_mode_runs_first():
     assert [(s, m) for s, m, _ in plan] == [(0, "sync"), (0, "async"), (1, "async"), (1, "sync"), (2, "sync"),
                                             (2, "async")]
     assert all(c.until_pass and c.steps == 100 and c.collect == m for _, m, c in plan)
+
+
+def test_only_the_async_runs_take_the_levers():
+    plan = pass_speed.configs(seeds=2, cap=100, every=50, eval_episodes=1, confirm_episodes=1,
+                              agent={"hidden_sizes": (8,)}, async_agent={"batch_size": 64})
+    for _, mode, c in plan:
+        assert c.agent["hidden_sizes"] == (8,)
+        assert c.agent.get("batch_size") == (64 if mode == "async" else None)
+        assert c.pass_stop_early is (mode == "async")
+    plan = pass_speed.configs(seeds=1, cap=100, every=50, eval_episodes=1, confirm_episodes=1, async_stop_early=False)
+    assert not any(c.pass_stop_early for _, _, c in plan)
 
 
 def test_a_missed_cap_counts_as_slower_than_every_pass():
@@ -53,6 +65,7 @@ def test_a_missed_cap_counts_as_slower_than_every_pass():
     (["--eval-episodes", "0"], "--eval-episodes 0"), (["--confirm-episodes", "0"], "--confirm-episodes 0"),
     (["--block-steps", "0"], "--block-steps 0"), (["--verdict-lag", "0"], "--verdict-lag 0"),
     (["--threads", "0"], "--threads 0"), (["--config", "batch_size=0"], "batch_size=0"),
+    (["--async-config", "batch_size=0"], "batch_size=0"), (["--async-config", "env.vehicles_count=3"], "--async-config"),
     (["--json", "{dir}"], "--json"),
 ])
 def test_bad_options_are_one_line_errors_before_any_run(argv, text, tmp_path, capsys, monkeypatch):

@@ -170,3 +170,46 @@ def test_the_evaluation_processes_give_the_verdicts_of_the_loop(tmp_path):
     finally:
         pool.close()
     assert there == here and wall > 0
+
+
+def test_a_pass_is_ruled_out_exactly_when_no_completion_of_the_scenes_could_pass():
+    """Over every prefix of up to 6 of 8 scenes (each a success, a plain failure or a collision), ruled_out
+    holds if and only if every completion of the prefix fails the success or the collision rate."""
+    import itertools
+
+    mark = PassMark(success_rate=75.0, collision_rate=0.125)  # of 8 scenes: at most 2 failures, 1 collision
+    outcomes = {"s": (True, False), "f": (False, False), "c": (False, True)}
+
+    def scene(o):
+        return {"success": outcomes[o][0], "crashed": outcomes[o][1]}
+
+    def fails(seq):
+        n = len(seq)
+        return 100.0 * seq.count("s") / n < mark.success_rate or seq.count("c") / n > mark.collision_rate
+
+    for k in range(7):
+        for prefix in itertools.product("sfc", repeat=k):
+            completions = itertools.product("sfc", repeat=8 - k)
+            every_completion_fails = all(fails(prefix + rest) for rest in completions)
+            assert mark.ruled_out([scene(o) for o in prefix], 8) is every_completion_fails, prefix
+    with pytest.raises(ValueError, match="9 rows of 8 planned episodes"):
+        mark.ruled_out([scene("s")] * 9, 8)
+
+
+@pytest.mark.parametrize("collect", ["sync", "async"])
+def test_stopping_a_check_early_gives_the_verdicts_of_every_scene(collect, tmp_path, monkeypatch):
+    """Checks of 6 scenes and confirmations of 4 in chunks of 2: a check stops at the first chunk whose
+    failures rule a pass out, and the run reaches the same verdicts at the same steps as with every scene."""
+    monkeypatch.setattr(passmark, "CHUNK_EPISODES", 2)
+    runs = {early: train(config(collect=collect, pass_episodes=6, pass_confirm_episodes=4, pass_stop_early=early,
+                                steps=750), tmp_path / str(early), quiet=True)
+            for early in (True, False)}
+    checks = {early: r.pass_mark["checks"] for early, r in runs.items()}
+    assert [c["passed"] for c in checks[True]] == [c["passed"] for c in checks[False]]
+    assert runs[True].env_steps == runs[False].env_steps == 750 and len(checks[True]) == 3
+    for early, every in zip(checks[True], checks[False]):
+        assert every["check"]["episodes"] == every["check"]["planned_episodes"] == 6
+        assert early["check"]["planned_episodes"] == 6 and early["check"]["episodes"] in (2, 4, 6)
+        if early["check"]["episodes"] < 6:  # stopped early: failed, and already failed on its first scenes
+            assert not early["check"]["passed"] and not every["check"]["passed"]
+    assert any(c["check"]["episodes"] < 6 for c in checks[True])  # an untrained policy fails at once

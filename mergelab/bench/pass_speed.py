@@ -3,9 +3,11 @@
 For each seed (``--seeds 5``: 0-4) a run trains from scratch until its first confirmed pass of the pass
 mark (:mod:`mergelab.training.passmark`: greedy on fresh medium scenes, success >= 95 %, collisions
 <= 1 %, mean cost <= eta on 100 scenes, then on 400 more), or to the cap, once with ``collect="sync"``
-(the paper's loop, evaluations in the loop) and once with ``collect="async"`` (an actor process beside
-the learner, evaluations in their own processes), the same seed and cap, one run at a time, which of the
-two goes first alternating from seed to seed so that a drift of the machine affects both alike.
+(the paper's loop, evaluations in the loop, every scene of every check: the loop as it was before any
+lever) and once with ``collect="async"`` (an actor process beside the learner, evaluations in their own
+processes, a check stopped once its failures rule a pass out, and the hyperparameters of
+``--async-config`` on top of ``--config``), the same seed and cap, one run at a time, which of the two
+goes first alternating from seed to seed so that a drift of the machine affects both alike.
 
 For every run it prints the steps to the pass and two wall times: *to the pass*, the run's own clock
 (training and evaluation) when the pass was confirmed, and *of the run*, from building the trainer to
@@ -19,6 +21,7 @@ machine is doing: run it alone.
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import time
@@ -50,6 +53,10 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads of the learner (default 1)")
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
                    help="the method's hyperparameters or env.KEY=VALUE, as for mergelab train")
+    p.add_argument("--async-config", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="hyperparameters of the async runs only, on top of --config (e.g. batch_size=64)")
+    p.add_argument("--async-stop-early", action=argparse.BooleanOptionalAction, default=True,
+                   help="the async runs stop a check once its failures rule a pass out (default: yes)")
     p.add_argument("--json", default="bench_pass.json", metavar="PATH",
                    help="where the report goes (default bench_pass.json)")
     p.set_defaults(func=run)
@@ -58,8 +65,12 @@ def register(subparsers) -> None:
 def configs(algo: str = "sacd-lag-tm", seeds: int = 5, cap: int = 50_000, every: int = 2_500,
             eval_episodes: int = 100, confirm_episodes: int = 400, block_steps: int = 100,
             verdict_lag: int = 1_000, threads: int = 1, agent: dict | None = None,
-            env: dict | None = None) -> list[tuple[int, str, object]]:
-    """``(seed, mode, TrainConfig)`` of every run in the order they run (all validated before any runs)."""
+            env: dict | None = None, async_agent: dict | None = None,
+            async_stop_early: bool = True) -> list[tuple[int, str, object]]:
+    """``(seed, mode, TrainConfig)`` of every run in the order they run (all validated before any runs).
+
+    The sync runs are the paper's loop with every scene of every check and the hyperparameters ``agent``;
+    the async runs add ``async_agent`` and stop a check early if ``async_stop_early``."""
     from mergelab.training.config import TrainConfig
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
@@ -68,8 +79,9 @@ def configs(algo: str = "sacd-lag-tm", seeds: int = 5, cap: int = 50_000, every:
     for seed in range(seeds):
         for mode in MODES if seed % 2 == 0 else MODES[::-1]:
             out.append((seed, mode, TrainConfig(
-                algo=algo, steps=cap, seed=seed, threads=threads, agent=dict(agent or {}), env=dict(env or {}),
-                collect=mode, block_steps=block_steps, until_pass=True, pass_every=every,
+                algo=algo, steps=cap, seed=seed, threads=threads, env=dict(env or {}),
+                agent={**(agent or {}), **((async_agent or {}) if mode == "async" else {})},
+                pass_stop_early=bool(async_stop_early) and mode == "async", collect=mode, block_steps=block_steps, until_pass=True, pass_every=every,
                 pass_episodes=eval_episodes, pass_confirm_episodes=confirm_episodes, pass_verdict_lag=verdict_lag,
                 epoch_steps=min(1_000, cap), checkpoint_every=cap)))
     return out
@@ -86,7 +98,9 @@ def run_once(config) -> dict:
     return {"seed": config.seed, "collect": config.collect, "passed": p["passed"],
             "env_steps_to_pass": p["env_steps_to_pass"], "wall_time_to_pass": p["wall_time_to_pass"],
             "run_wall_time": wall, "env_steps": result.env_steps, "checks": len(p["checks"]),
-            "confirmations": sum(c["confirm"] is not None for c in p["checks"])}
+            "confirmations": sum(c["confirm"] is not None for c in p["checks"]),
+            "evaluated_scenes": sum(c[k]["episodes"] for c in p["checks"] for k in ("check", "confirm") if c[k]),
+            "evaluation_wall_time": sum(c["evaluation_wall_time"] for c in p["checks"])}
 
 
 def median_or_missed(values: list[float | None]) -> float | None:
@@ -131,19 +145,26 @@ def run(args) -> int:
     C.integer("--seeds", args.seeds, 1, MAX_SEEDS)
     out = C.output_file("--json", args.json)
     agent, env = parse_overrides(args.config)
+    async_agent, async_env = parse_overrides(args.async_config)
+    if async_env:
+        raise ValueError(f"--async-config {sorted('env.' + k for k in async_env)}: the environment is the same in "
+                         "both modes (give env.KEY=VALUE with --config)")
     plan = configs(args.algo, args.seeds, args.cap, args.every, args.eval_episodes, args.confirm_episodes,
-                   args.block_steps, args.verdict_lag, args.threads, agent, env)
+                   args.block_steps, args.verdict_lag, args.threads, agent, env, async_agent, args.async_stop_early)
     t0 = time.perf_counter()
     runs = []
     print(f"{args.algo}, {args.seeds} seed(s), cap {args.cap} steps, checks every {args.every} steps on "
           f"{args.eval_episodes} + {args.confirm_episodes} scenes; async blocks of {args.block_steps} steps, "
-          f"verdicts {args.verdict_lag} steps after their check; {os.cpu_count()} cores")
-    print(f"{'seed':>4}  {'mode':5}  {'steps to pass':>13}  {'wall to pass':>12}  {'wall of run':>11}  checks")
+          f"verdicts {args.verdict_lag} steps after their check, checks stopped early: "
+          f"{'yes' if args.async_stop_early else 'no'}, hyperparameters {async_agent or 'as sync'}; "
+          f"{os.cpu_count()} cores")
+    print(f"{'seed':>4}  {'mode':5}  {'steps to pass':>13}  {'wall to pass':>12}  {'wall of run':>11}  checks  scenes")
     for seed, mode, config in plan:
         r = run_once(config)
         runs.append(r)
         print(f"{seed:>4}  {mode:5}  {_fmt(r['env_steps_to_pass']):>13}  "
-              f"{_fmt(r['wall_time_to_pass'], ' s'):>12}  {r['run_wall_time']:9.1f} s  {r['checks']}", flush=True)
+              f"{_fmt(r['wall_time_to_pass'], ' s'):>12}  {r['run_wall_time']:9.1f} s  {r['checks']:>6}  "
+              f"{r['evaluated_scenes']:>6}", flush=True)
     summary = summarise(runs)
     for mode in MODES:
         m = summary[mode]
@@ -163,7 +184,9 @@ def run(args) -> int:
                            "eval_episodes": args.eval_episodes, "confirm_episodes": args.confirm_episodes,
                            "block_steps": args.block_steps, "verdict_lag": args.verdict_lag,
                            "agent": {k: list(v) if isinstance(v, tuple) else v for k, v in agent.items()},
-                           "env": env},
+                           "async_agent": {k: list(v) if isinstance(v, tuple) else v
+                                           for k, v in async_agent.items()},
+                           "async_stop_early": args.async_stop_early, "env": env},
               "runs": runs, **summary}
     C.make_parent(out)
     ckpt.atomic_write_json(out, report)

@@ -91,6 +91,12 @@ class TrainConfig:
         ``async`` only: environment steps after a check at which the learner reads its verdict (waiting
         for it if it is not in yet); the evaluations run in their own processes meanwhile. A ``sync``
         run evaluates at once, in the loop.
+    pass_stop_early : bool
+        Stop a check (or a confirmation) at the first chunk of scenes after which it can no longer pass:
+        its failures or collisions so far exceed what the pass mark allows of all its scenes
+        (:meth:`~mergelab.training.passmark.PassMark.ruled_out`). The verdict is the one every scene would
+        give, so the run stops at the same step; only the failed checks cost less. False evaluates every
+        scene of every check.
     """
 
     algo: str = "sacd-lag-tm"
@@ -115,6 +121,7 @@ class TrainConfig:
     pass_episodes: int = 100
     pass_confirm_episodes: int = 400
     pass_verdict_lag: int = 1_000
+    pass_stop_early: bool = True
 
     def __post_init__(self) -> None:
         method = get_method(self.algo)  # raises ValueError listing the names
@@ -146,9 +153,10 @@ class TrainConfig:
         for name in ("block_steps", "pass_every", "pass_episodes", "pass_confirm_episodes", "pass_verdict_lag"):
             setattr(self, name, check_integer(name, getattr(self, name), 1, MAX_STEPS,
                                               expected=f"an integer >= 1 and <= {MAX_STEPS}"))
-        if not isinstance(self.until_pass, (bool, np.bool_)):
-            raise ValueError(f"until_pass={self.until_pass!r}; expected True or False")
-        self.until_pass = bool(self.until_pass)
+        for name in ("until_pass", "pass_stop_early"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name}={getattr(self, name)!r}; expected True or False")
+            setattr(self, name, bool(getattr(self, name)))
 
     def _check_cost_limit(self, method: Method) -> None:
         if self.risk_conditioned:

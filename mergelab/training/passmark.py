@@ -92,6 +92,17 @@ class PassMark:
         return {"episodes": m["episodes"], "success_rate": m["success_rate"], "collision_rate": m["collision_rate"],
                 "average_cost": m["average_cost"], "eta": eta, "passed": bool(passed)}
 
+    def ruled_out(self, rows: list[dict], episodes: int) -> bool:
+        """True if the first ``rows`` of ``episodes`` planned episodes already rule a pass out: even if every
+        episode still to run succeeds without a collision, the success or the collision rate fails. (The
+        cost is not used: the cost limit is the mean of the episodes' own limits, not known in advance.)"""
+        if len(rows) > episodes:
+            raise ValueError(f"{len(rows)} rows of {episodes} planned episodes")
+        successes = sum(bool(r["success"]) for r in rows)
+        collisions = sum(bool(r["crashed"]) for r in rows)
+        best_success = 100.0 * (successes + episodes - len(rows)) / episodes
+        return best_success < self.success_rate or collisions / episodes > self.collision_rate
+
     def describe(self) -> dict:
         return {"success_rate_at_least": self.success_rate, "collision_rate_at_most": self.collision_rate,
                 "average_cost_at_most": "eta: the mean of the episodes' own cost limits",
@@ -152,6 +163,7 @@ class EvaluationPool:
         self.busy: dict[int, tuple] = {}  # worker index -> key of its chunk
         self.queue: deque = deque()
         self.results: dict[tuple, tuple[list[dict], float]] = {}
+        self.cancelled: set[tuple] = set()  # keys at work whose results are not wanted
 
     def submit(self, key: tuple, policy_state: dict, spec: dict, seed_base: int, episodes: int) -> None:
         self.queue.append((key, to_numpy(policy_state), spec, seed_base, episodes))
@@ -174,7 +186,18 @@ class EvaluationPool:
     def _take(self, i: int) -> None:
         _, key, rows, wall = self.workers[i].recv()
         del self.busy[i]
-        self.results[key] = (rows, wall)
+        if key in self.cancelled:
+            self.cancelled.discard(key)
+        else:
+            self.results[key] = (rows, wall)
+
+    def cancel(self, keys: list[tuple]) -> None:
+        """Drop the chunks ``keys``: those queued are never run, the results of those at work are discarded."""
+        keys = set(keys)
+        self.queue = deque(job for job in self.queue if job[0] not in keys)
+        for key in keys:
+            self.results.pop(key, None)
+        self.cancelled |= keys & set(self.busy.values())
 
     def wait(self, keys: list[tuple], interrupted: Callable[[], bool]) -> bool:
         """Wait, every worker at work, until the chunks ``keys`` are in; False if ``interrupted()`` first."""
@@ -189,7 +212,7 @@ class EvaluationPool:
     def close(self) -> None:
         for w in self.workers:
             w.close()
-        self.workers, self.busy, self.results = [], {}, {}
+        self.workers, self.busy, self.results, self.cancelled = [], {}, {}, set()
         self.queue.clear()
 
 
@@ -226,6 +249,7 @@ class PassMarkStop:
         self.config, self.out, self.mark = config, out, PASS_MARK
         self.every, self.n, self.m = config.pass_every, config.pass_episodes, config.pass_confirm_episodes
         self.lag = config.pass_verdict_lag if config.collect == "async" else 0
+        self.stop_early = config.pass_stop_early
         self.rule = config.cost_limit_rule()
         env = {k: v for k, v in config.env.items() if k in METHOD_ENV_KEYS}  # the method's, as evaluate() keeps
         self.spec = {"density": self.mark.density, "shield": config.shield_name, "env": env or None,
@@ -303,27 +327,61 @@ class PassMarkStop:
         return [((check.index, part, i), base, n)
                 for i, (base, n) in enumerate(chunks(first, self.n if part == "check" else self.m))]
 
-    def _judge(self, rows: list[dict], wall: float) -> dict:
+    def _judge(self, rows: list[dict], wall: float, planned: int) -> dict:
         etas = [float(r["eta"]) if self.rule is None else self.rule.eta(float(r["rho"])) for r in rows]
-        return {**self.mark.judge(rows, etas), "wall_time": wall}
+        verdict = self.mark.judge(rows, etas)
+        if len(rows) < planned:  # stopped early: the rows so far rule a pass out
+            verdict["passed"] = False
+        return {**verdict, "planned_episodes": planned, "wall_time": wall}
+
+    def _gather(self, check: Check, part: str, results: dict) -> dict | None:
+        """The verdict on ``part`` of ``check`` from the chunk ``results`` in hand, taking the chunks in order
+        and, with ``stop_early``, stopping at the first after which a pass is ruled out; None if a chunk it
+        needs is not in yet. Which chunks a verdict reads depends on the rows only, never on timing."""
+        jobs = self._chunks(check, part)
+        planned = sum(n for _, _, n in jobs)
+        rows, wall, used = [], 0.0, []
+        for key, _, _ in jobs:
+            if key not in results:
+                return None
+            chunk_rows, chunk_wall = results[key]
+            rows, wall = rows + chunk_rows, wall + chunk_wall
+            used.append(key)
+            if self.stop_early and len(rows) < planned and self.mark.ruled_out(rows, planned):
+                break
+        return {"verdict": self._judge(rows, wall, planned), "used": used,
+                "unused": [key for key, _, _ in jobs if key not in used]}
 
     def _verdict(self, check: Check, part: str, interrupted) -> dict | None:
         """The verdict on ``part`` of ``check``: evaluated here (sync) or gathered from the pool (async)."""
         jobs = self._chunks(check, part)
         if self.pool is None:
-            rows, wall = [], 0.0
-            for _, base, n in jobs:
+            results = {}
+            for key, base, n in jobs:
                 if interrupted():
                     return None
                 t0 = time.perf_counter()
-                rows += self._evaluate_here(check.policy, base, n)
-                wall += time.perf_counter() - t0
-            return self._judge(rows, wall)
+                rows = self._evaluate_here(check.policy, base, n)
+                results[key] = (rows, time.perf_counter() - t0)
+                gathered = self._gather(check, part, results)
+                if gathered is not None:
+                    return gathered["verdict"]
+            raise AssertionError("every chunk ran and no verdict")  # pragma: no cover
         self._submit(check, part)
-        if not self.pool.wait([key for key, _, _ in jobs], interrupted):
-            return None
-        results = [self.pool.results.pop(key) for key, _, _ in jobs]
-        return self._judge([r for rows, _ in results for r in rows], sum(w for _, w in results))
+        while True:
+            gathered = self._gather(check, part, self.pool.results)
+            if gathered is not None:
+                return self._take_verdict(gathered)
+            missing = [key for key, _, _ in jobs if key not in self.pool.results]
+            if not self.pool.wait(missing[:1], interrupted):
+                return None
+
+    def _take_verdict(self, gathered: dict) -> dict:
+        """Take a gathered verdict's chunks out of the pool and cancel those it did not need."""
+        for key in gathered["used"]:
+            self.pool.results.pop(key)
+        self.pool.cancel(gathered["unused"])
+        return gathered["verdict"]
 
     def _evaluate_here(self, policy_state: dict, base: int, n: int) -> list[dict]:
         """One chunk in this process, as an evaluation process runs it (one thread, RNG states untouched)."""
@@ -347,14 +405,18 @@ class PassMarkStop:
         """Take in finished chunks (one evaluation process at work) and confirm a check that passed at once."""
         self.pool.poll(busy_max=1)
         for check in self.pending:
-            keys = [key for key, _, _ in self._chunks(check, "check")]
             if check.check is None:
                 self._submit(check, "check")  # again after a resume
-            if check.check is None and all(k in self.pool.results for k in keys):
-                results = [self.pool.results.pop(k) for k in keys]
-                check.check = self._judge([r for rows, _ in results for r in rows], sum(w for _, w in results))
+            if check.check is None:
+                gathered = self._gather(check, "check", self.pool.results)
+                if gathered is not None:
+                    check.check = self._take_verdict(gathered)
             if check.check is not None and check.check["passed"]:
                 self._submit(check, "confirm")
+                if check.confirm is None:
+                    gathered = self._gather(check, "confirm", self.pool.results)
+                    if gathered is not None:
+                        check.confirm = self._take_verdict(gathered)
 
     # ------------------------------------------------------------ files and state
     def summary(self) -> dict:

@@ -71,6 +71,9 @@ def register(subparsers) -> None:
                    help="further scenes that confirm a check that passed (default 400)")
     p.add_argument("--pass-verdict-lag", type=int, metavar="N",
                    help="--collect async: steps after a check at which its verdict is read (default 1000)")
+    p.add_argument("--pass-every-scene", action="store_true",
+                   help="run every scene of every check (default: a check stops once its failures or collisions "
+                   "rule a pass out; the verdict is the same)")
     p.add_argument("--risk-conditioned", action="store_true",
                    help="one policy for every user: eta (from a risk drawn per episode in [0, 100] %%) is part "
                    "of the policy's and critics' input, with a multiplier per eta bin (constrained SACD methods)")
@@ -89,7 +92,8 @@ def config_from_args(args: argparse.Namespace):
              "block_steps": args.block_steps, "pass_every": args.pass_every, "pass_episodes": args.pass_episodes,
              "pass_confirm_episodes": args.pass_confirm_episodes, "pass_verdict_lag": args.pass_verdict_lag}
     return TrainConfig(**{k: v for k, v in given.items() if v is not None}, agent=agent, env=env,
-                       risk_conditioned=args.risk_conditioned, until_pass=args.until_pass)
+                       risk_conditioned=args.risk_conditioned, until_pass=args.until_pass,
+                       pass_stop_early=not args.pass_every_scene)
 
 
 RESUME_KEEPS = ("algo", "density", "seed", "cost_limit", "risk", "epoch_steps", "threads", "shield",
@@ -105,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         given = sorted(k for k in RESUME_KEEPS if getattr(args, k) is not None)
         given += (["config"] if args.config else []) + (["risk-conditioned"] if args.risk_conditioned else [])
         given += ["until-pass"] if args.until_pass else []
+        given += ["pass-every-scene"] if args.pass_every_scene else []
         given += ["force"] if args.force else []
         if given:
             raise ValueError(f"--resume continues the stored run; do not give {given} (only --steps, "
