@@ -9,7 +9,10 @@ run should reach.
 
 **Checks.** Every ``pass_every`` environment steps the policy of that step is *checked* on
 ``pass_episodes`` (100) scenes; one that passes is *confirmed* on ``pass_confirm_episodes`` (400)
-further scenes, and the run stops at the first confirmed pass, or at its ``steps`` (the cap).
+further scenes, and the run stops at the first confirmed pass, or at its ``steps`` (the cap). With
+``pass_stop_early`` (the default) a check or a confirmation stops after the first chunk of scenes whose
+failures or collisions rule a pass out (:meth:`PassMark.ruled_out`): the verdict is the one all its
+scenes would give, so only the time a failed check takes changes.
 
 **Scenes.** Every check has scenes of its own (:func:`check_seed_bases`): check ``j`` (the policy of
 step ``(j + 1) * pass_every``) drives episodes with the seeds ``PASS_SEED_BASE + j (n + m) + i``,
