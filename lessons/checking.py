@@ -1364,7 +1364,6 @@ def _wilson_variant(k, n, confidence=0.95, *, two_sided=True, fixed=False, shift
 def check_wilson(label: str, fn) -> None:
     """Exercise 04-1: ``fn(k, n, confidence) -> (lo, hi)``, the Wilson score interval, against mergelab's."""
     from mergelab.core import intervals
-    from mergelab.sim import theorem1
 
     if _outside_shortcut(label, fn, "another library", ("proportion_ci", "proportion_confint"),
                          "compute the interval yourself from the formula above (the normal quantile is fine)"):
@@ -1407,7 +1406,7 @@ def check_wilson(label: str, fn) -> None:
                 variant=lambda *a: w(*a, denominator=False, clip=True)),
     ]
     check_function(label, fn, cases, reference, mistakes=mistakes, atol=1e-8,
-                   replaces=[(intervals, "wilson_interval"), (theorem1, "wilson_interval")],
+                   replaces=[(intervals, "wilson_interval")],
                    hint="solve |p̂ − p| ≤ z√(p(1 − p)/n) for p: the two roots of the quadratic",
                    note=f"your interval agrees with mergelab's on all {len(cases)} cases, k = 0 and k = n included "
                         f"(to 1e-8)")

@@ -23,8 +23,9 @@ LAYERS = {
     "mergestudy": (("paper", "stats"), ("tables",), ("experiments",), ("claims", "studies"),
                    ("reports", "figures"), ("commands",)),
 }
-METHOD_ONLY_LESSONS = ("01", "02", "03", "04", "05")
-"""The lessons up to the action shield build the method and read no campaign: they import only mergelab."""
+METHOD_ONLY_LESSONS = ("01", "02", "03", "04")
+"""The lessons before the action shield build the method and read no campaign: they import only mergelab
+(lesson 05 checks Theorem 1 with the study's Monte Carlo, ``mergestudy.studies.theorem1``)."""
 
 
 def module_name(path: Path) -> str:

@@ -9,8 +9,9 @@ import pytest
 import mergelab  # noqa: F401  (registers the env)
 from mergelab.core import actions as A
 from mergelab.agents.policies import random_policy
-from mergelab.sim.theorem1 import check_theorem1, wilson_interval
+from mergelab.core.intervals import wilson_interval
 from mergelab.sim.shield import ShieldWrapper
+from mergestudy.studies.theorem1 import check_theorem1
 
 
 def make(**config):

@@ -15,7 +15,7 @@ vehicles' constant-velocity predictions. Three situations replace it:
 The module reads top to bottom: parameters, the three pure rules, how they
 combine (priorities), :class:`ActionShield` (rules + predictor + an environment),
 :class:`ShieldWrapper` (any agent, shielded). The Monte-Carlo check of Theorem 1
-(``Q_c(s, a_safe) < Q_c(s, a_raw)``) is :func:`mergelab.sim.theorem1.check_theorem1`.
+(``Q_c(s, a_safe) < Q_c(s, a_raw)``) is ``mergestudy.studies.theorem1.check_theorem1``, a study.
 
 **Priorities.** Each rule looks at its own actions (LEFT; RIGHT; FASTER and
 IDLE), so on one action at most one rule can fire. A replacement is checked

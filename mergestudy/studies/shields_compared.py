@@ -8,7 +8,7 @@ command line):
   seeds, with no shield, the paper's shield (``mpc`` and ``simple`` predictors) and
   the horizon shield; the collision rate with its Wilson interval and the
   interventions per situation;
-* :func:`theorem1_table`: :func:`mergelab.sim.theorem1.check_theorem1` for each
+* :func:`theorem1_table`: :func:`mergestudy.studies.theorem1.check_theorem1` for each
   shield, with lesson 05's settings by default (random policy, medium density,
   100 states, 8 rollouts, gamma = 0.99, seed 0), and the fraction per situation.
 
@@ -26,7 +26,8 @@ from mergelab.training.checkpoint import atomic_write_json
 from mergelab.training.evaluation import evaluate
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.sim.shield_names import PREDICTORS, SHIELDS
-from mergelab.sim.theorem1 import check_theorem1, wilson_interval
+from mergelab.core.intervals import wilson_interval
+from mergestudy.studies.theorem1 import check_theorem1
 
 COLLISION_SHIELDS = ("none", *SHIELDS)
 """No shield and every shield, compared by collisions."""

@@ -7,8 +7,8 @@ so whether it holds is a property of the rules, the predictor, the traffic and t
 policy that follows. :func:`check_theorem1` measures it: it samples states where a
 shield intervenes, takes the raw and the safe action there, follows the same
 shielded policy to the end of the episode several times, and compares the mean
-discounted costs; :func:`wilson_interval` gives the interval of the fraction of
-states where the claim holds.
+discounted costs; :func:`mergelab.core.intervals.wilson_interval` gives the interval of the
+fraction of states where the claim holds.
 
 Any shield of the simulation layer can be checked: the paper's rules
 (:class:`mergelab.sim.shield.ShieldWrapper` with the ``mpc`` or ``simple``
@@ -252,4 +252,4 @@ def _draw_state(env_fn, wrap, policy, ep_seed: int, max_steps: int, rng: np.rand
     return (raws, *hits[int(rng.integers(len(hits)))])
 
 
-__all__ = ["Theorem1Result", "Theorem1State", "check_theorem1", "wilson_interval"]
+__all__ = ["Theorem1Result", "Theorem1State", "check_theorem1"]
