@@ -74,3 +74,20 @@ def test_bad_options_are_one_line_errors_before_any_run(argv, text, tmp_path, ca
     assert main(["bench", "pass", *argv]) == 2
     err = capsys.readouterr().err
     assert text in err and len(err.strip().splitlines()) == 1
+
+
+def test_lesson_06s_own_run_uses_the_levers_the_committed_benchmark_measured():
+    """The cell that trains the learner's own run sets the async collection and the batch size of the
+    committed ``bench_pass.json``'s async runs, and leaves the checks' early stop at its default (on)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    bench = json.loads((root / "data" / "speed" / "bench_pass.json").read_text())
+    nb = json.loads((root / "lessons" / "06_lagrangian_sacd.ipynb").read_text(encoding="utf-8"))
+    (cell,) = [c for c in nb["cells"] if c["cell_type"] == "code" and "until_pass=True" in "".join(c["source"])]
+    src = "".join(cell["source"])
+    assert 'collect="async"' in src and "pass_stop_early" not in src
+    m = re.search(r'agent=\{"batch_size": (\d+),', src)
+    assert m and {"batch_size": int(m.group(1))} == bench["settings"]["async_agent"]
+    assert bench["settings"]["async_stop_early"] is True and bench["async"]["missed_cap"] == 0

@@ -663,7 +663,8 @@ QUOTES: list[Quote] = [
         (L01, "Computing: about 50 s"), (L01, "about 15 s);"), (L02, "Computing: about 10 s"),
         (L03, "Computing: about 15 s"), (L04, "Computing: about 15 s"), (L04, "about 12 s with the fast mode"),
         (L05, "about 10 s)"), (L05, "(about 20 s)"), (L06, "(about 30 s)"), (L06, "(about 20 s fast)"),
-        (L06, "in about 30 s"), (L07, "Computing: about 1.5 minutes"), (L07, "about 40 s with"))),
+        (L06, "in about 30 s"), (L06, "and about 20 s to compare it"), (L06, "about 20 s for 400 scenes"),
+        (L07, "Computing: about 1.5 minutes"), (L07, "about 40 s with"))),
     Quote(L01, "80 m before the merge zone", "constant", value=lambda: _geometry("ramp_length"), fmt="g",
           reason="the scenario's geometry, mergelab.sim.env.Geometry"),
     Quote(L01, "a 70 m acceleration lane", "constant", value=lambda: _geometry("merge_length"), fmt="g",
@@ -819,10 +820,17 @@ QUOTES: list[Quote] = [
     # -- lesson 08 (edited elsewhere: its quotes only read it)
     Quote(L08, "about 1 minute for \"Run all\" with", "non-result",
           reason="an estimate of the lesson's running time, for the reader"),
-    Quote(L08, "(at most about 11 minutes on two cores)", value=lambda: _bench_pass_minutes("longest async"), fmt="d"),
+    Quote(L08, "(at most about 11 minutes on two cores)",
+          value=lambda: _bench_pass_minutes("longest async", "bench_pass_async.json"), fmt="d"),
     Quote(L08, "its evaluation (about 2 minutes)", "non-result",
           reason="an estimate of the 1000-scene evaluation's running time, for the reader"),
-    Quote(L06, "(a median of about 6 minutes to the pass mark on two cores", value=lambda: _bench_pass_minutes("async"),
+    Quote(L06, "a **minibatch of 128 transitions** where the paper's Table III takes 256", "constant",
+          value=lambda: [_json("speed/bench_pass.json")["settings"]["async_agent"]["batch_size"],
+                         _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size], fmt="d",
+          reason="the levers' benchmark's async batch size (the cell's) and SACDConfig's default (the paper's)"),
+    Quote(L06, "the median run reached the pass mark in 0.54 times the wall time",
+          value=lambda: _json("speed/bench_pass.json")["ratio_run_wall_time"], fmt=".2f"),
+    Quote(L06, "(a median of about 4 minutes to the pass mark on two cores", value=lambda: _bench_pass_minutes("async"),
           fmt="d"),
     Quote(L08, "a risk preference, 0–100 %", "constant", value=lambda: [_const("mergelab.core.fuzzy", "RISK").low,
                                                    _const("mergelab.core.fuzzy", "RISK").high],
@@ -1098,8 +1106,22 @@ QUOTES: list[Quote] = [
       for text in ("| 2 s |", "| 11 s (two training runs beside it) |", "| 21 s (two training runs beside it) |")),
     Quote(MODELLING_MD, "median run took 22 500 steps to the pass against 20 000 with the loop, and 1 of the 5 seeds did not "
           "pass within 50 000 steps; a step took 0.71 times the loop's wall time, and the median run 0.89 times",
-          value=lambda: _bench_pass_reading(), fmt=[lambda v: f"{v:,.0f}".replace(",", " ")] * 2 + ["d", "d"]
+          value=lambda: _bench_pass_reading("bench_pass_async.json"),
+          fmt=[lambda v: f"{v:,.0f}".replace(",", " ")] * 2 + ["d", "d"]
           + [lambda v: f"{v:,.0f}".replace(",", " ")] + [".2f", ".2f"]),
+    Quote(MODELLING_MD, "a step took 0.42 times the loop's wall time, the median run took 22 500 steps to the pass "
+          "against 20 000, and the median run 0.54 times the loop's wall time (255.1 s against 471.5 s)",
+          value=lambda: _levers_reading(),
+          fmt=[".2f", lambda v: f"{v:,.0f}".replace(",", " "), lambda v: f"{v:,.0f}".replace(",", " "), ".2f",
+               ".1f", ".1f"]),
+    Quote(MODELLING_MD, "short of the 0.5 aimed at", "non-result",
+          reason="the goal for the learner's own run, a choice of the project, not a measurement"),
+    Quote(MODELLING_MD, "A minibatch of 128 where the paper's Table III takes 256", "constant",
+          value=lambda: [_json("speed/bench_pass.json")["settings"]["async_agent"]["batch_size"],
+                         _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size], fmt="d",
+          reason="the levers' benchmark's async batch size and SACDConfig's default (the paper's)"),
+    Quote(MODELLING_MD, "and 64, which halves it again", "non-result",
+          reason="the pilot's batch size, an input (data/speed/README.md has its update time)"),
     Quote(MODELLING_MD, "the update takes about 13 ms of CPU", value=lambda: _bench_train()[0], fmt=".0f"),
     Quote(MODELLING_MD, "about 6 ms", value=lambda: _bench_train()[1], fmt=".0f"),
     Quote(MODELLING_MD, "(100 updates of about 13 ms, about 1.3 s)",
@@ -1140,20 +1162,21 @@ def _late_training_cost():
     return [min(med), max(med)]
 
 
-def _bench_pass_minutes(which: str) -> int:
-    """From the committed ``mergelab bench pass`` report: the median run wall time of ``"async"`` or
-    ``"sync"``, or the ``"longest async"`` run's (a run to its cap), in whole minutes."""
-    bench = _json("speed/bench_pass.json")
+def _bench_pass_minutes(which: str, report: str = "bench_pass.json") -> int:
+    """From a committed ``mergelab bench pass`` report (data/speed/``report``): the median run wall time of
+    ``"async"`` or ``"sync"``, or the ``"longest async"`` run's (a run to its cap), in whole minutes."""
+    bench = _json(f"speed/{report}")
     if which == "longest async":
         return round(max(r["run_wall_time"] for r in bench["runs"] if r["collect"] == "async") / 60)
     return round(bench[which]["median_run_wall_time"] / 60)
 
 
-def _bench_pass_reading():
-    """From the committed ``mergelab bench pass`` report: the median steps to the pass (async, sync), the
-    async runs that missed the cap and the seeds, the cap, the wall time per environment step of async over
-    sync on the seeds that passed in both modes, and the ratio of the median run wall times."""
-    bench = _json("speed/bench_pass.json")
+def _bench_pass_reading(report: str = "bench_pass.json"):
+    """From a committed ``mergelab bench pass`` report (data/speed/``report``): the median steps to the pass
+    (async, sync), the async runs that missed the cap and the seeds, the cap, the wall time per environment
+    step of async over sync on the seeds that passed in both modes, and the ratio of the median run wall
+    times."""
+    bench = _json(f"speed/{report}")
     both = {r["seed"] for r in bench["runs"]} - {r["seed"] for r in bench["runs"] if not r["passed"]}
     per_step = {m: sum(r["run_wall_time"] for r in bench["runs"] if r["collect"] == m and r["seed"] in both)
                 / sum(r["env_steps"] for r in bench["runs"] if r["collect"] == m and r["seed"] in both)
@@ -1161,6 +1184,17 @@ def _bench_pass_reading():
     return [bench["async"]["median_env_steps_to_pass"], bench["sync"]["median_env_steps_to_pass"],
             bench["async"]["missed_cap"], bench["async"]["seeds"], bench["settings"]["cap"],
             per_step["async"] / per_step["sync"], bench["ratio_run_wall_time"]]
+
+
+def _levers_reading():
+    """From the levers' ``mergelab bench pass`` report (data/speed/bench_pass.json): the wall time per step of
+    async over sync (all seeds passed in both), the median steps to the pass (async, sync), the ratio of the
+    median run wall times, and the two medians [s]."""
+    reading = _bench_pass_reading("bench_pass.json")
+    bench = _json("speed/bench_pass.json")
+    assert bench["async"]["missed_cap"] == bench["sync"]["missed_cap"] == 0
+    return [reading[5], reading[0], reading[1], reading[6], bench["async"]["median_run_wall_time"],
+            bench["sync"]["median_run_wall_time"]]
 
 
 def _bench_train():
