@@ -825,8 +825,7 @@ QUOTES: list[Quote] = [
     Quote(L08, "its evaluation (about 2 minutes)", "non-result",
           reason="an estimate of the 1000-scene evaluation's running time, for the reader"),
     Quote(L06, "a **minibatch of 128 transitions** where the paper's Table III takes 256", "constant",
-          value=lambda: [_json("speed/bench_pass.json")["settings"]["async_agent"]["batch_size"],
-                         _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size], fmt="d",
+          value=lambda: _batches(), fmt="d",
           reason="the levers' benchmark's async batch size (the cell's) and SACDConfig's default (the paper's)"),
     Quote(L06, "the median run reached the pass mark in 0.54 times the wall time",
           value=lambda: _json("speed/bench_pass.json")["ratio_run_wall_time"], fmt=".2f"),
@@ -1116,10 +1115,8 @@ QUOTES: list[Quote] = [
                ".1f", ".1f"]),
     Quote(MODELLING_MD, "short of the 0.5 aimed at", "non-result",
           reason="the goal for the learner's own run, a choice of the project, not a measurement"),
-    Quote(MODELLING_MD, "A minibatch of 128 where the paper's Table III takes 256", "constant",
-          value=lambda: [_json("speed/bench_pass.json")["settings"]["async_agent"]["batch_size"],
-                         _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size], fmt="d",
-          reason="the levers' benchmark's async batch size and SACDConfig's default (the paper's)"),
+    Quote(MODELLING_MD, "A minibatch of 128 where the paper's Table III takes 256", "constant", value=lambda: _batches(),
+          fmt="d", reason="the levers' benchmark's async batch size and SACDConfig's default (the paper's)"),
     Quote(MODELLING_MD, "and 64, which halves it again", "non-result",
           reason="the pilot's batch size, an input (data/speed/README.md has its update time)"),
     Quote(MODELLING_MD, "the update takes about 13 ms of CPU", value=lambda: _bench_train()[0], fmt=".0f"),
@@ -1184,6 +1181,12 @@ def _bench_pass_reading(report: str = "bench_pass.json"):
     return [bench["async"]["median_env_steps_to_pass"], bench["sync"]["median_env_steps_to_pass"],
             bench["async"]["missed_cap"], bench["async"]["seeds"], bench["settings"]["cap"],
             per_step["async"] / per_step["sync"], bench["ratio_run_wall_time"]]
+
+
+def _batches() -> list[int]:
+    """The batch size of the levers' benchmark's async runs (data/speed/bench_pass.json) and SACDConfig's default."""
+    return [_json("speed/bench_pass.json")["settings"]["async_agent"]["batch_size"],
+            _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size]
 
 
 def _levers_reading():
