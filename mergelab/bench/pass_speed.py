@@ -81,7 +81,8 @@ def configs(algo: str = "sacd-lag-tm", seeds: int = 5, cap: int = 50_000, every:
             out.append((seed, mode, TrainConfig(
                 algo=algo, steps=cap, seed=seed, threads=threads, env=dict(env or {}),
                 agent={**(agent or {}), **((async_agent or {}) if mode == "async" else {})},
-                pass_stop_early=bool(async_stop_early) and mode == "async", collect=mode, block_steps=block_steps, until_pass=True, pass_every=every,
+                pass_stop_early=bool(async_stop_early) and mode == "async", collect=mode, block_steps=block_steps,
+                until_pass=True, pass_every=every,
                 pass_episodes=eval_episodes, pass_confirm_episodes=confirm_episodes, pass_verdict_lag=verdict_lag,
                 epoch_steps=min(1_000, cap), checkpoint_every=cap)))
     return out
@@ -124,6 +125,11 @@ def summarise(runs: list[dict]) -> dict:
     s, a = out["sync"]["median_wall_time_to_pass"], out["async"]["median_wall_time_to_pass"]
     out["ratio_wall_time_to_pass"] = a / s if s and a else None
     return out
+
+
+def _as_json(hyperparameters: dict) -> dict:
+    """Hyperparameters as the report stores them (tuples as lists)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in hyperparameters.items()}
 
 
 def _fmt(x, unit: str = "") -> str:
@@ -183,9 +189,7 @@ def run(args) -> int:
               "settings": {"algo": args.algo, "seeds": args.seeds, "cap": args.cap, "every": args.every,
                            "eval_episodes": args.eval_episodes, "confirm_episodes": args.confirm_episodes,
                            "block_steps": args.block_steps, "verdict_lag": args.verdict_lag,
-                           "agent": {k: list(v) if isinstance(v, tuple) else v for k, v in agent.items()},
-                           "async_agent": {k: list(v) if isinstance(v, tuple) else v
-                                           for k, v in async_agent.items()},
+                           "agent": _as_json(agent), "async_agent": _as_json(async_agent),
                            "async_stop_early": args.async_stop_early, "env": env},
               "runs": runs, **summary}
     C.make_parent(out)

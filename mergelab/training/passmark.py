@@ -358,26 +358,18 @@ class PassMarkStop:
     def _verdict(self, check: Check, part: str, interrupted) -> dict | None:
         """The verdict on ``part`` of ``check``: evaluated here (sync) or gathered from the pool (async)."""
         jobs = self._chunks(check, part)
-        if self.pool is None:
-            results = {}
-            for key, base, n in jobs:
+        results = {} if self.pool is None else self.pool.results
+        self._submit(check, part)
+        while (gathered := self._gather(check, part, results)) is None:
+            key, base, n = next(job for job in jobs if job[0] not in results)  # the first chunk still needed
+            if self.pool is None:
                 if interrupted():
                     return None
                 t0 = time.perf_counter()
-                rows = self._evaluate_here(check.policy, base, n)
-                results[key] = (rows, time.perf_counter() - t0)
-                gathered = self._gather(check, part, results)
-                if gathered is not None:
-                    return gathered["verdict"]
-            raise AssertionError("every chunk ran and no verdict")  # pragma: no cover
-        self._submit(check, part)
-        while True:
-            gathered = self._gather(check, part, self.pool.results)
-            if gathered is not None:
-                return self._take_verdict(gathered)
-            missing = [key for key, _, _ in jobs if key not in self.pool.results]
-            if not self.pool.wait(missing[:1], interrupted):
+                results[key] = (self._evaluate_here(check.policy, base, n), time.perf_counter() - t0)
+            elif not self.pool.wait([key], interrupted):
                 return None
+        return gathered["verdict"] if self.pool is None else self._take_verdict(gathered)
 
     def _take_verdict(self, gathered: dict) -> dict:
         """Take a gathered verdict's chunks out of the pool and cancel those it did not need."""
@@ -408,18 +400,17 @@ class PassMarkStop:
         """Take in finished chunks (one evaluation process at work) and confirm a check that passed at once."""
         self.pool.poll(busy_max=1)
         for check in self.pending:
-            if check.check is None:
-                self._submit(check, "check")  # again after a resume
-            if check.check is None:
-                gathered = self._gather(check, "check", self.pool.results)
-                if gathered is not None:
-                    check.check = self._take_verdict(gathered)
+            self._take_in(check, "check")
             if check.check is not None and check.check["passed"]:
-                self._submit(check, "confirm")
-                if check.confirm is None:
-                    gathered = self._gather(check, "confirm", self.pool.results)
-                    if gathered is not None:
-                        check.confirm = self._take_verdict(gathered)
+                self._take_in(check, "confirm")
+
+    def _take_in(self, check: Check, part: str) -> None:
+        """Submit ``part`` of ``check`` (again after a resume) and, if its verdict can be gathered, keep it."""
+        if getattr(check, part) is None:
+            self._submit(check, part)
+            gathered = self._gather(check, part, self.pool.results)
+            if gathered is not None:
+                setattr(check, part, self._take_verdict(gathered))
 
     # ------------------------------------------------------------ files and state
     def summary(self) -> dict:
