@@ -66,6 +66,7 @@ def test_a_missed_cap_counts_as_slower_than_every_pass():
     (["--block-steps", "0"], "--block-steps 0"), (["--verdict-lag", "0"], "--verdict-lag 0"),
     (["--threads", "0"], "--threads 0"), (["--config", "batch_size=0"], "batch_size=0"),
     (["--async-config", "batch_size=0"], "batch_size=0"), (["--async-config", "env.vehicles_count=3"], "--async-config"),
+    (["--async-config", "update_precision=half"], "update_precision='half'; expected one of"),
     (["--json", "{dir}"], "--json"),
 ])
 def test_bad_options_are_one_line_errors_before_any_run(argv, text, tmp_path, capsys, monkeypatch):
@@ -88,6 +89,7 @@ def test_lesson_06s_own_run_uses_the_levers_the_committed_benchmark_measured():
     (cell,) = [c for c in nb["cells"] if c["cell_type"] == "code" and "until_pass=True" in "".join(c["source"])]
     src = "".join(cell["source"])
     assert 'collect="async"' in src and "pass_stop_early" not in src
-    m = re.search(r'agent=\{"batch_size": (\d+),', src)
-    assert m and {"batch_size": int(m.group(1))} == bench["settings"]["async_agent"]
+    m = re.search(r'agent=\{"batch_size": (\d+), "update_precision": PRECISION,', src)
+    assert m and 'PRECISION = "bfloat16" if bfloat16_is_faster() else "float32"' in src
+    assert {"batch_size": int(m.group(1)), "update_precision": "bfloat16"} == bench["settings"]["async_agent"]
     assert bench["settings"]["async_stop_early"] is True and bench["async"]["missed_cap"] == 0

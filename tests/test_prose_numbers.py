@@ -824,7 +824,7 @@ QUOTES: list[Quote] = [
           value=lambda: _bench_pass_minutes("longest async", "bench_pass_async.json"), fmt="d"),
     Quote(L08, "its evaluation (about 2 minutes)", "non-result",
           reason="an estimate of the 1000-scene evaluation's running time, for the reader"),
-    Quote(L06, "a **minibatch of 128 transitions** where the paper's Table III takes 256", "constant",
+    Quote(L06, "a **minibatch of 128** where the paper's Table III takes 256", "constant",
           value=lambda: _batches(), fmt="d",
           reason="the levers' benchmark's async batch size (the cell's) and SACDConfig's default (the paper's)"),
     Quote(L06, "the median run reached the pass mark in 0.54 times the wall time",

@@ -79,7 +79,10 @@ checkpoints keep their format), **one** Polyak update of all target parameters, 
 **one** read-out of the statistics. Running the networks as one batched ensemble
 (stacked weights, ``vmap``, a shared wide first layer) measured no faster than the
 separate ``(256 x 256)`` products, which already run near the machine's
-matrix-product throughput.
+matrix-product throughput. What is left is the precision of those products:
+``update_precision="bfloat16"`` (ours, off by default) runs the update's hidden layers in
+bfloat16 under torch's autocast, the output layers, losses, weights and Adam in float32;
+on a CPU with bfloat16 instructions an update then costs about half.
 """
 
 from __future__ import annotations
@@ -108,6 +111,7 @@ from mergelab.agents.replay import Batch, NStepReplayBuffer
 from mergelab.agents.sacd_config import (  # noqa: F401 (re-exported)
     LAMBDA_COST_ESTIMATES,
     STORED_ACTIONS,
+    UPDATE_PRECISIONS,
     SACDConfig,
 )
 
@@ -255,11 +259,13 @@ class SACD:
         """
         cfg, lagrange = self.config, self.lagrange
         constrained = lagrange is not None
-        if self.losses is None:
-            losses, neg_entropy, qc_i = _losses(self, batch)
-        else:
-            losses = check_loss_dict(self.losses(self, batch), self.losses, loss_names(constrained))
-            neg_entropy, qc_i = _diagnostics(self, batch)
+        # bfloat16: the forward passes' hidden layers multiply in bfloat16, the rest stays float32
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=cfg.update_precision == "bfloat16"):
+            if self.losses is None:
+                losses, neg_entropy, qc_i = _losses(self, batch)
+            else:
+                losses = check_loss_dict(self.losses(self, batch), self.losses, loss_names(constrained))
+                neg_entropy, qc_i = _diagnostics(self, batch)
         values = torch.stack([loss.detach() for loss in losses.values()])
         if not bool(torch.isfinite(values).all()):  # before anything changes
             name, value = next((n, v) for n, v in zip(losses, values.tolist()) if not math.isfinite(v))

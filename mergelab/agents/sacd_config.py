@@ -16,6 +16,8 @@ LAMBDA_COST_ESTIMATES = ("policy", "batch", "episode")
 """What the multiplier compares with eta (:attr:`SACDConfig.lambda_cost_estimate`)."""
 STORED_ACTIONS = ("executed", "proposed")
 """Which action of a shielded step the buffer stores (:attr:`SACDConfig.stored_action`)."""
+UPDATE_PRECISIONS = ("float32", "bfloat16")
+"""The precisions of an update's hidden-layer products (:attr:`SACDConfig.update_precision`)."""
 
 
 @dataclass
@@ -115,6 +117,15 @@ class SACDConfig:
     own ``a_raw``, with the transition the shield made of it) *(ours, off by default; see the
     paper notes of :mod:`mergelab.agents.sacd`)*. Without a shield both are the same action."""
 
+    update_precision: str = "float32"
+    """The precision of the hidden layers' matrix products in an update: ``"float32"`` (default, every
+    committed run) or ``"bfloat16"`` *(ours, a speed lever)*: the update's forward passes run under torch's
+    autocast, so the hidden layers multiply in bfloat16 (8 bits of mantissa) while the output layers, the
+    losses, their gradients' accumulation into the float32 weights and Adam stay float32; acting and
+    evaluating stay float32 throughout. On a CPU with bfloat16 instructions (AVX512-BF16 or AMX) an
+    update costs about half (``mergelab bench train --update-precision bfloat16``); on one without them it
+    can cost more (:func:`~mergelab.agents.networks.bfloat16_is_faster` measures it)."""
+
     device: str = "cpu"
     """Torch device of the networks."""
 
@@ -141,8 +152,10 @@ class SACDConfig:
         self.learning_starts = check_integer("learning_starts", self.learning_starts, 0)
         if self.stored_action not in STORED_ACTIONS:
             raise ValueError(f"stored_action={self.stored_action!r}; expected one of {STORED_ACTIONS}")
+        if self.update_precision not in UPDATE_PRECISIONS:
+            raise ValueError(f"update_precision={self.update_precision!r}; expected one of {UPDATE_PRECISIONS}")
         if self.max_grad_norm is not None:
             check_number("max_grad_norm", self.max_grad_norm, 1e-12, expected="None or a finite number > 0")
 
 
-__all__ = ["LAMBDA_COST_ESTIMATES", "STORED_ACTIONS", "SACDConfig"]
+__all__ = ["LAMBDA_COST_ESTIMATES", "STORED_ACTIONS", "UPDATE_PRECISIONS", "SACDConfig"]

@@ -28,6 +28,7 @@ import numpy as np
 
 
 def register(subparsers) -> None:
+    from mergelab.agents.sacd_config import UPDATE_PRECISIONS
     from mergelab.ui.deferred import DeferredChoices
 
     p = subparsers.add_parser(
@@ -41,12 +42,16 @@ def register(subparsers) -> None:
     p.add_argument("--batch-size", type=int, default=256, help="minibatch (default 256, the paper's)")
     p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256, the paper's)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--update-precision", choices=UPDATE_PRECISIONS, default="float32",
+                   help="precision of the update's hidden-layer products (default float32; the bound stays "
+                        "float32's)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
 
 def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, updates: int = 50,
-            batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0) -> dict:
+            batch_size: int = 256, hidden: tuple[int, ...] = (256, 256), threads: int = 1, seed: int = 0,
+            update_precision: str = "float32") -> dict:
     """Run the benchmark; returns the rates [decisions/s], ratio, update latency [s] and settings."""
     from mergelab.bench.update_cost import compute_bound, time_updates
     from mergelab.bench.env_speed import decisions_per_second
@@ -63,7 +68,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
         raise ValueError(f"algo={algo!r}; expected one of {sacd_methods()} (the SACD update is what is timed)")
     config = TrainConfig(algo=algo, steps=10**9, seed=seed, threads=threads,
                          agent={"hidden_sizes": tuple(hidden), "batch_size": batch_size,
-                               "learning_starts": batch_size})
+                               "learning_starts": batch_size, "update_precision": update_precision})
     trainer = Trainer(config, out=None)
     bare = make_env(config.density)
     shielded = make_env(config.density, shield=trainer.method.shield) if trainer.method.shield else None
@@ -86,7 +91,7 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
             "update_p95_s": timing["update_wall_p95"], "hours_per_100k": 1e5 / med["training"] / 3600,
             "update_timing": timing, "compute_bound": bound,
             "algo": algo, "shield": trainer.method.shield, "hidden": tuple(hidden), "batch_size": batch_size,
-            "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
+            "update_precision": update_precision, "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
             / agent.config.update_every, "rounds": rates}
 
 
@@ -96,8 +101,9 @@ def run(args) -> int:
     except ValueError:
         raise ValueError(f"--hidden {args.hidden!r}; expected comma-separated widths like 256,256") from None
     res = measure(args.algo, args.decisions, args.rounds, args.updates, args.batch_size, hidden, args.threads,
-                  args.seed)
+                  args.seed, args.update_precision)
     print(f"{res['algo']} (shield {res['shield']}), networks {res['hidden']}, batch {res['batch_size']}, "
+          f"{res['update_precision']} hidden-layer products, "
           f"{res['threads']} torch thread(s), {res['gradient_steps_per_decision']:g} update(s) per decision")
     print(f"environment only:        {res['env']:8.1f} decisions/s")
     if res["env+shield"] is not None:
