@@ -28,6 +28,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import pytest
+import torch
 
 import mergelab
 from mergestudy.reports import prose_numbers as P
@@ -827,7 +828,7 @@ QUOTES: list[Quote] = [
     Quote(L06, "a **minibatch of 128** where the paper's Table III takes 256", "constant",
           value=lambda: _batches(), fmt="d",
           reason="the levers' benchmark's async batch size (the cell's) and SACDConfig's default (the paper's)"),
-    Quote(L06, "the median run reached the pass mark in 0.54 times the wall time",
+    Quote(L06, "the median run reached the pass mark in 0.53 times the wall time",
           value=lambda: _json("speed/bench_pass.json")["ratio_run_wall_time"], fmt=".2f"),
     Quote(L06, "(a median of about 4 minutes to the pass mark on two cores", value=lambda: _bench_pass_minutes("async"),
           fmt="d"),
@@ -996,6 +997,11 @@ QUOTES: list[Quote] = [
         ("with 1.0, the entropy bonus (up to log 5 = 1.6 per step)", lambda: ["1.0", 5, round(math.log(5), 1)],
          "log |A| for the five actions"),
         ("(+0.1 / -0.5)", lambda: [_reward("speed_bonus"), _reward("speed_penalty")], "r_v, RewardParams"),
+        ("multiply in bfloat16 (8 bits of mantissa)", lambda: 1 - math.log2(torch.finfo(torch.bfloat16).eps),
+         "bfloat16's precision: 7 stored mantissa bits and the implicit one"),
+        ("bfloat16 rounds a Q value between 16 and 32 to a multiple of 0.125, more than a step's reward of +0.1",
+         lambda: [16, 32, 16 * torch.finfo(torch.bfloat16).eps, _reward("speed_bonus")],
+         "bfloat16's spacing on [16, 32) and r_v's bonus, RewardParams"),
         ("episode cost < 0.5", lambda: _const("mergelab.core.costs", "SUCCESS_MAX_COST"), "SUCCESS_MAX_COST"),
         ("150 m after the start, and the goal lies only 30 m",
          lambda: [_geometry("ramp_length") + _geometry("merge_length"), _geometry("goal_past_merge")], "Geometry"),
@@ -1108,11 +1114,14 @@ QUOTES: list[Quote] = [
           value=lambda: _bench_pass_reading("bench_pass_async.json"),
           fmt=[lambda v: f"{v:,.0f}".replace(",", " ")] * 2 + ["d", "d"]
           + [lambda v: f"{v:,.0f}".replace(",", " ")] + [".2f", ".2f"]),
-    Quote(MODELLING_MD, "a step took 0.42 times the loop's wall time, the median run took 22 500 steps to the pass "
-          "against 20 000, and the median run 0.54 times the loop's wall time (255.1 s against 471.5 s)",
-          value=lambda: _levers_reading(),
-          fmt=[".2f", lambda v: f"{v:,.0f}".replace(",", " "), lambda v: f"{v:,.0f}".replace(",", " "), ".2f",
-               ".1f", ".1f"]),
+    *(Quote(MODELLING_MD, text, value=lambda report=report: _levers_reading(report),
+            fmt=[".2f", lambda v: f"{v:,.0f}".replace(",", " "), lambda v: f"{v:,.0f}".replace(",", " "), ".2f",
+                 ".1f", ".1f"]) for text, report in (
+        ("a step took 0.42 times the loop's wall time, the median run took 22 500 steps to the pass "
+         "against 20 000, and the median run 0.54 times the loop's wall time (255.1 s against 471.5 s)",
+         "bench_pass_batch128.json"),
+        ("a step took 0.41 times the loop's wall time, the median run took 25 000 steps to the pass against "
+         "20 000, and the median run 0.53 times the loop's wall time (234.5 s against 440.2 s)", "bench_pass.json"))),
     Quote(MODELLING_MD, "short of the 0.5 aimed at", "non-result",
           reason="the goal for the learner's own run, a choice of the project, not a measurement"),
     Quote(MODELLING_MD, "A minibatch of 128 where the paper's Table III takes 256", "constant", value=lambda: _batches(),
@@ -1189,12 +1198,12 @@ def _batches() -> list[int]:
             _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size]
 
 
-def _levers_reading():
-    """From the levers' ``mergelab bench pass`` report (data/speed/bench_pass.json): the wall time per step of
+def _levers_reading(report: str = "bench_pass.json"):
+    """From a levers' ``mergelab bench pass`` report (data/speed/``report``): the wall time per step of
     async over sync (all seeds passed in both), the median steps to the pass (async, sync), the ratio of the
     median run wall times, and the two medians [s]."""
-    reading = _bench_pass_reading("bench_pass.json")
-    bench = _json("speed/bench_pass.json")
+    reading = _bench_pass_reading(report)
+    bench = _json(f"speed/{report}")
     assert bench["async"]["missed_cap"] == bench["sync"]["missed_cap"] == 0
     return [reading[5], reading[0], reading[1], reading[6], bench["async"]["median_run_wall_time"],
             bench["sync"]["median_run_wall_time"]]

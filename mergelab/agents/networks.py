@@ -48,7 +48,7 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int] = DEFAULT_HIDDEN) -> nn
 
 def forward(body: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
     """``body(x)``; under a CPU autocast, the hidden layers in the autocast's precision and the output
-    layer in float32 (a Q value near 20 would otherwise be rounded to a multiple of 0.125)."""
+    layer in float32 (bfloat16 would round a Q value between 16 and 32 to a multiple of 0.125)."""
     if not torch.is_autocast_enabled("cpu"):
         return body(x)
     *hidden, out = body
