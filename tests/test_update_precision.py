@@ -9,9 +9,10 @@ import pytest
 import torch
 
 from mergelab.agents import SACD, SACDConfig
-from mergelab.agents.networks import QNetwork, bfloat16_is_faster, forward
+from mergelab.agents.networks import QNetwork, forward
 from mergelab.agents.risk import RiskConditionedSACD
 from mergelab.agents.sacd import sacd_losses
+from mergelab.bench.update_cost import bfloat16_is_faster
 from mergelab.training.config import TrainConfig
 
 from test_sacd_update import FAST, N_ACTIONS, OBS_DIM, batch
@@ -107,4 +108,4 @@ def test_an_unknown_precision_is_refused_with_the_key_and_the_choices():
 
 
 def test_bfloat16_is_faster_answers_with_a_bool():
-    assert isinstance(bfloat16_is_faster(batch=16, width=32, repeats=2), bool)
+    assert isinstance(bfloat16_is_faster(n=32, repeats=2), bool)

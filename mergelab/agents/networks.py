@@ -9,14 +9,13 @@ Both heads map a flat observation to one number per discrete action:
 
 docs/modelling.md#sacd: two hidden layers of 256 units with ReLU, the defaults here.
 
-Under a CPU autocast (a bfloat16 update, :attr:`~mergelab.agents.sacd_config.SACDConfig.update_precision`)
+Under an autocast (a bfloat16 update, :attr:`~mergelab.agents.sacd_config.SACDConfig.update_precision`)
 the hidden layers multiply in bfloat16 and the output layer in float32 (:func:`forward`), so that Q
 values and logits keep float32's resolution; without one, a network is its plain ``nn.Sequential``.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,32 +46,16 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int] = DEFAULT_HIDDEN) -> nn
 
 
 def forward(body: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
-    """``body(x)``; under a CPU autocast, the hidden layers in the autocast's precision and the output
-    layer in float32 (bfloat16 would round a Q value between 16 and 32 to a multiple of 0.125)."""
-    if not torch.is_autocast_enabled("cpu"):
+    """``body(x)``; under an autocast on ``x``'s device, the hidden layers in the autocast's precision and
+    the output layer in float32 (bfloat16 would round a Q value between 16 and 32 to a multiple of 0.125)."""
+    device = x.device.type
+    if not torch.is_autocast_enabled(device):
         return body(x)
     *hidden, out = body
     for layer in hidden:
         x = layer(x)
-    with torch.autocast("cpu", enabled=False):
+    with torch.autocast(device, enabled=False):
         return out(x.float())
-
-
-def bfloat16_is_faster(batch: int = 128, width: int = 256, repeats: int = 20) -> bool:
-    """Whether this CPU multiplies a ``(batch, width) x (width, width)`` product faster in bfloat16 than
-    in float32 (best of ``repeats`` each, after a warm-up): true where it has bfloat16 instructions
-    (AVX512-BF16, AMX), false where bfloat16 is emulated and an update would only get slower."""
-    def best(dtype) -> float:
-        a, w = torch.randn(batch, width, dtype=dtype), torch.randn(width, width, dtype=dtype)
-        torch.mm(a, w)
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            torch.mm(a, w)
-            times.append(time.perf_counter() - t0)
-        return min(times)
-
-    return best(torch.bfloat16) < 0.8 * best(torch.float32)
 
 
 class QNetwork(nn.Module):

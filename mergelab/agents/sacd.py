@@ -82,7 +82,7 @@ separate ``(256 x 256)`` products, which already run near the machine's
 matrix-product throughput. What is left is the precision of those products:
 ``update_precision="bfloat16"`` (ours, off by default) runs the update's hidden layers in
 bfloat16 under torch's autocast, the output layers, losses, weights and Adam in float32;
-on a CPU with bfloat16 instructions an update then costs about half.
+on a CPU with bfloat16 instructions an update then costs less (data/speed/README.md).
 """
 
 from __future__ import annotations

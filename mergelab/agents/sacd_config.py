@@ -123,8 +123,9 @@ class SACDConfig:
     autocast, so the hidden layers multiply in bfloat16 (8 bits of mantissa) while the output layers, the
     losses, their gradients' accumulation into the float32 weights and Adam stay float32; acting and
     evaluating stay float32 throughout. On a CPU with bfloat16 instructions (AVX512-BF16 or AMX) an
-    update costs about half (``mergelab bench train --update-precision bfloat16``); on one without them it
-    can cost more (:func:`~mergelab.agents.networks.bfloat16_is_faster` measures it)."""
+    update costs less, by how much varies with the machine and its load
+    (``mergelab bench train --update-precision bfloat16``); on one without them it can cost more
+    (:func:`~mergelab.bench.update_cost.bfloat16_is_faster` tells which)."""
 
     device: str = "cpu"
     """Torch device of the networks."""

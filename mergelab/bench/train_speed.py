@@ -91,8 +91,8 @@ def measure(algo: str = "sacd-lag-tm", decisions: int = 150, rounds: int = 2, up
             "update_p95_s": timing["update_wall_p95"], "hours_per_100k": 1e5 / med["training"] / 3600,
             "update_timing": timing, "compute_bound": bound,
             "algo": algo, "shield": trainer.method.shield, "hidden": tuple(hidden), "batch_size": batch_size,
-            "update_precision": update_precision, "threads": threads, "gradient_steps_per_decision": agent.config.gradient_steps
-            / agent.config.update_every, "rounds": rates}
+            "update_precision": update_precision, "threads": threads,
+            "gradient_steps_per_decision": agent.config.gradient_steps / agent.config.update_every, "rounds": rates}
 
 
 def run(args) -> int:

@@ -44,14 +44,21 @@ def update_passes(obs_dim: int, n_actions: int, hidden: tuple[int, ...], batch: 
             (f"backward on s: pi, {critics}", k * backward)]
 
 
-def matmul_seconds(n: int = 256, repeats: int = 10, clock=time.thread_time) -> float:
-    """Seconds per ``n x n x n`` float32 matrix product (the mean of ``repeats``, after one)."""
-    a, b = torch.randn(n, n), torch.randn(n, n)
+def matmul_seconds(n: int = 256, repeats: int = 10, clock=time.thread_time, dtype=torch.float32) -> float:
+    """Seconds per ``n x n x n`` matrix product in ``dtype`` (the mean of ``repeats``, after one)."""
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
     torch.mm(a, b)
     t0 = clock()
     for _ in range(repeats):
         torch.mm(a, b)
     return (clock() - t0) / repeats
+
+
+def bfloat16_is_faster(n: int = 256, repeats: int = 20) -> bool:
+    """Whether this CPU multiplies an ``n x n x n`` product at least 1.25 times faster in bfloat16 than in
+    float32 (:func:`matmul_seconds`): true where it has bfloat16 instructions (AVX512-BF16, AMX), false where
+    bfloat16 is emulated and a bfloat16 update (``SACDConfig.update_precision``) would only get slower."""
+    return matmul_seconds(n, repeats, dtype=torch.bfloat16) < 0.8 * matmul_seconds(n, repeats)
 
 
 def time_updates(agent, buffer, batch_size: int, updates: int, block: int = 5) -> dict:
