@@ -213,6 +213,7 @@ def test_the_sync_trainer_refuses_an_async_configuration():
     (["--pass-episodes", "0"], "pass_episodes=0; expected an integer >= 1"),
     (["--pass-confirm-episodes", "-1"], "pass_confirm_episodes=-1; expected an integer >= 1"),
     (["--pass-verdict-lag", "0"], "pass_verdict_lag=0; expected an integer >= 1"),
+    (["--pass-chunk-episodes", "0"], "pass_chunk_episodes=0; expected an integer >= 1"),
     (["--pass-every", str(10**30)], "pass_every=" + str(10**30)),
 ])
 def test_bad_collection_and_pass_options_are_one_line_errors_before_any_work(argv, text, tmp_path, capsys,

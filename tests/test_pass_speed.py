@@ -49,6 +49,9 @@ def test_only_the_async_runs_take_the_levers():
         assert c.pass_stop_early is (mode == "async")
     plan = pass_speed.configs(seeds=1, cap=100, every=50, eval_episodes=1, confirm_episodes=1, async_stop_early=False)
     assert not any(c.pass_stop_early for _, _, c in plan)
+    plan = pass_speed.configs(seeds=2, cap=100, every=50, eval_episodes=1, confirm_episodes=1, async_chunk_episodes=25)
+    assert [(m, c.pass_chunk_episodes) for _, m, c in plan] == [("sync", 50), ("async", 25), ("async", 25),
+                                                                 ("sync", 50)]
 
 
 def test_a_missed_cap_counts_as_slower_than_every_pass():
@@ -64,7 +67,7 @@ def test_a_missed_cap_counts_as_slower_than_every_pass():
     (["--seeds", "0"], "--seeds 0"), (["--cap", "0"], "--cap 0"), (["--every", "-1"], "--every -1"),
     (["--eval-episodes", "0"], "--eval-episodes 0"), (["--confirm-episodes", "0"], "--confirm-episodes 0"),
     (["--block-steps", "0"], "--block-steps 0"), (["--verdict-lag", "0"], "--verdict-lag 0"),
-    (["--threads", "0"], "--threads 0"), (["--config", "batch_size=0"], "batch_size=0"),
+    (["--async-chunk-episodes", "0"], "--async-chunk-episodes 0"), (["--threads", "0"], "--threads 0"), (["--config", "batch_size=0"], "batch_size=0"),
     (["--async-config", "batch_size=0"], "batch_size=0"), (["--async-config", "env.vehicles_count=3"], "--async-config"),
     (["--async-config", "update_precision=half"], "update_precision='half'; expected one of"),
     (["--json", "{dir}"], "--json"),

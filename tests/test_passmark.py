@@ -17,7 +17,7 @@ from mergelab.training.evaluation import load_policy_file
 from mergelab.training.seeds import FINAL_EVAL_SEED_BASE
 from mergelab.training.harness import EVAL_SEED_BASE, REPORT_SEEDS
 from mergelab.training.seeds import PASS_SEED_BASE
-from mergelab.training.passmark import (CHUNK_EPISODES, EvaluationPool, PassMark, check_seed_bases,
+from mergelab.training.passmark import (EvaluationPool, PassMark, check_seed_bases,
                                         chunks, evaluate_chunk)
 from mergelab.training.trainer import TrainConfig, TrainingInterrupted, resume, train
 
@@ -59,9 +59,10 @@ def test_pass_seeds_are_disjoint_from_training_evaluation_and_report_seeds():
     first = [check_seed_bases(j, 100, 400) for j in range(4)]
     assert first[0] == (PASS_SEED_BASE, PASS_SEED_BASE + 100)
     assert all(b[0] == a[1] + 400 for a, b in zip(first, first[1:]))  # every check has scenes of its own
-    assert chunks(PASS_SEED_BASE, 120) == [(PASS_SEED_BASE, 50), (PASS_SEED_BASE + 50, 50),
-                                           (PASS_SEED_BASE + 100, 20)]
-    assert CHUNK_EPISODES == 50
+    assert chunks(PASS_SEED_BASE, 120, 50) == [(PASS_SEED_BASE, 50), (PASS_SEED_BASE + 50, 50),
+                                               (PASS_SEED_BASE + 100, 20)]
+    assert chunks(PASS_SEED_BASE, 60, 25) == [(PASS_SEED_BASE, 25), (PASS_SEED_BASE + 25, 25),
+                                              (PASS_SEED_BASE + 50, 10)]
 
 
 @pytest.mark.parametrize("case, passed", [
@@ -196,13 +197,25 @@ def test_a_pass_is_ruled_out_exactly_when_no_completion_of_the_scenes_could_pass
         mark.ruled_out([scene("s")] * 9, 8)
 
 
+def test_the_chunk_size_changes_no_scene_of_a_check(tmp_path):
+    """Each chunk runs in a fresh environment and each scene depends on its seed only, so checks evaluated in
+    chunks of 2 and of 5 scenes read the same metrics (the chunk size only sets where a check can stop)."""
+    checks = {}
+    for size in (2, 5):
+        run = train(config(steps=2 * EVERY, pass_stop_early=False, pass_chunk_episodes=size), tmp_path / str(size),
+                    quiet=True)
+        checks[size] = [{part: {k: v for k, v in c[part].items() if k != "wall_time"} if c[part] else None
+                         for part in ("check", "confirm")} for c in run.pass_mark["checks"]]
+        assert json.loads((tmp_path / str(size) / "pass.json").read_text())["pass_mark"]["chunk_episodes"] == size
+    assert len(checks[2]) == 2 and checks[2] == checks[5]
+
+
 @pytest.mark.parametrize("collect", ["sync", "async"])
 def test_stopping_a_check_early_gives_the_verdicts_of_every_scene(collect, tmp_path, monkeypatch):
     """Checks of 6 scenes and confirmations of 4 in chunks of 2: a check stops at the first chunk whose
     failures rule a pass out, and the run reaches the same verdicts at the same steps as with every scene."""
-    monkeypatch.setattr(passmark, "CHUNK_EPISODES", 2)
     runs = {early: train(config(collect=collect, pass_episodes=6, pass_confirm_episodes=4, pass_stop_early=early,
-                                steps=750), tmp_path / str(early), quiet=True)
+                                pass_chunk_episodes=2, steps=750), tmp_path / str(early), quiet=True)
             for early in (True, False)}
     checks = {early: r.pass_mark["checks"] for early, r in runs.items()}
     assert [c["passed"] for c in checks[True]] == [c["passed"] for c in checks[False]]

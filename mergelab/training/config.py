@@ -97,6 +97,10 @@ class TrainConfig:
         (:meth:`~mergelab.training.passmark.PassMark.ruled_out`). The verdict is the one every scene would
         give, so the run stops at the same step; only the failed checks cost less. False evaluates every
         scene of every check.
+    pass_chunk_episodes : int
+        Scenes per evaluation chunk of a check: the unit an evaluation process takes, each chunk in a fresh
+        environment, and the unit after which ``pass_stop_early`` looks. Smaller chunks stop a failed check
+        sooner; they cannot change a verdict, only what a failed check costs.
     """
 
     algo: str = "sacd-lag-tm"
@@ -122,6 +126,7 @@ class TrainConfig:
     pass_confirm_episodes: int = 400
     pass_verdict_lag: int = 1_000
     pass_stop_early: bool = True
+    pass_chunk_episodes: int = 50
 
     def __post_init__(self) -> None:
         method = get_method(self.algo)  # raises ValueError listing the names
@@ -150,7 +155,8 @@ class TrainConfig:
         if self.collect == "async" and method.learner != SACD:
             raise ValueError(f"collect='async' needs a SACD method ({', '.join(sacd_methods())}); {self.algo!r} "
                              "collects synchronously only")
-        for name in ("block_steps", "pass_every", "pass_episodes", "pass_confirm_episodes", "pass_verdict_lag"):
+        for name in ("block_steps", "pass_every", "pass_episodes", "pass_confirm_episodes", "pass_verdict_lag",
+                     "pass_chunk_episodes"):
             setattr(self, name, check_integer(name, getattr(self, name), 1, MAX_STEPS,
                                               expected=f"an integer >= 1 and <= {MAX_STEPS}"))
         for name in ("until_pass", "pass_stop_early"):

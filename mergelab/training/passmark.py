@@ -30,7 +30,7 @@ evaluation during training does. An ``async`` run hands each check to two evalua
 and goes on training; a check that passes is confirmed at once, and the learner reads the verdict
 ``pass_verdict_lag`` steps after the check, waiting there if it is not in yet. Either way the verdict on
 a policy depends on its weights and its scenes only (episodes run in fixed chunks of
-:data:`CHUNK_EPISODES`, each in a fresh environment, one torch thread), and the step at which a run stops
+``pass_chunk_episodes`` (50), each in a fresh environment, one torch thread), and the step at which a run stops
 is fixed by the schedule, never by how fast the evaluations were: a run is reproducible. A verdict
 still pending when the run reaches its cap is read at the cap.
 
@@ -61,8 +61,6 @@ from mergelab.training.run_files import PASS_FILE
 from mergelab.training.seeds import PASS_SEED_BASE
 from mergelab.training.workers import POLL_INTERVAL, STOP, Worker, to_numpy, to_torch
 
-CHUNK_EPISODES = 50
-"""Episodes per evaluation chunk: the unit of work an evaluation process takes, each in a fresh environment."""
 EVAL_WORKERS = 2
 """Evaluation processes of an ``async`` run: one works while the learner trains, both while it waits."""
 
@@ -128,9 +126,9 @@ def describe_seeds(every: int, episodes: int, confirm: int) -> str:
             f"i < {episodes}; its confirmation the next {confirm} seeds")
 
 
-def chunks(seed_base: int, episodes: int) -> list[tuple[int, int]]:
-    """``(first seed, episodes)`` of the chunks of :data:`CHUNK_EPISODES` that ``episodes`` are run in."""
-    return [(seed_base + i, min(CHUNK_EPISODES, episodes - i)) for i in range(0, episodes, CHUNK_EPISODES)]
+def chunks(seed_base: int, episodes: int, size: int) -> list[tuple[int, int]]:
+    """``(first seed, episodes)`` of the chunks of ``size`` episodes that ``episodes`` are run in."""
+    return [(seed_base + i, min(size, episodes - i)) for i in range(0, episodes, size)]
 
 
 def evaluate_chunk(policy_state: dict, spec: dict, seed_base: int, episodes: int) -> list[dict]:
@@ -252,7 +250,7 @@ class PassMarkStop:
         self.config, self.out, self.mark = config, out, PASS_MARK
         self.every, self.n, self.m = config.pass_every, config.pass_episodes, config.pass_confirm_episodes
         self.lag = config.pass_verdict_lag if config.collect == "async" else 0
-        self.stop_early = config.pass_stop_early
+        self.stop_early, self.chunk = config.pass_stop_early, config.pass_chunk_episodes
         self.rule = config.cost_limit_rule()
         env = {k: v for k, v in config.env.items() if k in METHOD_ENV_KEYS}  # the method's, as evaluate() keeps
         self.spec = {"density": self.mark.density, "shield": config.shield_name, "env": env or None,
@@ -328,7 +326,7 @@ class PassMarkStop:
     def _chunks(self, check: Check, part: str) -> list[tuple[tuple, int, int]]:
         first = check_seed_bases(check.index, self.n, self.m)[part == "confirm"]
         return [((check.index, part, i), base, n)
-                for i, (base, n) in enumerate(chunks(first, self.n if part == "check" else self.m))]
+                for i, (base, n) in enumerate(chunks(first, self.n if part == "check" else self.m, self.chunk))]
 
     def _judge(self, rows: list[dict], wall: float, planned: int) -> dict:
         etas = [float(r["eta"]) if self.rule is None else self.rule.eta(float(r["rho"])) for r in rows]
@@ -417,7 +415,8 @@ class PassMarkStop:
         """What ``pass.json`` holds."""
         cfg = self.config
         return {"pass_mark": {**self.mark.describe(), "check_episodes": self.n, "confirm_episodes": self.m,
-                              "every": self.every, "seeds": describe_seeds(self.every, self.n, self.m)},
+                              "every": self.every, "seeds": describe_seeds(self.every, self.n, self.m),
+                              "chunk_episodes": self.chunk},
                 "collect": cfg.collect, "verdict_lag": self.lag, "cap": self.cap,
                 "passed": self.passed,
                 "env_steps_to_pass": self.result["env_steps"] if self.result else None,
@@ -479,6 +478,6 @@ def pass_policy_file(policy_file: dict, stop: PassMarkStop) -> dict:
             "wall_time": r["wall_time"], "pass": {k: r[k] for k in ("check", "confirm")}}
 
 
-__all__ = ["CHUNK_EPISODES", "EVAL_WORKERS", "PASS_MARK", "EvaluationPool", "PassMark",
+__all__ = ["EVAL_WORKERS", "PASS_MARK", "EvaluationPool", "PassMark",
            "PassMarkStop", "check_seed_bases", "describe_seeds", "evaluate_chunk", "pass_policy_file"]
 

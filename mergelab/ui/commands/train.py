@@ -71,6 +71,9 @@ def register(subparsers) -> None:
                    help="further scenes that confirm a check that passed (default 400)")
     p.add_argument("--pass-verdict-lag", type=int, metavar="N",
                    help="--collect async: steps after a check at which its verdict is read (default 1000)")
+    p.add_argument("--pass-chunk-episodes", type=int, metavar="K",
+                   help="scenes per evaluation chunk of a check, the unit after which a check can stop early "
+                   "(default 50; smaller stops a failed check sooner, the verdict is the same)")
     p.add_argument("--pass-every-scene", action="store_true",
                    help="run every scene of every check (default: a check stops once its failures or collisions "
                    "rule a pass out; the verdict is the same)")
@@ -90,7 +93,8 @@ def config_from_args(args: argparse.Namespace):
              "checkpoint_every": args.checkpoint_every, "threads": args.threads, "shield": args.shield,
              "eval_every": args.eval_every, "eval_episodes": args.eval_episodes, "collect": args.collect,
              "block_steps": args.block_steps, "pass_every": args.pass_every, "pass_episodes": args.pass_episodes,
-             "pass_confirm_episodes": args.pass_confirm_episodes, "pass_verdict_lag": args.pass_verdict_lag}
+             "pass_confirm_episodes": args.pass_confirm_episodes, "pass_verdict_lag": args.pass_verdict_lag,
+             "pass_chunk_episodes": args.pass_chunk_episodes}
     return TrainConfig(**{k: v for k, v in given.items() if v is not None}, agent=agent, env=env,
                        risk_conditioned=args.risk_conditioned, until_pass=args.until_pass,
                        pass_stop_early=not args.pass_every_scene)
@@ -98,7 +102,7 @@ def config_from_args(args: argparse.Namespace):
 
 RESUME_KEEPS = ("algo", "density", "seed", "cost_limit", "risk", "epoch_steps", "threads", "shield",
                 "eval_every", "eval_episodes", "collect", "block_steps", "pass_every", "pass_episodes",
-                "pass_confirm_episodes", "pass_verdict_lag")
+                "pass_confirm_episodes", "pass_verdict_lag", "pass_chunk_episodes")
 """Options a resumed run takes from its checkpoint (giving them is an error)."""
 
 
