@@ -828,9 +828,11 @@ QUOTES: list[Quote] = [
     Quote(L06, "a **minibatch of 128** where the paper's Table III takes 256", "constant",
           value=lambda: _batches(), fmt="d",
           reason="the levers' benchmark's async batch size (the cell's) and SACDConfig's default (the paper's)"),
-    Quote(L06, "the median run reached the pass mark in 0.53 times the wall time",
+    Quote(L06, "Checks run in chunks of 25 scenes", "constant", value=lambda: _chunks()[:1], fmt="d",
+          reason="the levers' benchmark's async chunk size, which the cell sets"),
+    Quote(L06, "the median run reached the pass mark in 0.44 times the wall time",
           value=lambda: _json("speed/bench_pass.json")["ratio_run_wall_time"], fmt=".2f"),
-    Quote(L06, "(a median of about 4 minutes to the pass mark on two cores", value=lambda: _bench_pass_minutes("async"),
+    Quote(L06, "(a median of about 3 minutes to the pass mark on two cores", value=lambda: _bench_pass_minutes("async"),
           fmt="d"),
     Quote(L08, "a risk preference, 0–100 %", "constant", value=lambda: [_const("mergelab.core.fuzzy", "RISK").low,
                                                    _const("mergelab.core.fuzzy", "RISK").high],
@@ -1121,7 +1123,14 @@ QUOTES: list[Quote] = [
          "against 20 000, and the median run 0.54 times the loop's wall time (255.1 s against 471.5 s)",
          "bench_pass_batch128.json"),
         ("a step took 0.41 times the loop's wall time, the median run took 25 000 steps to the pass against "
-         "20 000, and the median run 0.53 times the loop's wall time (234.5 s against 440.2 s)", "bench_pass.json"))),
+         "20 000, and the median run 0.53 times the loop's wall time (234.5 s against 440.2 s)",
+         "bench_pass_bfloat16.json"),
+        ("a step took 0.34 times the loop's wall time, the median run took 25 000 steps to the pass against "
+         "20 000, and the median run 0.44 times the loop's wall time (190.7 s against 428.5 s)", "bench_pass.json"))),
+    Quote(MODELLING_MD, "in chunks of 25 instead of 50", "constant", value=lambda: _chunks(), fmt="d",
+          reason="the levers' benchmark's async chunk size (the cell's) and TrainConfig's default"),
+    Quote(MODELLING_MD, "within the 0.5 aimed at", "non-result",
+          reason="the goal for the learner's own run, a choice of the project, not a measurement"),
     Quote(MODELLING_MD, "short of the 0.5 aimed at", "non-result",
           reason="the goal for the learner's own run, a choice of the project, not a measurement"),
     Quote(MODELLING_MD, "A minibatch of 128 where the paper's Table III takes 256", "constant", value=lambda: _batches(),
@@ -1196,6 +1205,13 @@ def _batches() -> list[int]:
     """The batch size of the levers' benchmark's async runs (data/speed/bench_pass.json) and SACDConfig's default."""
     return [_json("speed/bench_pass.json")["settings"]["async_agent"]["batch_size"],
             _const("mergelab.agents.sacd_config", "SACDConfig")().batch_size]
+
+
+def _chunks() -> list[int]:
+    """The chunk size of the levers' benchmark's async checks (data/speed/bench_pass.json) and TrainConfig's
+    default."""
+    return [_json("speed/bench_pass.json")["settings"]["async_chunk_episodes"],
+            _const("mergelab.training.config", "TrainConfig").pass_chunk_episodes]
 
 
 def _levers_reading(report: str = "bench_pass.json"):

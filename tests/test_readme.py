@@ -325,13 +325,15 @@ def test_the_readme_says_how_long_training_your_own_takes_as_the_committed_bench
     bench = json.loads((DATA / "speed" / "bench_pass.json").read_text())
     text = " ".join(README.read_text(encoding="utf-8").split())
     m = re.search(r"took a median of about (\d+) minutes over (\d+) seeds with the two-core collection, the "
-                  r"minibatch of (\d+) and the (\w+) products that lesson 06 uses \((\d+) of the (\d+) seeds did not "
-                  r"pass within (\d+) 000 steps\) and about (\d+) minutes with the paper's one-core loop", text)
+                  r"minibatch of (\d+), the (\w+) products and the checks in chunks of (\d+) scenes that lesson 06 "
+                  r"uses \((\d+) of the (\d+) seeds did not pass within (\d+) 000 steps\) and about (\d+) minutes "
+                  r"with the paper's one-core loop", text)
     assert m, "the README's sentence on training your own is missing or reworded"
-    minutes_async, seeds, batch, precision, missed, seeds_again, cap_k, minutes_sync = m.groups()
-    minutes_async, seeds, batch, missed, seeds_again, cap_k, minutes_sync = map(
-        int, (minutes_async, seeds, batch, missed, seeds_again, cap_k, minutes_sync))
+    minutes_async, seeds, batch, precision, chunk, missed, seeds_again, cap_k, minutes_sync = m.groups()
+    minutes_async, seeds, batch, chunk, missed, seeds_again, cap_k, minutes_sync = map(
+        int, (minutes_async, seeds, batch, chunk, missed, seeds_again, cap_k, minutes_sync))
     assert bench["settings"]["async_agent"] == {"batch_size": batch, "update_precision": precision}
+    assert bench["settings"]["async_chunk_episodes"] == chunk
     assert minutes_async == round(bench["async"]["median_run_wall_time"] / 60)
     assert minutes_sync == round(bench["sync"]["median_run_wall_time"] / 60)
     assert seeds == seeds_again == bench["settings"]["seeds"] == bench["async"]["seeds"]
