@@ -81,8 +81,9 @@ def test_bad_options_are_one_line_errors_before_any_run(argv, text, tmp_path, ca
 
 
 def test_lesson_06s_own_run_uses_the_levers_the_committed_benchmark_measured():
-    """The cell that trains the learner's own run sets the async collection, the hyperparameters and the chunk
-    size of the committed ``bench_pass.json``'s async runs, and leaves the checks' early stop at its default (on)."""
+    """The cell that trains the learner's own run sets the async collection, the hyperparameters, the chunk
+    size and the cap of the committed ``bench_pass.json``'s async runs, and leaves the checks' early stop at its
+    default (on)."""
     import re
     from pathlib import Path
 
@@ -98,3 +99,5 @@ def test_lesson_06s_own_run_uses_the_levers_the_committed_benchmark_measured():
     assert bench["settings"]["async_stop_early"] is True and bench["async"]["missed_cap"] == 0
     chunk = re.search(r"pass_chunk_episodes=(\d+)", src)
     assert (int(chunk.group(1)) if chunk else 50) == bench["settings"].get("async_chunk_episodes", 50)
+    cap = re.search(r"CAP = \d+ if FAST else ([\d_]+)", src)
+    assert cap and int(cap.group(1)) == bench["settings"]["cap"]
