@@ -52,3 +52,28 @@ def test_deferred_choices_still_reject_bad_values(capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert "--algo" in err and "no-such-method" in err and "sacd-lag-tm" in err
+
+
+def _parsers(parser):
+    """``parser`` and every subcommand's parser below it."""
+    import argparse
+
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _parsers(sub)
+
+
+def test_every_deferred_choice_of_every_command_resolves():
+    """Each deferred list of choices names a module attribute that exists and is not empty (a stale one
+    breaks that command's ``--help`` and every value given to its option)."""
+    from mergelab.ui import cli
+    from mergelab.ui.deferred import DeferredChoices
+
+    found = []
+    for parser in _parsers(cli.build_parser()):
+        for action in parser._actions:
+            if isinstance(action.choices, DeferredChoices):
+                found.append((parser.prog, action.dest, len(list(action.choices))))
+    assert len(found) >= 5 and all(n > 0 for _, _, n in found), found

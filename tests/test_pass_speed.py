@@ -41,6 +41,8 @@ def test_seeds_alternate_which_mode_runs_first():
 
 
 def test_only_the_async_runs_take_the_levers():
+    from mergelab.training.config import TrainConfig
+
     plan = pass_speed.configs(seeds=2, cap=100, every=50, eval_episodes=1, confirm_episodes=1,
                               agent={"hidden_sizes": (8,)}, async_agent={"batch_size": 64})
     for _, mode, c in plan:
@@ -49,6 +51,8 @@ def test_only_the_async_runs_take_the_levers():
         assert c.pass_stop_early is (mode == "async")
     plan = pass_speed.configs(seeds=1, cap=100, every=50, eval_episodes=1, confirm_episodes=1, async_stop_early=False)
     assert not any(c.pass_stop_early for _, _, c in plan)
+    plan = pass_speed.configs(seeds=1, cap=100, every=50, eval_episodes=1, confirm_episodes=1)
+    assert {c.pass_chunk_episodes for _, _, c in plan} == {TrainConfig.pass_chunk_episodes}  # async as sync
     plan = pass_speed.configs(seeds=2, cap=100, every=50, eval_episodes=1, confirm_episodes=1, async_chunk_episodes=25)
     assert [(m, c.pass_chunk_episodes) for _, m, c in plan] == [("sync", 50), ("async", 25), ("async", 25),
                                                                  ("sync", 50)]
@@ -67,7 +71,8 @@ def test_a_missed_cap_counts_as_slower_than_every_pass():
     (["--seeds", "0"], "--seeds 0"), (["--cap", "0"], "--cap 0"), (["--every", "-1"], "--every -1"),
     (["--eval-episodes", "0"], "--eval-episodes 0"), (["--confirm-episodes", "0"], "--confirm-episodes 0"),
     (["--block-steps", "0"], "--block-steps 0"), (["--verdict-lag", "0"], "--verdict-lag 0"),
-    (["--async-chunk-episodes", "0"], "--async-chunk-episodes 0"), (["--threads", "0"], "--threads 0"), (["--config", "batch_size=0"], "batch_size=0"),
+    (["--async-chunk-episodes", "0"], "--async-chunk-episodes 0"), (["--threads", "0"], "--threads 0"),
+    (["--config", "batch_size=0"], "batch_size=0"),
     (["--async-config", "batch_size=0"], "batch_size=0"), (["--async-config", "env.vehicles_count=3"], "--async-config"),
     (["--async-config", "update_precision=half"], "update_precision='half'; expected one of"),
     (["--json", "{dir}"], "--json"),
@@ -87,6 +92,8 @@ def test_lesson_06s_own_run_uses_the_levers_the_committed_benchmark_measured():
     import re
     from pathlib import Path
 
+    from mergelab.training.config import TrainConfig
+
     root = Path(__file__).resolve().parents[1]
     bench = json.loads((root / "data" / "speed" / "bench_pass.json").read_text())
     nb = json.loads((root / "lessons" / "06_lagrangian_sacd.ipynb").read_text(encoding="utf-8"))
@@ -98,6 +105,7 @@ def test_lesson_06s_own_run_uses_the_levers_the_committed_benchmark_measured():
     assert {"batch_size": int(m.group(1)), "update_precision": "bfloat16"} == bench["settings"]["async_agent"]
     assert bench["settings"]["async_stop_early"] is True and bench["async"]["missed_cap"] == 0
     chunk = re.search(r"pass_chunk_episodes=(\d+)", src)
-    assert (int(chunk.group(1)) if chunk else 50) == bench["settings"].get("async_chunk_episodes", 50)
+    default = TrainConfig.pass_chunk_episodes
+    assert (int(chunk.group(1)) if chunk else default) == bench["settings"].get("async_chunk_episodes", default)
     cap = re.search(r"CAP = \d+ if FAST else ([\d_]+)", src)
     assert cap and int(cap.group(1)) == bench["settings"]["cap"]

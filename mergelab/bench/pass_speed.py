@@ -6,8 +6,9 @@ mark (:mod:`mergelab.training.passmark`: greedy on fresh medium scenes, success 
 (the paper's loop, evaluations in the loop, every scene of every check: the loop as it was before any
 lever) and once with ``collect="async"`` (an actor process beside the learner, evaluations in their own
 processes, a check stopped once its failures rule a pass out, in chunks of ``--async-chunk-episodes``
-scenes, and the hyperparameters of ``--async-config`` on top of ``--config``), the same seed and cap, one run at a time, which of the two
-goes first alternating from seed to seed so that a drift of the machine affects both alike.
+scenes, and the hyperparameters of ``--async-config`` on top of ``--config``), the same seed and cap, one
+run at a time, which of the two goes first alternating from seed to seed so that a drift of the machine
+affects both alike.
 
 For every run it prints the steps to the pass and two wall times: *to the pass*, the run's own clock
 (training and evaluation) when the pass was confirmed, and *of the run*, from building the trainer to
@@ -40,7 +41,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "pass", help="steps and wall time to the pass mark, --collect sync against async, over seeds",
         description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", choices=DeferredChoices("mergelab.agents", "preset_names"), default="sacd-lag-tm",
+    p.add_argument("--algo", choices=DeferredChoices("mergelab.training.methods", "sacd_methods"), default="sacd-lag-tm",
                    metavar="METHOD", help="SACD method: %(choices)s (default sacd-lag-tm)")
     p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 (default 5)")
     p.add_argument("--cap", type=int, default=50_000, help="most environment steps of a run (default 50000)")
@@ -57,9 +58,9 @@ def register(subparsers) -> None:
                    help="hyperparameters of the async runs only, on top of --config (e.g. batch_size=64)")
     p.add_argument("--async-stop-early", action=argparse.BooleanOptionalAction, default=True,
                    help="the async runs stop a check once its failures rule a pass out (default: yes)")
-    p.add_argument("--async-chunk-episodes", type=int, default=50, metavar="K",
+    p.add_argument("--async-chunk-episodes", type=int, metavar="K",
                    help="scenes per evaluation chunk of the async runs' checks, after each of which a check can "
-                   "stop (default 50, as the sync runs)")
+                   "stop (default: as the sync runs, TrainConfig's pass_chunk_episodes)")
     p.add_argument("--json", default="bench_pass.json", metavar="PATH",
                    help="where the report goes (default bench_pass.json)")
     p.set_defaults(func=run)
@@ -69,16 +70,17 @@ def configs(algo: str = "sacd-lag-tm", seeds: int = 5, cap: int = 50_000, every:
             eval_episodes: int = 100, confirm_episodes: int = 400, block_steps: int = 100,
             verdict_lag: int = 1_000, threads: int = 1, agent: dict | None = None,
             env: dict | None = None, async_agent: dict | None = None,
-            async_stop_early: bool = True, async_chunk_episodes: int = 50) -> list[tuple[int, str, object]]:
+            async_stop_early: bool = True, async_chunk_episodes: int | None = None) -> list[tuple[int, str, object]]:
     """``(seed, mode, TrainConfig)`` of every run in the order they run (all validated before any runs).
 
     The sync runs are the paper's loop with every scene of every check and the hyperparameters ``agent``;
     the async runs add ``async_agent``, stop a check early if ``async_stop_early`` and evaluate in chunks of
-    ``async_chunk_episodes`` scenes (the sync runs in chunks of :class:`~mergelab.training.config.TrainConfig`'s
-    default)."""
+    ``async_chunk_episodes`` scenes (None: as the sync runs, in chunks of
+    :class:`~mergelab.training.config.TrainConfig`'s default)."""
     from mergelab.training.config import TrainConfig
 
-    chunk = {"sync": TrainConfig.pass_chunk_episodes, "async": async_chunk_episodes}
+    default = TrainConfig.pass_chunk_episodes
+    chunk = {"sync": default, "async": default if async_chunk_episodes is None else async_chunk_episodes}
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
         raise ValueError(f"--seeds {seeds!r}: expected an integer in 1..{MAX_SEEDS}")
     out = []
@@ -155,7 +157,8 @@ def run(args) -> int:
                             ("--confirm-episodes", args.confirm_episodes, C.MAX_EPISODES),
                             ("--block-steps", args.block_steps, 10**9), ("--verdict-lag", args.verdict_lag, 10**9),
                             ("--async-chunk-episodes", args.async_chunk_episodes, C.MAX_EPISODES)):
-        C.integer(flag, value, 1, hi)
+        if value is not None:
+            C.integer(flag, value, 1, hi)
     C.integer("--seeds", args.seeds, 1, MAX_SEEDS)
     out = C.output_file("--json", args.json)
     agent, env = parse_overrides(args.config)
@@ -166,12 +169,14 @@ def run(args) -> int:
     plan = configs(args.algo, args.seeds, args.cap, args.every, args.eval_episodes, args.confirm_episodes,
                    args.block_steps, args.verdict_lag, args.threads, agent, env, async_agent, args.async_stop_early,
                    args.async_chunk_episodes)
+    chunk = next(c.pass_chunk_episodes for _, mode, c in plan if mode == "async")
     t0 = time.perf_counter()
     runs = []
     print(f"{args.algo}, {args.seeds} seed(s), cap {args.cap} steps, checks every {args.every} steps on "
           f"{args.eval_episodes} + {args.confirm_episodes} scenes; async blocks of {args.block_steps} steps, "
           f"verdicts {args.verdict_lag} steps after their check, checks stopped early: "
-          f"{'yes' if args.async_stop_early else 'no'}, in chunks of {args.async_chunk_episodes} scenes, hyperparameters {async_agent or 'as sync'}; "
+          f"{'yes' if args.async_stop_early else 'no'}, in chunks of {chunk} scenes, "
+          f"hyperparameters {async_agent or 'as sync'}; "
           f"{os.cpu_count()} cores")
     print(f"{'seed':>4}  {'mode':5}  {'steps to pass':>13}  {'wall to pass':>12}  {'wall of run':>11}  checks  scenes")
     for seed, mode, config in plan:
@@ -200,7 +205,7 @@ def run(args) -> int:
                            "block_steps": args.block_steps, "verdict_lag": args.verdict_lag,
                            "agent": _as_json(agent), "async_agent": _as_json(async_agent),
                            "async_stop_early": args.async_stop_early,
-                           "async_chunk_episodes": args.async_chunk_episodes, "env": env},
+                           "async_chunk_episodes": chunk, "env": env},
               "runs": runs, **summary}
     C.make_parent(out)
     ckpt.atomic_write_json(out, report)

@@ -30,7 +30,7 @@ evaluation during training does. An ``async`` run hands each check to two evalua
 and goes on training; a check that passes is confirmed at once, and the learner reads the verdict
 ``pass_verdict_lag`` steps after the check, waiting there if it is not in yet. Either way the verdict on
 a policy depends on its weights and its scenes only (episodes run in fixed chunks of
-``pass_chunk_episodes`` (50), each in a fresh environment, one torch thread), and the step at which a run stops
+``pass_chunk_episodes``, each in a fresh environment, one torch thread), and the step at which a run stops
 is fixed by the schedule, never by how fast the evaluations were: a run is reproducible. A verdict
 still pending when the run reaches its cap is read at the cap.
 
